@@ -1,0 +1,202 @@
+"""Rigid-body dynamics of the paper's planar two-link (SCARA) arm, eqs. (13)-(16).
+
+The model is two point masses at the link ends in the horizontal plane (no gravity):
+``m1`` at the elbow, ``m2 + m_load`` at the tip. Eqs. (14)-(15) are exactly the Lagrangian of that
+model. ``theta1`` is measured from the x axis, ``theta2`` relative to link 1, both positive
+counter-clockwise; torques likewise.
+
+Every function takes ``q`` and ``dq`` with shape ``(..., 2)`` (any leading batch dimensions), is
+pure, and works under ``jit``, ``vmap`` and ``grad``. Parameters are a NamedTuple, so a batch of
+arms is just an ``ArmParams`` whose fields are arrays.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import jax.numpy as jnp
+from jax import Array
+
+
+class ArmParams(NamedTuple):
+    """Physical parameters of the two-link arm. Paper values (Sec. 4) as defaults; SI units."""
+
+    l1: float = 0.4  #: [m] length of link 1
+    l2: float = 0.3  #: [m] length of link 2
+    m1: float = 15.0  #: [kg] point mass at the end of link 1 (the elbow)
+    m2: float = 3.0  #: [kg] point mass at the end of link 2 (the tip)
+    m_load: float = 0.0  #: [kg] payload, a point mass at the tip of link 2
+    b1: float = 0.0  #: [N·m·s/rad] viscous friction of joint 1
+    b2: float = 0.0  #: [N·m·s/rad] viscous friction of joint 2
+    tau_max1: float = math.inf  #: [N·m] torque limit of motor 1 (symmetric)
+    tau_max2: float = math.inf  #: [N·m] torque limit of motor 2 (symmetric)
+
+
+def _mass_entries(params: ArmParams, q2: Array) -> tuple[Array, Array, Array]:
+    """Eq. (14): the entries (M11, M12, M22) of the symmetric inertia matrix."""
+    m_tip = params.m2 + params.m_load
+    c2 = jnp.cos(q2)
+    a = m_tip * params.l2**2
+    b = params.l1 * params.l2 * m_tip * c2
+    m11 = a + 2.0 * b + params.l1**2 * (params.m1 + m_tip)
+    m12 = a + b
+    m22 = jnp.broadcast_to(a, jnp.shape(c2)).astype(c2.dtype)
+    return m11, m12, m22
+
+
+def _bias_entries(params: ArmParams, q: Array, dq: Array) -> tuple[Array, Array]:
+    """Eq. (15): centrifugal and Coriolis torques (V1, V2)."""
+    h = (params.m2 + params.m_load) * params.l1 * params.l2 * jnp.sin(q[..., 1])
+    dq1, dq2 = dq[..., 0], dq[..., 1]
+    return -h * dq2 * dq2 - 2.0 * h * dq1 * dq2, h * dq1 * dq1
+
+
+def _pair(a: Array, b: Array) -> Array:
+    return jnp.stack([a, b], axis=-1)
+
+
+def _matrix(a11: Array, a12: Array, a21: Array, a22: Array) -> Array:
+    return jnp.stack([_pair(a11, a12), _pair(a21, a22)], axis=-2)
+
+
+def mass_matrix(params: ArmParams, q: Array) -> Array:
+    """Eq. (14): inertia matrix M(theta), shape ``(..., 2, 2)`` [kg·m²]."""
+    m11, m12, m22 = _mass_entries(params, jnp.asarray(q)[..., 1])
+    return _matrix(m11, m12, m12, m22)
+
+
+def bias_torques(params: ArmParams, q: Array, dq: Array) -> Array:
+    """Eq. (15): the nonlinear term V(theta, dtheta) of eq. (13), shape ``(..., 2)`` [N·m]."""
+    return _pair(*_bias_entries(params, jnp.asarray(q), jnp.asarray(dq)))
+
+
+def friction_torques(params: ArmParams, dq: Array) -> Array:
+    """Viscous joint friction b * dtheta [N·m] (not in the paper's eq. 13; SPEC.md, Section 5)."""
+    dq = jnp.asarray(dq)
+    return _pair(params.b1 * dq[..., 0], params.b2 * dq[..., 1])
+
+
+def clip_torque(params: ArmParams, tau: Array) -> Array:
+    """Saturate motor torques at the limits ``±tau_max`` [N·m]."""
+    tau = jnp.asarray(tau)
+    return _pair(
+        jnp.clip(tau[..., 0], -params.tau_max1, params.tau_max1),
+        jnp.clip(tau[..., 1], -params.tau_max2, params.tau_max2),
+    )
+
+
+def forward_dynamics(params: ArmParams, q: Array, dq: Array, tau: Array) -> Array:
+    """Eq. (13) solved for the joint accelerations: ddtheta = M⁻¹ (tau - V - b dtheta).
+
+    ``tau`` is the total joint torque (motors, contact J^T F, disturbances). The 2x2 inverse is
+    written in closed form: one fused expression instead of a batched linear solve.
+    """
+    q, dq, tau = jnp.asarray(q), jnp.asarray(dq), jnp.asarray(tau)
+    m11, m12, m22 = _mass_entries(params, q[..., 1])
+    v1, v2 = _bias_entries(params, q, dq)
+    r1 = tau[..., 0] - v1 - params.b1 * dq[..., 0]
+    r2 = tau[..., 1] - v2 - params.b2 * dq[..., 1]
+    inv_det = 1.0 / (m11 * m22 - m12 * m12)
+    return _pair((m22 * r1 - m12 * r2) * inv_det, (m11 * r2 - m12 * r1) * inv_det)
+
+
+def kinetic_energy(params: ArmParams, q: Array, dq: Array) -> Array:
+    """Kinetic energy ½ dthetaᵀ M dtheta [J] (the arm's only energy: planar, no gravity)."""
+    dq = jnp.asarray(dq)
+    m11, m12, m22 = _mass_entries(params, jnp.asarray(q)[..., 1])
+    dq1, dq2 = dq[..., 0], dq[..., 1]
+    return 0.5 * (m11 * dq1 * dq1 + 2.0 * m12 * dq1 * dq2 + m22 * dq2 * dq2)
+
+
+def tip_position(params: ArmParams, q: Array) -> Array:
+    """Forward kinematics: tip (end of link 2) position [m], shape ``(..., 2)``."""
+    q = jnp.asarray(q)
+    q1, q12 = q[..., 0], q[..., 0] + q[..., 1]
+    return _pair(
+        params.l1 * jnp.cos(q1) + params.l2 * jnp.cos(q12),
+        params.l1 * jnp.sin(q1) + params.l2 * jnp.sin(q12),
+    )
+
+
+def jacobian(params: ArmParams, q: Array) -> Array:
+    """Tip Jacobian J(theta) = d(tip)/d(theta) [m/rad], shape ``(..., 2, 2)``."""
+    q = jnp.asarray(q)
+    q1, q12 = q[..., 0], q[..., 0] + q[..., 1]
+    s1, c1, s12, c12 = jnp.sin(q1), jnp.cos(q1), jnp.sin(q12), jnp.cos(q12)
+    return _matrix(
+        -params.l1 * s1 - params.l2 * s12,
+        -params.l2 * s12,
+        params.l1 * c1 + params.l2 * c12,
+        params.l2 * c12,
+    )
+
+
+def jacobian_dot(params: ArmParams, q: Array, dq: Array) -> Array:
+    """Time derivative dJ/dt of the tip Jacobian, shape ``(..., 2, 2)``."""
+    q, dq = jnp.asarray(q), jnp.asarray(dq)
+    q1, q12 = q[..., 0], q[..., 0] + q[..., 1]
+    w1, w12 = dq[..., 0], dq[..., 0] + dq[..., 1]
+    s1, c1, s12, c12 = jnp.sin(q1), jnp.cos(q1), jnp.sin(q12), jnp.cos(q12)
+    return _matrix(
+        -params.l1 * c1 * w1 - params.l2 * c12 * w12,
+        -params.l2 * c12 * w12,
+        -params.l1 * s1 * w1 - params.l2 * s12 * w12,
+        -params.l2 * s12 * w12,
+    )
+
+
+def tip_velocity(params: ArmParams, q: Array, dq: Array) -> Array:
+    """Tip velocity J(theta) dtheta [m/s], shape ``(..., 2)``."""
+    return jnp.einsum("...ij,...j->...i", jacobian(params, q), jnp.asarray(dq))
+
+
+def cartesian_dynamics(params: ArmParams, q: Array, dq: Array) -> tuple[Array, Array]:
+    """Eq. (16): the Cartesian form f = Mx(theta) ddx + Vx(theta, dtheta).
+
+    Mx = J⁻ᵀ M J⁻¹ and Vx = J⁻ᵀ (V - M J⁻¹ dJ/dt dtheta). Singular at theta2 = 0 (outstretched
+    arm), which is why the simulator integrates the joint-space form (SPEC.md, "Simulation").
+    """
+    m = mass_matrix(params, q)
+    j_inv = jnp.linalg.inv(jacobian(params, q))
+    j_inv_t = jnp.swapaxes(j_inv, -1, -2)
+    mx = j_inv_t @ m @ j_inv
+    jdot_dq = jnp.einsum("...ij,...j->...i", jacobian_dot(params, q, dq), jnp.asarray(dq))
+    inner = bias_torques(params, q, dq) - jnp.einsum("...ij,...j->...i", m @ j_inv, jdot_dq)
+    vx = jnp.einsum("...ij,...j->...i", j_inv_t, inner)
+    return mx, vx
+
+
+def one_link_inertia(params: ArmParams) -> float | Array:
+    """Inertia of link 2 about joint 2 with link 1 held fixed: (m2 + m_load) l2² [kg·m²]."""
+    return (params.m2 + params.m_load) * params.l2**2
+
+
+def one_link_forward_dynamics(params: ArmParams, q2: Array, dq2: Array, tau2: Array) -> Array:
+    """Link 1 held fixed (paper Sec. 5.1): ddtheta2 = (tau2 - b2 dtheta2) / M22.
+
+    Eq. (13) with dtheta1 = ddtheta1 = 0: the coupling term V2 = h dtheta1² vanishes.
+    """
+    del q2  # the one-link inertia does not depend on the angle
+    return (jnp.asarray(tau2) - params.b2 * jnp.asarray(dq2)) / one_link_inertia(params)
+
+
+_ARM_RULES = {
+    "l1": "positive",
+    "l2": "positive",
+    "m1": "positive",
+    "m2": "positive",
+    "m_load": "nonnegative",
+    "b1": "nonnegative",
+    "b2": "nonnegative",
+    "tau_max1": "nonnegative_or_inf",
+    "tau_max2": "nonnegative_or_inf",
+}
+
+
+def validate_arm(params: ArmParams, prefix: str = "arm") -> ArmParams:
+    """Check concrete (non-traced) parameters; raise ``ConfigError`` naming the bad field."""
+    from armrl.errors import check_fields
+
+    check_fields(prefix, params._asdict(), _ARM_RULES)
+    return params
