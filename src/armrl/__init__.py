@@ -1,0 +1,8 @@
+"""armrl: reinforcement-learning control of robot manipulators (Song & Sun), in JAX.
+
+Modules, bottom up: ``dynamics`` (eqs. 13-16), ``integrators``, ``surfaces`` (stiffness contact),
+``disturbances``, ``plants`` (arm + surface + load + disturbance, stepped in time),
+``controllers`` and ``simulation`` (closed-loop runs), ``cli`` (the ``armrl`` command).
+"""
+
+__version__ = "0.1.0"

@@ -1,0 +1,167 @@
+"""Typed, validated configuration (TOML files, ``--set key=value`` overrides).
+
+Every model forbids unknown keys and non-finite numbers; a bad value raises ``ConfigError`` with
+a one-line message naming the field (dotted path), the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Literal
+
+import tomllib
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from armrl.dynamics import ArmParams
+from armrl.errors import ConfigError
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+
+
+class ArmConfig(_Model):
+    """The arm (paper Sec. 4 values)."""
+
+    l1: float = Field(0.4, gt=0, description="[m] length of link 1")
+    l2: float = Field(0.3, gt=0, description="[m] length of link 2")
+    m1: float = Field(15.0, gt=0, description="[kg] point mass at the elbow")
+    m2: float = Field(3.0, gt=0, description="[kg] point mass at the tip")
+    m_load: float = Field(0.0, ge=0, description="[kg] payload at the tip")
+    b1: float = Field(0.0, ge=0, description="[N·m·s/rad] viscous friction, joint 1")
+    b2: float = Field(0.0, ge=0, description="[N·m·s/rad] viscous friction, joint 2")
+    tau_max1: float | None = Field(None, gt=0, description="[N·m] motor 1 limit; none: unlimited")
+    tau_max2: float | None = Field(None, gt=0, description="[N·m] motor 2 limit; none: unlimited")
+
+    def params(self) -> ArmParams:
+        values = self.model_dump()
+        for name in ("tau_max1", "tau_max2"):
+            values[name] = math.inf if values[name] is None else values[name]
+        return ArmParams(**values)
+
+
+class PlantConfig(_Model):
+    dt: float = Field(1e-3, gt=0, le=0.02, description="[s] control period T (stable up to 20 ms)")
+    substeps: int = Field(1, ge=1, le=1000, description="[-] physics sub-steps per period")
+    integrator: Literal["semi_implicit_euler", "rk4"] = "semi_implicit_euler"
+
+
+class SurfaceConfig(_Model):
+    path: Literal["circle", "bore", "line", "disc"] = Field(
+        "circle", description="circle/bore: inside of a bore; line: a wall; disc: outside of a post"
+    )
+    stiffness: float = Field(100.0, gt=0, description="[N/m] surface stiffness k")
+    radius: float = Field(0.08, gt=0, le=0.3, description="[m] radius of the bore or disc")
+    direction: Literal["ccw", "cw"] = Field(
+        "ccw", description="travel: counter-clockwise (line: toward -y) or the reverse"
+    )
+
+    @property
+    def direction_sign(self) -> float:
+        return 1.0 if self.direction == "ccw" else -1.0
+
+
+class ForceControlConfig(_Model):
+    desired_force: float = Field(1.0, gt=0, description="[N] Fd")
+    desired_speed: float = Field(0.05, description="[m/s] Vd")
+    kp_force: float = Field(3.0, ge=0, description="[-]")
+    ki_force: float = Field(20.0, ge=0, description="[1/s]")
+    kd_normal: float = Field(80.0, ge=0, description="[N·s/m]")
+    kp_speed: float = Field(300.0, ge=0, description="[N·s/m]")
+    ki_speed: float = Field(1000.0, ge=0, description="[N/m]")
+
+
+class SimulateConfig(_Model):
+    """The demo job: the arm pressing on a surface under the conventional force controller."""
+
+    arm: ArmConfig = ArmConfig()
+    plant: PlantConfig = PlantConfig()
+    surface: SurfaceConfig = SurfaceConfig()
+    controller: ForceControlConfig = ForceControlConfig()
+    duration: float = Field(10.0, gt=0, le=600, description="[s] simulated time")
+    q0_deg: tuple[float, float] = Field((45.0, -45.0), description="[deg] start angles")
+
+
+def _format_error(err: ValidationError) -> ConfigError:
+    first = err.errors()[0]
+    field = ".".join(str(part) for part in first["loc"]) or "config"
+    return ConfigError(field, first.get("input"), first["msg"].lower())
+
+
+def _parse_value(text: str) -> Any:
+    """A ``--set`` value: TOML syntax (numbers, booleans, quoted strings, arrays) or a bare word."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
+    """Apply ``key.sub=value`` overrides to a nested dict (a new dict; the input is untouched)."""
+    import copy
+
+    data = copy.deepcopy(data)
+    for item in overrides:
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError("--set", item, "expected key=value, e.g. arm.m_load=3")
+        node = data
+        parts = key.strip().split(".")
+        for part in parts[:-1]:
+            child = node.setdefault(part, {})
+            if not isinstance(child, dict):
+                raise ConfigError(key, item, f"{part!r} is a value, not a section")
+            node = child
+        node[parts[-1]] = _parse_value(text.strip())
+    return data
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    path = Path(path)
+    try:
+        with path.open("rb") as handle:
+            return tomllib.load(handle)
+    except FileNotFoundError:
+        raise ConfigError("--config", str(path), "file not found") from None
+    except OSError as exc:
+        raise ConfigError("--config", str(path), f"cannot read: {exc.strerror}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError("--config", str(path), f"not valid TOML: {exc}") from None
+
+
+def load(
+    model: type[_Model], path: str | Path | None = None, overrides: list[str] | None = None
+) -> _Model:
+    """Build ``model`` from an optional TOML file plus overrides; raise ``ConfigError`` if bad."""
+    data = read_toml(path) if path is not None else {}
+    data = apply_overrides(data, overrides or [])
+    try:
+        return model.model_validate(data)
+    except ValidationError as err:
+        raise _format_error(err) from None
+
+
+def to_toml(config: BaseModel) -> str:
+    """Serialise a config as TOML (for the resolved config saved in every run directory)."""
+    lines: list[str] = []
+    tables: list[tuple[str, dict[str, Any]]] = []
+
+    def scalar(value: Any) -> str:
+        if isinstance(value, bool):
+            return "true" if value else "false"
+        if isinstance(value, str):
+            return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        if isinstance(value, (list, tuple)):
+            return "[" + ", ".join(scalar(v) for v in value) + "]"
+        return repr(value)
+
+    for key, value in config.model_dump().items():
+        if isinstance(value, dict):
+            tables.append((key, value))
+        elif value is not None:
+            lines.append(f"{key} = {scalar(value)}")
+    for name, table in tables:
+        lines.append(f"\n[{name}]")
+        lines.extend(f"{k} = {scalar(v)}" for k, v in table.items() if v is not None)
+    return "\n".join(lines).lstrip("\n") + "\n"

@@ -1,0 +1,1 @@
+"""Conventional controllers as ``init`` / ``update`` pairs over explicit state."""
