@@ -1,0 +1,24 @@
+"""Shared test helpers. The suite runs twice in `make test`: float32, then JAX_ENABLE_X64=1."""
+
+from __future__ import annotations
+
+import jax
+import numpy as np
+import pytest
+
+X64 = bool(jax.config.jax_enable_x64)
+#: Relative tolerance for comparing against an independent float64 computation.
+RTOL = 1e-10 if X64 else 2e-4  # float32: eps 1.2e-7, amplified by cancellation
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(20261212)
+
+
+def random_states(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Joint angles in (-pi, pi), rates in (-3, 3) rad/s, torques in (-10, 10) N·m."""
+    q = rng.uniform(-np.pi, np.pi, (n, 2))
+    dq = rng.uniform(-3.0, 3.0, (n, 2))
+    tau = rng.uniform(-10.0, 10.0, (n, 2))
+    return q, dq, tau
