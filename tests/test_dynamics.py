@@ -99,7 +99,9 @@ def test_mass_matrix_symmetric_positive_definite(q2, l1, l2, m1, m2):
     assert mass[0, 1] == mass[1, 0]
     # Closed form: det M = l1² l2² m2 (m1 + m2 sin² q2) > 0 for a point-mass arm.
     det = l1**2 * l2**2 * m2 * (m1 + m2 * np.sin(q2) ** 2)
-    assert np.linalg.det(mass) == pytest.approx(det, rel=1e-3 if not X64 else 1e-9)
+    # Forming det by subtraction loses digits relative to M11·M22, so compare on that scale.
+    scale = mass[0, 0] * mass[1, 1]
+    assert abs(np.linalg.det(mass) - det) <= (1e-12 if X64 else 1e-5) * scale
     assert np.all(np.linalg.eigvalsh(mass) > 0)
 
 
