@@ -28,7 +28,9 @@ def derive():
         for j in range(2):
             for k in range(2):
                 christoffel = sp.Rational(1, 2) * (
-                    sp.diff(mass[i, j], q[k]) + sp.diff(mass[i, k], q[j]) - sp.diff(mass[j, k], q[i])
+                    sp.diff(mass[i, j], q[k])
+                    + sp.diff(mass[i, k], q[j])
+                    - sp.diff(mass[j, k], q[i])
                 )
                 bias[i] += christoffel * dq[j] * dq[k]
     bias = sp.simplify(bias)
