@@ -135,7 +135,11 @@ def load(
 ) -> _Model:
     """Build ``model`` from an optional TOML file plus overrides; raise ``ConfigError`` if bad."""
     data = read_toml(path) if path is not None else {}
-    data = apply_overrides(data, overrides or [])
+    return load_dict(model, apply_overrides(data, overrides or []))
+
+
+def load_dict(model: type[_Model], data: object) -> _Model:
+    """Validate already-parsed data; any failure becomes one ``ConfigError``."""
     try:
         return model.model_validate(data)
     except ValidationError as err:

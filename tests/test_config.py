@@ -1,0 +1,95 @@
+"""Config loading: defaults, TOML files, overrides, round trip, and bad input naming the field."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from armrl import config as cfg
+from armrl.dynamics import ArmParams
+from armrl.errors import ConfigError
+
+
+def test_defaults_are_paper_values():
+    config = cfg.SimulateConfig()
+    assert config.arm.params() == ArmParams()
+    assert config.surface.path == "circle" and config.surface.stiffness == 100.0
+    assert config.plant.dt == 1e-3
+    assert config.q0_deg == (45.0, -45.0)
+
+
+def test_overrides_and_file(tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_text('[surface]\npath = "line"\nstiffness = 300.0\n[arm]\nm_load = 3.0\n')
+    config = cfg.load(cfg.SimulateConfig, path, ["surface.stiffness=1000", "duration=2.5"])
+    assert config.surface.path == "line"
+    assert config.surface.stiffness == 1000.0
+    assert config.arm.m_load == 3.0
+    assert config.duration == 2.5
+
+
+def test_round_trip(tmp_path):
+    config = cfg.load(cfg.SimulateConfig, None, ["arm.tau_max1=150", "surface.direction=cw"])
+    path = tmp_path / "resolved.toml"
+    path.write_text(cfg.to_toml(config))
+    assert cfg.load(cfg.SimulateConfig, path) == config
+    assert config.arm.params().tau_max1 == 150.0
+    assert config.arm.params().tau_max2 == math.inf
+
+
+@pytest.mark.parametrize(
+    "override, field",
+    [
+        ("arm.m1=-15", "arm.m1"),
+        ("arm.l1=0", "arm.l1"),
+        ("surface.path=square", "surface.path"),
+        ("surface.stiffness=nan", "surface.stiffness"),
+        ("plant.dt=0", "plant.dt"),
+        ("plant.dt=0.5", "plant.dt"),
+        ("arm.colour=3", "arm.colour"),
+        ("duration=inf", "duration"),
+        ("nonsense", "--set"),
+    ],
+)
+def test_bad_values_name_the_field(override, field):
+    with pytest.raises(ConfigError) as info:
+        cfg.load(cfg.SimulateConfig, None, [override])
+    message = str(info.value)
+    assert message.startswith(field + ":")
+    assert "\n" not in message
+
+
+def test_missing_and_corrupt_files(tmp_path):
+    with pytest.raises(ConfigError, match="file not found"):
+        cfg.load(cfg.SimulateConfig, tmp_path / "absent.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[arm\nm1 = ")
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        cfg.load(cfg.SimulateConfig, bad)
+
+
+_scalars = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(-(10**6), 10**6),
+    st.text(max_size=5),
+    st.booleans(),
+)
+_keys = st.sampled_from(
+    ["arm", "plant", "surface", "controller", "duration", "q0_deg", "m1", "dt", "path", "zz"]
+)
+_configs = st.recursive(
+    _scalars, lambda inner: st.dictionaries(_keys, inner, max_size=4), max_leaves=12
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(data=st.dictionaries(_keys, _configs, max_size=4))
+def test_random_configs_never_raise_anything_but_config_error(data):
+    try:
+        cfg.SimulateConfig.model_validate(data)
+    except Exception:
+        with pytest.raises(ConfigError):
+            cfg.load_dict(cfg.SimulateConfig, data)
