@@ -13,10 +13,14 @@ arms is just an ``ArmParams`` whose fields are arrays.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import NamedTuple
 
 import jax.numpy as jnp
 from jax import Array
+
+#: A tip force field: (x, y) [m] -> (fx, fy) [N].
+TipForce = Callable[[Array, Array], tuple[Array, Array]]
 
 
 class ArmParams(NamedTuple):
@@ -86,19 +90,47 @@ def clip_torque(params: ArmParams, tau: Array) -> Array:
     )
 
 
+def _solve(m11: Array, m12: Array, m22: Array, r1: Array, r2: Array) -> Array:
+    """Closed-form 2x2 symmetric solve M x = r: one fused expression, no batched LAPACK call."""
+    inv_det = 1.0 / (m11 * m22 - m12 * m12)
+    return _pair((m22 * r1 - m12 * r2) * inv_det, (m11 * r2 - m12 * r1) * inv_det)
+
+
 def forward_dynamics(params: ArmParams, q: Array, dq: Array, tau: Array) -> Array:
     """Eq. (13) solved for the joint accelerations: ddtheta = M⁻¹ (tau - V - b dtheta).
 
-    ``tau`` is the total joint torque (motors, contact J^T F, disturbances). The 2x2 inverse is
-    written in closed form: one fused expression instead of a batched linear solve.
+    ``tau`` is the total joint torque (motors, contact J^T F, disturbances).
     """
     q, dq, tau = jnp.asarray(q), jnp.asarray(dq), jnp.asarray(tau)
     m11, m12, m22 = _mass_entries(params, q[..., 1])
     v1, v2 = _bias_entries(params, q, dq)
     r1 = tau[..., 0] - v1 - params.b1 * dq[..., 0]
     r2 = tau[..., 1] - v2 - params.b2 * dq[..., 1]
-    inv_det = 1.0 / (m11 * m22 - m12 * m12)
-    return _pair((m22 * r1 - m12 * r2) * inv_det, (m11 * r2 - m12 * r1) * inv_det)
+    return _solve(m11, m12, m22, r1, r2)
+
+
+def forward_dynamics_with_tip_force(
+    params: ArmParams, q: Array, dq: Array, tau: Array, tip_force: TipForce
+) -> Array:
+    """Eq. (13) with an external force at the tip: ddtheta = M⁻¹ (tau + J^T f - V - b dtheta).
+
+    ``tip_force(tip_xy) -> (fx, fy)`` is evaluated at the tip position. The same physics as
+    ``forward_dynamics(params, q, dq, tau + jacobian(params, q).T @ f)``, but sharing one set of
+    trigonometric evaluations between M, V, the kinematics and J: the simulator's hot path.
+    """
+    q, dq, tau = jnp.asarray(q), jnp.asarray(dq), jnp.asarray(tau)
+    t = _trig(q)
+    fx, fy = tip_force(*_tip_from(params, t))
+    j11, j12, j21, j22 = _jacobian_from(params, t)
+    m_tip = params.m2 + params.m_load
+    a = m_tip * params.l2**2
+    b = params.l1 * params.l2 * m_tip * t.c2
+    h = params.l1 * params.l2 * m_tip * t.s2
+    dq1, dq2 = dq[..., 0], dq[..., 1]
+    r1 = tau[..., 0] + j11 * fx + j21 * fy + h * dq2 * (dq2 + 2.0 * dq1) - params.b1 * dq1
+    r2 = tau[..., 1] + j12 * fx + j22 * fy - h * dq1 * dq1 - params.b2 * dq2
+    m11 = a + 2.0 * b + params.l1**2 * (params.m1 + m_tip)
+    return _solve(m11, a + b, a, r1, r2)
 
 
 def kinetic_energy(params: ArmParams, q: Array, dq: Array) -> Array:
@@ -109,40 +141,51 @@ def kinetic_energy(params: ArmParams, q: Array, dq: Array) -> Array:
     return 0.5 * (m11 * dq1 * dq1 + 2.0 * m12 * dq1 * dq2 + m22 * dq2 * dq2)
 
 
+class _Trig(NamedTuple):
+    """cos/sin of theta1, theta2 and theta1 + theta2 (the last by angle addition: 4 trig calls)."""
+
+    c1: Array
+    s1: Array
+    c2: Array
+    s2: Array
+    c12: Array
+    s12: Array
+
+
+def _trig(q: Array) -> _Trig:
+    q = jnp.asarray(q)
+    c1, s1, c2, s2 = jnp.cos(q[..., 0]), jnp.sin(q[..., 0]), jnp.cos(q[..., 1]), jnp.sin(q[..., 1])
+    return _Trig(c1, s1, c2, s2, c1 * c2 - s1 * s2, s1 * c2 + c1 * s2)
+
+
+def _tip_from(params: ArmParams, t: _Trig) -> tuple[Array, Array]:
+    return params.l1 * t.c1 + params.l2 * t.c12, params.l1 * t.s1 + params.l2 * t.s12
+
+
+def _jacobian_from(params: ArmParams, t: _Trig) -> tuple[Array, Array, Array, Array]:
+    j12, j22 = -params.l2 * t.s12, params.l2 * t.c12
+    return -params.l1 * t.s1 + j12, j12, params.l1 * t.c1 + j22, j22
+
+
 def tip_position(params: ArmParams, q: Array) -> Array:
     """Forward kinematics: tip (end of link 2) position [m], shape ``(..., 2)``."""
-    q = jnp.asarray(q)
-    q1, q12 = q[..., 0], q[..., 0] + q[..., 1]
-    return _pair(
-        params.l1 * jnp.cos(q1) + params.l2 * jnp.cos(q12),
-        params.l1 * jnp.sin(q1) + params.l2 * jnp.sin(q12),
-    )
+    return _pair(*_tip_from(params, _trig(q)))
 
 
 def jacobian(params: ArmParams, q: Array) -> Array:
     """Tip Jacobian J(theta) = d(tip)/d(theta) [m/rad], shape ``(..., 2, 2)``."""
-    q = jnp.asarray(q)
-    q1, q12 = q[..., 0], q[..., 0] + q[..., 1]
-    s1, c1, s12, c12 = jnp.sin(q1), jnp.cos(q1), jnp.sin(q12), jnp.cos(q12)
-    return _matrix(
-        -params.l1 * s1 - params.l2 * s12,
-        -params.l2 * s12,
-        params.l1 * c1 + params.l2 * c12,
-        params.l2 * c12,
-    )
+    return _matrix(*_jacobian_from(params, _trig(q)))
 
 
 def jacobian_dot(params: ArmParams, q: Array, dq: Array) -> Array:
     """Time derivative dJ/dt of the tip Jacobian, shape ``(..., 2, 2)``."""
-    q, dq = jnp.asarray(q), jnp.asarray(dq)
-    q1, q12 = q[..., 0], q[..., 0] + q[..., 1]
+    t, dq = _trig(q), jnp.asarray(dq)
     w1, w12 = dq[..., 0], dq[..., 0] + dq[..., 1]
-    s1, c1, s12, c12 = jnp.sin(q1), jnp.cos(q1), jnp.sin(q12), jnp.cos(q12)
     return _matrix(
-        -params.l1 * c1 * w1 - params.l2 * c12 * w12,
-        -params.l2 * c12 * w12,
-        -params.l1 * s1 * w1 - params.l2 * s12 * w12,
-        -params.l2 * s12 * w12,
+        -params.l1 * t.c1 * w1 - params.l2 * t.c12 * w12,
+        -params.l2 * t.c12 * w12,
+        -params.l1 * t.s1 * w1 - params.l2 * t.s12 * w12,
+        -params.l2 * t.s12 * w12,
     )
 
 

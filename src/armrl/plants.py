@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import functools
 import math
 from typing import NamedTuple
 
@@ -24,12 +25,13 @@ from armrl.dynamics import (
     ArmParams,
     clip_torque,
     forward_dynamics,
+    forward_dynamics_with_tip_force,
     one_link_forward_dynamics,
     tip_position,
     tip_velocity,
 )
 from armrl.integrators import integrate
-from armrl.surfaces import ContactReading, Surface, contact_torque, read_contact
+from armrl.surfaces import ContactReading, Surface, read_contact, tip_force
 
 
 class Failure(enum.IntEnum):
@@ -134,10 +136,11 @@ def accelerations(plant: Plant, q: Array, dq: Array, tau_held: Array) -> Array:
     """Joint accelerations with the held torque ``tau_held`` plus the state-dependent contact."""
     if isinstance(plant, OneLinkPlant):
         return one_link_forward_dynamics(plant.arm, q, dq, tau_held)
-    tau = tau_held
-    if plant.surface is not None:
-        tau = tau + contact_torque(plant.surface, plant.arm, q)
-    return forward_dynamics(plant.arm, q, dq, tau)
+    if plant.surface is None:
+        return forward_dynamics(plant.arm, q, dq, tau_held)
+    return forward_dynamics_with_tip_force(
+        plant.arm, q, dq, tau_held, functools.partial(tip_force, plant.surface)
+    )
 
 
 def step(plant: Plant, state: PlantState, tau: Array, noise: Array | None = None) -> PlantState:

@@ -106,6 +106,28 @@ def contact_torque(surface: Surface, arm: ArmParams, q: Array) -> Array:
     return jnp.einsum("...ji,...j->...i", jacobian(arm, q), f_tip)
 
 
+def tip_force(surface: Surface, x: Array, y: Array) -> tuple[Array, Array]:
+    """Force of the surface on the tip, -F n [N], from the tip coordinates (x, y) [m].
+
+    The same law as ``contact_frame``/``normal_force``, written on components so the simulator's
+    hot path (``dynamics.forward_dynamics_with_tip_force``) fuses into few operations.
+    """
+    if isinstance(surface, Line):
+        nx, ny = surface.normal[..., 0], surface.normal[..., 1]
+        depth = (x - surface.point[..., 0]) * nx + (y - surface.point[..., 1]) * ny
+        force = surface.stiffness * jnp.maximum(depth, 0.0)
+        return -force * nx, -force * ny
+    ox, oy = x - surface.center[..., 0], y - surface.center[..., 1]
+    dist = jnp.sqrt(ox * ox + oy * oy + _TINY)
+    if isinstance(surface, Bore):
+        scale = -surface.stiffness * jnp.maximum(dist - surface.radius, 0.0) / dist
+    elif isinstance(surface, Disc):
+        scale = surface.stiffness * jnp.maximum(surface.radius - dist, 0.0) / dist
+    else:
+        raise TypeError(f"surface: expected Line, Bore or Disc, got {type(surface).__name__}")
+    return scale * ox, scale * oy
+
+
 class ContactReading(NamedTuple):
     """What a force sensor and the arm's encoders tell about the contact."""
 

@@ -1,0 +1,148 @@
+"""Simulator throughput: 10 s of simulated time at 1 ms, the arm on the 8 cm bore with contact.
+
+Prints steps/s of one arm in a scanned loop, arm-steps/s of 1024 vmapped arms, and the ratio of
+each against a straightforward NumPy per-step loop of the same model measured in the same run.
+Goals (issue 2): scanned single arm >= 100x the NumPy loop; 1024 arms >= 50M arm-steps/s.
+
+    python benchmarks/bench_simulator.py [--arms 1024] [--seconds 10]
+
+XLA settings are printed; try XLA_FLAGS=--xla_cpu_multi_thread_eigen=false and taskset -c 0.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import platform
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from armrl.dynamics import ArmParams
+from armrl.plants import TwoLinkPlant, initial_state, simulate
+from armrl.surfaces import place_surface, start_tip
+
+Q0 = (math.radians(45.0), math.radians(-45.0))
+
+
+def numpy_loop(steps: int, method: str, plant: TwoLinkPlant) -> tuple[float, np.ndarray]:
+    """The baseline: the same arm, bore and integrator, one NumPy step at a time."""
+    arm, bore = plant.arm, plant.surface
+    l1, l2, m1, m2 = arm.l1, arm.l2, arm.m1, arm.m2
+    center, radius, k = np.asarray(bore.center, float), float(bore.radius), float(bore.stiffness)
+    tau = np.array([0.3, 0.1])
+
+    def accel(q, dq):
+        c2, s2 = math.cos(q[1]), math.sin(q[1])
+        mass = np.array(
+            [
+                [
+                    l2 * l2 * m2 + 2 * l1 * l2 * m2 * c2 + l1 * l1 * (m1 + m2),
+                    l2 * l2 * m2 + l1 * l2 * m2 * c2,
+                ],
+                [l2 * l2 * m2 + l1 * l2 * m2 * c2, l2 * l2 * m2],
+            ]
+        )
+        h = m2 * l1 * l2 * s2
+        bias = np.array([-h * dq[1] ** 2 - 2 * h * dq[0] * dq[1], h * dq[0] ** 2])
+        a1, a12 = q[0], q[0] + q[1]
+        tip = np.array(
+            [l1 * math.cos(a1) + l2 * math.cos(a12), l1 * math.sin(a1) + l2 * math.sin(a12)]
+        )
+        jac = np.array(
+            [
+                [-l1 * math.sin(a1) - l2 * math.sin(a12), -l2 * math.sin(a12)],
+                [l1 * math.cos(a1) + l2 * math.cos(a12), l2 * math.cos(a12)],
+            ]
+        )
+        offset = tip - center
+        dist = np.linalg.norm(offset)
+        force = k * max(dist - radius, 0.0)
+        contact = jac.T @ (-force * offset / dist)
+        return np.linalg.solve(mass, tau + contact - bias)
+
+    q, dq, dt = np.array(Q0), np.zeros(2), 1e-3
+    start = time.perf_counter()
+    for _ in range(steps):
+        if method == "rk4":
+            a1 = accel(q, dq)
+            a2 = accel(q + 0.5 * dt * dq, dq + 0.5 * dt * a1)
+            a3 = accel(q + 0.5 * dt * (dq + 0.5 * dt * a1), dq + 0.5 * dt * a2)
+            a4 = accel(q + dt * (dq + 0.5 * dt * a2), dq + dt * a3)
+            v2, v3, v4 = dq + 0.5 * dt * a1, dq + 0.5 * dt * a2, dq + dt * a3
+            q = q + dt / 6 * (dq + 2 * v2 + 2 * v3 + v4)
+            dq = dq + dt / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+        else:
+            dq = dq + dt * accel(q, dq)
+            q = q + dt * dq
+    return (time.perf_counter() - start) / steps, q
+
+
+def best_time(fn, repeats: int = 5) -> float:
+    jax.block_until_ready(fn())  # compile and warm up
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        jax.block_until_ready(fn())
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--arms", type=int, default=1024)
+    parser.add_argument("--seconds", type=float, default=10.0)
+    parser.add_argument("--numpy-steps", type=int, default=3000)
+    args = parser.parse_args()
+    steps = round(args.seconds / 1e-3)
+
+    print(
+        f"jax {jax.__version__}, {platform.processor() or platform.machine()}, "
+        f"{os.cpu_count()} cpus, x64={jax.config.jax_enable_x64}"
+    )
+    print(f"XLA_FLAGS={os.environ.get('XLA_FLAGS', '')!r}")
+    print(f"{args.seconds:g} s at 1 ms = {steps} steps, two-link arm on the 8 cm bore, contact on")
+    arm = ArmParams()
+    surface = place_surface("circle", start_tip(arm, jnp.asarray(Q0)))
+    header = f"{'integrator':<20} {'numpy us/step':>13} {'scan ns/step':>12} {'scan x numpy':>12}"
+    header += f" {'vmap arm-steps/s':>17} {'vmap x numpy':>12}"
+    print(header)
+    for method in ("semi_implicit_euler", "rk4"):
+        plant = TwoLinkPlant(arm=arm, surface=surface, integrator=method)
+        state = initial_state(plant, jnp.asarray(Q0))
+        np_step, _ = numpy_loop(args.numpy_steps, method, plant)
+
+        torques = jnp.tile(jnp.array([0.3, 0.1]), (steps, 1))
+        single = jax.jit(lambda s, tau, plant=plant: simulate(plant, s, tau)[0])
+        t_single = best_time(lambda: single(state, torques)) / steps
+
+        batch_state = jax.tree.map(lambda x: jnp.broadcast_to(x, (args.arms, *jnp.shape(x))), state)
+        batch = jax.jit(jax.vmap(lambda s, plant=plant: simulate(plant, s, torques)[0]))
+        t_batch = best_time(lambda: batch(batch_state), repeats=3)
+        rate = args.arms * steps / t_batch
+        print(
+            f"{method:<20} {np_step * 1e6:13.2f} {t_single * 1e9:12.1f} {np_step / t_single:12.0f}"
+            f" {rate / 1e6:15.1f} M {rate * np_step:12.0f}"
+        )
+
+    plant = TwoLinkPlant(arm=arm, surface=surface)
+    from armrl.plants import step
+
+    one = jax.jit(lambda s, tau: step(plant, s, tau))
+    s, tau = initial_state(plant, jnp.asarray(Q0)), jnp.array([0.3, 0.1])
+    jax.block_until_ready(one(s, tau))
+    calls = 2000
+    start = time.perf_counter()
+    for _ in range(calls):
+        s = one(s, tau)
+    jax.block_until_ready(s)
+    print(
+        f"jitted single step called from Python: {(time.perf_counter() - start) / calls * 1e6:.1f} us/call"
+    )
+
+
+if __name__ == "__main__":
+    main()
