@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from armrl.dynamics import ArmParams
-from armrl.plants import TwoLinkPlant, initial_state, simulate
+from armrl.plants import TwoLinkPlant, initial_state, simulate, step
 from armrl.surfaces import place_surface, start_tip
 
 Q0 = (math.radians(45.0), math.radians(-45.0))
@@ -91,6 +91,18 @@ def best_time(fn, repeats: int = 5) -> float:
     return min(times)
 
 
+def measure_jax(plant: TwoLinkPlant, steps: int, arms: int) -> tuple[float, float]:
+    """Seconds per step of one scanned arm, and arm-steps/s of ``arms`` vmapped arms."""
+    state = initial_state(plant, jnp.asarray(Q0))
+    torques = jnp.tile(jnp.array([0.3, 0.1]), (steps, 1))
+    single = jax.jit(lambda s, tau: simulate(plant, s, tau)[0])
+    t_single = best_time(lambda: single(state, torques)) / steps
+    batch_state = jax.tree.map(lambda x: jnp.broadcast_to(x, (arms, *jnp.shape(x))), state)
+    batch = jax.jit(jax.vmap(lambda s: simulate(plant, s, torques)[0]))
+    t_batch = best_time(lambda: batch(batch_state), repeats=3)
+    return t_single, arms * steps / t_batch
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--arms", type=int, default=1024)
@@ -112,24 +124,14 @@ def main() -> None:
     print(header)
     for method in ("semi_implicit_euler", "rk4"):
         plant = TwoLinkPlant(arm=arm, surface=surface, integrator=method)
-        state = initial_state(plant, jnp.asarray(Q0))
         np_step, _ = numpy_loop(args.numpy_steps, method, plant)
-
-        torques = jnp.tile(jnp.array([0.3, 0.1]), (steps, 1))
-        single = jax.jit(lambda s, tau, plant=plant: simulate(plant, s, tau)[0])
-        t_single = best_time(lambda: single(state, torques)) / steps
-
-        batch_state = jax.tree.map(lambda x: jnp.broadcast_to(x, (args.arms, *jnp.shape(x))), state)
-        batch = jax.jit(jax.vmap(lambda s, plant=plant: simulate(plant, s, torques)[0]))
-        t_batch = best_time(lambda: batch(batch_state), repeats=3)
-        rate = args.arms * steps / t_batch
+        t_single, rate = measure_jax(plant, steps, args.arms)
         print(
             f"{method:<20} {np_step * 1e6:13.2f} {t_single * 1e9:12.1f} {np_step / t_single:12.0f}"
             f" {rate / 1e6:15.1f} M {rate * np_step:12.0f}"
         )
 
     plant = TwoLinkPlant(arm=arm, surface=surface)
-    from armrl.plants import step
 
     one = jax.jit(lambda s, tau: step(plant, s, tau))
     s, tau = initial_state(plant, jnp.asarray(Q0)), jnp.array([0.3, 0.1])
@@ -139,9 +141,8 @@ def main() -> None:
     for _ in range(calls):
         s = one(s, tau)
     jax.block_until_ready(s)
-    print(
-        f"jitted single step called from Python: {(time.perf_counter() - start) / calls * 1e6:.1f} us/call"
-    )
+    per_call = (time.perf_counter() - start) / calls
+    print(f"jitted single step called from Python: {per_call * 1e6:.1f} us/call")
 
 
 if __name__ == "__main__":
