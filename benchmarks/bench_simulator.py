@@ -6,7 +6,8 @@ Goals (issue 2): scanned single arm >= 100x the NumPy loop; 1024 arms >= 50M arm
 
     python benchmarks/bench_simulator.py [--arms 1024] [--seconds 10]
 
-XLA settings are printed; try XLA_FLAGS=--xla_cpu_multi_thread_eigen=false and taskset -c 0.
+XLA settings are printed. ``--shard`` splits the vmapped arms over one XLA host device per core
+(``--xla_force_host_platform_device_count``), so both cores work on the batch.
 """
 
 from __future__ import annotations
@@ -15,7 +16,14 @@ import argparse
 import math
 import os
 import platform
+import sys
 import time
+
+if "--shard" in sys.argv:  # must precede the first jax import
+    os.environ["XLA_FLAGS"] = (
+        os.environ.get("XLA_FLAGS", "")
+        + f" --xla_force_host_platform_device_count={os.cpu_count()}"
+    ).strip()
 
 import jax
 import jax.numpy as jnp
@@ -98,6 +106,10 @@ def measure_jax(plant: TwoLinkPlant, steps: int, arms: int) -> tuple[float, floa
     single = jax.jit(lambda s, tau: simulate(plant, s, tau)[0])
     t_single = best_time(lambda: single(state, torques)) / steps
     batch_state = jax.tree.map(lambda x: jnp.broadcast_to(x, (arms, *jnp.shape(x))), state)
+    if len(jax.devices()) > 1:
+        mesh = jax.sharding.Mesh(jax.devices(), ("arms",))
+        sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("arms"))
+        batch_state = jax.device_put(batch_state, sharding)
     batch = jax.jit(jax.vmap(lambda s: simulate(plant, s, torques)[0]))
     t_batch = best_time(lambda: batch(batch_state), repeats=3)
     return t_single, arms * steps / t_batch
@@ -108,6 +120,7 @@ def main() -> None:
     parser.add_argument("--arms", type=int, default=1024)
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--numpy-steps", type=int, default=3000)
+    parser.add_argument("--shard", action="store_true", help="one XLA device per core")
     args = parser.parse_args()
     steps = round(args.seconds / 1e-3)
 
