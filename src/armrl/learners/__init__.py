@@ -1,0 +1,1 @@
+"""Learners as ``init`` / ``act`` / ``update`` over explicit state pytrees, keys passed in."""

@@ -1,0 +1,55 @@
+"""Tiny multilayer perceptrons with the paper's activations (eqs. 9-11).
+
+Parameters are a tuple of ``(W, b)`` layers (a pytree). ``W`` has shape (n_in, n_out), so
+``mlp`` accepts inputs with any leading batch dimensions.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import jax
+from jax import Array
+
+Layer = tuple[Array, Array]
+MLPParams = tuple[Layer, ...]
+Activation = Callable[[Array], Array]
+
+
+def paper_sigmoid(x: Array) -> Array:
+    """Eq. (9): f1(x) = f2(x) = 1 / (1 + e^{-2x}) (hidden units)."""
+    return jax.nn.sigmoid(2.0 * x)
+
+
+def bipolar(x: Array, scale: Array | float = 1.0) -> Array:
+    """Eqs. (10)-(11): (1 - 2 / (1 + e^{-x})) · scale, bounded in (-scale, scale).
+
+    Note 1 - 2/(1 + e^{-x}) = -tanh(x/2): the printed form decreases in x. Kept literally; the
+    learner's sign conventions are carried by the gradient, so this only mirrors the weights.
+    """
+    return (1.0 - 2.0 * jax.nn.sigmoid(x)) * scale
+
+
+def init_mlp(key: Array, sizes: Sequence[int], init_range: float = 0.5) -> MLPParams:
+    """Weights and biases uniform in ±``init_range`` (SPEC.md default 0.5), layer ``sizes``."""
+    keys = jax.random.split(key, len(sizes) - 1)
+    layers = []
+    for k, n_in, n_out in zip(keys, sizes[:-1], sizes[1:], strict=True):
+        kw, kb = jax.random.split(k)
+        w = jax.random.uniform(kw, (n_in, n_out), minval=-init_range, maxval=init_range)
+        b = jax.random.uniform(kb, (n_out,), minval=-init_range, maxval=init_range)
+        layers.append((w, b))
+    return tuple(layers)
+
+
+def mlp(
+    params: MLPParams,
+    x: Array,
+    hidden: Activation = paper_sigmoid,
+    output: Activation = lambda z: z,
+) -> Array:
+    """Forward pass: ``hidden`` on every layer but the last, ``output`` on the last."""
+    for w, b in params[:-1]:
+        x = hidden(x @ w + b)
+    w, b = params[-1]
+    return output(x @ w + b)
