@@ -1,0 +1,1 @@
+"""Tasks: pure functional environments ``reset(params, key)`` / ``step(params, state, action)``."""

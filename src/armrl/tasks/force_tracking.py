@@ -1,0 +1,170 @@
+"""Force/velocity tracking on a stiffness surface (paper Sec. 4; SPEC.md "Section 4").
+
+Description
+    The two-link arm presses on a surface (default: the inside of an 8 cm bore, k = 100 N/m)
+    and must hold the normal force Fd = 1 N while sliding along it at Vd = 5 cm/s.
+
+Action
+    Joint torques [N·m], shape (2,), held for one control period (1 ms); saturated by the arm's
+    torque limits.
+
+Observation (the paper's six learner inputs, Sec. 3)
+    ====  ===========================  =========
+    idx   quantity                     unit
+    ====  ===========================  =========
+    0     force error Fd - F           N
+    1     velocity error (Vd - V) / 5  (cm/s)/5
+    2, 3  theta1, theta2               rad
+    4, 5  dtheta1, dtheta2             rad/s
+    ====  ===========================  =========
+
+Cost (eq. 17, with the printed ``max`` read as ``min``)
+    r = min(1, ½ (|Fd - F| + |(Vd - V) / 5|)), V in cm/s. Smaller is better.
+
+Starting state
+    theta = (45°, -45°) at rest; the surface is placed so the tip starts Fd/k inside it.
+
+Termination
+    r = 1 (the paper's failure signal); a plant failure (non-finite state, joint or workspace
+    limit); optionally contact loss: F below ``contact_loss_threshold`` for longer than
+    ``contact_loss_grace`` seconds (off in paper mode). A trial lasting 10 s is a truncation,
+    handled by the caller.
+
+Measured fact (SPEC.md): eq. 17 reaches 1 only when |eF| + |eV|/5 >= 2, so an arm that leaves
+the surface (F = 0) and glides at about 5 cm/s has r = 0.5 and never fails.
+
+References
+    Song & Sun, Sec. 4, eqs. 13-17; Gullapalli (1990).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from typing import NamedTuple
+
+import jax.numpy as jnp
+from jax import Array
+
+from armrl import plants
+from armrl.plants import PlantState, TwoLinkPlant
+from armrl.surfaces import place_surface, start_tip
+
+
+class TrialEnd(enum.IntEnum):
+    """Why a trial stopped (0: it did not)."""
+
+    NONE = 0
+    REINFORCEMENT = 1  #: r = 1, eq. (17)
+    CONTACT_LOSS = 2
+    NON_FINITE = 3
+    JOINT_LIMIT = 4
+    WORKSPACE = 5
+    TIMEOUT = 6  #: the trial reached its full length (a success by the paper's count)
+
+
+TRIAL_END_REASONS: tuple[str, ...] = tuple(e.name.lower() for e in TrialEnd)
+
+
+class ForceTrackingParams(NamedTuple):
+    plant: TwoLinkPlant
+    q0: Array  #: [rad] reset configuration (paper: 45°, -45°)
+    desired_force: float = 1.0  #: [N] Fd
+    desired_speed: float = 5.0  #: [cm/s] Vd
+    contact_loss_threshold: float = 0.1  #: [N] F below this counts as out of contact
+    contact_loss_grace: float = math.inf  #: [s] allowed time out of contact (inf: rule off)
+
+
+class TaskState(NamedTuple):
+    plant: PlantState
+    out_of_contact: Array  #: [s] time F has been below the contact threshold
+
+
+class StepInfo(NamedTuple):
+    force: Array  #: [N] normal force F
+    speed: Array  #: [cm/s] tangential tip velocity V
+    reason: Array  #: int32 ``TrialEnd`` code (NONE while running)
+
+
+def make_params(
+    path: str = "circle",
+    stiffness: float = 100.0,
+    direction: float = 1.0,
+    plant: TwoLinkPlant | None = None,
+    q0_deg: tuple[float, float] = (45.0, -45.0),
+    desired_force: float = 1.0,
+    contact_loss_grace: float = math.inf,
+) -> ForceTrackingParams:
+    """Task parameters with the surface placed at the start tip (SPEC.md placement)."""
+    plant = TwoLinkPlant() if plant is None else plant
+    q0 = jnp.radians(jnp.asarray(q0_deg, dtype=float))
+    surface = place_surface(
+        path, start_tip(plant.arm, q0), stiffness, desired_force=desired_force, direction=direction
+    )
+    return ForceTrackingParams(
+        plant=plant.replace(surface=surface),
+        q0=q0,
+        desired_force=desired_force,
+        contact_loss_grace=contact_loss_grace,
+    )
+
+
+def reinforcement(params: ForceTrackingParams, force: Array, speed_cm_s: Array) -> Array:
+    """Eq. (17), corrected: r = min(1, ½ (|Fd - F| + |(Vd - V) / 5|)), V in cm/s."""
+    e_force = jnp.abs(params.desired_force - force)
+    e_speed = jnp.abs((params.desired_speed - speed_cm_s) / 5.0)
+    return jnp.minimum(1.0, 0.5 * (e_force + e_speed))
+
+
+def _readings(params: ForceTrackingParams, state: PlantState) -> tuple[Array, Array, Array]:
+    obs = plants.observe(params.plant, state)
+    return obs.contact.force, 100.0 * obs.contact.tangential_velocity, obs.failure
+
+
+def observation(params: ForceTrackingParams, state: TaskState) -> Array:
+    """The paper's six learner inputs (see the module docstring)."""
+    force, speed, _ = _readings(params, state.plant)
+    return jnp.concatenate(
+        [
+            jnp.stack([params.desired_force - force, (params.desired_speed - speed) / 5.0], -1),
+            state.plant.q,
+            state.plant.dq,
+        ],
+        axis=-1,
+    )
+
+
+def reset(params: ForceTrackingParams, key: Array | None = None) -> tuple[TaskState, Array]:
+    """The paper's reset: theta = theta0 at rest (deterministic; ``key`` unused)."""
+    del key
+    state = TaskState(plants.initial_state(params.plant, params.q0), jnp.zeros(()))
+    return state, observation(params, state)
+
+
+_PLANT_TO_END = jnp.array(
+    [TrialEnd.NONE, TrialEnd.NON_FINITE, TrialEnd.JOINT_LIMIT, TrialEnd.WORKSPACE], jnp.int32
+)
+
+
+def step(
+    params: ForceTrackingParams, state: TaskState, action: Array
+) -> tuple[TaskState, Array, Array, Array, StepInfo]:
+    """One control period: ``(state, obs, cost r, failed, info)``."""
+    plant_state = plants.step(params.plant, state.plant, action)
+    force, speed, plant_failure = _readings(params, plant_state)
+    cost = reinforcement(params, force, speed)
+    out = jnp.where(
+        force < params.contact_loss_threshold, state.out_of_contact + params.plant.dt, 0.0
+    )
+    new = TaskState(plant_state, out)
+    reason = jnp.where(cost >= 1.0, TrialEnd.REINFORCEMENT, TrialEnd.NONE)
+    reason = jnp.where(out > params.contact_loss_grace, TrialEnd.CONTACT_LOSS, reason)
+    reason = jnp.where(plant_failure != 0, _PLANT_TO_END[plant_failure], reason).astype(jnp.int32)
+    cost = jnp.where(jnp.isfinite(cost), cost, 1.0)
+    return (
+        new,
+        observation(params, new),
+        cost,
+        reason != TrialEnd.NONE,
+        StepInfo(force, speed, reason),
+    )
