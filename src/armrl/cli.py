@@ -52,6 +52,30 @@ def build_parser() -> argparse.ArgumentParser:
         "lengths in m, masses in kg, stiffness in N/m, time in s, start angles in degrees.",
     )
     _add_config_options(simulate, "runs/simulate")
+    force = sub.add_parser(
+        "force-tracking",
+        help="paper Sec. 4: the SRV learner on force/velocity tracking (Figs 4-7)",
+        description="Train the paper-mode SRV learner (eqs. 1-12) on the force-tracking task "
+        "(eq. 17: Fd = 1 N, Vd = 5 cm/s, k = 100 N/m, 10 s trials, reset to 45°/-45°) over "
+        "several seeds; write summary.json (per seed, per trial: survival [s], mean |F - Fd| "
+        "[N], mean |V - Vd| [cm/s], contact fraction) and the figures.",
+    )
+    force.add_argument("--path", default="circle", help="circle (default), line or disc")
+    force.add_argument("--seeds", type=int, default=10, help="number of seeds (0..N-1)")
+    force.add_argument("--trials", type=int, default=1000, help="trials per seed")
+    force.add_argument(
+        "--null-control", action="store_true", help="random-sign actor steps (control learner)"
+    )
+    force.add_argument(
+        "--contact-loss-grace",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="fail a trial after F < 0.1 N for this long [s] (default: off, paper mode)",
+    )
+    force.add_argument(
+        "--out", type=Path, default=Path("runs/force-tracking"), help="output folder"
+    )
     return parser
 
 
@@ -59,6 +83,8 @@ def _run(args: argparse.Namespace) -> int:
     from armrl import config as cfg
     from armrl import experiments
 
+    if args.command == "force-tracking":
+        return _force_tracking(args)
     if args.command == "demo":
         config = cfg.SimulateConfig()
     else:
@@ -66,6 +92,35 @@ def _run(args: argparse.Namespace) -> int:
     files = experiments.simulate(config, args.out)
     for kind, path in files.items():
         print(f"{kind:>8}: {path}")
+    return 0
+
+
+def _force_tracking(args: argparse.Namespace) -> int:
+    import math
+
+    from armrl.surfaces import SURFACE_KINDS
+
+    if args.path not in SURFACE_KINDS:
+        raise ConfigError("--path", args.path, f"allowed: {', '.join(sorted(SURFACE_KINDS))}")
+    if not 1 <= args.seeds <= 10_000:
+        raise ConfigError("--seeds", args.seeds, "must be between 1 and 10000")
+    if not 1 <= args.trials <= 10_000_000:
+        raise ConfigError("--trials", args.trials, "must be between 1 and 10000000")
+    grace = args.contact_loss_grace
+    if grace is not None and not (math.isfinite(grace) and grace >= 0):
+        raise ConfigError("--contact-loss-grace", grace, "must be a finite number >= 0 [s]")
+    from armrl.experiments_force import run_paper_section4
+
+    files = run_paper_section4(
+        args.out,
+        path=args.path,
+        seeds=range(args.seeds),
+        trials=args.trials,
+        null_control=args.null_control,
+        contact_loss_grace=math.inf if grace is None else grace,
+    )
+    for kind, path in files.items():
+        print(f"{kind:>22}: {path}")
     return 0
 
 

@@ -1,0 +1,320 @@
+"""Paper Sec. 4 in paper mode: the SRV learner on the force-tracking task, vmapped over seeds.
+
+Training is a host loop over compiled chunks of ``chunk_steps`` control periods; one chunk is a
+``lax.scan`` vmapped over seeds, so 10 seeds cost about what one does. Per-trial metrics are
+accumulated inside the scan into fixed arrays (index = trial number), so memory does not grow
+with the run. A trial ends on failure (r = 1, contact loss where on, a plant failure) or after
+``trial_steps``; the arm then resets to theta0 and the learned weights carry over.
+
+To draw the paper's figures without storing every trace, the learner's state and key at the
+start of the best trial (longest survival, ties: earliest) and of the last trial are kept; the
+trial is then replayed exactly (same weights, same key: same numbers) with its trace recorded.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import Array
+
+from armrl.learners import srv
+from armrl.tasks import force_tracking as ft
+
+
+class TrialMetrics(NamedTuple):
+    """Per-trial sums, shape (max_trials,) each."""
+
+    steps: Array  #: [-] control periods survived
+    abs_force_error: Array  #: [N·steps] Σ |F - Fd|
+    abs_speed_error: Array  #: [cm/s·steps] Σ |V - Vd|
+    contact_steps: Array  #: [-] periods with F > 0
+    reason: Array  #: int32 ``TrialEnd``
+
+
+class Snapshot(NamedTuple):
+    learner: srv.SRVState
+    key: Array
+
+
+class TrainCarry(NamedTuple):
+    task: ft.TaskState
+    learner: srv.SRVState
+    key: Array
+    trial: Array  #: int32 index of the running trial
+    step_in_trial: Array  #: int32
+    metrics: TrialMetrics
+    trial_start: Snapshot  #: learner and key at the start of the running trial
+    best: Snapshot
+    best_steps: Array
+    last: Snapshot  #: start of the most recent finished trial
+
+
+def _snapshot(learner: srv.SRVState, key: Array) -> Snapshot:
+    return Snapshot(learner, key)
+
+
+def init_carry(
+    task: ft.ForceTrackingParams, config: srv.SRVConfig, key: Array, max_trials: int
+) -> TrainCarry:
+    k_init, k_run = jax.random.split(key)
+    learner = srv.init(config, k_init)
+    task_state, _ = ft.reset(task)
+    zeros = jnp.zeros(max_trials)
+    metrics = TrialMetrics(zeros, zeros, zeros, zeros, jnp.zeros(max_trials, jnp.int32))
+    snap = _snapshot(learner, k_run)
+    return TrainCarry(
+        task_state,
+        learner,
+        k_run,
+        jnp.int32(0),
+        jnp.int32(0),
+        metrics,
+        snap,
+        snap,
+        jnp.int32(-1),
+        snap,
+    )
+
+
+def _select(flag: Array, a, b):
+    return jax.tree.map(lambda x, y: jnp.where(flag, x, y), a, b)
+
+
+def learning_step(
+    task: ft.ForceTrackingParams,
+    config: srv.SRVConfig,
+    task_state: ft.TaskState,
+    learner: srv.SRVState,
+    key: Array,
+    learn: bool = True,
+) -> tuple[ft.TaskState, srv.SRVState, Array, ft.StepInfo, Array]:
+    """One control period of the paper's loop: act, step the task, learn from r(k+1)."""
+    k_act, k_update = jax.random.split(key)
+    obs = ft.observation(task, task_state)
+    action, learner = srv.act(config, learner, obs, k_act)
+    task_state, _, cost, failed, info = ft.step(task, task_state, action)
+    if learn:
+        learner = srv.update(config, learner, cost, k_update)
+    return task_state, learner, failed, info, cost
+
+
+def make_chunk(
+    task: ft.ForceTrackingParams,
+    config: srv.SRVConfig,
+    n_trials: int,
+    trial_steps: int,
+    chunk_steps: int,
+) -> Callable[[TrainCarry], TrainCarry]:
+    """A jitted, seed-vmapped function advancing every seed by ``chunk_steps`` periods."""
+
+    def body(c: TrainCarry, _: None) -> tuple[TrainCarry, None]:
+        active = c.trial < n_trials
+        key, k_step = jax.random.split(c.key)
+        task_state, learner, failed, info, _ = learning_step(
+            task, config, c.task, c.learner, k_step
+        )
+        step_in_trial = c.step_in_trial + 1
+        timeout = step_in_trial >= trial_steps
+        end = failed | timeout
+        i = c.trial
+        m = c.metrics
+        reason = jnp.where(failed, info.reason, ft.TrialEnd.TIMEOUT)
+        metrics = TrialMetrics(
+            m.steps.at[i].add(1.0),
+            m.abs_force_error.at[i].add(jnp.abs(info.force - task.desired_force)),
+            m.abs_speed_error.at[i].add(jnp.abs(info.speed - task.desired_speed)),
+            m.contact_steps.at[i].add((info.force > 0).astype(m.steps.dtype)),
+            m.reason.at[i].set(jnp.where(end, reason, m.reason[i]).astype(jnp.int32)),
+        )
+        better = end & (step_in_trial > c.best_steps)
+        best = _select(better, c.trial_start, c.best)
+        best_steps = jnp.where(better, step_in_trial, c.best_steps)
+        last = _select(end, c.trial_start, c.last)
+        reset_state, _ = ft.reset(task)
+        task_state = _select(end, reset_state, task_state)
+        trial_start = _select(end, _snapshot(learner, key), c.trial_start)
+        new = TrainCarry(
+            task_state,
+            learner,
+            key,
+            jnp.where(end, i + 1, i).astype(jnp.int32),
+            jnp.where(end, 0, step_in_trial).astype(jnp.int32),
+            metrics,
+            trial_start,
+            best,
+            best_steps.astype(jnp.int32),
+            last,
+        )
+        return _select(active, new, c), None
+
+    def chunk(carry: TrainCarry) -> TrainCarry:
+        return jax.lax.scan(body, carry, None, length=chunk_steps)[0]
+
+    return jax.jit(jax.vmap(chunk))
+
+
+class TrialTrace(NamedTuple):
+    t: Array  #: [s]
+    force: Array  #: [N]
+    speed: Array  #: [cm/s]
+    q: Array  #: [rad]
+    steps: Array  #: [-] periods the trial lasted
+
+
+def replay_trial(
+    task: ft.ForceTrackingParams, config: srv.SRVConfig, snap: Snapshot, trial_steps: int
+) -> TrialTrace:
+    """Re-run one trial from its start snapshot, recording the trace (exactly the training run:
+    the same weights, keys and updates)."""
+
+    def body(c, _):
+        task_state, learner, key, done, n = c
+        key, k_step = jax.random.split(key)
+        new_task, new_learner, failed, info, _ = learning_step(
+            task, config, task_state, learner, k_step
+        )
+        keep = ~done
+        c = (
+            _select(keep, new_task, task_state),
+            _select(keep, new_learner, learner),
+            key,
+            done | failed,
+            n + keep.astype(jnp.int32),
+        )
+        return c, (info.force, info.speed, new_task.plant.q)
+
+    start, _ = ft.reset(task)
+    carry = (start, snap.learner, snap.key, jnp.bool_(False), jnp.int32(0))
+    (_, _, _, _, n), (force, speed, q) = jax.lax.scan(body, carry, None, length=trial_steps)
+    t = (jnp.arange(trial_steps) + 1) * task.plant.dt
+    return TrialTrace(t, force, speed, q, n)
+
+
+def summarise(metrics: TrialMetrics, n_trials: int, dt: float) -> dict[str, object]:
+    """Per-seed lists over trials (the summary.json schema of issue 3)."""
+    m = jax.tree.map(lambda x: np.asarray(x)[:n_trials], metrics)
+    steps = np.maximum(m.steps, 1.0)
+    success = np.flatnonzero(m.reason == ft.TrialEnd.TIMEOUT)
+    return {
+        "first_success_trial": int(success[0]) if success.size else None,
+        "survival_s": (m.steps * dt).tolist(),
+        "mean_abs_force_error_N": (m.abs_force_error / steps).tolist(),
+        "mean_abs_velocity_error_cm_s": (m.abs_speed_error / steps).tolist(),
+        "contact_fraction": (m.contact_steps / steps).tolist(),
+        "end_reason": [ft.TRIAL_END_REASONS[r] for r in m.reason.tolist()],
+    }
+
+
+def train(
+    task: ft.ForceTrackingParams,
+    config: srv.SRVConfig,
+    seeds: list[int],
+    n_trials: int,
+    trial_steps: int = 10_000,
+    chunk_steps: int = 20_000,
+    progress: Callable[[str], None] | None = print,
+) -> TrainCarry:
+    """Train every seed until it has finished ``n_trials`` trials; return the batched carry."""
+    keys = jax.vmap(jax.random.key)(jnp.asarray(seeds, dtype=jnp.uint32))
+    carry = jax.vmap(lambda k: init_carry(task, config, k, n_trials))(keys)
+    chunk = make_chunk(task, config, n_trials, trial_steps, chunk_steps)
+    simulated = 0
+    while int(jnp.min(carry.trial)) < n_trials:
+        carry = chunk(carry)
+        simulated += chunk_steps
+        if progress is not None:
+            done = np.asarray(carry.trial)
+            survival = np.asarray(carry.metrics.steps) * task.plant.dt
+            recent = [
+                s[max(0, d - 50) : d].mean() if d else 0.0
+                for s, d in zip(survival, done, strict=True)
+            ]
+            progress(
+                f"  {simulated * task.plant.dt:8.0f} s simulated per seed; trials done "
+                f"min {done.min()}/{n_trials}; median survival of the last 50 trials "
+                f"{np.median(recent):.2f} s"
+            )
+    return carry
+
+
+def run_paper_section4(
+    out,
+    path: str = "circle",
+    seeds: Sequence[int] = tuple(range(10)),
+    trials: int = 1000,
+    null_control: bool = False,
+    contact_loss_grace: float = math.inf,
+    trial_steps: int = 10_000,
+    progress: Callable[[str], None] | None = print,
+) -> dict[str, Path]:
+    """`armrl force-tracking`: train, summarise, replay best/last trials, draw Figs 4-7."""
+    from armrl import figures
+    from armrl.runs import save_figure, write_json
+
+    out = Path(out)
+    task = ft.make_params(path, contact_loss_grace=contact_loss_grace)
+    config = srv.SRVConfig(null_control=null_control)
+    seeds = list(seeds)
+    started = time.perf_counter()
+    carry = train(task, config, seeds, trials, trial_steps=trial_steps, progress=progress)
+    wall = time.perf_counter() - started
+    dt = float(task.plant.dt)
+    per_seed = {
+        str(seed): summarise(jax.tree.map(lambda x, i=i: x[i], carry.metrics), trials, dt)
+        for i, seed in enumerate(seeds)
+    }
+    summary = {
+        "experiment": "paper-section4",
+        "path": path,
+        "learner": "srv-null-control" if null_control else "srv",
+        "trials": trials,
+        "trial_s": trial_steps * dt,
+        "contact_loss_grace_s": None if math.isinf(contact_loss_grace) else contact_loss_grace,
+        "wall_clock_s": wall,
+        "seeds": per_seed,
+    }
+    # Replay the best and the last trial of the seed with the longest best trial.
+    best_seed = int(np.argmax(np.asarray(carry.best_steps)))
+    replay = jax.jit(lambda snap: replay_trial(task, config, snap, trial_steps))
+    traces = {}
+    for name, snaps in (("best", carry.best), ("last", carry.last)):
+        snap = jax.tree.map(lambda x: x[best_seed], snaps)
+        traces[name] = {k: np.asarray(v) for k, v in replay(snap)._asdict().items()}
+    label = f"{path}, seed {seeds[best_seed]}"
+    survival = [s["survival_s"] for s in per_seed.values()]
+    force_err = [s["mean_abs_force_error_N"] for s in per_seed.values()]
+    figs = {
+        "fig4_survival": figures.per_trial_band(
+            survival, "time before failure [s]", f"Fig. 4: time before failure ({path})"
+        ),
+        "force_error_per_trial": figures.per_trial_band(
+            force_err, "mean |F - Fd| over the trial [N]", f"Force error per trial ({path})"
+        ),
+        "fig5_force": figures.trial_traces(
+            traces,
+            "force",
+            "normal force F [N]",
+            float(task.desired_force),
+            f"Fig. 5: force ({label})",
+        ),
+        "fig6_velocity": figures.trial_traces(
+            traces,
+            "speed",
+            "tangential velocity V [cm/s]",
+            float(task.desired_speed),
+            f"Fig. 6: velocity ({label})",
+        ),
+        "fig7_joints": figures.joint_traces(traces, f"Fig. 7: joint trajectories ({label})"),
+    }
+    out.mkdir(parents=True, exist_ok=True)
+    files = {"summary": write_json(out / "summary.json", summary)}
+    for name, fig in figs.items():
+        files[name] = save_figure(fig, out / f"{name}.png")
+    return files

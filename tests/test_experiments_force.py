@@ -1,0 +1,74 @@
+"""Paper Sec. 4 experiment: 20-trial smoke run of the command, summary schema, exact replay."""
+
+from __future__ import annotations
+
+import json
+
+import jax
+import numpy as np
+import pytest
+
+from armrl import cli
+from armrl.experiments_force import replay_trial, summarise, train
+from armrl.learners import srv
+from armrl.tasks import force_tracking as ft
+
+PER_TRIAL = (
+    "survival_s",
+    "mean_abs_force_error_N",
+    "mean_abs_velocity_error_cm_s",
+    "contact_fraction",
+)
+
+
+def test_force_tracking_command_smoke(tmp_path):
+    out = tmp_path / "ft"
+    assert cli.main(["force-tracking", "--seeds", "2", "--trials", "20", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["seeds"]) == {"0", "1"}
+    for seed in summary["seeds"].values():
+        assert seed["first_success_trial"] is None or isinstance(seed["first_success_trial"], int)
+        for name in PER_TRIAL:
+            values = seed[name]
+            assert len(values) == 20 and all(np.isfinite(values))
+        assert all(0.0 < s <= 10.0 for s in seed["survival_s"])
+        assert all(0.0 <= c <= 1.0 for c in seed["contact_fraction"])
+    for name in (
+        "fig4_survival",
+        "force_error_per_trial",
+        "fig5_force",
+        "fig6_velocity",
+        "fig7_joints",
+    ):
+        assert (out / f"{name}.png").read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize(
+    "args, field",
+    [
+        (["--path", "square"], "--path"),
+        (["--seeds", "0"], "--seeds"),
+        (["--contact-loss-grace", "nan"], "--contact-loss-grace"),
+    ],
+)
+def test_bad_arguments_exit_2(tmp_path, capsys, args, field):
+    assert cli.main(["force-tracking", "--out", str(tmp_path / "x"), *args]) == 2
+    assert capsys.readouterr().err.startswith(f"armrl: error: {field}:")
+    assert not (tmp_path / "x").exists()
+
+
+def test_training_is_deterministic_and_replay_is_exact():
+    task = ft.make_params("circle")
+    config = srv.SRVConfig()
+    a = train(task, config, [3, 4], 8, chunk_steps=2000, progress=None)
+    b = train(task, config, [3, 4], 8, chunk_steps=2000, progress=None)
+    jax.tree.map(np.testing.assert_array_equal, a.metrics, b.metrics)
+    # Chunk size does not change the numbers.
+    c = train(task, config, [3, 4], 8, chunk_steps=700, progress=None)
+    jax.tree.map(np.testing.assert_array_equal, a.metrics, c.metrics)
+    # The replayed best trial lasts exactly as long as it did in training.
+    snap = jax.tree.map(lambda x: x[1], a.best)
+    trace = jax.jit(lambda s: replay_trial(task, config, s, 10_000))(snap)
+    assert int(trace.steps) == int(a.best_steps[1])
+    summary = summarise(jax.tree.map(lambda x: x[1], a.metrics), 8, 1e-3)
+    assert max(summary["survival_s"]) == pytest.approx(int(trace.steps) * 1e-3)
