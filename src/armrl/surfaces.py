@@ -173,11 +173,6 @@ def place_line(
     return Line(jnp.asarray(tip, dtype=float) - depth * n, n, stiffness, direction)
 
 
-def _round_push(tip: Array, push_direction: Array | None) -> Array:
-    """Default push direction for the round surfaces: radially away from the arm's base."""
-    return _unit(tip if push_direction is None else push_direction)
-
-
 def place_bore(
     tip: Array,
     radius: float = 0.08,
@@ -191,7 +186,7 @@ def place_bore(
     The tip pushes along ``push_direction`` (default: away from the base, so the whole bore lies
     in the paper arm's reach from theta = (45°, -45°)).
     """
-    n = _round_push(tip, push_direction)
+    n = _unit(jnp.asarray(tip) if push_direction is None else push_direction)
     center = jnp.asarray(tip, dtype=float) - (radius + desired_force / stiffness) * n
     return Bore(center, radius, stiffness, direction)
 
@@ -209,7 +204,7 @@ def place_disc(
     The tip pushes along ``push_direction`` (default: toward the base, the disc lying between the
     tip and the base).
     """
-    n = -_round_push(tip, None) if push_direction is None else _unit(push_direction)
+    n = _unit(-jnp.asarray(tip) if push_direction is None else push_direction)
     center = jnp.asarray(tip, dtype=float) + (radius - desired_force / stiffness) * n
     return Disc(center, radius, stiffness, direction)
 
