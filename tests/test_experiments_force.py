@@ -60,15 +60,15 @@ def test_bad_arguments_exit_2(tmp_path, capsys, args, field):
 def test_training_is_deterministic_and_replay_is_exact():
     task = ft.make_params("circle")
     config = srv.SRVConfig()
-    a = train(task, config, [3, 4], 8, chunk_steps=2000, progress=None)
-    b = train(task, config, [3, 4], 8, chunk_steps=2000, progress=None)
-    jax.tree.map(np.testing.assert_array_equal, a.metrics, b.metrics)
+    a, a_metrics = train(task, config, [3, 4], 8, chunk_steps=2000, progress=None)
+    _, b_metrics = train(task, config, [3, 4], 8, chunk_steps=2000, progress=None)
+    jax.tree.map(np.testing.assert_array_equal, a_metrics, b_metrics)
     # Chunk size does not change the numbers.
-    c = train(task, config, [3, 4], 8, chunk_steps=700, progress=None)
-    jax.tree.map(np.testing.assert_array_equal, a.metrics, c.metrics)
+    _, c_metrics = train(task, config, [3, 4], 8, chunk_steps=700, progress=None)
+    jax.tree.map(np.testing.assert_array_equal, a_metrics, c_metrics)
     # The replayed best trial lasts exactly as long as it did in training.
     snap = jax.tree.map(lambda x: x[1], a.best)
     trace = jax.jit(lambda s: replay_trial(task, config, s, 10_000))(snap)
     assert int(trace.steps) == int(a.best_steps[1])
-    summary = summarise(jax.tree.map(lambda x: x[1], a.metrics), 8, 1e-3)
+    summary = summarise(jax.tree.map(lambda x: x[1], a_metrics), 8, 1e-3)
     assert max(summary["survival_s"]) == pytest.approx(int(trace.steps) * 1e-3)

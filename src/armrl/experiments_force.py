@@ -1,9 +1,10 @@
 """Paper Sec. 4 in paper mode: the SRV learner on the force-tracking task, vmapped over seeds.
 
 Training is a host loop over compiled chunks of ``chunk_steps`` control periods; one chunk is a
-``lax.scan`` vmapped over seeds, so 10 seeds cost about what one does. Per-trial metrics are
-accumulated inside the scan into fixed arrays (index = trial number), so memory does not grow
-with the run. A trial ends on failure (r = 1, contact loss where on, a plant failure) or after
+``lax.scan`` vmapped over seeds, so 10 seeds cost about what one does. The carry holds only the
+running sums of the current trial; each finished trial is emitted as a scan output and streamed
+to the host between chunks, so the compiled step does not grow with the number of trials.
+A trial ends on failure (r = 1, contact loss where on, a plant failure) or after
 ``trial_steps``; the arm then resets to theta0 and the learned weights carry over.
 
 To draw the paper's figures without storing every trace, the learner's state and key at the
@@ -29,7 +30,7 @@ from armrl.tasks import force_tracking as ft
 
 
 class TrialMetrics(NamedTuple):
-    """Per-trial sums, shape (max_trials,) each."""
+    """Sums over one trial (scalars in the carry; arrays over trials once collected)."""
 
     steps: Array  #: [-] control periods survived
     abs_force_error: Array  #: [N·steps] Σ |F - Fd|
@@ -49,7 +50,7 @@ class TrainCarry(NamedTuple):
     key: Array
     trial: Array  #: int32 index of the running trial
     step_in_trial: Array  #: int32
-    metrics: TrialMetrics
+    running: TrialMetrics  #: sums of the running trial
     trial_start: Snapshot  #: learner and key at the start of the running trial
     best: Snapshot
     best_steps: Array
@@ -60,14 +61,15 @@ def _snapshot(learner: srv.SRVState, key: Array) -> Snapshot:
     return Snapshot(learner, key)
 
 
-def init_carry(
-    task: ft.ForceTrackingParams, config: srv.SRVConfig, key: Array, max_trials: int
-) -> TrainCarry:
+def _zero_metrics() -> TrialMetrics:
+    zero = jnp.zeros(())
+    return TrialMetrics(zero, zero, zero, zero, jnp.int32(0))
+
+
+def init_carry(task: ft.ForceTrackingParams, config: srv.SRVConfig, key: Array) -> TrainCarry:
     k_init, k_run = jax.random.split(key)
     learner = srv.init(config, k_init)
     task_state, _ = ft.reset(task)
-    zeros = jnp.zeros(max_trials)
-    metrics = TrialMetrics(zeros, zeros, zeros, zeros, jnp.zeros(max_trials, jnp.int32))
     snap = _snapshot(learner, k_run)
     return TrainCarry(
         task_state,
@@ -75,7 +77,7 @@ def init_carry(
         k_run,
         jnp.int32(0),
         jnp.int32(0),
-        metrics,
+        _zero_metrics(),
         snap,
         snap,
         jnp.int32(-1),
@@ -112,9 +114,12 @@ def make_chunk(
     trial_steps: int,
     chunk_steps: int,
 ) -> Callable[[TrainCarry], TrainCarry]:
-    """A jitted, seed-vmapped function advancing every seed by ``chunk_steps`` periods."""
+    """A jitted, seed-vmapped function advancing every seed by ``chunk_steps`` periods.
 
-    def body(c: TrainCarry, _: None) -> tuple[TrainCarry, None]:
+    Returns the new carry and, per step, (did a trial end here, that trial's sums).
+    """
+
+    def body(c: TrainCarry, _: None) -> tuple[TrainCarry, tuple[Array, TrialMetrics]]:
         active = c.trial < n_trials
         key, k_step = jax.random.split(c.key)
         task_state, learner, failed, info, _ = learning_step(
@@ -124,14 +129,14 @@ def make_chunk(
         timeout = step_in_trial >= trial_steps
         end = failed | timeout
         i = c.trial
-        m = c.metrics
+        m = c.running
         reason = jnp.where(failed, info.reason, ft.TrialEnd.TIMEOUT)
-        metrics = TrialMetrics(
-            m.steps.at[i].add(1.0),
-            m.abs_force_error.at[i].add(jnp.abs(info.force - task.desired_force)),
-            m.abs_speed_error.at[i].add(jnp.abs(info.speed - task.desired_speed)),
-            m.contact_steps.at[i].add((info.force > 0).astype(m.steps.dtype)),
-            m.reason.at[i].set(jnp.where(end, reason, m.reason[i]).astype(jnp.int32)),
+        finished = TrialMetrics(
+            m.steps + 1.0,
+            m.abs_force_error + jnp.abs(info.force - task.desired_force),
+            m.abs_speed_error + jnp.abs(info.speed - task.desired_speed),
+            m.contact_steps + (info.force > 0).astype(m.steps.dtype),
+            jnp.where(end, reason, ft.TrialEnd.NONE).astype(jnp.int32),
         )
         better = end & (step_in_trial > c.best_steps)
         best = _select(better, c.trial_start, c.best)
@@ -146,16 +151,16 @@ def make_chunk(
             key,
             jnp.where(end, i + 1, i).astype(jnp.int32),
             jnp.where(end, 0, step_in_trial).astype(jnp.int32),
-            metrics,
+            _select(end, _zero_metrics(), finished),
             trial_start,
             best,
             best_steps.astype(jnp.int32),
             last,
         )
-        return _select(active, new, c), None
+        return _select(active, new, c), (end & active, finished)
 
-    def chunk(carry: TrainCarry) -> TrainCarry:
-        return jax.lax.scan(body, carry, None, length=chunk_steps)[0]
+    def chunk(carry: TrainCarry) -> tuple[TrainCarry, tuple[Array, TrialMetrics]]:
+        return jax.lax.scan(body, carry, None, length=chunk_steps)
 
     return jax.jit(jax.vmap(chunk))
 
@@ -220,28 +225,34 @@ def train(
     trial_steps: int = 10_000,
     chunk_steps: int = 20_000,
     progress: Callable[[str], None] | None = print,
-) -> TrainCarry:
-    """Train every seed until it has finished ``n_trials`` trials; return the batched carry."""
+) -> tuple[TrainCarry, TrialMetrics]:
+    """Train every seed until it has finished ``n_trials`` trials.
+
+    Returns the batched carry and the per-trial metrics as numpy arrays, shape (seeds, n_trials).
+    """
     keys = jax.vmap(jax.random.key)(jnp.asarray(seeds, dtype=jnp.uint32))
-    carry = jax.vmap(lambda k: init_carry(task, config, k, n_trials))(keys)
+    carry = jax.vmap(lambda k: init_carry(task, config, k))(keys)
     chunk = make_chunk(task, config, n_trials, trial_steps, chunk_steps)
+    collected: list[list[np.ndarray]] = [[] for _ in seeds]
     simulated = 0
     while int(jnp.min(carry.trial)) < n_trials:
-        carry = chunk(carry)
+        carry, (ended, sums) = chunk(carry)
+        ended = np.asarray(ended)
+        rows = np.stack([np.asarray(x, dtype=np.float64) for x in sums], axis=-1)
+        for i in range(len(seeds)):
+            collected[i].append(rows[i][ended[i]])
         simulated += chunk_steps
         if progress is not None:
-            done = np.asarray(carry.trial)
-            survival = np.asarray(carry.metrics.steps) * task.plant.dt
-            recent = [
-                s[max(0, d - 50) : d].mean() if d else 0.0
-                for s, d in zip(survival, done, strict=True)
-            ]
+            survival = [np.concatenate(c)[-50:, 0] * float(task.plant.dt) for c in collected]
+            recent = [s.mean() if s.size else 0.0 for s in survival]
             progress(
                 f"  {simulated * task.plant.dt:8.0f} s simulated per seed; trials done "
-                f"min {done.min()}/{n_trials}; median survival of the last 50 trials "
-                f"{np.median(recent):.2f} s"
+                f"min {int(jnp.min(carry.trial))}/{n_trials}; median survival of the last 50 "
+                f"trials {np.median(recent):.2f} s"
             )
-    return carry
+    table = np.stack([np.concatenate(c)[:n_trials] for c in collected])
+    metrics = TrialMetrics(*(table[..., j] for j in range(4)), table[..., 4].astype(np.int32))
+    return carry, metrics
 
 
 def run_paper_section4(
@@ -263,11 +274,11 @@ def run_paper_section4(
     config = srv.SRVConfig(null_control=null_control)
     seeds = list(seeds)
     started = time.perf_counter()
-    carry = train(task, config, seeds, trials, trial_steps=trial_steps, progress=progress)
+    carry, metrics = train(task, config, seeds, trials, trial_steps=trial_steps, progress=progress)
     wall = time.perf_counter() - started
     dt = float(task.plant.dt)
     per_seed = {
-        str(seed): summarise(jax.tree.map(lambda x, i=i: x[i], carry.metrics), trials, dt)
+        str(seed): summarise(jax.tree.map(lambda x, i=i: x[i], metrics), trials, dt)
         for i, seed in enumerate(seeds)
     }
     summary = {
