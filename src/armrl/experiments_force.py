@@ -46,6 +46,7 @@ class Snapshot(NamedTuple):
 
 class TrainCarry(NamedTuple):
     task: ft.TaskState
+    obs: Array  #: the task's observation of ``task`` (carried: ft.step already computes it)
     learner: srv.SRVState
     key: Array
     trial: Array  #: int32 index of the running trial
@@ -57,10 +58,6 @@ class TrainCarry(NamedTuple):
     last: Snapshot  #: start of the most recent finished trial
 
 
-def _snapshot(learner: srv.SRVState, key: Array) -> Snapshot:
-    return Snapshot(learner, key)
-
-
 def _zero_metrics() -> TrialMetrics:
     zero = jnp.zeros(())
     return TrialMetrics(zero, zero, zero, zero, jnp.int32(0))
@@ -69,10 +66,11 @@ def _zero_metrics() -> TrialMetrics:
 def init_carry(task: ft.ForceTrackingParams, config: srv.SRVConfig, key: Array) -> TrainCarry:
     k_init, k_run = jax.random.split(key)
     learner = srv.init(config, k_init)
-    task_state, _ = ft.reset(task)
-    snap = _snapshot(learner, k_run)
+    task_state, obs = ft.reset(task)
+    snap = Snapshot(learner, k_run)
     return TrainCarry(
         task_state,
+        obs,
         learner,
         k_run,
         jnp.int32(0),
@@ -93,18 +91,16 @@ def learning_step(
     task: ft.ForceTrackingParams,
     config: srv.SRVConfig,
     task_state: ft.TaskState,
+    obs: Array,
     learner: srv.SRVState,
     key: Array,
-    learn: bool = True,
-) -> tuple[ft.TaskState, srv.SRVState, Array, ft.StepInfo, Array]:
-    """One control period of the paper's loop: act, step the task, learn from r(k+1)."""
+) -> tuple[ft.TaskState, Array, srv.SRVState, Array, ft.StepInfo]:
+    """One control period of the paper's loop: act on x(k), step the task, learn from r(k+1)."""
     k_act, k_update = jax.random.split(key)
-    obs = ft.observation(task, task_state)
     action, learner = srv.act(config, learner, obs, k_act)
-    task_state, _, cost, failed, info = ft.step(task, task_state, action)
-    if learn:
-        learner = srv.update(config, learner, cost, k_update)
-    return task_state, learner, failed, info, cost
+    task_state, obs, cost, failed, info = ft.step(task, task_state, action)
+    learner = srv.update(config, learner, cost, k_update)
+    return task_state, obs, learner, failed, info
 
 
 def make_chunk(
@@ -118,12 +114,13 @@ def make_chunk(
 
     Returns the new carry and, per step, (did a trial end here, that trial's sums).
     """
+    reset_state, reset_obs = ft.reset(task)
 
     def body(c: TrainCarry, _: None) -> tuple[TrainCarry, tuple[Array, TrialMetrics]]:
         active = c.trial < n_trials
         key, k_step = jax.random.split(c.key)
-        task_state, learner, failed, info, _ = learning_step(
-            task, config, c.task, c.learner, k_step
+        task_state, obs, learner, failed, info = learning_step(
+            task, config, c.task, c.obs, c.learner, k_step
         )
         step_in_trial = c.step_in_trial + 1
         timeout = step_in_trial >= trial_steps
@@ -142,11 +139,12 @@ def make_chunk(
         best = _select(better, c.trial_start, c.best)
         best_steps = jnp.where(better, step_in_trial, c.best_steps)
         last = _select(end, c.trial_start, c.last)
-        reset_state, _ = ft.reset(task)
         task_state = _select(end, reset_state, task_state)
-        trial_start = _select(end, _snapshot(learner, key), c.trial_start)
+        obs = jnp.where(end, reset_obs, obs)
+        trial_start = _select(end, Snapshot(learner, key), c.trial_start)
         new = TrainCarry(
             task_state,
+            obs,
             learner,
             key,
             jnp.where(end, i + 1, i).astype(jnp.int32),
@@ -180,14 +178,15 @@ def replay_trial(
     the same weights, keys and updates)."""
 
     def body(c, _):
-        task_state, learner, key, done, n = c
+        task_state, obs, learner, key, done, n = c
         key, k_step = jax.random.split(key)
-        new_task, new_learner, failed, info, _ = learning_step(
-            task, config, task_state, learner, k_step
+        new_task, new_obs, new_learner, failed, info = learning_step(
+            task, config, task_state, obs, learner, k_step
         )
         keep = ~done
         c = (
             _select(keep, new_task, task_state),
+            jnp.where(keep, new_obs, obs),
             _select(keep, new_learner, learner),
             key,
             done | failed,
@@ -195,9 +194,9 @@ def replay_trial(
         )
         return c, (info.force, info.speed, new_task.plant.q)
 
-    start, _ = ft.reset(task)
-    carry = (start, snap.learner, snap.key, jnp.bool_(False), jnp.int32(0))
-    (_, _, _, _, n), (force, speed, q) = jax.lax.scan(body, carry, None, length=trial_steps)
+    start, start_obs = ft.reset(task)
+    carry = (start, start_obs, snap.learner, snap.key, jnp.bool_(False), jnp.int32(0))
+    (*_, n), (force, speed, q) = jax.lax.scan(body, carry, None, length=trial_steps)
     t = (jnp.arange(trial_steps) + 1) * task.plant.dt
     return TrialTrace(t, force, speed, q, n)
 
