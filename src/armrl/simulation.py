@@ -14,7 +14,7 @@ from jax import Array
 
 from armrl.controllers import force
 from armrl.dynamics import jacobian
-from armrl.plants import PlantState, TwoLinkPlant, observe, step
+from armrl.plants import Observation, PlantState, TwoLinkPlant, observe, step
 
 
 class ContactTrace(NamedTuple):
@@ -40,9 +40,8 @@ def run_force_control(
     if plant.surface is None:
         raise ValueError("plant.surface: the force controller needs a contact surface, got None")
 
-    def body(carry: tuple[PlantState, force.ForceControlState], _: None):
-        s, c = carry
-        obs = observe(plant, s)
+    def body(carry: tuple[PlantState, Observation, force.ForceControlState], _: None):
+        s, obs, c = carry
         tau, c = force.update(controller, c, obs.contact, jacobian(plant.arm, s.q))
         s = step(plant, s, tau)
         new = observe(plant, s)
@@ -56,8 +55,8 @@ def run_force_control(
             tau,
             new.failure,
         )
-        return (s, c), row
+        return (s, new, c), row
 
-    carry = (state, force.init(controller, jnp.shape(state.k)))
+    carry = (state, observe(plant, state), force.init(controller, jnp.shape(state.k)))
     _, trace = jax.lax.scan(body, carry, None, length=steps)
     return trace
