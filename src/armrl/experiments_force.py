@@ -26,6 +26,7 @@ import numpy as np
 from jax import Array
 
 from armrl.learners import srv
+from armrl.learners.networks import MLPParams
 from armrl.tasks import force_tracking as ft
 
 
@@ -40,8 +41,17 @@ class TrialMetrics(NamedTuple):
 
 
 class Snapshot(NamedTuple):
-    learner: srv.SRVState
+    """What a trial needs to be replayed: the weights, the momentum and the key at its start
+    (the SRV's last-step fields are rewritten by ``act`` before ``update`` reads them)."""
+
+    actor: MLPParams
+    critic: MLPParams
+    critic_step: MLPParams
     key: Array
+
+
+def _snapshot(learner: srv.SRVState, key: Array) -> Snapshot:
+    return Snapshot(learner.actor, learner.critic, learner.critic_step, key)
 
 
 class TrainCarry(NamedTuple):
@@ -67,7 +77,7 @@ def init_carry(task: ft.ForceTrackingParams, config: srv.SRVConfig, key: Array) 
     k_init, k_run = jax.random.split(key)
     learner = srv.init(config, k_init)
     task_state, obs = ft.reset(task)
-    snap = Snapshot(learner, k_run)
+    snap = _snapshot(learner, k_run)
     return TrainCarry(
         task_state,
         obs,
@@ -135,13 +145,16 @@ def make_chunk(
             m.contact_steps + (info.force > 0).astype(m.steps.dtype),
             jnp.where(end, reason, ft.TrialEnd.NONE).astype(jnp.int32),
         )
-        better = end & (step_in_trial > c.best_steps)
+        # Seeds past n_trials keep running (cheaper than masking the whole carry every step);
+        # their trials are not emitted and do not touch the best/last snapshots.
+        counted = end & active
+        better = counted & (step_in_trial > c.best_steps)
         best = _select(better, c.trial_start, c.best)
         best_steps = jnp.where(better, step_in_trial, c.best_steps)
-        last = _select(end, c.trial_start, c.last)
+        last = _select(counted, c.trial_start, c.last)
         task_state = _select(end, reset_state, task_state)
         obs = jnp.where(end, reset_obs, obs)
-        trial_start = _select(end, Snapshot(learner, key), c.trial_start)
+        trial_start = _select(end, _snapshot(learner, key), c.trial_start)
         new = TrainCarry(
             task_state,
             obs,
@@ -155,7 +168,7 @@ def make_chunk(
             best_steps.astype(jnp.int32),
             last,
         )
-        return _select(active, new, c), (end & active, finished)
+        return new, (counted, finished)
 
     def chunk(carry: TrainCarry) -> tuple[TrainCarry, tuple[Array, TrialMetrics]]:
         return jax.lax.scan(body, carry, None, length=chunk_steps)
@@ -195,7 +208,8 @@ def replay_trial(
         return c, (info.force, info.speed, new_task.plant.q)
 
     start, start_obs = ft.reset(task)
-    carry = (start, start_obs, snap.learner, snap.key, jnp.bool_(False), jnp.int32(0))
+    learner = srv.from_weights(config, snap.actor, snap.critic, snap.critic_step)
+    carry = (start, start_obs, learner, snap.key, jnp.bool_(False), jnp.int32(0))
     (*_, n), (force, speed, q) = jax.lax.scan(body, carry, None, length=trial_steps)
     t = (jnp.arange(trial_steps) + 1) * task.plant.dt
     return TrialTrace(t, force, speed, q, n)

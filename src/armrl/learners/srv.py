@@ -80,11 +80,18 @@ def init(config: SRVConfig, key: Array) -> SRVState:
     sizes = (config.n_inputs, *config.hidden)
     actor = init_mlp(k_actor, (*sizes, _n_outputs(config)), config.init_range)
     critic = init_mlp(k_critic, (*sizes, 1), config.init_range)
+    return from_weights(config, actor, critic, jax.tree.map(jnp.zeros_like, critic))
+
+
+def from_weights(
+    config: SRVConfig, actor: MLPParams, critic: MLPParams, critic_step: MLPParams
+) -> SRVState:
+    """A state holding these weights and momentum (the last-step fields are set by ``act``)."""
     zeros_out = jnp.zeros(_n_outputs(config))
     return SRVState(
         actor=actor,
         critic=critic,
-        critic_step=jax.tree.map(jnp.zeros_like, critic),
+        critic_step=critic_step,
         x=jnp.zeros(config.n_inputs),
         mu=zeros_out,
         action=zeros_out,
