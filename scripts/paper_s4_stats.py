@@ -1,36 +1,44 @@
-"""Summarise `armrl force-tracking` runs: mean ± 95% CI over seeds (docs/results/paper-section4.md)."""
+"""Summarise `armrl force-tracking` runs: mean ± 95% CI over seeds (paper-section4.md)."""
 
-import json, sys, numpy as np
+import json
+import sys
+
+import numpy as np
+
+
+def ci(values):
+    v = np.asarray(values, dtype=float)
+    return v.mean(), 1.96 * v.std(ddof=1) / np.sqrt(v.size)
+
 
 for run in sys.argv[1:]:
-    s = json.load(open(f"{run}/summary.json"))
-    rows = []
-    for k, v in s["seeds"].items():
-        surv = np.array(v["survival_s"])
-        fe = np.array(v["mean_abs_force_error_N"])
-        ve = np.array(v["mean_abs_velocity_error_cm_s"])
-        cf = np.array(v["contact_fraction"])
-        succ = surv >= 10.0 - 1e-6
-        rows.append(
-            (
-                surv[-500:].mean(),
-                surv.max(),
-                succ.sum(),
-                fe[-500:].mean(),
-                ve[-500:].mean(),
-                cf[-500:].mean(),
-                fe[succ].mean() if succ.any() else np.nan,
-                cf[succ].mean() if succ.any() else np.nan,
-                v["first_success_trial"],
-            )
+    summary = json.load(open(f"{run}/summary.json"))
+    seeds = list(summary["seeds"].values())
+    last = {
+        key: [np.mean(s[key][-500:]) for s in seeds]
+        for key in (
+            "survival_s",
+            "mean_abs_force_error_N",
+            "mean_abs_velocity_error_cm_s",
+            "contact_fraction",
         )
-    r = np.array([x[:8] for x in rows], dtype=float)
-    firsts = [x[8] for x in rows]
-    m = r.mean(0)
-    ci = 1.96 * r.std(0, ddof=1) / np.sqrt(len(r))
-    print(
-        f"{run} ({s['wall_clock_s']:.0f} s wall): last-500 survival {m[0]:.3f} ± {ci[0]:.3f} s; best {r[:, 1].min():.2f}-{r[:, 1].max():.2f} s; "
-        f"seeds with a 10 s trial {sum(f is not None for f in firsts)}/10 (first: {firsts}); 10 s trials total {int(r[:, 2].sum())}; "
-        f"last-500 |eF| {m[3]:.3f} ± {ci[3]:.3f} N, |eV| {m[4]:.2f} ± {ci[4]:.2f} cm/s, contact {m[5]:.2f} ± {ci[5]:.2f}; "
-        f"in 10 s trials: |eF| {np.nanmean(r[:, 6]):.3f} N, contact {np.nanmean(r[:, 7]):.2f}"
-    )
+    }
+    best = [max(s["survival_s"]) for s in seeds]
+    firsts = [s["first_success_trial"] for s in seeds]
+    full = [
+        (f, c)
+        for s in seeds
+        for t, f, c in zip(
+            s["survival_s"], s["mean_abs_force_error_N"], s["contact_fraction"], strict=True
+        )
+        if t >= 10.0 - 1e-6
+    ]
+    print(f"{run} ({summary['wall_clock_s']:.0f} s wall, {summary['trials']} trials)")
+    for key, values in last.items():
+        m, h = ci(values)
+        print(f"  last 500 trials, {key}: {m:.3f} ± {h:.3f}")
+    print(f"  best trial per seed: {min(best):.2f} - {max(best):.2f} s")
+    print(f"  seeds with a 10 s trial: {sum(f is not None for f in firsts)}/{len(seeds)} {firsts}")
+    if full:
+        f, c = np.mean(full, axis=0)
+        print(f"  {len(full)} trials of 10 s: mean |F - Fd| {f:.3f} N, contact fraction {c:.2f}")

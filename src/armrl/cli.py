@@ -76,6 +76,26 @@ def build_parser() -> argparse.ArgumentParser:
     force.add_argument(
         "--out", type=Path, default=Path("runs/force-tracking"), help="output folder"
     )
+    for name, number, what, iterations in (
+        ("one-link", 1, "Sec. 5.1: one link, PID (eq. 22), 3 kg load (Figs 10-11)", 100),
+        ("two-link", 2, "Sec. 5.2: two links, PD (eq. 25), noise torques (Fig. 12)", 180),
+    ):
+        cmd = sub.add_parser(
+            name,
+            help=f"paper {what}",
+            description=f"Paper {what}: the controller plus the on-line SRV compensator "
+            "(Fig. 8), a null control and the controller alone, over seeds; errors in degrees. "
+            "Writes summary.json and the figures.",
+        )
+        cmd.set_defaults(experiment=number)
+        cmd.add_argument("--seeds", type=int, default=10, help="number of seeds (0..N-1)")
+        cmd.add_argument(
+            "--iterations",
+            type=int,
+            default=iterations,
+            help=f"learning iterations, one run of the trajectory each (default {iterations})",
+        )
+        cmd.add_argument("--out", type=Path, default=Path(f"runs/{name}"), help="output folder")
     return parser
 
 
@@ -85,6 +105,8 @@ def _run(args: argparse.Namespace) -> int:
 
     if args.command == "force-tracking":
         return _force_tracking(args)
+    if args.command in ("one-link", "two-link"):
+        return _section5(args)
     if args.command == "demo":
         config = cfg.SimulateConfig()
     else:
@@ -121,6 +143,21 @@ def _force_tracking(args: argparse.Namespace) -> int:
     )
     for kind, path in files.items():
         print(f"{kind:>22}: {path}")
+    return 0
+
+
+def _section5(args: argparse.Namespace) -> int:
+    if not 1 <= args.seeds <= 10_000:
+        raise ConfigError("--seeds", args.seeds, "must be between 1 and 10000")
+    if not 1 <= args.iterations <= 1_000_000:
+        raise ConfigError("--iterations", args.iterations, "must be between 1 and 1000000")
+    from armrl.experiments_tracking import run_section5
+
+    files = run_section5(
+        args.out, args.experiment, seeds=range(args.seeds), iterations=args.iterations
+    )
+    for kind, path in files.items():
+        print(f"{kind:>26}: {path}")
     return 0
 
 

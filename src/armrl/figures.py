@@ -74,3 +74,43 @@ def joint_traces(traces: dict[str, dict[str, np.ndarray]], title: str):
     ax.grid(alpha=0.3)
     ax.legend(loc="best")
     return fig
+
+
+def before_after(
+    t: np.ndarray,
+    desired: np.ndarray | None,
+    curves: dict[str, np.ndarray],
+    ylabel: str,
+    title: str,
+):
+    """Figs. 10-12 style: named curves over time, with the desired trajectory when given."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
+    if desired is not None:
+        ax.plot(t, desired, "k--", lw=1, label="desired")
+    for name, y in curves.items():
+        ax.plot(t, y, label=name)
+    ax.set(xlabel="time [s]", ylabel=ylabel, title=title)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best")
+    return fig
+
+
+def learning_curves(
+    curves: dict[str, np.ndarray], baseline: float | None, xlabel: str, ylabel: str, title: str
+):
+    """Median and 10-90% band over seeds of each method's per-iteration metric (seeds, iters)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
+    for i, (name, data) in enumerate(curves.items()):
+        data = np.asarray(data, dtype=float)
+        x = np.arange(1, data.shape[1] + 1)
+        lo, med, hi = np.percentile(data, [10, 50, 90], axis=0)
+        ax.fill_between(x, lo, hi, color=f"C{i}", alpha=0.2)
+        ax.plot(x, med, color=f"C{i}", lw=2, label=f"{name} (median, 10-90% of {data.shape[0]})")
+    if baseline is not None:
+        ax.axhline(baseline, color="k", ls="--", lw=1, label="controller alone")
+    ax.set(xlabel=xlabel, ylabel=ylabel, title=title)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best")
+    return fig

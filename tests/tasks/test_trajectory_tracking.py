@@ -1,0 +1,96 @@
+"""Section 5 tasks and experiments: trajectories, eq. 20, SPEC.md's PID/PD numbers, smoke runs."""
+
+from __future__ import annotations
+
+import json
+
+import jax
+import numpy as np
+import pytest
+
+from armrl import cli
+from armrl.experiments_tracking import paper_pd, paper_pid, rms, run_iteration
+from armrl.tasks import trajectory_tracking as tt
+
+
+def test_one_link_trajectory_integrates_to_180_degrees():
+    theta = tt.one_link_trajectory(2500, 1e-3)[:, 0]
+    assert theta[0] == 0.0
+    assert theta[-1] == pytest.approx(180.0, abs=1e-9)
+    assert theta[1500] == pytest.approx(180.0, abs=1e-9)  # at rest from 1.5 s
+    rate = np.diff(theta) / 1e-3
+    assert rate.max() == pytest.approx(180.0, abs=0.5)  # peak 180 °/s (eq. 18)
+
+
+def test_two_link_trajectory_is_eq23():
+    theta = tt.two_link_trajectory(2001, 1e-3)
+    np.testing.assert_allclose(theta[[0, 500, 1000, 2000], 0], [-90.0, 0.0, 90.0, -90.0], atol=1e-9)
+    np.testing.assert_array_equal(theta[:, 0], theta[:, 1])
+
+
+def test_eq20_cost():
+    np.testing.assert_allclose(tt.tracking_cost(np.array([0.75])), 0.5)
+    np.testing.assert_allclose(tt.tracking_cost(np.array([-3.0])), 1.0)
+    np.testing.assert_allclose(tt.tracking_cost(np.array([0.75, 3.0])), 0.75)
+
+
+@pytest.mark.parametrize(
+    "task, ctrl, expected",
+    [
+        (tt.one_link_task(load=0.0), paper_pid(), [0.87]),
+        (tt.one_link_task(load=3.0), paper_pid(), [1.27]),
+        (tt.two_link_task(noise_torque=False), paper_pd(), [1.73, 3.04]),
+        (tt.two_link_task(noise_torque=True), paper_pd(), [1.81, 3.22]),
+    ],
+)
+def test_controller_alone_matches_spec(task, ctrl, expected):
+    """SPEC.md, Sec. 5: PID 0.87° / 1.27° RMS without / with load; PD (1.73°, 3.04°) undisturbed,
+    (1.81°, 3.22°) disturbed. We measure within 2% (differences in unstated sampling details)."""
+    trace = run_iteration(task, ctrl, None, None, jax.random.key(0), learn=False)[1]
+    np.testing.assert_allclose(rms(trace.e), expected, rtol=0.02)
+
+
+def test_load_makes_exp1_ring():
+    """SPEC.md: with the 3 kg load PID alone rings at about 2.8 Hz."""
+    e = np.asarray(
+        run_iteration(tt.one_link_task(3.0), paper_pid(), None, None, jax.random.key(0), False)[
+            1
+        ].e[:, 0]
+    )
+    tail = e[1500:] - e[1500:].mean()
+    spectrum = np.abs(np.fft.rfft(tail * np.hanning(tail.size), n=8192))
+    freq = np.fft.rfftfreq(8192, 1e-3)[np.argmax(spectrum)]
+    assert freq == pytest.approx(2.8, abs=0.4)
+
+
+@pytest.mark.parametrize("command", ["one-link", "two-link"])
+def test_section5_commands_smoke(tmp_path, command):
+    out = tmp_path / command
+    assert cli.main([command, "--seeds", "2", "--iterations", "3", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    n = 1 if command == "one-link" else 2
+    for seed in summary["seeds"].values():
+        assert np.shape(seed["rms_error_deg"]) == (3, n)
+        assert np.shape(seed["max_error_deg"]) == (3, n)
+        for key in (
+            "baseline_rms_error_deg",
+            "baseline_no_disturbance_rms_error_deg",
+            "null_control_rms_error_deg",
+            "final_rms_error_deg",
+        ):
+            assert len(seed[key]) == n and all(np.isfinite(seed[key]))
+    pngs = sorted(p.name for p in out.glob("*.png"))
+    assert pngs and all((out / p).read_bytes()[:4] == b"\x89PNG" for p in pngs)
+
+
+def test_same_seed_same_numbers(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    for out in (a, b):
+        assert cli.main(["one-link", "--seeds", "2", "--iterations", "2", "--out", str(out)]) == 0
+    sa, sb = (json.loads((p / "summary.json").read_text())["seeds"] for p in (a, b))
+    assert sa == sb
+
+
+def test_bad_iterations_exit_2(tmp_path, capsys):
+    assert cli.main(["two-link", "--iterations", "0", "--out", str(tmp_path / "x")]) == 2
+    assert capsys.readouterr().err.startswith("armrl: error: --iterations:")
