@@ -23,6 +23,7 @@ for run in sys.argv[1:]:
     ctrl = s["controller"].upper()
     print(f"  {ctrl} alone, no disturbance: {stat('baseline_no_disturbance_rms_error_deg')} deg")
     print(f"  {ctrl} alone, disturbed:      {stat('baseline_rms_error_deg')} deg")
+    print(f"  compensator before learning (deterministic): {stat('initial_rms_error_deg')} deg")
     print(f"  compensator after learning (deterministic): {stat('final_rms_error_deg')} deg")
     print(
         f"  null control after learning (deterministic): {stat('null_control_rms_error_deg')} deg"

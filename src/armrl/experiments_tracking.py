@@ -134,12 +134,17 @@ class Learning(NamedTuple):
     final: srv.SRVState
 
 
+def initial_compensator(comp_cfg: srv.SRVConfig, key: Array) -> srv.SRVState:
+    """The compensator a learning run with ``key`` starts from."""
+    return srv.init(comp_cfg, jax.random.split(key)[0])
+
+
 def learn(
     task: TrackingTask, ctrl: Controller, comp_cfg: srv.SRVConfig, key: Array, iterations: int
 ) -> Learning:
     """``iterations`` learning runs from a fresh compensator; one ``lax.scan`` over iterations."""
-    k_init, k_run = jax.random.split(key)
-    comp = srv.init(comp_cfg, k_init)
+    comp = initial_compensator(comp_cfg, key)
+    k_run = jax.random.split(key)[1]
 
     def body(comp_state, k):
         comp_state, trace = run_iteration(task, ctrl, comp_cfg, comp_state, k, learn=True)
@@ -184,6 +189,9 @@ def run_section5(
             )
         )
         results[name] = (res, evaluate(res.final))
+        if not null:
+            initial = jax.vmap(lambda k, cfg=cfg: initial_compensator(cfg, k))(keys)
+            before = evaluate(initial)
         if progress is not None:
             progress(f"  {name}: {iterations} iterations x {len(seeds)} seeds done")
     alone = jax.jit(lambda t: run_iteration(t, ctrl, None, None, jax.random.key(0), False)[1])
@@ -201,6 +209,7 @@ def run_section5(
             "baseline_no_disturbance_rms_error_deg": np.asarray(rms(base_clean.e)).tolist(),
             "null_control_rms_error_deg": np.asarray(rms(null_det.e[i])).tolist(),
             "null_control_online_rms_error_deg": np.asarray(null_res.rms[i]).tolist(),
+            "initial_rms_error_deg": np.asarray(rms(before.e[i])).tolist(),
             "final_rms_error_deg": np.asarray(rms(det.e[i])).tolist(),
             "final_max_error_deg": np.asarray(jnp.max(jnp.abs(det.e[i]), axis=0)).tolist(),
         }
