@@ -93,3 +93,17 @@ def test_random_configs_never_raise_anything_but_config_error(data):
     except Exception:
         with pytest.raises(ConfigError):
             cfg.load_dict(cfg.SimulateConfig, data)
+
+
+def test_presets_load_and_equal_the_defaults():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "configs"
+    presets = {
+        "simulate.toml": cfg.SimulateConfig,
+        "one-link.toml": cfg.OneLinkConfig,
+        "two-link.toml": cfg.TwoLinkConfig,
+    }
+    assert sorted(p.name for p in root.glob("*.toml")) == sorted(presets)
+    for name, model in presets.items():
+        assert cfg.load(model, root / name) == model()

@@ -88,14 +88,13 @@ def build_parser() -> argparse.ArgumentParser:
             "Writes summary.json and the figures.",
         )
         cmd.set_defaults(experiment=number)
-        cmd.add_argument("--seeds", type=int, default=10, help="number of seeds (0..N-1)")
+        cmd.add_argument("--seeds", type=int, help="number of seeds 0..N-1 (default 10)")
         cmd.add_argument(
             "--iterations",
             type=int,
-            default=iterations,
             help=f"learning iterations, one run of the trajectory each (default {iterations})",
         )
-        cmd.add_argument("--out", type=Path, default=Path(f"runs/{name}"), help="output folder")
+        _add_config_options(cmd, f"runs/{name}")
     return parser
 
 
@@ -147,15 +146,16 @@ def _force_tracking(args: argparse.Namespace) -> int:
 
 
 def _section5(args: argparse.Namespace) -> int:
-    if not 1 <= args.seeds <= 10_000:
-        raise ConfigError("--seeds", args.seeds, "must be between 1 and 10000")
-    if not 1 <= args.iterations <= 1_000_000:
-        raise ConfigError("--iterations", args.iterations, "must be between 1 and 1000000")
+    from armrl import config as cfg
     from armrl.experiments_tracking import run_section5
 
-    files = run_section5(
-        args.out, args.experiment, seeds=range(args.seeds), iterations=args.iterations
-    )
+    model = cfg.OneLinkConfig if args.experiment == 1 else cfg.TwoLinkConfig
+    overrides = list(args.overrides)
+    for flag in ("seeds", "iterations"):
+        if getattr(args, flag) is not None:
+            overrides.append(f"{flag}={getattr(args, flag)}")
+    config = cfg.load(model, args.config, overrides)
+    files = run_section5(args.out, config)
     for kind, path in files.items():
         print(f"{kind:>26}: {path}")
     return 0

@@ -83,6 +83,55 @@ class SimulateConfig(_Model):
     q0_deg: tuple[float, float] = Field((45.0, -45.0), description="[deg] start angles")
 
 
+class CompensatorConfig(_Model):
+    """The Fig. 8 learning compensator: an SRV unit (paper-mode constants of Sec. 3)."""
+
+    scale: tuple[float, ...] | None = Field(
+        None, description="[N·m] output bound per joint; none: the experiment's default"
+    )
+    hidden: int = Field(10, ge=1, le=1024, description="[-] hidden units (paper: 10)")
+    alpha: float = Field(0.01, ge=0, description="[-] actor learning rate, eq. 3")
+    beta: float = Field(0.01, ge=0, description="[-] critic learning rate, eq. 8")
+    momentum: float = Field(0.5, ge=0, lt=1, description="[-] critic momentum, eq. 8")
+    sigma_scale: float = Field(0.15, ge=0, description="[-] eq. 12: sigma = scale * r_hat")
+    init_range: float = Field(0.5, gt=0, description="[-] initial weights uniform in ±range")
+    critic_scale_deg: float = Field(1.5, gt=0, description="[deg] eq. 20 divisor")
+
+
+class OneLinkConfig(_Model):
+    """Paper Sec. 5.1 (SPEC.md defaults): link 2 alone, PID eq. 22, a tip load."""
+
+    seeds: int = Field(10, ge=1, le=10_000, description="[-] seeds 0..N-1")
+    iterations: int = Field(100, ge=1, le=1_000_000, description="[-] learning iterations")
+    load: float = Field(3.0, ge=0, description="[kg] tip load (the disturbance)")
+    friction: float = Field(2.0, ge=0, description="[N·m·s/rad] viscous friction")
+    tau_max: float = Field(15.0, gt=0, description="[N·m] motor 2 torque limit")
+    ka: float = Field(1.0, gt=0, description="[N·m/U] torque per controller unit")
+    kp: float = Field(3.0, ge=0, description="[U/deg] Kp")
+    ki: float = Field(0.005, ge=0, description="[U/deg] Ki' = Ki T")
+    kd: float = Field(1.5, ge=0, description="[U/deg] Kd' = Kd / T")
+    duration: float = Field(2.5, gt=0, le=60, description="[s] one iteration")
+    dt: float = Field(1e-3, gt=0, le=0.02, description="[s] sampling period T")
+    compensator: CompensatorConfig = CompensatorConfig()
+
+
+class TwoLinkConfig(_Model):
+    """Paper Sec. 5.2 (SPEC.md defaults): both links, PD eq. 25, noise torques."""
+
+    seeds: int = Field(10, ge=1, le=10_000, description="[-] seeds 0..N-1")
+    iterations: int = Field(180, ge=1, le=1_000_000, description="[-] learning iterations")
+    noise_torque: tuple[float, float] = Field((20.0, 5.0), description="[N·m] per motor")
+    noise_window_deg: tuple[float, float] = Field((0.0, 15.0), description="[deg] window")
+    friction: float = Field(2.0, ge=0, description="[N·m·s/rad] viscous friction per joint")
+    tau_max: tuple[float, float] = Field((150.0, 30.0), description="[N·m] torque limits")
+    ka: tuple[float, float] = Field((10.0, 3.0), description="[N·m/U] torque per unit")
+    kp: tuple[float, float] = Field((3.0, 1.0), description="[U/deg] Kp")
+    kd: tuple[float, float] = Field((1.5, 0.5), description="[U/deg] Kd'")
+    duration: float = Field(2.0, gt=0, le=60, description="[s] one iteration")
+    dt: float = Field(1e-3, gt=0, le=0.02, description="[s] sampling period T")
+    compensator: CompensatorConfig = CompensatorConfig()
+
+
 def _format_error(err: ValidationError) -> ConfigError:
     first = err.errors()[0]
     field = ".".join(str(part) for part in first["loc"]) or "config"

@@ -154,31 +154,77 @@ def learn(
     return Learning(r, m, final)
 
 
-def run_section5(
-    out,
-    experiment: int,
-    seeds: Sequence[int] = tuple(range(10)),
-    iterations: int | None = None,
-    progress=print,
-) -> dict[str, Path]:
-    """`armrl one-link` / `armrl two-link`: learner, null control and baselines over seeds."""
-    from armrl import figures
-    from armrl.runs import save_figure, write_json
+def build_section5(config) -> tuple[TrackingTask, TrackingTask, Controller, srv.SRVConfig]:
+    """Disturbed task, undisturbed task, controller and compensator from a validated config
+    (``armrl.config.OneLinkConfig`` or ``TwoLinkConfig``)."""
+    from armrl.config import OneLinkConfig
     from armrl.tasks import trajectory_tracking as tt
 
-    if experiment == 1:
-        task, clean = tt.one_link_task(load=3.0), tt.one_link_task(load=0.0)
-        ctrl, scale, iterations = paper_pid(), (3.0,), iterations or 100
+    comp = config.compensator
+    steps = max(1, round(config.duration / config.dt))
+    if isinstance(config, OneLinkConfig):
+        common = dict(
+            friction=config.friction,
+            tau_max=config.tau_max,
+            ka=config.ka,
+            steps=steps,
+            dt=config.dt,
+            critic_scale=comp.critic_scale_deg,
+        )
+        task, clean = tt.one_link_task(config.load, **common), tt.one_link_task(0.0, **common)
+        ctrl = Controller(
+            "pid", jnp.array([config.kp]), jnp.array([config.ki]), jnp.array([config.kd])
+        )
+        scale = comp.scale or (3.0,)
     else:
-        task, clean = tt.two_link_task(noise_torque=True), tt.two_link_task(noise_torque=False)
-        ctrl, scale, iterations = paper_pd(), (6.0, 3.0), iterations or 180
+        common = dict(
+            friction=config.friction,
+            tau_max=config.tau_max,
+            ka=config.ka,
+            steps=steps,
+            dt=config.dt,
+            noise_magnitude=config.noise_torque,
+            noise_window_deg=config.noise_window_deg,
+            critic_scale=comp.critic_scale_deg,
+        )
+        task, clean = tt.two_link_task(True, **common), tt.two_link_task(False, **common)
+        ctrl = Controller("pd", jnp.asarray(config.kp), jnp.zeros(2), jnp.asarray(config.kd))
+        scale = comp.scale or (6.0, 3.0)
+    n = int(task.theta_d.shape[-1])
+    if len(scale) != n:
+        from armrl.errors import ConfigError
+
+        raise ConfigError("compensator.scale", list(scale), f"needs {n} value(s), one per joint")
+    comp_cfg = compensator_config(
+        n,
+        scale,
+        hidden=(comp.hidden,),
+        alpha=comp.alpha,
+        beta=comp.beta,
+        momentum=comp.momentum,
+        sigma_scale=comp.sigma_scale,
+        init_range=comp.init_range,
+    )
+    return task, clean, ctrl, comp_cfg
+
+
+def run_section5(out, config, progress=print) -> dict[str, Path]:
+    """`armrl one-link` / `armrl two-link`: learner, null control and baselines over seeds."""
+    from armrl import figures
+    from armrl.config import OneLinkConfig, to_toml
+    from armrl.runs import atomic_write_text, save_figure, write_json
+
+    experiment = 1 if isinstance(config, OneLinkConfig) else 2
+    task, clean, ctrl, base_cfg = build_section5(config)
+    iterations = config.iterations
+    seeds = list(range(config.seeds))
     n = int(task.theta_d.shape[-1])
     seeds = list(seeds)
     keys = jax.vmap(jax.random.key)(jnp.asarray(seeds, dtype=jnp.uint32))
     started = time.perf_counter()
     results = {}
     for name, null in (("learner", False), ("null_control", True)):
-        cfg = compensator_config(n, scale, null_control=null)
+        cfg = base_cfg._replace(null_control=null)
         run = jax.jit(jax.vmap(lambda k, cfg=cfg: learn(task, ctrl, cfg, k, iterations)))
         res = run(keys)
         evaluate = jax.jit(
@@ -222,7 +268,10 @@ def run_section5(
     }
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    files = {"summary": write_json(out / "summary.json", summary)}
+    files = {
+        "config": atomic_write_text(out / "config.toml", to_toml(config)),
+        "summary": write_json(out / "summary.json", summary),
+    }
     t = np.arange(task.theta_d.shape[0]) * float(task.plant.dt)
     det0 = jax.tree.map(lambda x: np.asarray(x[0]), results["learner"][1])
     base_np = jax.tree.map(np.asarray, base)

@@ -93,4 +93,24 @@ def test_same_seed_same_numbers(tmp_path):
 
 def test_bad_iterations_exit_2(tmp_path, capsys):
     assert cli.main(["two-link", "--iterations", "0", "--out", str(tmp_path / "x")]) == 2
-    assert capsys.readouterr().err.startswith("armrl: error: --iterations:")
+    assert capsys.readouterr().err.startswith("armrl: error: iterations:")
+
+
+def test_config_fields_reach_the_plant(tmp_path):
+    """--set changes an assumption (friction) and the resolved config is saved with the run."""
+    out = tmp_path / "f"
+    args = ["one-link", "--seeds", "2", "--iterations", "1", "--set", "friction=4.0"]
+    assert cli.main([*args, "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert "friction = 4.0" in (out / "config.toml").read_text()
+    default = tt.one_link_task(load=3.0)
+    trace = run_iteration(default, paper_pid(), None, None, jax.random.key(0), learn=False)[1]
+    assert summary["seeds"]["0"]["baseline_rms_error_deg"][0] != pytest.approx(
+        float(rms(trace.e)[0]), rel=1e-3
+    )
+
+
+def test_compensator_scale_must_match_joints(tmp_path, capsys):
+    code = cli.main(["two-link", "--set", "compensator.scale=[1.0]", "--out", str(tmp_path / "x")])
+    assert code == 2
+    assert capsys.readouterr().err.startswith("armrl: error: compensator.scale:")

@@ -77,6 +77,7 @@ def one_link_task(
     ka: float = 1.0,
     steps: int = 2500,
     dt: float = 1e-3,
+    critic_scale: float = 1.5,
 ) -> TrackingTask:
     """Experiment 1 (Sec. 5.1): link 2 alone, with the 3 kg load as the disturbance."""
     arm = ArmParams(m_load=load, b2=friction, tau_max2=tau_max)
@@ -86,6 +87,7 @@ def one_link_task(
         theta_d=jnp.asarray(one_link_trajectory(steps, dt)),
         ka=jnp.full(1, ka),
         u_max=jnp.full(1, tau_max / ka),
+        critic_scale=critic_scale,
     )
 
 
@@ -96,17 +98,25 @@ def two_link_task(
     ka: tuple[float, float] = (10.0, 3.0),
     steps: int = 2000,
     dt: float = 1e-3,
+    noise_magnitude: tuple[float, float] = (20.0, 5.0),
+    noise_window_deg: tuple[float, float] = (0.0, 15.0),
+    critic_scale: float = 1.5,
 ) -> TrackingTask:
     """Experiment 2 (Sec. 5.2): both links, with the noise torques as the disturbance."""
     arm = ArmParams(b1=friction, b2=friction, tau_max1=tau_max[0], tau_max2=tau_max[1])
+    lower, upper = (math.radians(a) for a in noise_window_deg)
+    noise = paper_noise_torque()._replace(
+        lower=jnp.full(2, lower),
+        upper=jnp.full(2, upper),
+        torque=jnp.asarray(noise_magnitude, dtype=float),
+    )
     return TrackingTask(
-        plant=TwoLinkPlant(
-            arm=arm, dt=dt, disturbance=paper_noise_torque() if noise_torque else None
-        ),
+        plant=TwoLinkPlant(arm=arm, dt=dt, disturbance=noise if noise_torque else None),
         q0=jnp.radians(jnp.array([-90.0, -90.0])),
         theta_d=jnp.asarray(two_link_trajectory(steps, dt)),
         ka=jnp.asarray(ka),
         u_max=jnp.asarray(tau_max) / jnp.asarray(ka),
+        critic_scale=critic_scale,
     )
 
 
