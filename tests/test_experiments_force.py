@@ -72,3 +72,17 @@ def test_training_is_deterministic_and_replay_is_exact():
     assert int(trace.steps) == int(a.best_steps[1])
     summary = summarise(jax.tree.map(lambda x: x[1], a_metrics), 8, 1e-3)
     assert max(summary["survival_s"]) == pytest.approx(int(trace.steps) * 1e-3)
+
+
+def test_no_recompilation_across_seeds_rates_and_stiffness():
+    from armrl.experiments_force import init_carry, make_chunk, traced_values
+
+    config = srv.SRVConfig()
+    chunk = make_chunk(config, 50)
+    for seeds, alpha, k in (([0, 1], 0.01, 100.0), ([5, 6], 0.002, 100.0), ([0, 1], 0.01, 300.0)):
+        task = ft.make_params("circle", stiffness=k)
+        keys = jax.vmap(jax.random.key)(np.asarray(seeds, dtype=np.uint32))
+        carry = jax.vmap(lambda key, task=task: init_carry(task, config, key))(keys)
+        hyper = traced_values(config._replace(alpha=alpha))
+        jax.block_until_ready(chunk(carry, task, hyper, 10, 10_000))
+    assert chunk._cache_size() == 1

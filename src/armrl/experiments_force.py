@@ -14,6 +14,7 @@ trial is then replayed exactly (same weights, same key: same numbers) with its t
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -113,67 +114,83 @@ def learning_step(
     return task_state, obs, learner, failed, info
 
 
+#: SRVConfig fields passed to the compiled chunk as values, so changing them does not recompile.
+TRACED_FIELDS = ("alpha", "beta", "momentum", "sigma_scale", "sigma_floor")
+
+
+def traced_values(config: srv.SRVConfig) -> dict[str, Array]:
+    return {
+        name: jnp.asarray(getattr(config, name), jnp.result_type(float)) for name in TRACED_FIELDS
+    }
+
+
 def make_chunk(
-    task: ft.ForceTrackingParams,
-    config: srv.SRVConfig,
-    n_trials: int,
-    trial_steps: int,
-    chunk_steps: int,
-) -> Callable[[TrainCarry], TrainCarry]:
-    """A jitted, seed-vmapped function advancing every seed by ``chunk_steps`` periods.
+    config: srv.SRVConfig, chunk_steps: int
+) -> Callable[..., tuple[TrainCarry, tuple[Array, TrialMetrics]]]:
+    """A jitted, seed-vmapped ``chunk(carry, task, hyper, n_trials, trial_steps)`` advancing every
+    seed by ``chunk_steps`` periods; returns the new carry and, per step, (did a counted trial
+    end here, that trial's sums).
 
-    Returns the new carry and, per step, (did a trial end here, that trial's sums).
+    The task, the learning constants ``hyper`` (``traced_values(config)``), the trial count and
+    the trial length are arguments, not constants: one compilation serves every stiffness,
+    seed and learning rate. Only the network shapes and the null-control switch are static.
     """
-    reset_state, reset_obs = ft.reset(task)
 
-    def body(c: TrainCarry, _: None) -> tuple[TrainCarry, tuple[Array, TrialMetrics]]:
-        active = c.trial < n_trials
-        key, k_step = jax.random.split(c.key)
-        task_state, obs, learner, failed, info = learning_step(
-            task, config, c.task, c.obs, c.learner, k_step
+    def chunk(carry, task, hyper, n_trials, trial_steps):
+        cfg = config._replace(**hyper)
+        reset_state, reset_obs = ft.reset(task)
+        body = functools.partial(
+            _chunk_body, task, cfg, reset_state, reset_obs, n_trials, trial_steps
         )
-        step_in_trial = c.step_in_trial + 1
-        timeout = step_in_trial >= trial_steps
-        end = failed | timeout
-        i = c.trial
-        m = c.running
-        reason = jnp.where(failed, info.reason, ft.TrialEnd.TIMEOUT)
-        finished = TrialMetrics(
-            m.steps + 1.0,
-            m.abs_force_error + jnp.abs(info.force - task.desired_force),
-            m.abs_speed_error + jnp.abs(info.speed - task.desired_speed),
-            m.contact_steps + (info.force > 0).astype(m.steps.dtype),
-            jnp.where(end, reason, ft.TrialEnd.NONE).astype(jnp.int32),
-        )
-        # Seeds past n_trials keep running (cheaper than masking the whole carry every step);
-        # their trials are not emitted and do not touch the best/last snapshots.
-        counted = end & active
-        better = counted & (step_in_trial > c.best_steps)
-        best = _select(better, c.trial_start, c.best)
-        best_steps = jnp.where(better, step_in_trial, c.best_steps)
-        last = _select(counted, c.trial_start, c.last)
-        task_state = _select(end, reset_state, task_state)
-        obs = jnp.where(end, reset_obs, obs)
-        trial_start = _select(end, _snapshot(learner, key), c.trial_start)
-        new = TrainCarry(
-            task_state,
-            obs,
-            learner,
-            key,
-            jnp.where(end, i + 1, i).astype(jnp.int32),
-            jnp.where(end, 0, step_in_trial).astype(jnp.int32),
-            _select(end, _zero_metrics(), finished),
-            trial_start,
-            best,
-            best_steps.astype(jnp.int32),
-            last,
-        )
-        return new, (counted, finished)
-
-    def chunk(carry: TrainCarry) -> tuple[TrainCarry, tuple[Array, TrialMetrics]]:
         return jax.lax.scan(body, carry, None, length=chunk_steps)
 
-    return jax.jit(jax.vmap(chunk))
+    return jax.jit(jax.vmap(chunk, in_axes=(0, None, None, None, None)))
+
+
+def _chunk_body(task, config, reset_state, reset_obs, n_trials, trial_steps, c: TrainCarry, _):
+    """One period of training: learn, account the trial, reset on its end."""
+    active = c.trial < n_trials
+    key, k_step = jax.random.split(c.key)
+    task_state, obs, learner, failed, info = learning_step(
+        task, config, c.task, c.obs, c.learner, k_step
+    )
+    step_in_trial = c.step_in_trial + 1
+    timeout = step_in_trial >= trial_steps
+    end = failed | timeout
+    i = c.trial
+    m = c.running
+    reason = jnp.where(failed, info.reason, ft.TrialEnd.TIMEOUT)
+    finished = TrialMetrics(
+        m.steps + 1.0,
+        m.abs_force_error + jnp.abs(info.force - task.desired_force),
+        m.abs_speed_error + jnp.abs(info.speed - task.desired_speed),
+        m.contact_steps + (info.force > 0).astype(m.steps.dtype),
+        jnp.where(end, reason, ft.TrialEnd.NONE).astype(jnp.int32),
+    )
+    # Seeds past n_trials keep running (cheaper than masking the whole carry every step);
+    # their trials are not emitted and do not touch the best/last snapshots.
+    counted = end & active
+    better = counted & (step_in_trial > c.best_steps)
+    best = _select(better, c.trial_start, c.best)
+    best_steps = jnp.where(better, step_in_trial, c.best_steps)
+    last = _select(counted, c.trial_start, c.last)
+    task_state = _select(end, reset_state, task_state)
+    obs = jnp.where(end, reset_obs, obs)
+    trial_start = _select(end, _snapshot(learner, key), c.trial_start)
+    new = TrainCarry(
+        task_state,
+        obs,
+        learner,
+        key,
+        jnp.where(end, i + 1, i).astype(jnp.int32),
+        jnp.where(end, 0, step_in_trial).astype(jnp.int32),
+        _select(end, _zero_metrics(), finished),
+        trial_start,
+        best,
+        best_steps.astype(jnp.int32),
+        last,
+    )
+    return new, (counted, finished)
 
 
 class TrialTrace(NamedTuple):
@@ -245,11 +262,12 @@ def train(
     """
     keys = jax.vmap(jax.random.key)(jnp.asarray(seeds, dtype=jnp.uint32))
     carry = jax.vmap(lambda k: init_carry(task, config, k))(keys)
-    chunk = make_chunk(task, config, n_trials, trial_steps, chunk_steps)
+    chunk = make_chunk(config, chunk_steps)
+    hyper = traced_values(config)
     collected: list[list[np.ndarray]] = [[] for _ in seeds]
     simulated = 0
     while int(jnp.min(carry.trial)) < n_trials:
-        carry, (ended, sums) = chunk(carry)
+        carry, (ended, sums) = chunk(carry, task, hyper, n_trials, trial_steps)
         ended = np.asarray(ended)
         rows = np.stack([np.asarray(x, dtype=np.float64) for x in sums], axis=-1)
         for i in range(len(seeds)):
