@@ -17,14 +17,15 @@ import math
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
-from armrl import plants
+from armrl import agents, plants
+from armrl.agents import Agent
 from armrl.controllers import pid
 from armrl.learners import srv
 from armrl.tasks.trajectory_tracking import TrackingTask, degrees, tracking_cost
@@ -61,66 +62,77 @@ def compensator_config(
 class RunTrace(NamedTuple):
     e: Array  #: [deg] tracking error per step, shape (steps, n_joints)
     theta: Array  #: [deg] joint angles per step
-    u: Array  #: [U] controller output per step
-    comp: Array  #: [N·m] compensator torque per step
+    tau: Array  #: [N·m] commanded motor torque per step (controller + compensator)
 
 
-def _controller_step(ctrl: Controller, task: TrackingTask, state, e):
+class TrackingObs(NamedTuple):
+    """What the agents see at period k."""
+
+    e: Array  #: [deg] e(k) = theta_d(k) - theta(k)
+    e1: Array  #: [deg] e(k-1)
+    e2: Array  #: [deg] e(k-2)
+    q: Array  #: [rad] theta(k)
+    dq: Array  #: [rad/s] dtheta(k)
+
+
+def controller_agent(ctrl: Controller, task: TrackingTask) -> Agent:
+    """The PID (eq. 22) or PD (eq. 25) on e(k) [deg] as an agent whose action is Ka · U [N·m]."""
+    n = task.theta_d.shape[-1]
     if ctrl.kind == "pid":
-        return pid.incremental_update(
-            pid.IncrementalPID(ctrl.kp, ctrl.ki, ctrl.kd, task.u_max), state, e
-        )
-    return pid.pd_update(pid.PD(ctrl.kp, ctrl.kd, task.u_max), state, e)
+        params = pid.IncrementalPID(ctrl.kp, ctrl.ki, ctrl.kd, task.u_max)
+        init, update = (lambda: pid.incremental_init((n,))), pid.incremental_update
+    else:
+        params = pid.PD(ctrl.kp, ctrl.kd, task.u_max)
+        init, update = (lambda: pid.pd_init((n,))), pid.pd_update
+
+    def act(state, obs: TrackingObs):
+        u, state = update(params, state, obs.e)
+        return task.ka * u, state
+
+    return agents.controller(init, act)
 
 
-def _controller_init(ctrl: Controller, n: int):
-    return pid.incremental_init((n,)) if ctrl.kind == "pid" else pid.pd_init((n,))
+def fig8_agent(ctrl: Controller, task: TrackingTask, comp_cfg: srv.SRVConfig) -> Agent:
+    """Fig. 8: the controller plus the SRV compensator, whose inputs per joint are e(k), e(k-1),
+    e(k-2) [deg], the controller output U(k-1), theta [rad] and dtheta [rad/s]."""
 
+    def features(obs: TrackingObs, torque_prev: Array) -> Array:
+        return jnp.concatenate([obs.e, obs.e1, obs.e2, torque_prev / task.ka, obs.q, obs.dq])
 
-def _features(e: Array, e1: Array, e2: Array, u1: Array, q: Array, dq: Array) -> Array:
-    """Compensator inputs per joint: e(k), e(k-1), e(k-2) [deg], U(k-1), theta [rad], dtheta."""
-    return jnp.concatenate([e, e1, e2, u1, q, dq])
+    n = task.theta_d.shape[-1]
+    return agents.hybrid(controller_agent(ctrl, task), agents.srv_agent(comp_cfg), features, (n,))
 
 
 def run_iteration(
-    task: TrackingTask,
-    ctrl: Controller,
-    comp_cfg: srv.SRVConfig | None,
-    comp: srv.SRVState | None,
-    key: Array,
-    learn: bool,
-) -> tuple[srv.SRVState | None, RunTrace]:
-    """One run of the trajectory. ``comp=None``: the controller alone. ``learn=False``: the
-    deterministic evaluation (mean torque, no exploration, no update)."""
-    n = task.theta_d.shape[-1]
-    state0 = plants.initial_state(task.plant, task.q0)
-    zeros = jnp.zeros(n)
+    task: TrackingTask, agent: Agent, state: Any, key: Array, learn: bool
+) -> tuple[Any, RunTrace]:
+    """One run of the trajectory from rest. ``learn=False``: the deterministic evaluation (no
+    exploration, no update)."""
+    zeros = jnp.zeros(task.theta_d.shape[-1])
 
     def body(carry, inputs):
-        s, c_state, comp_state, e1, e2, u1, key = carry
-        theta_d, k_next_d = inputs
+        s, agent_state, e1, e2, key = carry
+        theta_d, next_theta_d = inputs
         e = theta_d - degrees(s.q)
-        u, c_state = _controller_step(ctrl, task, c_state, e)
-        tau = task.ka * u
-        comp_tau = zeros
-        key, k_act, k_upd = jax.random.split(key, 3)
-        if comp is not None:
-            x = _features(e, e1, e2, u1, s.q, s.dq)
-            if learn:
-                comp_tau, comp_state = srv.act(comp_cfg, comp_state, x, k_act)
-            else:
-                comp_tau = srv.act_deterministic(comp_cfg, comp_state, x)
-        s_next = plants.step(task.plant, s, tau + comp_tau)
-        if comp is not None and learn:
-            r_next = tracking_cost(k_next_d - degrees(s_next.q), task.critic_scale)
-            comp_state = srv.update(comp_cfg, comp_state, r_next, k_upd)
-        carry = (s_next, c_state, comp_state, e, e1, u, key)
-        return carry, RunTrace(e, degrees(s.q), u, comp_tau)
+        key, k_act, k_learn = jax.random.split(key, 3)
+        tau, agent_state = agent.act(agent_state, TrackingObs(e, e1, e2, s.q, s.dq), k_act, learn)
+        s_next = plants.step(task.plant, s, tau)
+        if learn:
+            r_next = tracking_cost(next_theta_d - degrees(s_next.q), task.critic_scale)
+            agent_state = agent.learn(agent_state, r_next, k_learn)
+        return (s_next, agent_state, e, e1, key), RunTrace(e, degrees(s.q), tau)
 
     next_d = jnp.concatenate([task.theta_d[1:], task.theta_d[-1:]], axis=0)
-    carry = (state0, _controller_init(ctrl, n), comp, zeros, zeros, zeros, key)
-    carry, trace = jax.lax.scan(body, carry, (task.theta_d, next_d))
-    return carry[2], trace
+    start = plants.initial_state(task.plant, task.q0)
+    carry, trace = jax.lax.scan(body, (start, state, zeros, zeros, key), (task.theta_d, next_d))
+    return carry[1], trace
+
+
+def run_alone(task: TrackingTask, ctrl: Controller) -> RunTrace:
+    """The controller without a compensator (deterministic)."""
+    agent = controller_agent(ctrl, task)
+    key = jax.random.key(0)
+    return run_iteration(task, agent, agent.init(key), key, learn=False)[1]
 
 
 def rms(e: Array) -> Array:
@@ -131,27 +143,21 @@ def rms(e: Array) -> Array:
 class Learning(NamedTuple):
     rms: Array  #: [deg] per iteration and joint (online run, exploring and learning)
     max: Array  #: [deg] per iteration and joint
-    final: srv.SRVState
+    initial: Any  #: the agent's state before learning
+    final: Any  #: the agent's state after the last iteration
 
 
-def initial_compensator(comp_cfg: srv.SRVConfig, key: Array) -> srv.SRVState:
-    """The compensator a learning run with ``key`` starts from."""
-    return srv.init(comp_cfg, jax.random.split(key)[0])
+def learn(task: TrackingTask, agent: Agent, key: Array, iterations: int) -> Learning:
+    """``iterations`` learning runs from ``agent.init``; one ``lax.scan`` over iterations."""
+    k_init, k_run = jax.random.split(key)
+    initial = agent.init(k_init)
 
+    def body(state, k):
+        state, trace = run_iteration(task, agent, state, k, learn=True)
+        return state, (rms(trace.e), jnp.max(jnp.abs(trace.e), axis=0))
 
-def learn(
-    task: TrackingTask, ctrl: Controller, comp_cfg: srv.SRVConfig, key: Array, iterations: int
-) -> Learning:
-    """``iterations`` learning runs from a fresh compensator; one ``lax.scan`` over iterations."""
-    comp = initial_compensator(comp_cfg, key)
-    k_run = jax.random.split(key)[1]
-
-    def body(comp_state, k):
-        comp_state, trace = run_iteration(task, ctrl, comp_cfg, comp_state, k, learn=True)
-        return comp_state, (rms(trace.e), jnp.max(jnp.abs(trace.e), axis=0))
-
-    final, (r, m) = jax.lax.scan(body, comp, jax.random.split(k_run, iterations))
-    return Learning(r, m, final)
+    final, (r, m) = jax.lax.scan(body, initial, jax.random.split(k_run, iterations))
+    return Learning(r, m, initial, final)
 
 
 def build_section5(config) -> tuple[TrackingTask, TrackingTask, Controller, srv.SRVConfig]:
@@ -224,30 +230,25 @@ def run_section5(out, config, progress=print) -> dict[str, Path]:
     started = time.perf_counter()
     results = {}
     for name, null in (("learner", False), ("null_control", True)):
-        cfg = base_cfg._replace(null_control=null)
-        run = jax.jit(jax.vmap(lambda k, cfg=cfg: learn(task, ctrl, cfg, k, iterations)))
-        res = run(keys)
+        agent = fig8_agent(ctrl, task, base_cfg._replace(null_control=null))
+        res = jax.jit(jax.vmap(lambda k, agent=agent: learn(task, agent, k, iterations)))(keys)
         evaluate = jax.jit(
             jax.vmap(
-                lambda c, cfg=cfg: run_iteration(
-                    task, ctrl, cfg, c, jax.random.key(0), learn=False
+                lambda state, agent=agent: run_iteration(
+                    task, agent, state, jax.random.key(0), False
                 )[1]
             )
         )
-        results[name] = (res, evaluate(res.final))
-        if not null:
-            initial = jax.vmap(lambda k, cfg=cfg: initial_compensator(cfg, k))(keys)
-            before = evaluate(initial)
+        results[name] = (res, evaluate(res.final), evaluate(res.initial))
         if progress is not None:
             progress(f"  {name}: {iterations} iterations x {len(seeds)} seeds done")
-    alone = jax.jit(lambda t: run_iteration(t, ctrl, None, None, jax.random.key(0), False)[1])
-    base, base_clean = alone(task), alone(clean)
+    base, base_clean = run_alone(task, ctrl), run_alone(clean, ctrl)
     wall = time.perf_counter() - started
 
     per_seed = {}
     for i, seed in enumerate(seeds):
-        res, det = results["learner"]
-        null_res, null_det = results["null_control"]
+        res, det, before = results["learner"]
+        null_res, null_det, _ = results["null_control"]
         per_seed[str(seed)] = {
             "rms_error_deg": np.asarray(res.rms[i]).tolist(),
             "max_error_deg": np.asarray(res.max[i]).tolist(),

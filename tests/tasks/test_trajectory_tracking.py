@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import json
 
-import jax
 import numpy as np
 import pytest
 
 from armrl import cli
-from armrl.experiments_tracking import paper_pd, paper_pid, rms, run_iteration
+from armrl.experiments_tracking import paper_pd, paper_pid, rms, run_alone
 from armrl.tasks import trajectory_tracking as tt
 
 
@@ -46,17 +45,13 @@ def test_eq20_cost():
 def test_controller_alone_matches_spec(task, ctrl, expected):
     """SPEC.md, Sec. 5: PID 0.87° / 1.27° RMS without / with load; PD (1.73°, 3.04°) undisturbed,
     (1.81°, 3.22°) disturbed. We measure within 2% (differences in unstated sampling details)."""
-    trace = run_iteration(task, ctrl, None, None, jax.random.key(0), learn=False)[1]
+    trace = run_alone(task, ctrl)
     np.testing.assert_allclose(rms(trace.e), expected, rtol=0.02)
 
 
 def test_load_makes_exp1_ring():
     """SPEC.md: with the 3 kg load PID alone rings at about 2.8 Hz."""
-    e = np.asarray(
-        run_iteration(tt.one_link_task(3.0), paper_pid(), None, None, jax.random.key(0), False)[
-            1
-        ].e[:, 0]
-    )
+    e = np.asarray(run_alone(tt.one_link_task(3.0), paper_pid()).e[:, 0])
     tail = e[1500:] - e[1500:].mean()
     spectrum = np.abs(np.fft.rfft(tail * np.hanning(tail.size), n=8192))
     freq = np.fft.rfftfreq(8192, 1e-3)[np.argmax(spectrum)]
@@ -104,7 +99,7 @@ def test_config_fields_reach_the_plant(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert "friction = 4.0" in (out / "config.toml").read_text()
     default = tt.one_link_task(load=3.0)
-    trace = run_iteration(default, paper_pid(), None, None, jax.random.key(0), learn=False)[1]
+    trace = run_alone(default, paper_pid())
     assert summary["seeds"]["0"]["baseline_rms_error_deg"][0] != pytest.approx(
         float(rms(trace.e)[0]), rel=1e-3
     )
