@@ -20,7 +20,6 @@ import json
 import math
 import os
 import platform
-import resource
 import subprocess
 import sys
 import time
@@ -153,10 +152,13 @@ def jax_rates(seed_counts: list[int], chunk_steps: int) -> dict[str, float]:
 def peak_rss_run(trials: int, seeds: int) -> float:
     """Peak RSS [MiB] of a fresh process training ``seeds`` seeds for ``trials`` trials."""
     code = (
-        "import resource, jax; from armrl.experiments_force import train; "
+        "from armrl.experiments_force import train; "
         "from armrl.learners import srv; from armrl.tasks import force_tracking as ft; "
         f"train(ft.make_params('circle'), srv.SRVConfig(), list(range({seeds})), {trials}, "
-        "progress=None); print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)"
+        "progress=None); "
+        # VmHWM is this process's own high-water mark; ru_maxrss survives exec from the parent.
+        "print([int(l.split()[1]) for l in open('/proc/self/status') if l.startswith('VmHWM')][0]"
+        " / 1024)"
     )
     result = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True
@@ -205,7 +207,6 @@ def main() -> None:
     )
     for trials in (1_000, 10_000):
         print(f"peak RSS, 10 seeds, {trials:>6} trials: {peak_rss_run(trials, 10):.0f} MiB")
-    print(f"(this process: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB)")
 
 
 if __name__ == "__main__":
