@@ -25,6 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import Array
+from jax.flatten_util import ravel_pytree
 
 from armrl.learners import srv
 from armrl.learners.networks import MLPParams
@@ -42,17 +43,27 @@ class TrialMetrics(NamedTuple):
 
 
 class Snapshot(NamedTuple):
-    """What a trial needs to be replayed: the weights, the momentum and the key at its start
-    (the SRV's last-step fields are rewritten by ``act`` before ``update`` reads them)."""
+    """What a trial needs to be replayed: the weights and momentum at its start, packed in one
+    vector (selecting one array per period is far cheaper than selecting each leaf), and the
+    key. The SRV's last-step fields are rewritten by ``act`` before ``update`` reads them."""
 
-    actor: MLPParams
-    critic: MLPParams
-    critic_step: MLPParams
+    weights: Array
     key: Array
 
 
+def _learned(learner: srv.SRVState) -> tuple[MLPParams, MLPParams, MLPParams]:
+    return learner.actor, learner.critic, learner.critic_step
+
+
 def _snapshot(learner: srv.SRVState, key: Array) -> Snapshot:
-    return Snapshot(learner.actor, learner.critic, learner.critic_step, key)
+    return Snapshot(ravel_pytree(_learned(learner))[0], key)
+
+
+def restore(config: srv.SRVConfig, snap: Snapshot) -> srv.SRVState:
+    """The learner state a snapshot was taken from (up to the last-step fields)."""
+    template = srv.init(config, jax.random.key(0))
+    actor, critic, critic_step = ravel_pytree(_learned(template))[1](snap.weights)
+    return srv.from_weights(config, actor, critic, critic_step)
 
 
 class TrainCarry(NamedTuple):
@@ -225,7 +236,7 @@ def replay_trial(
         return c, (info.force, info.speed, new_task.plant.q)
 
     start, start_obs = ft.reset(task)
-    learner = srv.from_weights(config, snap.actor, snap.critic, snap.critic_step)
+    learner = restore(config, snap)
     carry = (start, start_obs, learner, snap.key, jnp.bool_(False), jnp.int32(0))
     (*_, n), (force, speed, q) = jax.lax.scan(body, carry, None, length=trial_steps)
     t = (jnp.arange(trial_steps) + 1) * task.plant.dt
