@@ -95,6 +95,18 @@ def build_parser() -> argparse.ArgumentParser:
             help=f"learning iterations, one run of the trajectory each (default {iterations})",
         )
         _add_config_options(cmd, f"runs/{name}")
+    reproduce = sub.add_parser(
+        "reproduce",
+        help="run every paper experiment (paper mode) and write report/ (index.html, README.md)",
+        description="Run Section 4 (circle and line, learner and null control) and Section 5 "
+        "(experiments 1 and 2) in paper mode over seeds; write a self-contained index.html and "
+        "README.md with the paper's claims, our measurements (mean ± 95% CI), the figures and "
+        "the command behind each number.",
+    )
+    reproduce.add_argument(
+        "--quick", action="store_true", help="3 seeds, 150 trials, 20/30 iterations (minutes)"
+    )
+    reproduce.add_argument("--out", type=Path, default=Path("report"), help="report folder")
     return parser
 
 
@@ -106,6 +118,11 @@ def _run(args: argparse.Namespace) -> int:
         return _force_tracking(args)
     if args.command in ("one-link", "two-link"):
         return _section5(args)
+    if args.command == "reproduce":
+        from armrl.report import reproduce
+
+        print(f"report: {reproduce(args.out, quick=args.quick)}")
+        return 0
     if args.command == "demo":
         config = cfg.SimulateConfig()
     else:

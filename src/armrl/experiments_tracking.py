@@ -13,7 +13,6 @@ compensator's mean torque, no exploration, no learning.
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -320,10 +319,3 @@ def run_section5(out, config, progress=print) -> dict[str, Path]:
     for name, fig in figs.items():
         files[name] = save_figure(fig, out / f"{name}.png")
     return files
-
-
-def mean_ci(values: Sequence[float]) -> tuple[float, float]:
-    """Mean and the half-width of a normal-approximation 95% confidence interval."""
-    v = np.asarray(values, dtype=float)
-    half = 1.96 * v.std(ddof=1) / math.sqrt(v.size) if v.size > 1 else math.nan
-    return float(v.mean()), float(half)

@@ -53,7 +53,10 @@ def write_csv(
 
 
 def save_figure(fig: object, path: str | os.PathLike[str], dpi: int = 120) -> Path:
-    """Save a matplotlib figure atomically as PNG."""
+    """Save a matplotlib figure atomically as PNG, then close it (pyplot keeps figures open)."""
+    import matplotlib.pyplot as plt
+
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=dpi)  # type: ignore[attr-defined]
+    plt.close(fig)  # type: ignore[arg-type]
     return atomic_write_bytes(path, buffer.getvalue())
