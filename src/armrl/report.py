@@ -123,7 +123,7 @@ def _section4(rows, runs: Path) -> str:
         "\n**Reading.** Eq. 17 fails only when abs(eF) + abs(eV)/5 >= 2, so an arm that leaves the "
         "surface and glides at about 5 cm/s never fails (SPEC.md). Survival alone proves nothing: "
         "read it with the force error and the contact fraction. The literal learner learns the "
-        "velocity, not the force.\n"
+        "velocity, not the force (docs/results/paper-section4.md, 10 seeds x 3,000 trials).\n"
     )
     for path in ("circle", "line"):
         for fig in (
