@@ -32,6 +32,7 @@ lint: $(VENV)/.installed-test
 
 bench: $(VENV)/.installed
 	$(BIN)/python benchmarks/bench_simulator.py
+	$(BIN)/python benchmarks/bench_srv.py
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache .ruff_cache
