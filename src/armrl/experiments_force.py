@@ -7,9 +7,11 @@ to the host between chunks, so the compiled step does not grow with the number o
 A trial ends on failure (r = 1, contact loss where on, a plant failure) or after
 ``trial_steps``; the arm then resets to theta0 and the learned weights carry over.
 
-To draw the paper's figures without storing every trace, the learner's state and key at the
-start of the best trial (longest survival, ties: earliest) and of the last trial are kept; the
-trial is then replayed exactly (same weights, same key: same numbers) with its trace recorded.
+Randomness is counter-based: the exploration noise (and the null control's sign) of period n
+of a seed is drawn from ``fold_in(key, n)``, a whole chunk in one batched operation. To draw the
+paper's figures without storing every trace, the weights and the period index at the start of
+the best trial (longest survival, ties: earliest) and of the last trial are kept; the trial is
+then replayed exactly (same weights, same draws: same numbers) with its trace recorded.
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ from armrl.tasks import force_tracking as ft
 
 
 class TrialMetrics(NamedTuple):
-    """Sums over one trial (scalars in the carry; arrays over trials once collected)."""
+    """Sums over one trial, as collected on the host (arrays over trials)."""
 
     steps: Array  #: [-] control periods survived
     abs_force_error: Array  #: [N·steps] Σ |F - Fd|
@@ -48,15 +50,28 @@ class Snapshot(NamedTuple):
     key. The SRV's last-step fields are rewritten by ``act`` before ``update`` reads them."""
 
     weights: Array
-    key: Array
+    key: Array  #: the seed's stream key
+    step: Array  #: index of the trial's first period in the seed's stream
 
 
 def _learned(learner: srv.SRVState) -> tuple[MLPParams, MLPParams, MLPParams]:
     return learner.actor, learner.critic, learner.critic_step
 
 
-def _snapshot(learner: srv.SRVState, key: Array) -> Snapshot:
-    return Snapshot(ravel_pytree(_learned(learner))[0], key)
+def _snapshot(learner: srv.SRVState, key: Array, step: Array) -> Snapshot:
+    return Snapshot(ravel_pytree(_learned(learner))[0], key, step)
+
+
+def draws(config: srv.SRVConfig, key: Array, steps: Array) -> tuple[Array, Array]:
+    """Exploration noise ~ N(0, 1) per output, and the null control's ±1 sign, for the periods
+    ``steps`` of the stream ``key`` (counter-based: any period can be regenerated)."""
+
+    def one(n: Array) -> tuple[Array, Array]:
+        k_noise, k_sign = jax.random.split(jax.random.fold_in(key, n))
+        noise = jax.random.normal(k_noise, (len(config.action_scale),), jnp.result_type(float))
+        return noise, jnp.where(jax.random.bernoulli(k_sign), 1.0, -1.0)
+
+    return jax.vmap(one)(steps)
 
 
 def restore(config: srv.SRVConfig, snap: Snapshot) -> srv.SRVState:
@@ -70,31 +85,33 @@ class TrainCarry(NamedTuple):
     task: ft.TaskState
     obs: Array  #: the task's observation of ``task`` (carried: ft.step already computes it)
     learner: srv.SRVState
-    key: Array
+    key: Array  #: the seed's stream key (constant)
+    step: Array  #: uint32 periods run so far (the stream position)
     trial: Array  #: int32 index of the running trial
     step_in_trial: Array  #: int32
-    running: TrialMetrics  #: sums of the running trial
+    running: Array  #: sums of the running trial: steps, |eF|, |eV|, contact steps
     trial_start: Snapshot  #: learner and key at the start of the running trial
     best: Snapshot
     best_steps: Array
     last: Snapshot  #: start of the most recent finished trial
 
 
-def _zero_metrics() -> TrialMetrics:
-    zero = jnp.zeros(())
-    return TrialMetrics(zero, zero, zero, zero, jnp.int32(0))
+def _zero_metrics() -> Array:
+    """Running sums of a trial, packed (one array per period is cheaper than five)."""
+    return jnp.zeros(len(TrialMetrics._fields) - 1)
 
 
 def init_carry(task: ft.ForceTrackingParams, config: srv.SRVConfig, key: Array) -> TrainCarry:
     k_init, k_run = jax.random.split(key)
     learner = srv.init(config, k_init)
     task_state, obs = ft.reset(task)
-    snap = _snapshot(learner, k_run)
+    snap = _snapshot(learner, k_run, jnp.uint32(0))
     return TrainCarry(
         task_state,
         obs,
         learner,
         k_run,
+        jnp.uint32(0),
         jnp.int32(0),
         jnp.int32(0),
         _zero_metrics(),
@@ -115,13 +132,13 @@ def learning_step(
     task_state: ft.TaskState,
     obs: Array,
     learner: srv.SRVState,
-    key: Array,
+    noise: Array,
+    sign: Array,
 ) -> tuple[ft.TaskState, Array, srv.SRVState, Array, ft.StepInfo]:
     """One control period of the paper's loop: act on x(k), step the task, learn from r(k+1)."""
-    k_act, k_update = jax.random.split(key)
-    action, learner = srv.act(config, learner, obs, k_act)
+    action, learner = srv.act_with_noise(config, learner, obs, noise)
     task_state, obs, cost, failed, info = ft.step(task, task_state, action)
-    learner = srv.update(config, learner, cost, k_update)
+    learner = srv.update_with_sign(config, learner, cost, sign)
     return task_state, obs, learner, failed, info
 
 
@@ -137,7 +154,7 @@ def traced_values(config: srv.SRVConfig) -> dict[str, Array]:
 
 def make_chunk(
     config: srv.SRVConfig, chunk_steps: int
-) -> Callable[..., tuple[TrainCarry, tuple[Array, TrialMetrics]]]:
+) -> Callable[..., tuple[TrainCarry, tuple[Array, Array]]]:
     """A jitted, seed-vmapped ``chunk(carry, task, hyper, n_trials, trial_steps)`` advancing every
     seed by ``chunk_steps`` periods; returns the new carry and, per step, (did a counted trial
     end here, that trial's sums).
@@ -153,31 +170,33 @@ def make_chunk(
         body = functools.partial(
             _chunk_body, task, cfg, reset_state, reset_obs, n_trials, trial_steps
         )
-        return jax.lax.scan(body, carry, None, length=chunk_steps)
+        noise = draws(cfg, carry.key, carry.step + jnp.arange(chunk_steps, dtype=jnp.uint32))
+        return jax.lax.scan(body, carry, noise)
 
     return jax.jit(jax.vmap(chunk, in_axes=(0, None, None, None, None)))
 
 
-def _chunk_body(task, config, reset_state, reset_obs, n_trials, trial_steps, c: TrainCarry, _):
+def _chunk_body(task, config, reset_state, reset_obs, n_trials, trial_steps, c: TrainCarry, draw):
     """One period of training: learn, account the trial, reset on its end."""
     active = c.trial < n_trials
-    key, k_step = jax.random.split(c.key)
     task_state, obs, learner, failed, info = learning_step(
-        task, config, c.task, c.obs, c.learner, k_step
+        task, config, c.task, c.obs, c.learner, *draw
     )
+    step = c.step + jnp.uint32(1)
     step_in_trial = c.step_in_trial + 1
     timeout = step_in_trial >= trial_steps
     end = failed | timeout
     i = c.trial
-    m = c.running
     reason = jnp.where(failed, info.reason, ft.TrialEnd.TIMEOUT)
-    finished = TrialMetrics(
-        m.steps + 1.0,
-        m.abs_force_error + jnp.abs(info.force - task.desired_force),
-        m.abs_speed_error + jnp.abs(info.speed - task.desired_speed),
-        m.contact_steps + (info.force > 0).astype(m.steps.dtype),
-        jnp.where(end, reason, ft.TrialEnd.NONE).astype(jnp.int32),
+    sums = c.running + jnp.stack(
+        [
+            jnp.ones_like(info.force),
+            jnp.abs(info.force - task.desired_force),
+            jnp.abs(info.speed - task.desired_speed),
+            (info.force > 0).astype(info.force.dtype),
+        ]
     )
+    finished = jnp.concatenate([sums, reason.astype(sums.dtype)[None]])
     # Seeds past n_trials keep running (cheaper than masking the whole carry every step);
     # their trials are not emitted and do not touch the best/last snapshots.
     counted = end & active
@@ -187,15 +206,16 @@ def _chunk_body(task, config, reset_state, reset_obs, n_trials, trial_steps, c: 
     last = _select(counted, c.trial_start, c.last)
     task_state = _select(end, reset_state, task_state)
     obs = jnp.where(end, reset_obs, obs)
-    trial_start = _select(end, _snapshot(learner, key), c.trial_start)
+    trial_start = _select(end, _snapshot(learner, c.key, step), c.trial_start)
     new = TrainCarry(
         task_state,
         obs,
         learner,
-        key,
+        c.key,
+        step,
         jnp.where(end, i + 1, i).astype(jnp.int32),
         jnp.where(end, 0, step_in_trial).astype(jnp.int32),
-        _select(end, _zero_metrics(), finished),
+        jnp.where(end, 0.0, sums),
         trial_start,
         best,
         best_steps.astype(jnp.int32),
@@ -216,20 +236,18 @@ def replay_trial(
     task: ft.ForceTrackingParams, config: srv.SRVConfig, snap: Snapshot, trial_steps: int
 ) -> TrialTrace:
     """Re-run one trial from its start snapshot, recording the trace (exactly the training run:
-    the same weights, keys and updates)."""
+    the same weights, draws and updates)."""
 
-    def body(c, _):
-        task_state, obs, learner, key, done, n = c
-        key, k_step = jax.random.split(key)
+    def body(c, draw):
+        task_state, obs, learner, done, n = c
         new_task, new_obs, new_learner, failed, info = learning_step(
-            task, config, task_state, obs, learner, k_step
+            task, config, task_state, obs, learner, *draw
         )
         keep = ~done
         c = (
             _select(keep, new_task, task_state),
             jnp.where(keep, new_obs, obs),
             _select(keep, new_learner, learner),
-            key,
             done | failed,
             n + keep.astype(jnp.int32),
         )
@@ -237,8 +255,9 @@ def replay_trial(
 
     start, start_obs = ft.reset(task)
     learner = restore(config, snap)
-    carry = (start, start_obs, learner, snap.key, jnp.bool_(False), jnp.int32(0))
-    (*_, n), (force, speed, q) = jax.lax.scan(body, carry, None, length=trial_steps)
+    carry = (start, start_obs, learner, jnp.bool_(False), jnp.int32(0))
+    stream = draws(config, snap.key, snap.step + jnp.arange(trial_steps, dtype=jnp.uint32))
+    (*_, n), (force, speed, q) = jax.lax.scan(body, carry, stream)
     t = (jnp.arange(trial_steps) + 1) * task.plant.dt
     return TrialTrace(t, force, speed, q, n)
 
@@ -280,7 +299,7 @@ def train(
     while int(jnp.min(carry.trial)) < n_trials:
         carry, (ended, sums) = chunk(carry, task, hyper, n_trials, trial_steps)
         ended = np.asarray(ended)
-        rows = np.stack([np.asarray(x, dtype=np.float64) for x in sums], axis=-1)
+        rows = np.asarray(sums, dtype=np.float64)  # (seeds, chunk_steps, 5)
         for i in range(len(seeds)):
             collected[i].append(rows[i][ended[i]])
         simulated += chunk_steps

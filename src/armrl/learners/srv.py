@@ -102,12 +102,22 @@ def from_weights(
 
 def act(config: SRVConfig, state: SRVState, x: Array, key: Array) -> tuple[Array, SRVState]:
     """Draw a(k) ~ N(mu(k), sigma(k)), clipped to the output range; remember the step."""
+    noise = jax.random.normal(key, (_n_outputs(config),), jnp.result_type(float))
+    return act_with_noise(config, state, x, noise)
+
+
+def act_with_noise(
+    config: SRVConfig, state: SRVState, x: Array, noise: Array
+) -> tuple[Array, SRVState]:
+    """``act`` with the standard-normal draw given: a(k) = clip(mu + sigma · noise).
+
+    Lets a training loop draw a whole chunk of noise in one operation instead of one per step.
+    """
     mu = actor_mean(config, state.actor, x)
     r_hat = critic_value(state.critic, x)
     sigma = jnp.maximum(config.sigma_scale * r_hat, config.sigma_floor)
     scale = jnp.asarray(config.action_scale)
-    noise = jax.random.normal(key, mu.shape, mu.dtype)
-    action = jnp.clip(mu + sigma * noise, -scale, scale)
+    action = jnp.clip(mu + sigma * noise.astype(mu.dtype), -scale, scale)
     return action, state._replace(x=x, mu=mu, action=action, sigma=sigma, r_hat=r_hat)
 
 
@@ -121,13 +131,25 @@ def update(config: SRVConfig, state: SRVState, r_next: Array, key: Array | None 
 
     ``key`` is used only by the null control (the random sign).
     """
+    sign = None
+    if config.null_control:
+        if key is None:
+            raise ValueError("key: the null control needs a key for its random sign")
+        sign = jnp.where(jax.random.bernoulli(key), 1.0, -1.0)
+    return update_with_sign(config, state, r_next, sign)
+
+
+def update_with_sign(
+    config: SRVConfig, state: SRVState, r_next: Array, sign: Array | None = None
+) -> SRVState:
+    """``update`` with the null control's random sign (±1) given; ignored by the learner."""
     r_next = jnp.asarray(r_next)
     # Eq. (4): the estimate of -dr/dmu (a step along it lowers r); eq. (3) scales it by alpha.
     search = (state.r_hat - r_next) * (state.action - state.mu) / state.sigma
     if config.null_control:
-        if key is None:
-            raise ValueError("key: the null control needs a key for its random sign")
-        search = search * jnp.where(jax.random.bernoulli(key), 1.0, -1.0)
+        if sign is None:
+            raise ValueError("sign: the null control needs its random sign")
+        search = search * sign
     _, actor_vjp = jax.vjp(lambda w: actor_mean(config, w, state.x), state.actor)
     (actor_grad,) = actor_vjp(config.alpha * search)
     actor = jax.tree.map(jnp.add, state.actor, actor_grad)
