@@ -20,6 +20,7 @@ import json
 import math
 import os
 import platform
+import shutil
 import subprocess
 import sys
 import time
@@ -189,6 +190,25 @@ def main() -> None:
         print(
             f"JAX, {n:>2} seed(s): {r / 1e3:8.0f}k steps/s aggregated "
             f"({r / numpy_rate:6.1f}x NumPy), compile {rates[f'compile_s_{n}']:.2f} s"
+        )
+    if shutil.which("taskset") and (os.cpu_count() or 1) > 1:
+        pinned = dict(os.environ, XLA_FLAGS="--xla_cpu_multi_thread_eigen=false")
+        children = [
+            subprocess.Popen(
+                ["taskset", "-c", str(core), sys.executable, __file__, "--child", "32"],
+                env=pinned,
+                stdout=subprocess.PIPE,
+                text=True,
+            )
+            for core in range(os.cpu_count() or 1)
+        ]
+        total = sum(
+            json.loads(c.communicate()[0].strip().splitlines()[-1])["steps_per_s_32"]
+            for c in children
+        )
+        print(
+            f"one pinned process per core (eigen threads off), 32 seeds each: "
+            f"{total / 1e3:.0f}k steps/s aggregated ({total / numpy_rate:.1f}x NumPy)"
         )
     if args.quick:
         return
