@@ -103,6 +103,7 @@ def test_presets_load_and_equal_the_defaults():
         "simulate.toml": cfg.SimulateConfig,
         "one-link.toml": cfg.OneLinkConfig,
         "two-link.toml": cfg.TwoLinkConfig,
+        "force-tracking.toml": cfg.ForceTrackingConfig,
     }
     assert sorted(p.name for p in root.glob("*.toml")) == sorted(presets)
     for name, model in presets.items():

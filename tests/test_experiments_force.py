@@ -46,9 +46,10 @@ def test_force_tracking_command_smoke(tmp_path):
 @pytest.mark.parametrize(
     "args, field",
     [
-        (["--path", "square"], "--path"),
-        (["--seeds", "0"], "--seeds"),
-        (["--contact-loss-grace", "nan"], "--contact-loss-grace"),
+        (["--path", "square"], "path"),
+        (["--seeds", "0"], "seeds"),
+        (["--contact-loss-grace", "nan"], "contact_loss_grace"),
+        (["--set", "learner.alpha=-1"], "learner.alpha"),
     ],
 )
 def test_bad_arguments_exit_2(tmp_path, capsys, args, field):
@@ -86,3 +87,26 @@ def test_no_recompilation_across_seeds_rates_and_stiffness():
         hyper = traced_values(config._replace(alpha=alpha))
         jax.block_until_ready(chunk(carry, task, hyper, 10, 10_000))
     assert chunk._cache_size() == 1
+
+
+def test_config_fields_reach_the_task_and_learner():
+    from armrl import config as cfg
+    from armrl.experiments_force import build_section4
+
+    config = cfg.load(
+        cfg.ForceTrackingConfig,
+        None,
+        [
+            "path=line",
+            "stiffness=300",
+            "trial_duration=2",
+            "learner.alpha=0.002",
+            "contact_loss_grace=0.5",
+            "direction=cw",
+        ],
+    )
+    task, learner, trial_steps = build_section4(config)
+    assert float(task.plant.surface.stiffness) == 300.0
+    assert float(task.plant.surface.direction) == -1.0
+    assert float(task.contact_loss_grace) == 0.5
+    assert learner.alpha == 0.002 and trial_steps == 2000

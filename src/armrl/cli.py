@@ -60,22 +60,19 @@ def build_parser() -> argparse.ArgumentParser:
         "several seeds; write summary.json (per seed, per trial: survival [s], mean |F - Fd| "
         "[N], mean |V - Vd| [cm/s], contact fraction) and the figures.",
     )
-    force.add_argument("--path", default="circle", help="circle (default), line or disc")
-    force.add_argument("--seeds", type=int, default=10, help="number of seeds (0..N-1)")
-    force.add_argument("--trials", type=int, default=1000, help="trials per seed")
+    force.add_argument("--path", help="circle (default), line, bore or disc")
+    force.add_argument("--seeds", type=int, help="number of seeds 0..N-1 (default 10)")
+    force.add_argument("--trials", type=int, help="trials per seed (default 1000)")
     force.add_argument(
         "--null-control", action="store_true", help="random-sign actor steps (control learner)"
     )
     force.add_argument(
         "--contact-loss-grace",
         type=float,
-        default=None,
         metavar="SECONDS",
         help="fail a trial after F < 0.1 N for this long [s] (default: off, paper mode)",
     )
-    force.add_argument(
-        "--out", type=Path, default=Path("runs/force-tracking"), help="output folder"
-    )
+    _add_config_options(force, "runs/force-tracking")
     for name, number, what, iterations in (
         ("one-link", 1, "Sec. 5.1: one link, PID (eq. 22), 3 kg load (Figs 10-11)", 100),
         ("two-link", 2, "Sec. 5.2: two links, PD (eq. 25), noise torques (Fig. 12)", 180),
@@ -133,30 +130,24 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _flag_overrides(args: argparse.Namespace, flags: Sequence[str]) -> list[str]:
+    """``--set`` overrides for the convenience flags that were given (they win over --config)."""
+    overrides = list(args.overrides)
+    for flag in flags:
+        value = getattr(args, flag)
+        if value is not None and value is not False:
+            text = "true" if value is True else repr(value)
+            overrides.append(f"{flag}={text}")
+    return overrides
+
+
 def _force_tracking(args: argparse.Namespace) -> int:
-    import math
-
-    from armrl.surfaces import SURFACE_KINDS
-
-    if args.path not in SURFACE_KINDS:
-        raise ConfigError("--path", args.path, f"allowed: {', '.join(sorted(SURFACE_KINDS))}")
-    if not 1 <= args.seeds <= 10_000:
-        raise ConfigError("--seeds", args.seeds, "must be between 1 and 10000")
-    if not 1 <= args.trials <= 10_000_000:
-        raise ConfigError("--trials", args.trials, "must be between 1 and 10000000")
-    grace = args.contact_loss_grace
-    if grace is not None and not (math.isfinite(grace) and grace >= 0):
-        raise ConfigError("--contact-loss-grace", grace, "must be a finite number >= 0 [s]")
+    from armrl import config as cfg
     from armrl.experiments_force import run_paper_section4
 
-    files = run_paper_section4(
-        args.out,
-        path=args.path,
-        seeds=range(args.seeds),
-        trials=args.trials,
-        null_control=args.null_control,
-        contact_loss_grace=math.inf if grace is None else grace,
-    )
+    flags = ("path", "seeds", "trials", "null_control", "contact_loss_grace")
+    config = cfg.load(cfg.ForceTrackingConfig, args.config, _flag_overrides(args, flags))
+    files = run_paper_section4(args.out, config)
     for kind, path in files.items():
         print(f"{kind:>22}: {path}")
     return 0
@@ -167,11 +158,7 @@ def _section5(args: argparse.Namespace) -> int:
     from armrl.experiments_tracking import run_section5
 
     model = cfg.OneLinkConfig if args.experiment == 1 else cfg.TwoLinkConfig
-    overrides = list(args.overrides)
-    for flag in ("seeds", "iterations"):
-        if getattr(args, flag) is not None:
-            overrides.append(f"{flag}={getattr(args, flag)}")
-    config = cfg.load(model, args.config, overrides)
+    config = cfg.load(model, args.config, _flag_overrides(args, ("seeds", "iterations")))
     files = run_section5(args.out, config)
     for kind, path in files.items():
         print(f"{kind:>26}: {path}")

@@ -132,6 +132,37 @@ class TwoLinkConfig(_Model):
     compensator: CompensatorConfig = CompensatorConfig()
 
 
+class SRVLearnerConfig(_Model):
+    """The SRV unit of Sec. 3 (paper-mode defaults, SPEC.md)."""
+
+    action_scale: tuple[float, float] = Field((6.0, 3.0), description="[N·m] eqs. 10-11 bounds")
+    hidden: tuple[int, ...] = Field((12, 12), description="[-] hidden layer sizes (Fig. 3)")
+    alpha: float = Field(0.01, ge=0, description="[-] actor learning rate, eq. 3")
+    beta: float = Field(0.01, ge=0, description="[-] critic learning rate, eq. 8")
+    momentum: float = Field(0.5, ge=0, lt=1, description="[-] critic momentum, eq. 8")
+    sigma_scale: float = Field(0.15, ge=0, description="[-] eq. 12: sigma = scale * r_hat")
+    init_range: float = Field(0.5, gt=0, description="[-] initial weights uniform in ±range")
+
+
+class ForceTrackingConfig(_Model):
+    """Paper Sec. 4: the SRV learner on force/velocity tracking (eq. 17)."""
+
+    path: Literal["circle", "bore", "line", "disc"] = Field("circle", description="surface")
+    direction: Literal["ccw", "cw"] = Field("ccw", description="travel direction")
+    stiffness: float = Field(100.0, gt=0, description="[N/m] surface stiffness k")
+    desired_force: float = Field(1.0, gt=0, description="[N] Fd")
+    desired_speed: float = Field(5.0, description="[cm/s] Vd")
+    seeds: int = Field(10, ge=1, le=10_000, description="[-] seeds 0..N-1")
+    trials: int = Field(1000, ge=1, le=10_000_000, description="[-] trials per seed")
+    trial_duration: float = Field(10.0, gt=0, le=600, description="[s] longest trial")
+    dt: float = Field(1e-3, gt=0, le=0.02, description="[s] control period T")
+    contact_loss_grace: float | None = Field(
+        None, ge=0, description="[s] fail after F < 0.1 N this long; none: off (paper mode)"
+    )
+    null_control: bool = Field(False, description="random-sign actor steps (control learner)")
+    learner: SRVLearnerConfig = SRVLearnerConfig()
+
+
 def _format_error(err: ValidationError) -> ConfigError:
     first = err.errors()[0]
     field = ".".join(str(part) for part in first["loc"]) or "config"

@@ -19,7 +19,7 @@ from __future__ import annotations
 import functools
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from pathlib import Path
 from typing import NamedTuple
 
@@ -31,6 +31,7 @@ from jax.flatten_util import ravel_pytree
 
 from armrl.learners import srv
 from armrl.learners.networks import MLPParams
+from armrl.plants import TwoLinkPlant
 from armrl.tasks import force_tracking as ft
 
 
@@ -316,26 +317,42 @@ def train(
     return carry, metrics
 
 
-def run_paper_section4(
-    out,
-    path: str = "circle",
-    seeds: Sequence[int] = tuple(range(10)),
-    trials: int = 1000,
-    null_control: bool = False,
-    contact_loss_grace: float = math.inf,
-    trial_steps: int = 10_000,
-    progress: Callable[[str], None] | None = print,
-) -> dict[str, Path]:
+def build_section4(config) -> tuple[ft.ForceTrackingParams, srv.SRVConfig, int]:
+    """Task, learner and trial length [periods] from an ``armrl.config.ForceTrackingConfig``."""
+    grace = math.inf if config.contact_loss_grace is None else config.contact_loss_grace
+    task = ft.make_params(
+        config.path,
+        stiffness=config.stiffness,
+        direction=1.0 if config.direction == "ccw" else -1.0,
+        plant=TwoLinkPlant(dt=config.dt),
+        desired_force=config.desired_force,
+        contact_loss_grace=grace,
+    )._replace(desired_speed=config.desired_speed)
+    lc = config.learner
+    learner = srv.SRVConfig(
+        action_scale=tuple(lc.action_scale),
+        hidden=tuple(lc.hidden),
+        alpha=lc.alpha,
+        beta=lc.beta,
+        momentum=lc.momentum,
+        sigma_scale=lc.sigma_scale,
+        init_range=lc.init_range,
+        null_control=config.null_control,
+    )
+    return task, learner, max(1, round(config.trial_duration / config.dt))
+
+
+def run_paper_section4(out, config, progress: Callable[[str], None] | None = print):
     """`armrl force-tracking`: train, summarise, replay best/last trials, draw Figs 4-7."""
     from armrl import figures
-    from armrl.runs import save_figure, write_json
+    from armrl.config import to_toml
+    from armrl.runs import atomic_write_text, save_figure, write_json
 
     out = Path(out)
-    task = ft.make_params(path, contact_loss_grace=contact_loss_grace)
-    config = srv.SRVConfig(null_control=null_control)
-    seeds = list(seeds)
+    task, learner, trial_steps = build_section4(config)
+    seeds, trials, path = list(range(config.seeds)), config.trials, config.path
     started = time.perf_counter()
-    carry, metrics = train(task, config, seeds, trials, trial_steps=trial_steps, progress=progress)
+    carry, metrics = train(task, learner, seeds, trials, trial_steps=trial_steps, progress=progress)
     wall = time.perf_counter() - started
     dt = float(task.plant.dt)
     per_seed = {
@@ -345,16 +362,17 @@ def run_paper_section4(
     summary = {
         "experiment": "paper-section4",
         "path": path,
-        "learner": "srv-null-control" if null_control else "srv",
+        "learner": "srv-null-control" if config.null_control else "srv",
         "trials": trials,
         "trial_s": trial_steps * dt,
-        "contact_loss_grace_s": None if math.isinf(contact_loss_grace) else contact_loss_grace,
+        "contact_loss_grace_s": config.contact_loss_grace,
         "wall_clock_s": wall,
         "seeds": per_seed,
     }
+    config_text = to_toml(config)
     # Replay the best and the last trial of the seed with the longest best trial.
     best_seed = int(np.argmax(np.asarray(carry.best_steps)))
-    replay = jax.jit(lambda snap: replay_trial(task, config, snap, trial_steps))
+    replay = jax.jit(lambda snap: replay_trial(task, learner, snap, trial_steps))
     traces = {}
     for name, snaps in (("best", carry.best), ("last", carry.last)):
         snap = jax.tree.map(lambda x: x[best_seed], snaps)
@@ -386,7 +404,10 @@ def run_paper_section4(
         "fig7_joints": figures.joint_traces(traces, f"Fig. 7: joint trajectories ({label})"),
     }
     out.mkdir(parents=True, exist_ok=True)
-    files = {"summary": write_json(out / "summary.json", summary)}
+    files = {
+        "config": atomic_write_text(out / "config.toml", config_text),
+        "summary": write_json(out / "summary.json", summary),
+    }
     for name, fig in figs.items():
         files[name] = save_figure(fig, out / f"{name}.png")
     return files

@@ -58,14 +58,10 @@ def reproduce(out: Path, quick: bool = False, progress: Callable[[str], None] = 
         for null in (False, True):
             name = f"s4-{path}{'-null' if null else ''}"
             progress(f"reproduce: force tracking, {path}{', null control' if null else ''}")
-            run_paper_section4(
-                runs / name,
-                path=path,
-                seeds=range(size["seeds"]),
-                trials=size["trials"],
-                null_control=null,
-                progress=None,
+            config = cfg.ForceTrackingConfig(
+                path=path, seeds=size["seeds"], trials=size["trials"], null_control=null
             )
+            run_paper_section4(runs / name, config, progress=None)
             summary = json.loads((runs / name / "summary.json").read_text())
             command = (
                 f"armrl force-tracking --path {path} --seeds {size['seeds']} "
