@@ -110,3 +110,18 @@ def test_config_fields_reach_the_task_and_learner():
     assert float(task.plant.surface.direction) == -1.0
     assert float(task.contact_loss_grace) == 0.5
     assert learner.alpha == 0.002 and trial_steps == 2000
+
+
+def test_animate_writes_a_gif_and_rejects_bad_runs(tmp_path, capsys):
+    run = tmp_path / "run"
+    assert cli.main(["force-tracking", "--seeds", "1", "--trials", "3", "--out", str(run)]) == 0
+    assert cli.main(["animate", str(run), "--trial", "last", "--fps", "10"]) == 0
+    gif = run / "last_trial.gif"
+    assert gif.read_bytes()[:6] in (b"GIF89a", b"GIF87a")
+    capsys.readouterr()
+    assert cli.main(["animate", str(run), "--trial", "middle"]) == 2
+    assert capsys.readouterr().err.startswith("armrl: error: --trial:")
+    (run / "traces.npz").write_bytes(b"PK\x03\x04 truncated")
+    assert cli.main(["animate", str(run)]) == 2
+    assert "corrupt" in capsys.readouterr().err
+    assert cli.main(["animate", str(tmp_path / "nowhere")]) == 2

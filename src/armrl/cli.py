@@ -92,6 +92,17 @@ def build_parser() -> argparse.ArgumentParser:
             help=f"learning iterations, one run of the trajectory each (default {iterations})",
         )
         _add_config_options(cmd, f"runs/{name}")
+    animate = sub.add_parser(
+        "animate",
+        help="GIF of the arm on the surface, with the force, from a force-tracking run",
+        description="Animate the best or last trial of an `armrl force-tracking` run folder "
+        "(its config.toml and traces.npz); the tip force is drawn at 5 cm per newton.",
+    )
+    animate.add_argument("run", type=Path, help="run folder of `armrl force-tracking`")
+    animate.add_argument("--trial", default="best", help="best (default) or last")
+    animate.add_argument("--fps", type=int, default=25, help="frames per second of the GIF")
+    animate.add_argument("--seconds", type=float, help="animate at most this much [s]")
+    animate.add_argument("--out", type=Path, help="GIF path (default: RUN/<trial>_trial.gif)")
     reproduce = sub.add_parser(
         "reproduce",
         help="run every paper experiment (paper mode) and write report/ (index.html, README.md)",
@@ -115,6 +126,13 @@ def _run(args: argparse.Namespace) -> int:
         return _force_tracking(args)
     if args.command in ("one-link", "two-link"):
         return _section5(args)
+    if args.command == "animate":
+        from armrl.animate import animate_run
+
+        if not 1 <= args.fps <= 100:
+            raise ConfigError("--fps", args.fps, "must be between 1 and 100")
+        print(f"animation: {animate_run(args.run, args.trial, args.out, args.fps, args.seconds)}")
+        return 0
     if args.command == "reproduce":
         from armrl.report import reproduce
 

@@ -346,7 +346,7 @@ def run_paper_section4(out, config, progress: Callable[[str], None] | None = pri
     """`armrl force-tracking`: train, summarise, replay best/last trials, draw Figs 4-7."""
     from armrl import figures
     from armrl.config import to_toml
-    from armrl.runs import atomic_write_text, save_figure, write_json
+    from armrl.runs import atomic_write_text, save_figure, save_traces, write_json
 
     out = Path(out)
     task, learner, trial_steps = build_section4(config)
@@ -407,6 +407,7 @@ def run_paper_section4(out, config, progress: Callable[[str], None] | None = pri
     files = {
         "config": atomic_write_text(out / "config.toml", config_text),
         "summary": write_json(out / "summary.json", summary),
+        "traces": save_traces(out / "traces.npz", traces),
     }
     for name, fig in figs.items():
         files[name] = save_figure(fig, out / f"{name}.png")

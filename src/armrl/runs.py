@@ -67,3 +67,38 @@ def save_figure(fig: object, path: str | os.PathLike[str], dpi: int = 120) -> Pa
     fig.savefig(buffer, format="png", dpi=dpi)  # type: ignore[attr-defined]
     plt.close(fig)  # type: ignore[arg-type]
     return atomic_write_bytes(path, buffer.getvalue())
+
+
+def save_traces(path: str | os.PathLike[str], traces: Mapping[str, Mapping[str, object]]) -> Path:
+    """Save named traces (e.g. the best and last trial) as one .npz, keys ``name/field``."""
+    import numpy as np
+
+    buffer = io.BytesIO()
+    flat = {f"{name}/{key}": np.asarray(v) for name, tr in traces.items() for key, v in tr.items()}
+    np.savez_compressed(buffer, **flat)
+    return atomic_write_bytes(path, buffer.getvalue())
+
+
+def load_traces(path: str | os.PathLike[str]) -> dict[str, dict[str, object]]:
+    """Inverse of ``save_traces``; a missing or corrupt file raises ``ConfigError``."""
+    import zipfile
+
+    import numpy as np
+
+    from armrl.errors import ConfigError
+
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            out: dict[str, dict[str, object]] = {}
+            for key in data.files:
+                name, _, field = key.partition("/")
+                out.setdefault(name, {})[field] = data[key]
+            return out
+    except FileNotFoundError:
+        raise ConfigError(
+            "RUN", str(path), "has no traces.npz (not a force-tracking run?)"
+        ) from None
+    except (OSError, ValueError, zipfile.BadZipFile) as exc:
+        raise ConfigError(
+            "RUN", str(path), f"traces.npz is unreadable or corrupt ({exc})"
+        ) from None
