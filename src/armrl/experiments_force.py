@@ -285,7 +285,7 @@ def train(
     n_trials: int,
     trial_steps: int = 10_000,
     chunk_steps: int = 20_000,
-    progress: Callable[[str], None] | None = print,
+    progress: Callable[[int, str], None] | None = None,
 ) -> tuple[TrainCarry, TrialMetrics]:
     """Train every seed until it has finished ``n_trials`` trials.
 
@@ -308,9 +308,9 @@ def train(
             survival = [np.concatenate(c)[-50:, 0] * float(task.plant.dt) for c in collected]
             recent = [s.mean() if s.size else 0.0 for s in survival]
             progress(
-                f"  {simulated * task.plant.dt:8.0f} s simulated per seed; trials done "
-                f"min {int(jnp.min(carry.trial))}/{n_trials}; median survival of the last 50 "
-                f"trials {np.median(recent):.2f} s"
+                min(int(jnp.min(carry.trial)), n_trials),
+                f"median survival (last 50 trials) {np.median(recent):.2f} s, "
+                f"{simulated * task.plant.dt:.0f} s simulated per seed",
             )
     table = np.stack([np.concatenate(c)[:n_trials] for c in collected])
     metrics = TrialMetrics(*(table[..., j] for j in range(4)), table[..., 4].astype(np.int32))
@@ -342,7 +342,7 @@ def build_section4(config) -> tuple[ft.ForceTrackingParams, srv.SRVConfig, int]:
     return task, learner, max(1, round(config.trial_duration / config.dt))
 
 
-def run_paper_section4(out, config, progress: Callable[[str], None] | None = print):
+def run_paper_section4(out, config, progress: bool = True):
     """`armrl force-tracking`: train, summarise, replay best/last trials, draw Figs 4-7."""
     from armrl import figures
     from armrl.config import to_toml
@@ -352,7 +352,10 @@ def run_paper_section4(out, config, progress: Callable[[str], None] | None = pri
     task, learner, trial_steps = build_section4(config)
     seeds, trials, path = list(range(config.seeds)), config.trials, config.path
     started = time.perf_counter()
-    carry, metrics = train(task, learner, seeds, trials, trial_steps=trial_steps, progress=progress)
+    from armrl.progress import Progress
+
+    bar = Progress(trials, "trials", "force-tracking") if progress else None
+    carry, metrics = train(task, learner, seeds, trials, trial_steps=trial_steps, progress=bar)
     wall = time.perf_counter() - started
     dt = float(task.plant.dt)
     per_seed = {

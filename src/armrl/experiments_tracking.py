@@ -13,6 +13,7 @@ compensator's mean torque, no exploration, no learning.
 
 from __future__ import annotations
 
+import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -213,7 +214,7 @@ def build_section5(config) -> tuple[TrackingTask, TrackingTask, Controller, srv.
     return task, clean, ctrl, comp_cfg
 
 
-def run_section5(out, config, progress=print) -> dict[str, Path]:
+def run_section5(out, config, progress: bool = True) -> dict[str, Path]:
     """`armrl one-link` / `armrl two-link`: learner, null control and baselines over seeds."""
     from armrl import figures
     from armrl.config import OneLinkConfig, to_toml
@@ -239,8 +240,8 @@ def run_section5(out, config, progress=print) -> dict[str, Path]:
             )
         )
         results[name] = (res, evaluate(res.final), evaluate(res.initial))
-        if progress is not None:
-            progress(f"  {name}: {iterations} iterations x {len(seeds)} seeds done")
+        if progress:
+            print(f"  {name}: {iterations} iterations x {len(seeds)} seeds done", file=sys.stderr)
     base, base_clean = run_alone(task, ctrl), run_alone(clean, ctrl)
     wall = time.perf_counter() - started
 

@@ -61,7 +61,7 @@ def reproduce(out: Path, quick: bool = False, progress: Callable[[str], None] = 
             config = cfg.ForceTrackingConfig(
                 path=path, seeds=size["seeds"], trials=size["trials"], null_control=null
             )
-            run_paper_section4(runs / name, config, progress=None)
+            run_paper_section4(runs / name, config, progress=False)
             summary = json.loads((runs / name / "summary.json").read_text())
             command = (
                 f"armrl force-tracking --path {path} --seeds {size['seeds']} "
@@ -75,7 +75,7 @@ def reproduce(out: Path, quick: bool = False, progress: Callable[[str], None] = 
         progress(f"reproduce: Section 5, experiment {number}")
         iterations = size["iterations"][number - 1]
         config = model(seeds=size["seeds"], iterations=iterations)
-        run_section5(runs / name, config, progress=None)
+        run_section5(runs / name, config, progress=False)
         summary = json.loads((runs / name / "summary.json").read_text())
         command = (
             f"armrl {'one' if number == 1 else 'two'}-link --seeds {size['seeds']} "
