@@ -73,6 +73,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="fail a trial after F < 0.1 N for this long [s] (default: off, paper mode)",
     )
     _add_config_options(force, "runs/force-tracking")
+    train = sub.add_parser(
+        "train",
+        help="train the Sec. 4 learner from a config, or --resume an interrupted run",
+        description="Train the force-tracking learner as configured (`--config`, `--set`), "
+        "checkpointing after every chunk; `--resume DIR` continues an interrupted run from its "
+        "checkpoint and gives exactly the numbers of an uninterrupted run.",
+    )
+    train.add_argument("--resume", type=Path, metavar="DIR", help="run folder to continue")
+    _add_config_options(train, "runs/train")
     for name, number, what, iterations in (
         ("one-link", 1, "Sec. 5.1: one link, PID (eq. 22), 3 kg load (Figs 10-11)", 100),
         ("two-link", 2, "Sec. 5.2: two links, PD (eq. 25), noise torques (Fig. 12)", 180),
@@ -126,6 +135,8 @@ def _run(args: argparse.Namespace) -> int:
         return _force_tracking(args)
     if args.command in ("one-link", "two-link"):
         return _section5(args)
+    if args.command == "train":
+        return _train(args)
     if args.command == "animate":
         from armrl.animate import animate_run
 
@@ -166,6 +177,28 @@ def _force_tracking(args: argparse.Namespace) -> int:
     flags = ("path", "seeds", "trials", "null_control", "contact_loss_grace")
     config = cfg.load(cfg.ForceTrackingConfig, args.config, _flag_overrides(args, flags))
     files = run_paper_section4(args.out, config)
+    for kind, path in files.items():
+        print(f"{kind:>22}: {path}")
+    return 0
+
+
+def _train(args: argparse.Namespace) -> int:
+    from armrl import config as cfg
+    from armrl.experiments_force import run_paper_section4
+
+    if args.resume is not None:
+        if args.config is not None or args.overrides:
+            raise ConfigError(
+                "--resume",
+                str(args.resume),
+                "takes no --config or --set: the run continues with its own config.toml",
+            )
+        if not (args.resume / "checkpoint.npz").is_file():
+            raise ConfigError("--resume", str(args.resume), "has no checkpoint.npz")
+        config, out = cfg.load(cfg.ForceTrackingConfig, args.resume / "config.toml"), args.resume
+    else:
+        config, out = cfg.load(cfg.ForceTrackingConfig, args.config, args.overrides), args.out
+    files = run_paper_section4(out, config)
     for kind, path in files.items():
         print(f"{kind:>22}: {path}")
     return 0

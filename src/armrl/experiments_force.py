@@ -17,6 +17,7 @@ then replayed exactly (same weights, same draws: same numbers) with its trace re
 from __future__ import annotations
 
 import functools
+import hashlib
 import math
 import time
 from collections.abc import Callable
@@ -29,6 +30,7 @@ import numpy as np
 from jax import Array
 from jax.flatten_util import ravel_pytree
 
+from armrl.errors import ConfigError
 from armrl.learners import srv
 from armrl.learners.networks import MLPParams
 from armrl.plants import TwoLinkPlant
@@ -286,17 +288,32 @@ def train(
     trial_steps: int = 10_000,
     chunk_steps: int = 20_000,
     progress: Callable[[int, str], None] | None = None,
+    checkpoint: Path | None = None,
+    run_id: str = "",
 ) -> tuple[TrainCarry, TrialMetrics]:
     """Train every seed until it has finished ``n_trials`` trials.
 
-    Returns the batched carry and the per-trial metrics as numpy arrays, shape (seeds, n_trials).
+    With ``checkpoint``, the state is written there (atomically) after every chunk, and a run
+    finding a checkpoint there continues from it: the numbers are exactly those of an
+    uninterrupted run, since chunks are cut at fixed period counts and all randomness is
+    counter-based. Returns the batched carry and the per-trial metrics as numpy arrays, shape
+    (seeds, n_trials).
     """
+    from armrl.runs import load_checkpoint, save_checkpoint
+
     keys = jax.vmap(jax.random.key)(jnp.asarray(seeds, dtype=jnp.uint32))
     carry = jax.vmap(lambda k: init_carry(task, config, k))(keys)
     chunk = make_chunk(config, chunk_steps)
     hyper = traced_values(config)
     collected: list[list[np.ndarray]] = [[] for _ in seeds]
     simulated = 0
+    if checkpoint is not None and Path(checkpoint).exists():
+        template = (carry, [np.zeros((0, 5))] * len(seeds))
+        (carry, done), meta = load_checkpoint(checkpoint, template)
+        if meta.get("run_id") != run_id:
+            raise ConfigError("checkpoint", str(checkpoint), "belongs to another configuration")
+        collected = [[np.asarray(d)] for d in done]
+        simulated = int(meta["simulated_steps"])
     while int(jnp.min(carry.trial)) < n_trials:
         carry, (ended, sums) = chunk(carry, task, hyper, n_trials, trial_steps)
         ended = np.asarray(ended)
@@ -304,6 +321,10 @@ def train(
         for i in range(len(seeds)):
             collected[i].append(rows[i][ended[i]])
         simulated += chunk_steps
+        if checkpoint is not None:
+            done = [np.concatenate(c) for c in collected]
+            meta = {"simulated_steps": simulated, "run_id": run_id}
+            save_checkpoint(checkpoint, (carry, done), meta)
         if progress is not None:
             survival = [np.concatenate(c)[-50:, 0] * float(task.plant.dt) for c in collected]
             recent = [s.mean() if s.size else 0.0 for s in survival]
@@ -346,16 +367,42 @@ def run_paper_section4(out, config, progress: bool = True):
     """`armrl force-tracking`: train, summarise, replay best/last trials, draw Figs 4-7."""
     from armrl import figures
     from armrl.config import to_toml
-    from armrl.runs import atomic_write_text, save_figure, save_traces, write_json
+    from armrl.progress import Progress
+    from armrl.runs import (
+        atomic_write_text,
+        checkpoint_meta,
+        save_figure,
+        save_traces,
+        write_json,
+    )
 
     out = Path(out)
     task, learner, trial_steps = build_section4(config)
     seeds, trials, path = list(range(config.seeds)), config.trials, config.path
-    started = time.perf_counter()
-    from armrl.progress import Progress
-
+    config_text = to_toml(config)
+    run_id = hashlib.sha256(config_text.encode()).hexdigest()
+    checkpoint = out / "checkpoint.npz"
+    if checkpoint.exists() and checkpoint_meta(checkpoint).get("run_id") != run_id:
+        raise ConfigError(
+            "--out",
+            str(out),
+            "holds a run with another configuration; choose a "
+            "new folder, or `armrl train --resume` that run",
+        )
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / "config.toml", config_text)
     bar = Progress(trials, "trials", "force-tracking") if progress else None
-    carry, metrics = train(task, learner, seeds, trials, trial_steps=trial_steps, progress=bar)
+    started = time.perf_counter()
+    carry, metrics = train(
+        task,
+        learner,
+        seeds,
+        trials,
+        trial_steps=trial_steps,
+        progress=bar,
+        checkpoint=checkpoint,
+        run_id=run_id,
+    )
     wall = time.perf_counter() - started
     dt = float(task.plant.dt)
     per_seed = {
@@ -372,7 +419,6 @@ def run_paper_section4(out, config, progress: bool = True):
         "wall_clock_s": wall,
         "seeds": per_seed,
     }
-    config_text = to_toml(config)
     # Replay the best and the last trial of the seed with the longest best trial.
     best_seed = int(np.argmax(np.asarray(carry.best_steps)))
     replay = jax.jit(lambda snap: replay_trial(task, learner, snap, trial_steps))
@@ -408,7 +454,8 @@ def run_paper_section4(out, config, progress: bool = True):
     }
     out.mkdir(parents=True, exist_ok=True)
     files = {
-        "config": atomic_write_text(out / "config.toml", config_text),
+        "config": out / "config.toml",
+        "checkpoint": out / "checkpoint.npz",
         "summary": write_json(out / "summary.json", summary),
         "traces": save_traces(out / "traces.npz", traces),
     }

@@ -102,3 +102,103 @@ def load_traces(path: str | os.PathLike[str]) -> dict[str, dict[str, object]]:
         raise ConfigError(
             "RUN", str(path), f"traces.npz is unreadable or corrupt ({exc})"
         ) from None
+
+
+#: Version of the checkpoint layout; a checkpoint of another version is refused.
+CHECKPOINT_SCHEMA = 1
+
+
+def save_checkpoint(
+    path: str | os.PathLike[str], state: object, meta: Mapping[str, object]
+) -> Path:
+    """Write a pytree of arrays (JAX keys included) atomically, with the schema version, the
+    tree structure and a SHA-256 of the array bytes."""
+    import hashlib
+
+    import jax
+    import numpy as np
+
+    leaves, treedef = jax.tree.flatten(state)
+    arrays, kinds = [], []
+    for leaf in leaves:
+        if jax.dtypes.issubdtype(getattr(leaf, "dtype", None), jax.dtypes.prng_key):
+            arrays.append(np.asarray(jax.random.key_data(leaf)))
+            kinds.append("key")
+        else:
+            arrays.append(np.asarray(leaf))
+            kinds.append("array")
+    digest = hashlib.sha256()
+    for a in arrays:
+        digest.update(np.ascontiguousarray(a).tobytes())
+    header = {
+        "schema": CHECKPOINT_SCHEMA,
+        "treedef": str(treedef),
+        "kinds": kinds,
+        "sha256": digest.hexdigest(),
+        "meta": dict(meta),
+    }
+    buffer = io.BytesIO()
+    np.savez(
+        buffer,
+        header=np.frombuffer(json.dumps(header).encode(), dtype=np.uint8),
+        **{f"leaf{i}": a for i, a in enumerate(arrays)},
+    )
+    return atomic_write_bytes(path, buffer.getvalue())
+
+
+def load_checkpoint(path: str | os.PathLike[str], template: object) -> tuple[object, dict]:
+    """Read a checkpoint into the structure of ``template``; any damage raises ``ConfigError``
+    (missing, truncated or corrupted file, other schema version, other structure, bad hash)."""
+    import hashlib
+    import zipfile
+
+    import jax
+    import numpy as np
+
+    from armrl.errors import ConfigError
+
+    name = str(path)
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            header = json.loads(bytes(data["header"]).decode())
+            arrays = [data[f"leaf{i}"] for i in range(len(header["kinds"]))]
+    except FileNotFoundError:
+        raise ConfigError("checkpoint", name, "file not found") from None
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
+        raise ConfigError("checkpoint", name, f"truncated or corrupted ({exc})") from None
+    if header.get("schema") != CHECKPOINT_SCHEMA:
+        raise ConfigError(
+            "checkpoint",
+            name,
+            f"schema {header.get('schema')!r}; this armrl reads schema {CHECKPOINT_SCHEMA}",
+        )
+    digest = hashlib.sha256()
+    for a in arrays:
+        digest.update(np.ascontiguousarray(a).tobytes())
+    if digest.hexdigest() != header["sha256"]:
+        raise ConfigError("checkpoint", name, "hash mismatch: the file is corrupted")
+    leaves, treedef = jax.tree.flatten(template)
+    if str(treedef) != header["treedef"] or len(leaves) != len(arrays):
+        raise ConfigError("checkpoint", name, "written for another configuration")
+    restored = [
+        jax.random.wrap_key_data(a) if kind == "key" else a
+        for a, kind in zip(arrays, header["kinds"], strict=True)
+    ]
+    return jax.tree.unflatten(treedef, restored), header["meta"]
+
+
+def checkpoint_meta(path: str | os.PathLike[str]) -> dict:
+    """The ``meta`` of a checkpoint without loading its arrays; damage raises ``ConfigError``."""
+    import zipfile
+
+    import numpy as np
+
+    from armrl.errors import ConfigError
+
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return json.loads(bytes(data["header"]).decode())["meta"]
+    except FileNotFoundError:
+        raise ConfigError("checkpoint", str(path), "file not found") from None
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
+        raise ConfigError("checkpoint", str(path), f"truncated or corrupted ({exc})") from None
