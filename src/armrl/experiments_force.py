@@ -66,15 +66,8 @@ def _snapshot(learner: srv.SRVState, key: Array, step: Array) -> Snapshot:
 
 
 def draws(config: srv.SRVConfig, key: Array, steps: Array) -> tuple[Array, Array]:
-    """Exploration noise ~ N(0, 1) per output, and the null control's ±1 sign, for the periods
-    ``steps`` of the stream ``key`` (counter-based: any period can be regenerated)."""
-
-    def one(n: Array) -> tuple[Array, Array]:
-        k_noise, k_sign = jax.random.split(jax.random.fold_in(key, n))
-        noise = jax.random.normal(k_noise, (len(config.action_scale),), jnp.result_type(float))
-        return noise, jnp.where(jax.random.bernoulli(k_sign), 1.0, -1.0)
-
-    return jax.vmap(one)(steps)
+    """``srv.counter_draw`` for the periods ``steps``, in one batched operation."""
+    return jax.vmap(lambda n: srv.counter_draw(config, key, n))(steps)
 
 
 def restore(config: srv.SRVConfig, snap: Snapshot) -> srv.SRVState:

@@ -121,6 +121,14 @@ def act_with_noise(
     return action, state._replace(x=x, mu=mu, action=action, sigma=sigma, r_hat=r_hat)
 
 
+def counter_draw(config: SRVConfig, key: Array, n: Array) -> tuple[Array, Array]:
+    """Period ``n`` of the counter-based random stream ``key``: the exploration noise ~ N(0, 1)
+    per output, and the null control's ±1 sign. Training and the real-time learner share it."""
+    k_noise, k_sign = jax.random.split(jax.random.fold_in(key, n))
+    noise = jax.random.normal(k_noise, (_n_outputs(config),), jnp.result_type(float))
+    return noise, jnp.where(jax.random.bernoulli(k_sign), 1.0, -1.0)
+
+
 def act_deterministic(config: SRVConfig, state: SRVState, x: Array) -> Array:
     """The mean action mu(x): evaluation after learning (no exploration)."""
     return actor_mean(config, state.actor, x)
