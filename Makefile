@@ -22,12 +22,12 @@ demo: $(VENV)/.installed
 	$(BIN)/armrl reproduce --quick --out report
 
 test: $(VENV)/.installed-test
-	$(BIN)/ruff check src tests benchmarks scripts
+	$(BIN)/ruff check src tests benchmarks scripts examples
 	$(BIN)/python -m pytest -q
 	JAX_ENABLE_X64=1 $(BIN)/python -m pytest -q
 
 lint: $(VENV)/.installed-test
-	$(BIN)/ruff check src tests benchmarks scripts
+	$(BIN)/ruff check src tests benchmarks scripts examples
 	$(BIN)/ruff format --check src tests benchmarks
 
 bench: $(VENV)/.installed

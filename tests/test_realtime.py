@@ -72,3 +72,17 @@ def test_from_checkpoint_loads_the_trained_learner(tmp_path):
 
     with pytest.raises(ConfigError, match="seed"):
         RealtimeSRV.from_checkpoint(run, seed=5)
+
+
+def test_example_loop_runs(tmp_path):
+    import importlib.util
+    from pathlib import Path
+
+    run = tmp_path / "run"
+    assert cli.main(["force-tracking", "--seeds", "1", "--trials", "2", "--out", str(run)]) == 0
+    path = Path(__file__).resolve().parents[1] / "examples" / "realtime_loop.py"
+    spec = importlib.util.spec_from_file_location("realtime_loop", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    late = module.main(str(run), seconds=0.2)
+    assert 0 <= late <= 200
