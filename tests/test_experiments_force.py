@@ -125,3 +125,24 @@ def test_animate_writes_a_gif_and_rejects_bad_runs(tmp_path, capsys):
     assert cli.main(["animate", str(run)]) == 2
     assert "corrupt" in capsys.readouterr().err
     assert cli.main(["animate", str(tmp_path / "nowhere")]) == 2
+
+
+def test_evaluate_and_plot_commands(tmp_path, capsys):
+    run = tmp_path / "run"
+    assert cli.main(["force-tracking", "--seeds", "2", "--trials", "5", "--out", str(run)]) == 0
+    assert cli.main(["evaluate", str(run)]) == 0
+    first = json.loads((run / "evaluation.json").read_text())
+    assert cli.main(["evaluate", str(run)]) == 0
+    assert json.loads((run / "evaluation.json").read_text()) == first  # deterministic
+    for row in first["seeds"].values():
+        assert 0.0 < row["survival_s"] <= 10.0 and 0.0 <= row["contact_fraction"] <= 1.0
+    assert cli.main(["evaluate", str(run), "--set", "stiffness=1000"]) == 0
+    other = json.loads((run / "evaluation.json").read_text())
+    assert other["overrides"] == ["stiffness=1000"] and other["seeds"] != first["seeds"]
+    (run / "fig4_survival.png").unlink()
+    assert cli.main(["plot", str(run)]) == 0
+    assert (run / "fig4_survival.png").read_bytes()[:4] == b"\x89PNG"
+    (run / "checkpoint.npz").unlink()
+    capsys.readouterr()
+    assert cli.main(["evaluate", str(run)]) == 2
+    assert capsys.readouterr().err.startswith("armrl: error: checkpoint:")

@@ -101,6 +101,30 @@ def build_parser() -> argparse.ArgumentParser:
             help=f"learning iterations, one run of the trajectory each (default {iterations})",
         )
         _add_config_options(cmd, f"runs/{name}")
+    evaluate = sub.add_parser(
+        "evaluate",
+        help="deterministic trial per seed with a force-tracking run's learned weights",
+        description="Run one trial per seed with the learned mean action (no exploration, no "
+        "learning) and write RUN/evaluation.json (survival [s], mean |F - Fd| [N], mean |V - Vd| "
+        "[cm/s], contact fraction). `--set stiffness=300` evaluates on a task the learner was "
+        "not trained on.",
+    )
+    evaluate.add_argument("run", type=Path, help="run folder of `armrl force-tracking`")
+    evaluate.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="change the task for the evaluation",
+    )
+    plot = sub.add_parser(
+        "plot",
+        help="redraw a force-tracking run's figures from its files",
+        description="Redraw Figs. 4-7 and the force error per trial from RUN/summary.json and "
+        "RUN/traces.npz.",
+    )
+    plot.add_argument("run", type=Path, help="run folder of `armrl force-tracking`")
     animate = sub.add_parser(
         "animate",
         help="GIF of the arm on the surface, with the force, from a force-tracking run",
@@ -137,6 +161,25 @@ def _run(args: argparse.Namespace) -> int:
         return _section5(args)
     if args.command == "train":
         return _train(args)
+    if args.command == "evaluate":
+        from armrl.experiments_force import evaluate_run
+
+        result = evaluate_run(args.run, args.overrides)
+        for seed, row in result["seeds"].items():
+            print(
+                f"seed {seed}: survived {row['survival_s']:.2f} s "
+                f"({row['end_reason']}), |F - Fd| {row['mean_abs_force_error_N']:.3f} N, "
+                f"|V - Vd| {row['mean_abs_velocity_error_cm_s']:.2f} cm/s, "
+                f"contact {row['contact_fraction']:.2f}"
+            )
+        print(f"evaluation: {args.run / 'evaluation.json'}")
+        return 0
+    if args.command == "plot":
+        from armrl.experiments_force import plot_run
+
+        for kind, path in plot_run(args.run).items():
+            print(f"{kind:>22}: {path}")
+        return 0
     if args.command == "animate":
         from armrl.animate import animate_run
 

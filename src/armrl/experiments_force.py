@@ -20,7 +20,7 @@ import functools
 import hashlib
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import NamedTuple
 
@@ -358,13 +358,11 @@ def build_section4(config) -> tuple[ft.ForceTrackingParams, srv.SRVConfig, int]:
 
 def run_paper_section4(out, config, progress: bool = True):
     """`armrl force-tracking`: train, summarise, replay best/last trials, draw Figs 4-7."""
-    from armrl import figures
     from armrl.config import to_toml
     from armrl.progress import Progress
     from armrl.runs import (
         atomic_write_text,
         checkpoint_meta,
-        save_figure,
         save_traces,
         write_json,
     )
@@ -419,9 +417,27 @@ def run_paper_section4(out, config, progress: bool = True):
     for name, snaps in (("best", carry.best), ("last", carry.last)):
         snap = jax.tree.map(lambda x: x[best_seed], snaps)
         traces[name] = {k: np.asarray(v) for k, v in replay(snap)._asdict().items()}
-    label = f"{path}, seed {seeds[best_seed]}"
-    survival = [s["survival_s"] for s in per_seed.values()]
-    force_err = [s["mean_abs_force_error_N"] for s in per_seed.values()]
+    summary["replayed_seed"] = seeds[best_seed]
+    files = {
+        "config": out / "config.toml",
+        "checkpoint": out / "checkpoint.npz",
+        "summary": write_json(out / "summary.json", summary),
+        "traces": save_traces(out / "traces.npz", traces),
+    }
+    files.update(draw_section4_figures(out, summary, traces, config))
+    return files
+
+
+def draw_section4_figures(out: Path, summary: dict, traces: dict, config) -> dict[str, Path]:
+    """Figs. 4-7 and the force error per trial, from a summary and the replayed traces."""
+    from armrl import figures
+    from armrl.runs import save_figure
+
+    path = summary["path"]
+    label = f"{path}, seed {summary['replayed_seed']}"
+    per_seed = summary["seeds"].values()
+    survival = [s["survival_s"] for s in per_seed]
+    force_err = [s["mean_abs_force_error_N"] for s in per_seed]
     figs = {
         "fig4_survival": figures.per_trial_band(
             survival, "time before failure [s]", f"Fig. 4: time before failure ({path})"
@@ -433,25 +449,95 @@ def run_paper_section4(out, config, progress: bool = True):
             traces,
             "force",
             "normal force F [N]",
-            float(task.desired_force),
+            config.desired_force,
             f"Fig. 5: force ({label})",
         ),
         "fig6_velocity": figures.trial_traces(
             traces,
             "speed",
             "tangential velocity V [cm/s]",
-            float(task.desired_speed),
+            config.desired_speed,
             f"Fig. 6: velocity ({label})",
         ),
         "fig7_joints": figures.joint_traces(traces, f"Fig. 7: joint trajectories ({label})"),
     }
-    out.mkdir(parents=True, exist_ok=True)
-    files = {
-        "config": out / "config.toml",
-        "checkpoint": out / "checkpoint.npz",
-        "summary": write_json(out / "summary.json", summary),
-        "traces": save_traces(out / "traces.npz", traces),
+    return {name: save_figure(fig, Path(out) / f"{name}.png") for name, fig in figs.items()}
+
+
+def plot_run(run: Path) -> dict[str, Path]:
+    """`armrl plot RUN`: redraw a force-tracking run's figures from its files."""
+    import json
+
+    from armrl import config as cfg
+    from armrl.runs import load_traces
+
+    run = Path(run)
+    config = cfg.load(cfg.ForceTrackingConfig, run / "config.toml")
+    try:
+        summary = json.loads((run / "summary.json").read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ConfigError("RUN", str(run), f"summary.json missing or unreadable ({exc})") from None
+    return draw_section4_figures(run, summary, load_traces(run / "traces.npz"), config)
+
+
+def evaluate_run(run: Path, overrides: Sequence[str] = ()) -> dict[str, object]:
+    """`armrl evaluate RUN`: one deterministic trial per seed (mean action, no exploration, no
+    learning) with the learned weights, on the run's task or one changed by ``overrides``."""
+    from armrl import config as cfg
+    from armrl.runs import load_checkpoint, write_json
+
+    run = Path(run)
+    base = cfg.load(cfg.ForceTrackingConfig, run / "config.toml")
+    task0, learner_cfg, _ = build_section4(base)
+    keys = jax.vmap(jax.random.key)(jnp.arange(base.seeds, dtype=jnp.uint32))
+    template = (
+        jax.vmap(lambda k: init_carry(task0, learner_cfg, k))(keys),
+        [np.zeros((0, 5))] * base.seeds,
+    )
+    (carry, _), _ = load_checkpoint(run / "checkpoint.npz", template)
+    changed = cfg.load_dict(
+        cfg.ForceTrackingConfig, cfg.apply_overrides(base.model_dump(), list(overrides))
+    )
+    task, _, trial_steps = build_section4(changed)
+
+    def one(learner: srv.SRVState):
+        def body(c, _):
+            state, obs, done, sums = c
+            action = srv.act_deterministic(learner_cfg, learner, obs)
+            state, obs, _, failed, info = ft.step(task, state, action)
+            row = jnp.stack(
+                [
+                    1.0,
+                    jnp.abs(info.force - task.desired_force),
+                    jnp.abs(info.speed - task.desired_speed),
+                    (info.force > 0).astype(float),
+                ]
+            )
+            sums = sums + jnp.where(done, 0.0, row)
+            reason = jnp.where(done, 0, info.reason)
+            return (state, obs, done | failed, sums), reason
+
+        start, obs = ft.reset(task)
+        carry0 = (start, obs, jnp.bool_(False), jnp.zeros(4))
+        (_, _, _, sums), reasons = jax.lax.scan(body, carry0, None, length=trial_steps)
+        return sums, jnp.max(reasons)
+
+    sums, reasons = jax.jit(jax.vmap(one))(carry.learner)
+    sums, reasons = np.asarray(sums, dtype=float), np.asarray(reasons)
+    dt = float(task.plant.dt)
+    result = {
+        "run": str(run),
+        "overrides": list(overrides),
+        "seeds": {
+            str(i): {
+                "survival_s": sums[i, 0] * dt,
+                "mean_abs_force_error_N": sums[i, 1] / sums[i, 0],
+                "mean_abs_velocity_error_cm_s": sums[i, 2] / sums[i, 0],
+                "contact_fraction": sums[i, 3] / sums[i, 0],
+                "end_reason": ft.TRIAL_END_REASONS[int(reasons[i])] if reasons[i] else "timeout",
+            }
+            for i in range(base.seeds)
+        },
     }
-    for name, fig in figs.items():
-        files[name] = save_figure(fig, out / f"{name}.png")
-    return files
+    write_json(run / "evaluation.json", result)
+    return result
