@@ -89,3 +89,27 @@ def _current_umask():
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+@pytest.mark.parametrize(
+    "command, options",
+    [
+        ("demo", ["--out"]),
+        ("simulate", ["--config", "--set", "--out"]),
+        ("force-tracking", ["--path", "--seeds", "--trials", "--null-control", "--out"]),
+        ("one-link", ["--seeds", "--iterations", "--config", "--set"]),
+        ("two-link", ["--seeds", "--iterations", "--config", "--set"]),
+        ("train", ["--resume", "--config", "--set"]),
+        ("evaluate", ["--set"]),
+        ("plot", []),
+        ("animate", ["--trial", "--fps", "--seconds"]),
+        ("reproduce", ["--quick", "--out"]),
+    ],
+)
+def test_every_subcommand_has_help(capsys, command, options):
+    with pytest.raises(SystemExit) as info:
+        cli.main([command, "--help"])
+    assert info.value.code == 0
+    text = capsys.readouterr().out
+    for option in options:
+        assert option in text
