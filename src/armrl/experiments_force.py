@@ -301,8 +301,7 @@ def train(
     collected: list[list[np.ndarray]] = [[] for _ in seeds]
     simulated = 0
     if checkpoint is not None and Path(checkpoint).exists():
-        template = (carry, [np.zeros((0, 5))] * len(seeds))
-        (carry, done), meta = load_checkpoint(checkpoint, template)
+        (carry, done), meta = load_checkpoint(checkpoint, _checkpoint_template(carry))
         if meta.get("run_id") != run_id:
             raise ConfigError("checkpoint", str(checkpoint), "belongs to another configuration")
         collected = [[np.asarray(d)] for d in done]
@@ -484,17 +483,10 @@ def evaluate_run(run: Path, overrides: Sequence[str] = ()) -> dict[str, object]:
     """`armrl evaluate RUN`: one deterministic trial per seed (mean action, no exploration, no
     learning) with the learned weights, on the run's task or one changed by ``overrides``."""
     from armrl import config as cfg
-    from armrl.runs import load_checkpoint, write_json
+    from armrl.runs import write_json
 
     run = Path(run)
-    base = cfg.load(cfg.ForceTrackingConfig, run / "config.toml")
-    task0, learner_cfg, _ = build_section4(base)
-    keys = jax.vmap(jax.random.key)(jnp.arange(base.seeds, dtype=jnp.uint32))
-    template = (
-        jax.vmap(lambda k: init_carry(task0, learner_cfg, k))(keys),
-        [np.zeros((0, 5))] * base.seeds,
-    )
-    (carry, _), _ = load_checkpoint(run / "checkpoint.npz", template)
+    base, learner_cfg, carry = load_run(run)
     changed = cfg.load_dict(
         cfg.ForceTrackingConfig, cfg.apply_overrides(base.model_dump(), list(overrides))
     )
@@ -541,3 +533,24 @@ def evaluate_run(run: Path, overrides: Sequence[str] = ()) -> dict[str, object]:
     }
     write_json(run / "evaluation.json", result)
     return result
+
+
+def _checkpoint_template(carry: TrainCarry) -> tuple[TrainCarry, list[np.ndarray]]:
+    """The structure a training checkpoint holds: the batched carry and the finished trials'
+    metric rows per seed."""
+    return carry, [np.zeros((0, 5))] * int(carry.trial.shape[0])
+
+
+def load_run(run: Path):
+    """A force-tracking run's config, learner config and final batched carry (from its
+    checkpoint); a missing or damaged file raises ``ConfigError``."""
+    from armrl import config as cfg
+    from armrl.runs import load_checkpoint
+
+    run = Path(run)
+    config = cfg.load(cfg.ForceTrackingConfig, run / "config.toml")
+    task, learner_cfg, _ = build_section4(config)
+    keys = jax.vmap(jax.random.key)(jnp.arange(config.seeds, dtype=jnp.uint32))
+    fresh = jax.vmap(lambda k: init_carry(task, learner_cfg, k))(keys)
+    (carry, _), _ = load_checkpoint(run / "checkpoint.npz", _checkpoint_template(fresh))
+    return config, learner_cfg, carry

@@ -168,31 +168,22 @@ def build_section5(config) -> tuple[TrackingTask, TrackingTask, Controller, srv.
 
     comp = config.compensator
     steps = max(1, round(config.duration / config.dt))
+    common = dict(
+        friction=config.friction,
+        tau_max=config.tau_max,
+        ka=config.ka,
+        steps=steps,
+        dt=config.dt,
+        critic_scale=comp.critic_scale_deg,
+    )
     if isinstance(config, OneLinkConfig):
-        common = dict(
-            friction=config.friction,
-            tau_max=config.tau_max,
-            ka=config.ka,
-            steps=steps,
-            dt=config.dt,
-            critic_scale=comp.critic_scale_deg,
-        )
         task, clean = tt.one_link_task(config.load, **common), tt.one_link_task(0.0, **common)
         ctrl = Controller(
             "pid", jnp.array([config.kp]), jnp.array([config.ki]), jnp.array([config.kd])
         )
         scale = comp.scale or (3.0,)
     else:
-        common = dict(
-            friction=config.friction,
-            tau_max=config.tau_max,
-            ka=config.ka,
-            steps=steps,
-            dt=config.dt,
-            noise_magnitude=config.noise_torque,
-            noise_window_deg=config.noise_window_deg,
-            critic_scale=comp.critic_scale_deg,
-        )
+        common.update(noise_magnitude=config.noise_torque, noise_window_deg=config.noise_window_deg)
         task, clean = tt.two_link_task(True, **common), tt.two_link_task(False, **common)
         ctrl = Controller("pd", jnp.asarray(config.kp), jnp.zeros(2), jnp.asarray(config.kd))
         scale = comp.scale or (6.0, 3.0)

@@ -60,22 +60,12 @@ class RealtimeSRV:
         cls, run: str | Path, seed: int = 0, torque_limit: np.ndarray | None = None
     ) -> RealtimeSRV:
         """The learner of seed index ``seed`` at the end of an `armrl force-tracking` run."""
-        from armrl import config as cfg
         from armrl.errors import ConfigError
-        from armrl.experiments_force import build_section4, init_carry
-        from armrl.runs import load_checkpoint
+        from armrl.experiments_force import load_run
 
-        run = Path(run)
-        conf = cfg.load(cfg.ForceTrackingConfig, run / "config.toml")
+        conf, learner_cfg, carry = load_run(Path(run))
         if not 0 <= seed < conf.seeds:
             raise ConfigError("seed", seed, f"the run has seeds 0..{conf.seeds - 1}")
-        task, learner_cfg, _ = build_section4(conf)
-        keys = jax.vmap(jax.random.key)(jnp.arange(conf.seeds, dtype=jnp.uint32))
-        template = (
-            jax.vmap(lambda k: init_carry(task, learner_cfg, k))(keys),
-            [np.zeros((0, 5))] * conf.seeds,
-        )
-        (carry, _), _ = load_checkpoint(run / "checkpoint.npz", template)
         pick = jax.tree.map(lambda x: x[seed], carry)
         return cls(learner_cfg, pick.learner, pick.key, torque_limit, int(pick.step))
 
