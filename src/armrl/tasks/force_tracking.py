@@ -146,6 +146,15 @@ _PLANT_TO_END = jnp.array(
 )
 
 
+def end_reason(
+    params: ForceTrackingParams, cost: Array, out_of_contact: Array, plant_failure: Array
+) -> Array:
+    """The ``TrialEnd`` code of a step: plant failure, then contact loss, then r = 1."""
+    reason = jnp.where(cost >= 1.0, TrialEnd.REINFORCEMENT, TrialEnd.NONE)
+    reason = jnp.where(out_of_contact > params.contact_loss_grace, TrialEnd.CONTACT_LOSS, reason)
+    return jnp.where(plant_failure != 0, _PLANT_TO_END[plant_failure], reason).astype(jnp.int32)
+
+
 def step(
     params: ForceTrackingParams, state: TaskState, action: Array
 ) -> tuple[TaskState, Array, Array, Array, StepInfo]:
@@ -157,9 +166,7 @@ def step(
         force < params.contact_loss_threshold, state.out_of_contact + params.plant.dt, 0.0
     )
     new = TaskState(plant_state, out)
-    reason = jnp.where(cost >= 1.0, TrialEnd.REINFORCEMENT, TrialEnd.NONE)
-    reason = jnp.where(out > params.contact_loss_grace, TrialEnd.CONTACT_LOSS, reason)
-    reason = jnp.where(plant_failure != 0, _PLANT_TO_END[plant_failure], reason).astype(jnp.int32)
+    reason = end_reason(params, cost, out, plant_failure)
     cost = jnp.where(jnp.isfinite(cost), cost, 1.0)
     return (
         new,

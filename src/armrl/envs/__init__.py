@@ -1,0 +1,55 @@
+"""Gymnasium environments for every armrl task; importing this module registers them.
+
+=============================  ===================================================
+id                             task
+=============================  ===================================================
+``armrl/ForceTracking-v0``     force/velocity tracking on a surface (paper Sec. 4)
+``armrl/OneLinkTracking-v0``   compensator around the PID, one link (Sec. 5.1)
+``armrl/TwoLinkTracking-v0``   compensator around the PD, two links (Sec. 5.2)
+=============================  ===================================================
+
+``gymnasium.make(id, **kwargs)`` gives the stateful env, ``gymnasium.make_vec(id, n)`` a
+vmapped vector env, and ``*FuncEnv`` classes the pure functional form (jit/vmap).
+"""
+
+from __future__ import annotations
+
+import gymnasium
+
+from armrl.envs.force_tracking import ForceTrackingEnv, ForceTrackingFuncEnv
+from armrl.envs.tracking import OneLinkTrackingEnv, TrackingFuncEnv, TwoLinkTrackingEnv
+
+__all__ = [
+    "ENV_IDS",
+    "ForceTrackingEnv",
+    "ForceTrackingFuncEnv",
+    "OneLinkTrackingEnv",
+    "TrackingFuncEnv",
+    "TwoLinkTrackingEnv",
+    "register_envs",
+]
+
+ENV_IDS = ("armrl/ForceTracking-v0", "armrl/OneLinkTracking-v0", "armrl/TwoLinkTracking-v0")
+
+_SPECS = {
+    "armrl/ForceTracking-v0": ("force_tracking:ForceTrackingEnv", "ForceTrackingVectorEnv", 500),
+    "armrl/OneLinkTracking-v0": ("tracking:OneLinkTrackingEnv", "OneLinkTrackingVectorEnv", 250),
+    "armrl/TwoLinkTracking-v0": ("tracking:TwoLinkTrackingEnv", "TwoLinkTrackingVectorEnv", 200),
+}
+
+
+def register_envs() -> None:
+    """Register armrl's ids with Gymnasium (idempotent; also the ``gymnasium.envs`` entry point)."""
+    for env_id, (entry, vector, steps) in _SPECS.items():
+        if env_id in gymnasium.registry:
+            continue
+        module = entry.split(":")[0]
+        gymnasium.register(
+            id=env_id,
+            entry_point=f"armrl.envs.{entry}",
+            vector_entry_point=f"armrl.envs.{module}:{vector}",
+            max_episode_steps=steps,
+        )
+
+
+register_envs()

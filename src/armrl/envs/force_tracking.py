@@ -1,0 +1,154 @@
+"""``armrl/ForceTracking-v0``: hold 1 N on a stiffness surface while sliding at 5 cm/s.
+
+Description
+    The paper's two-link SCARA arm (Song & Sun eqs. 13-16) presses on a surface (default: the
+    inside of an 8 cm bore, k = 100 N/m) and must hold the normal force Fd = 1 N while sliding
+    along it at Vd = 5 cm/s (paper Sec. 4). The agent acts once per control period (default
+    20 ms) over 1 ms physics with its torque held (``armrl.tasks.force_blocks``). With
+    ``base="pi"`` or ``"pid"`` the action is added to a conventional force controller through
+    J^T (``armrl.controllers.force``), the hybrid of the paper's conclusion.
+
+Action Space
+    ``Box(-1, 1, (2,), float32)``: joint torques as a fraction of ``torque_scale`` [N·m]
+    (default (1, 0.5) N·m; SPEC.md: the torque needed is 0.3-0.7 N·m).
+
+Observation Space
+    ``Box(-10, 10, (8,), float32)``, clipped:
+
+    ===  ===============================  =================
+    idx  quantity                         unit / scaling
+    ===  ===============================  =================
+    0    force error Fd - F               N
+    1    velocity error (Vd - V) / 5      (cm/s) / 5
+    2-3  theta - theta0                   rad / 0.5
+    4-5  dtheta                           (rad/s) / 0.3
+    6    ∫(Fd - F) dt                     N·s / 0.5, ±5
+    7    dF/dt over the last block        (N/s) / 20, ±5
+    ===  ===============================  =================
+
+Rewards
+    c = the block mean of eq. (17)'s r = min(1, ½(|Fd - F| + |(Vd - V)/5|)). ``reward="survival"``
+    (default): 1 - c; ``reward="cost"``: -c. Measured (issue 6): -c with termination on failure
+    pays an agent to fail early, so survival is the default for RL agents.
+
+Starting State
+    theta = (45°, -45°) at rest, the tip Fd/k inside the surface (deterministic).
+
+Episode End
+    Terminated: r = 1, a plant failure, or contact loss (F < 0.1 N for more than
+    ``contact_loss_grace`` s; default 0.1 s, ``None`` turns it off as in paper mode).
+    Truncated: 10 s (``max_episode_steps`` = 500 at the default 20 ms period; with another
+    ``control_period``, the env also truncates itself at 10 s).
+
+Info
+    ``abs_force_error`` [N], ``abs_speed_error`` [cm/s], ``contact`` [-] over the block, and
+    ``reason`` (``armrl.tasks.force_tracking.TrialEnd`` code).
+
+References
+    Song & Sun, Sec. 4, eqs. 13-17; SPEC.md "What made learning work".
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import jax.numpy as jnp
+import numpy as np
+
+from armrl.controllers import force as force_control
+from armrl.envs.base import ArmEnv, ArmFuncEnv, ArmVectorEnv, _check_reward
+from armrl.tasks import force_blocks as fb
+from armrl.tasks import force_tracking as ft
+
+BASES = ("none", "pi", "pid")
+TRIAL_SECONDS = 10.0
+
+
+def base_controller(base: str) -> force_control.ForceControlParams | None:
+    """``none``; ``pid``: SPEC's damped design; ``pi``: its PI-only variant (no -80 v_n)."""
+    if base == "none":
+        return None
+    if base == "pid":
+        return force_control.ForceControlParams()
+    if base == "pi":
+        return force_control.ForceControlParams(kd_normal=0.0, ki_force=0.5)
+    raise ValueError(f"base: {base!r} is not one of {', '.join(BASES)}")
+
+
+class ForceTrackingFuncEnv(ArmFuncEnv):
+    """The functional form (see the module docstring); ``params`` is a ``BlockTask``."""
+
+    n_obs = fb.N_FEATURES
+    n_act = 2
+    metric_names = ("abs_force_error", "abs_speed_error", "contact", "reason")
+
+    def __init__(
+        self,
+        path: str = "circle",
+        direction: float = 1.0,
+        stiffness: float = 100.0,
+        contact_loss_grace: float | None = 0.1,
+        control_period: float = 0.02,
+        torque_scale: tuple[float, float] = (1.0, 0.5),
+        base: str = "none",
+        reward: str = "survival",
+    ):
+        if not (stiffness > 0 and math.isfinite(stiffness)):
+            raise ValueError(f"stiffness: {stiffness} must be a finite number > 0 [N/m]")
+        if not (control_period >= 1e-3 and math.isfinite(control_period)):
+            raise ValueError(f"control_period: {control_period} must be >= 0.001 s")
+        self.path, self.direction, self.stiffness = path, direction, stiffness
+        self.contact_loss_grace = math.inf if contact_loss_grace is None else contact_loss_grace
+        self.period_steps = max(1, round(control_period / 1e-3))
+        self.episode_blocks = round(TRIAL_SECONDS / (self.period_steps * 1e-3))
+        self.torque_scale = jnp.asarray(torque_scale, dtype=float)
+        self.base = base_controller(base)
+        self.reward_form = _check_reward(reward)
+        super().__init__()
+
+    def get_default_params(self, **kwargs: Any) -> fb.BlockTask:
+        task = ft.make_params(
+            self.path,
+            self.stiffness,
+            self.direction,
+            contact_loss_grace=self.contact_loss_grace,
+        )
+        return fb.BlockTask(task, self.base)
+
+    def task_reset(self, params: fb.BlockTask):
+        return fb.reset(params)
+
+    def task_step(self, params: fb.BlockTask, inner, action):
+        inner, obs, cost, failed, info = fb.step(
+            params, inner, action * self.torque_scale, self.period_steps
+        )
+        metrics = jnp.stack(
+            [
+                info.abs_force_error,
+                info.abs_speed_error,
+                info.contact,
+                info.reason.astype(info.contact.dtype),
+            ]
+        )
+        return inner, obs, cost, failed, jnp.zeros((), bool), metrics
+
+    def render_image(self, params: fb.BlockTask, inner: fb.BlockState) -> np.ndarray:
+        from armrl.envs.render import draw_force_tracking
+
+        return draw_force_tracking(params.task, inner)
+
+
+class ForceTrackingEnv(ArmEnv):
+    __doc__ = __doc__
+
+    def __init__(self, render_mode: str | None = None, **kwargs: Any):
+        super().__init__(ForceTrackingFuncEnv(**kwargs), render_mode)
+
+
+class ForceTrackingVectorEnv(ArmVectorEnv):
+    """``num_envs`` ForceTracking-v0 copies under one ``vmap`` (``gymnasium.make_vec``)."""
+
+    def __init__(self, num_envs: int = 1, **kwargs: Any):
+        kwargs.pop("render_mode", None)
+        super().__init__(ForceTrackingFuncEnv(**kwargs), num_envs)

@@ -1,0 +1,179 @@
+"""Force tracking at a control period over the 1 ms physics (armrl mode; SPEC.md "What made
+learning work").
+
+Description
+    The task of ``armrl.tasks.force_tracking`` (same plant, surface, eq. 17 and end rules), but
+    the learner acts once per control *block* of ``period_steps`` physics steps and its torque is
+    held (zero-order hold). An optional conventional force controller
+    (``armrl.controllers.force``, through J^T) runs inside the block at every 1 ms step, so the
+    action is a compensator torque added to it (the hybrid of the paper's own conclusion).
+
+Action
+    Joint torque [N·m], shape (2,), held for the block; the caller scales it (``torque_scale``).
+
+Features (normalised, shape (8,); SPEC.md's inputs plus dF/dt and ∫eF)
+    ====  ===================================  =========================
+    idx   quantity                             scaling
+    ====  ===================================  =========================
+    0     force error eF = Fd - F              N
+    1     velocity error (Vd - V) / 5          (cm/s)/5
+    2, 3  theta - theta0                       / 0.5 rad
+    4, 5  dtheta                               / 0.3 rad/s
+    6     ∫eF dt over the trial                / 0.5 N·s, clipped to ±5
+    7     dF/dt over the last block            / 20 N/s, clipped to ±5
+    ====  ===================================  =========================
+
+Cost of a block
+    The mean of eq. (17)'s r over the block's steps, a step after a failure counting r = 1.
+
+Termination
+    As the per-step task (r = 1, contact loss where on, plant failure); the block stops at the
+    failing step and the state freezes there.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from jax import Array
+
+from armrl import plants
+from armrl.controllers import force as force_control
+from armrl.dynamics import jacobian
+from armrl.surfaces import ContactReading
+from armrl.tasks import force_tracking as ft
+
+N_FEATURES = 8
+
+
+class BlockTask(NamedTuple):
+    task: ft.ForceTrackingParams
+    base: force_control.ForceControlParams | None = None  #: conventional controller, or none
+
+
+class BlockState(NamedTuple):
+    task: ft.TaskState
+    base: force_control.ForceControlState  #: the conventional controller's integrals
+    reading: ContactReading  #: contact at the current state
+    force_error_integral: Array  #: [N·s] ∫eF dt since the reset (a learner feature)
+    block_start_force: Array  #: [N] F at the start of the last block (for dF/dt)
+
+
+class BlockInfo(NamedTuple):
+    abs_force_error: Array  #: [N] mean |Fd - F| over the block's live steps
+    abs_speed_error: Array  #: [cm/s] mean |Vd - V| over the block's live steps
+    contact: Array  #: [-] fraction of live steps with F >= the contact threshold
+    live_steps: Array  #: [-] physics steps before the failure (the block length if none)
+    reason: Array  #: int32 ``TrialEnd`` code (NONE while running)
+    force: Array  #: [N] F at the end of the block
+    speed: Array  #: [cm/s] V at the end of the block
+
+
+def _reading(params: ft.ForceTrackingParams, state: plants.PlantState) -> ContactReading:
+    return plants.observe(params.plant, state).contact
+
+
+def reset(bt: BlockTask) -> tuple[BlockState, Array]:
+    """The paper's reset (theta = theta0 at rest); integrals and the controller state zeroed."""
+    task_state, _ = ft.reset(bt.task)
+    reading = _reading(bt.task, task_state.plant)
+    zero = jnp.zeros(())
+    state = BlockState(
+        task_state,
+        force_control.ForceControlState(zero, zero),
+        reading,
+        zero,
+        reading.force,
+    )
+    return state, features(bt, state, 1.0)
+
+
+def features(bt: BlockTask, state: BlockState, block_seconds: float) -> Array:
+    """The normalised learner inputs of the module docstring."""
+    p = bt.task
+    r = state.reading
+    e_force = p.desired_force - r.force
+    e_speed = (p.desired_speed - 100.0 * r.tangential_velocity) / 5.0
+    df_dt = (r.force - state.block_start_force) / block_seconds
+    q = state.task.plant.q
+    return jnp.concatenate(
+        [
+            jnp.stack([e_force, e_speed]),
+            (q - p.q0) / 0.5,
+            state.task.plant.dq / 0.3,
+            jnp.clip(jnp.stack([state.force_error_integral / 0.5, df_dt / 20.0]), -5.0, 5.0),
+        ]
+    )
+
+
+def _physics_step(bt: BlockTask, state: BlockState, torque: Array):
+    p = bt.task
+    tau = torque
+    base = state.base
+    if bt.base is not None:
+        extra, base = force_control.update(
+            bt.base, state.base, state.reading, jacobian(p.plant.arm, state.task.plant.q)
+        )
+        tau = tau + extra
+    plant_state = plants.step(p.plant, state.task.plant, tau)
+    obs = plants.observe(p.plant, plant_state)
+    reading = obs.contact
+    speed = 100.0 * reading.tangential_velocity
+    cost = ft.reinforcement(p, reading.force, speed)
+    out = jnp.where(
+        reading.force < p.contact_loss_threshold, state.task.out_of_contact + p.plant.dt, 0.0
+    )
+    reason = ft.end_reason(p, cost, out, obs.failure)
+    cost = jnp.where(jnp.isfinite(cost), cost, 1.0)
+    new = BlockState(
+        ft.TaskState(plant_state, out),
+        base,
+        reading,
+        state.force_error_integral + p.plant.dt * (p.desired_force - reading.force),
+        state.block_start_force,
+    )
+    return new, cost, reason, reading.force, speed
+
+
+def step(
+    bt: BlockTask, state: BlockState, torque: Array, period_steps: int
+) -> tuple[BlockState, Array, Array, Array, BlockInfo]:
+    """One control block: ``(state, features, block cost, failed, info)``.
+
+    ``period_steps`` (static) physics steps with ``torque`` [N·m] held; the state stops changing
+    at the first failing step and the steps after it cost 1.
+    """
+    p = bt.task
+    start_force = state.reading.force
+    zero = jnp.zeros(())
+
+    def body(carry, _):
+        s, reason, sums = carry
+        new, cost, new_reason, force, speed = _physics_step(bt, s, torque)
+        live = reason == ft.TrialEnd.NONE
+        s = jax.tree.map(lambda a, b: jnp.where(live, a, b), new, s)
+        e_force = jnp.abs(p.desired_force - force)
+        e_speed = jnp.abs(p.desired_speed - speed)
+        in_contact = (force >= p.contact_loss_threshold).astype(e_force.dtype)
+        add = jnp.stack([cost, e_force, e_speed, in_contact, jnp.ones_like(cost)])
+        sums = sums + jnp.where(live, add, jnp.array([1.0, 0.0, 0.0, 0.0, 0.0]))
+        reason = jnp.where(live, new_reason, reason)
+        return (s, reason, sums), None
+
+    init = (state, jnp.asarray(ft.TrialEnd.NONE, jnp.int32), jnp.zeros(5))
+    (state, reason, sums), _ = jax.lax.scan(body, init, None, length=period_steps)
+    live = jnp.maximum(sums[4], 1.0)
+    seconds = period_steps * p.plant.dt
+    state = state._replace(block_start_force=start_force)
+    info = BlockInfo(
+        sums[1] / live,
+        sums[2] / live,
+        sums[3] / live,
+        sums[4],
+        reason,
+        state.reading.force + zero,
+        100.0 * state.reading.tangential_velocity,
+    )
+    return state, features(bt, state, seconds), sums[0] / period_steps, reason != 0, info
