@@ -136,6 +136,35 @@ def build_parser() -> argparse.ArgumentParser:
     animate.add_argument("--fps", type=int, default=25, help="frames per second of the GIF")
     animate.add_argument("--seconds", type=float, help="animate at most this much [s]")
     animate.add_argument("--out", type=Path, help="GIF path (default: RUN/<trial>_trial.gif)")
+    baseline = sub.add_parser(
+        "baseline",
+        help="Stable-Baselines3 SAC or PPO on an armrl env over seeds (needs armrl[baselines])",
+        description="Train SB3's SAC or PPO (defaults, one torch thread) on an armrl Gymnasium "
+        "env for a fixed budget per seed (env steps and wall-clock minutes, whichever ends "
+        "first), then one deterministic episode; write summary.json with the same per-trial "
+        "metrics as `armrl force-tracking` (survival [s], |F - Fd| [N], |V - Vd| [cm/s], "
+        "contact fraction) and the success criterion (10 s, <= 0.1 N, <= 0.5 cm/s).",
+    )
+    baseline.add_argument("algorithm", help="sac or ppo")
+    baseline.add_argument(
+        "--env", default="force-tracking", help="force-tracking (default), one-link or two-link"
+    )
+    baseline.add_argument("--seeds", type=int, default=5, help="number of seeds 0..N-1 (5)")
+    baseline.add_argument(
+        "--steps", type=int, default=100_000, help="env-step budget per seed (100000)"
+    )
+    baseline.add_argument(
+        "--minutes", type=float, default=20.0, help="wall-clock budget per seed [min] (20)"
+    )
+    baseline.add_argument(
+        "--env-arg",
+        dest="env_args",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="env keyword, e.g. --env-arg stiffness=300 or --env-arg base=pi (repeatable)",
+    )
+    baseline.add_argument("--out", type=Path, default=Path("runs/baseline"), help="output folder")
     reproduce = sub.add_parser(
         "reproduce",
         help="run every paper experiment (paper mode) and write report/ (index.html, README.md)",
@@ -187,6 +216,8 @@ def _run(args: argparse.Namespace) -> int:
             raise ConfigError("--fps", args.fps, "must be between 1 and 100")
         print(f"animation: {animate_run(args.run, args.trial, args.out, args.fps, args.seconds)}")
         return 0
+    if args.command == "baseline":
+        return _baseline(args)
     if args.command == "reproduce":
         from armrl.report import reproduce
 
@@ -244,6 +275,36 @@ def _train(args: argparse.Namespace) -> int:
     files = run_paper_section4(out, config)
     for kind, path in files.items():
         print(f"{kind:>22}: {path}")
+    return 0
+
+
+def _env_kwargs(pairs: Sequence[str]) -> dict:
+    import tomllib
+
+    kwargs = {}
+    for pair in pairs:
+        key, sep, text = pair.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError("--env-arg", pair, "must be KEY=VALUE")
+        try:
+            kwargs[key.strip()] = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            kwargs[key.strip()] = text
+    return kwargs
+
+
+def _baseline(args: argparse.Namespace) -> int:
+    from armrl.baselines import run_baseline
+
+    kwargs = _env_kwargs(args.env_args)
+    try:
+        files = run_baseline(
+            args.algorithm, args.out, args.env, args.seeds, args.steps, args.minutes, kwargs
+        )
+    except (TypeError, ValueError) as exc:
+        raise ConfigError("--env-arg", kwargs, str(exc).splitlines()[0]) from exc
+    for kind, path in files.items():
+        print(f"{kind:>10}: {path}")
     return 0
 
 

@@ -7,10 +7,10 @@ a one-line message naming the field (dotted path), the value and what is allowed
 from __future__ import annotations
 
 import math
+import tomllib
 from pathlib import Path
 from typing import Any, Literal
 
-import tomllib
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from armrl.dynamics import ArmParams

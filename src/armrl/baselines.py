@@ -1,0 +1,211 @@
+"""`armrl baseline {sac,ppo}`: Stable-Baselines3 agents on armrl's Gymnasium envs, over seeds.
+
+Each seed trains with SB3's defaults on one core (``torch.set_num_threads(1)``) for a fixed
+budget (env steps and wall-clock, whichever ends first), recording every episode with the same
+metrics as `armrl force-tracking` (summary.json: per seed, lists over trials), then runs one
+deterministic episode and scores it with the success criteria of the beyond-the-paper issue:
+a 10 s trial with mean |F - Fd| <= 0.1 N and mean |V - Vd| <= 0.5 cm/s (force tracking), or the
+RMS error ratio to the controller alone (tracking). Needs ``pip install 'armrl[baselines]'``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from armrl.errors import ConfigError
+
+ALGORITHMS = ("sac", "ppo")
+ENVS = {
+    "force-tracking": "armrl/ForceTracking-v0",
+    "one-link": "armrl/OneLinkTracking-v0",
+    "two-link": "armrl/TwoLinkTracking-v0",
+}
+FORCE_OK_N = 0.1  #: [N] success: mean |F - Fd| of a 10 s trial at most this
+SPEED_OK_CM_S = 0.5  #: [cm/s] success: mean |V - Vd| at most this
+
+
+def _require_sb3():
+    try:
+        import stable_baselines3
+        import torch
+    except ImportError as exc:
+        raise ConfigError(
+            "baseline",
+            "stable-baselines3",
+            "is not installed: pip install 'armrl[baselines]' (torch==2.13.0, the CPU build)",
+        ) from exc
+    return stable_baselines3, torch
+
+
+def _episode_row(env_name: str, period: float, infos: list[dict], length: int) -> dict:
+    if env_name == "force-tracking":
+        e_force = float(np.mean([i["abs_force_error"] for i in infos]))
+        e_speed = float(np.mean([i["abs_speed_error"] for i in infos]))
+        contact = float(np.mean([i["contact"] for i in infos]))
+        return {
+            "survival_s": length * period,
+            "mean_abs_force_error_N": e_force,
+            "mean_abs_velocity_error_cm_s": e_speed,
+            "contact_fraction": contact,
+        }
+    keys = sorted(k for k in infos[0] if k.startswith("rms_error_deg"))
+    return {k: float(np.sqrt(np.mean([i[k] ** 2 for i in infos]))) for k in keys}
+
+
+def success(env_name: str, row: dict, full_blocks: int, length: int) -> bool:
+    """The beyond-the-paper force criterion (a full 10 s trial within 0.1 N and 0.5 cm/s)."""
+    if env_name != "force-tracking":
+        return False
+    return (
+        length >= full_blocks
+        and row["mean_abs_force_error_N"] <= FORCE_OK_N
+        and row["mean_abs_velocity_error_cm_s"] <= SPEED_OK_CM_S
+    )
+
+
+def run_episode(env, policy) -> tuple[list[dict], int, float]:
+    obs, _ = env.reset(seed=0)
+    infos, total = [], 0.0
+    while True:
+        obs, reward, terminated, truncated, info = env.step(policy(obs))
+        infos.append(info)
+        total += reward
+        if terminated or truncated:
+            return infos, len(infos), total
+
+
+def train_seed(
+    algo: str,
+    env_name: str,
+    seed: int,
+    steps: int,
+    minutes: float,
+    env_kwargs: dict[str, Any],
+) -> dict:
+    """Train one seed; return its summary row (lists over training episodes, then ``final``)."""
+    import gymnasium
+
+    import armrl.envs  # noqa: F401  (registers the ids)
+
+    sb3, torch = _require_sb3()
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    torch.set_num_threads(1)
+    env = gymnasium.make(ENVS[env_name], **env_kwargs)
+    func = env.unwrapped.func_env
+    period = func.period_steps * 1e-3
+    full = func.episode_blocks
+    rows: list[dict] = []
+    record = {"first_success_trial": None, "env_steps_to_first_success": None}
+    episode: list[dict] = []
+    deadline = time.perf_counter() + 60.0 * minutes
+
+    class Recorder(BaseCallback):
+        def _on_step(self) -> bool:
+            info = self.locals["infos"][0]
+            episode.append(info)
+            if self.locals["dones"][0]:
+                row = _episode_row(env_name, period, episode, len(episode))
+                if record["first_success_trial"] is None and success(
+                    env_name, row, full, len(episode)
+                ):
+                    record["first_success_trial"] = len(rows)
+                    record["env_steps_to_first_success"] = int(self.num_timesteps)
+                rows.append(row)
+                episode.clear()
+            return time.perf_counter() < deadline
+
+    model_cls = {"sac": sb3.SAC, "ppo": sb3.PPO}[algo]
+    model = model_cls("MlpPolicy", env, seed=seed, verbose=0, device="cpu")
+    started = time.perf_counter()
+    model.learn(total_timesteps=steps, callback=Recorder())
+    wall = time.perf_counter() - started
+    infos, length, _ = run_episode(env, lambda o: model.predict(o, deterministic=True)[0])
+    final = _episode_row(env_name, period, infos, length)
+    if env_name == "force-tracking":
+        final["success"] = success(env_name, final, full, length)
+    summary = {
+        key: [r[key] for r in rows] for key in (rows[0] if rows else final) if key != "success"
+    }
+    first_steps = record["env_steps_to_first_success"]
+    summary.update(
+        first_success_trial=record["first_success_trial"],
+        env_steps_to_first_success=first_steps,
+        simulated_s_to_first_success=None if first_steps is None else first_steps * period,
+        env_steps=int(model.num_timesteps),
+        simulated_s=int(model.num_timesteps) * period,
+        wall_clock_s=wall,
+        env_steps_per_s=int(model.num_timesteps) / wall if wall > 0 else math.nan,
+        final=final,
+    )
+    env.close()
+    return summary
+
+
+def run_baseline(
+    algo: str,
+    out: Path,
+    env_name: str = "force-tracking",
+    seeds: int = 5,
+    steps: int = 100_000,
+    minutes: float = 20.0,
+    env_kwargs: dict[str, Any] | None = None,
+    progress: bool = True,
+) -> dict[str, Path]:
+    """Train ``algo`` on ``env_name`` for seeds 0..seeds-1; write summary.json and a figure."""
+    import sys
+
+    from armrl.runs import save_figure, write_json
+
+    if algo not in ALGORITHMS:
+        raise ConfigError("algorithm", algo, f"allowed: {', '.join(ALGORITHMS)}")
+    if env_name not in ENVS:
+        raise ConfigError("--env", env_name, f"allowed: {', '.join(ENVS)}")
+    if not 1 <= seeds <= 1000:
+        raise ConfigError("--seeds", seeds, "must be between 1 and 1000")
+    if steps < 1:
+        raise ConfigError("--steps", steps, "must be >= 1")
+    if not (minutes > 0 and math.isfinite(minutes)):
+        raise ConfigError("--minutes", minutes, "must be a finite number > 0")
+    env_kwargs = dict(env_kwargs or {})
+    _require_sb3()
+    per_seed = {}
+    for seed in range(seeds):
+        per_seed[str(seed)] = train_seed(algo, env_name, seed, steps, minutes, env_kwargs)
+        if progress:
+            row = per_seed[str(seed)]
+            print(
+                f"  {algo} seed {seed}: {row['env_steps']} env steps in "
+                f"{row['wall_clock_s']:.0f} s, final {row['final']}",
+                file=sys.stderr,
+            )
+    summary = {
+        "experiment": f"baseline-{algo}",
+        "env": ENVS[env_name],
+        "env_kwargs": env_kwargs,
+        "budget": {"env_steps": steps, "minutes_per_seed": minutes, "torch_threads": 1},
+        "seeds": per_seed,
+    }
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    files = {"summary": write_json(out / "summary.json", summary)}
+    if env_name == "force-tracking":
+        from armrl import figures
+
+        curves = [np.asarray(r["survival_s"]) for r in per_seed.values() if r["survival_s"]]
+        if curves:
+            n = min(len(c) for c in curves)
+            fig = figures.learning_curves(
+                {algo.upper(): np.stack([c[:n] for c in curves])},
+                None,
+                "episode",
+                "time before failure [s]",
+                f"{algo.upper()} on ForceTracking-v0",
+            )
+            files["survival"] = save_figure(fig, out / "survival_per_trial.png")
+    return files
