@@ -104,6 +104,7 @@ def _current_umask():
         ("plot", []),
         ("animate", ["--trial", "--fps", "--seconds"]),
         ("reproduce", ["--quick", "--out"]),
+        ("baseline", ["--env", "--seeds", "--steps", "--minutes", "--env-arg", "--out"]),
     ],
 )
 def test_every_subcommand_has_help(capsys, command, options):

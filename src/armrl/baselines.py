@@ -174,6 +174,11 @@ def run_baseline(
         raise ConfigError("--minutes", minutes, "must be a finite number > 0")
     env_kwargs = dict(env_kwargs or {})
     _require_sb3()
+    import gymnasium
+
+    import armrl.envs  # noqa: F401  (registers the ids)
+
+    gymnasium.make(ENVS[env_name], **env_kwargs).close()  # bad keywords fail before training
     per_seed = {}
     for seed in range(seeds):
         per_seed[str(seed)] = train_seed(algo, env_name, seed, steps, minutes, env_kwargs)

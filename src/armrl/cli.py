@@ -301,7 +301,9 @@ def _baseline(args: argparse.Namespace) -> int:
         files = run_baseline(
             args.algorithm, args.out, args.env, args.seeds, args.steps, args.minutes, kwargs
         )
-    except (TypeError, ValueError) as exc:
+    except ConfigError:
+        raise
+    except (TypeError, ValueError) as exc:  # the env's own check of its keywords
         raise ConfigError("--env-arg", kwargs, str(exc).splitlines()[0]) from exc
     for kind, path in files.items():
         print(f"{kind:>10}: {path}")

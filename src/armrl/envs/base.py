@@ -136,7 +136,8 @@ class ArmEnv(gymnasium.Env):
 
         def step_fn(s, a):
             n = fe.transition(s, a, None, self.params)
-            return n, (fe.observation(n), fe.reward(s, a, n), n.terminated, n.truncated, n.metrics)
+            flags = jnp.stack([fe.reward(s, a, n), n.terminated, n.truncated]).astype(jnp.float32)
+            return n, jnp.concatenate([fe.observation(n), flags, n.metrics])  # one transfer
 
         self._reset = jax.jit(reset_fn)
         self._step = jax.jit(step_fn)
@@ -150,10 +151,12 @@ class ArmEnv(gymnasium.Env):
     def step(self, action):
         if self.state is None:
             raise RuntimeError("call reset() before step()")
-        self.state, out = self._step(self.state, jnp.asarray(action, jnp.float32))
-        obs, reward, terminated, truncated, metrics = jax.device_get(out)
-        info = dict(zip(self.func_env.metric_names, metrics.tolist(), strict=True))
-        return obs, float(reward), bool(terminated), bool(truncated), info
+        self.state, out = self._step(self.state, np.asarray(action, np.float32))
+        out = np.asarray(out)
+        n = self.func_env.n_obs
+        reward, terminated, truncated = out[n : n + 3].tolist()
+        info = dict(zip(self.func_env.metric_names, out[n + 3 :].tolist(), strict=True))
+        return out[:n], reward, terminated != 0.0, truncated != 0.0, info
 
     def render(self):
         if self.render_mode != "rgb_array" or self.state is None:
@@ -167,9 +170,11 @@ class ArmVectorEnv(VectorEnv):
 
     metadata: ClassVar[dict] = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
 
-    def __init__(self, func_env: ArmFuncEnv, num_envs: int):
+    def __init__(self, func_env: ArmFuncEnv, num_envs: int, max_episode_steps: int | None = None):
         if num_envs < 1:
             raise ValueError(f"num_envs: {num_envs} must be >= 1")
+        if max_episode_steps is not None:  # what gymnasium.make_vec passes from the spec
+            func_env.episode_blocks = min(func_env.episode_blocks, int(max_episode_steps))
         self.func_env = func_env
         self.num_envs = num_envs
         self.single_observation_space = func_env.observation_space

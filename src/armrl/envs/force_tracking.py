@@ -151,4 +151,5 @@ class ForceTrackingVectorEnv(ArmVectorEnv):
 
     def __init__(self, num_envs: int = 1, **kwargs: Any):
         kwargs.pop("render_mode", None)
-        super().__init__(ForceTrackingFuncEnv(**kwargs), num_envs)
+        limit = kwargs.pop("max_episode_steps", None)
+        super().__init__(ForceTrackingFuncEnv(**kwargs), num_envs, limit)

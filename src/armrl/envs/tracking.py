@@ -126,10 +126,12 @@ class TwoLinkTrackingEnv(ArmEnv):
 class OneLinkTrackingVectorEnv(ArmVectorEnv):
     def __init__(self, num_envs: int = 1, **kwargs: Any):
         kwargs.pop("render_mode", None)
-        super().__init__(TrackingFuncEnv(experiment=1, **kwargs), num_envs)
+        limit = kwargs.pop("max_episode_steps", None)
+        super().__init__(TrackingFuncEnv(experiment=1, **kwargs), num_envs, limit)
 
 
 class TwoLinkTrackingVectorEnv(ArmVectorEnv):
     def __init__(self, num_envs: int = 1, **kwargs: Any):
         kwargs.pop("render_mode", None)
-        super().__init__(TrackingFuncEnv(experiment=2, **kwargs), num_envs)
+        limit = kwargs.pop("max_episode_steps", None)
+        super().__init__(TrackingFuncEnv(experiment=2, **kwargs), num_envs, limit)

@@ -1,0 +1,59 @@
+"""SB3 smoke runs (SAC and PPO, a few hundred steps) through `armrl baseline`."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from armrl import cli
+
+FORCE_KEYS = (
+    "survival_s",
+    "mean_abs_force_error_N",
+    "mean_abs_velocity_error_cm_s",
+    "contact_fraction",
+)
+
+
+@pytest.mark.parametrize("algorithm", ["sac", "ppo"])
+def test_baseline_smoke_writes_the_force_tracking_schema(tmp_path, algorithm):
+    out = tmp_path / algorithm
+    args = ["baseline", algorithm, "--seeds", "1", "--steps", "300", "--out", str(out)]
+    assert cli.main(args) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    row = summary["seeds"]["0"]
+    for key in FORCE_KEYS:
+        assert isinstance(row[key], list) and len(row[key]) >= 1
+        assert all(v >= 0 for v in row[key])
+    assert sum(row["survival_s"]) <= row["simulated_s"] + 1e-9
+    assert row["env_steps"] >= 300
+    assert row["first_success_trial"] is None or isinstance(row["first_success_trial"], int)
+    assert set(FORCE_KEYS) <= set(row["final"]) and isinstance(row["final"]["success"], bool)
+
+
+def test_baseline_on_a_tracking_env(tmp_path):
+    out = tmp_path / "ppo"
+    args = ["baseline", "ppo", "--env", "one-link", "--seeds", "1", "--steps", "300"]
+    assert cli.main([*args, "--out", str(out)]) == 0
+    row = json.loads((out / "summary.json").read_text())["seeds"]["0"]
+    assert row["final"]["rms_error_deg_joint1"] > 0
+
+
+@pytest.mark.parametrize(
+    "args, field",
+    [
+        (["baseline", "dqn"], "algorithm"),
+        (["baseline", "sac", "--env", "pendulum"], "--env"),
+        (["baseline", "sac", "--seeds", "0"], "--seeds"),
+        (["baseline", "sac", "--minutes", "nan"], "--minutes"),
+        (["baseline", "sac", "--env-arg", "stiffness=-5"], "--env-arg"),
+        (["baseline", "sac", "--env-arg", "colour=red"], "--env-arg"),
+    ],
+)
+def test_baseline_bad_input_exits_2(tmp_path, capsys, args, field):
+    out = tmp_path / "never"
+    assert cli.main([*args, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"armrl: error: {field}:"), err
+    assert "\n" not in err and not out.exists()
