@@ -1,0 +1,192 @@
+"""Beyond the paper, force tracking: the TD actor-critic alone, and as a compensator on a
+conventional force controller (the hybrid), trained over many trials of 10 s.
+
+The whole run of one seed is a ``lax.scan`` over control blocks (``armrl.tasks.force_blocks``)
+in compiled chunks, ``vmap``ped over seeds; trials reset inside the scan. Per trial it records
+survival [s], mean |F - Fd| [N], mean |V - Vd| [cm/s], contact fraction and the end reason (the
+``armrl force-tracking`` schema), and every ``snapshot_every`` trials a copy of the actor, so the
+relapse check (deterministic runs every 20 trials over the last 500) runs afterwards.
+
+Success (issue "Beyond the paper"): a 10 s trial with mean |F - Fd| <= 0.1 N and mean
+|V - Vd| <= 0.5 cm/s, contact-loss failure on.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from jax import Array
+
+from armrl.learners import td
+from armrl.tasks import force_blocks as fb
+from armrl.tasks import force_tracking as ft
+
+FORCE_OK_N = 0.1  #: [N] success threshold on the trial's mean |F - Fd|
+SPEED_OK_CM_S = 0.5  #: [cm/s] success threshold on the trial's mean |V - Vd|
+TRIAL_SECONDS = 10.0
+N_METRICS = 5  #: survival_s, |eF|, |eV|, contact, reason
+
+
+class ForceSetup(NamedTuple):
+    """What a run needs besides the seed (static where it shapes the computation)."""
+
+    task: fb.BlockTask
+    learner: td.TDConfig
+    period_steps: int = 20  #: physics steps per control block (20 ms)
+    max_trials: int = 3000  #: size of the per-trial buffer (later trials are not recorded)
+    snapshot_every: int = 20  #: trials between actor snapshots
+
+    @property
+    def trial_blocks(self) -> int:
+        return round(TRIAL_SECONDS / (self.period_steps * float(self.task.task.plant.dt)))
+
+
+class RunCarry(NamedTuple):
+    block: fb.BlockState
+    feats: Array
+    learner: td.TDState
+    blocks_in_trial: Array  #: int32
+    sums: Array  #: live-step-weighted |eF|, |eV|, contact, live steps over the trial
+    trial: Array  #: int32 trials finished
+    metrics: Array  #: (max_trials, N_METRICS)
+    snapshots: td.MLPParams  #: actor copies, leading axis max_trials // snapshot_every + 1
+    key: Array
+
+
+def make_setup(
+    base: str = "none",
+    stiffness: float = 100.0,
+    path: str = "circle",
+    contact_loss_grace: float = 0.1,
+    learner: td.TDConfig | None = None,
+    period: float = 0.02,
+    max_trials: int = 3000,
+) -> ForceSetup:
+    from armrl.envs.force_tracking import base_controller
+
+    task = ft.make_params(path, stiffness, contact_loss_grace=contact_loss_grace)
+    bt = fb.BlockTask(task, base_controller(base))
+    steps = max(1, round(period / float(task.plant.dt)))
+    return ForceSetup(bt, learner or td.TDConfig(), steps, max_trials)
+
+
+def init_carry(setup: ForceSetup, key: Array) -> RunCarry:
+    k_learner, k_run = jax.random.split(key)
+    learner = td.init(setup.learner, k_learner)
+    block, feats = fb.reset(setup.task)
+    n_snap = setup.max_trials // setup.snapshot_every + 1
+    snapshots = jax.tree.map(lambda w: jnp.zeros((n_snap, *w.shape), w.dtype), learner.actor)
+    snapshots = jax.tree.map(lambda s, w: s.at[0].set(w), snapshots, learner.actor)
+    return RunCarry(
+        block,
+        feats,
+        learner,
+        jnp.zeros((), jnp.int32),
+        jnp.zeros(4),
+        jnp.zeros((), jnp.int32),
+        jnp.zeros((setup.max_trials, N_METRICS)),
+        snapshots,
+        k_run,
+    )
+
+
+def _block(setup: ForceSetup, carry: RunCarry, learn: bool = True) -> RunCarry:
+    cfg = setup.learner
+    key, k_act, k_learn = jax.random.split(carry.key, 3)
+    action, learner = td.act(cfg, carry.learner, carry.feats, k_act)
+    if not learn:
+        action = td.act_deterministic(cfg, carry.learner, carry.feats)
+    block, feats, cost, failed, info = fb.step(setup.task, carry.block, action, setup.period_steps)
+    blocks = carry.blocks_in_trial + 1
+    timeout = (blocks >= setup.trial_blocks) & ~failed
+    end = failed | timeout
+    if learn:
+        learner = td.update(cfg, learner, cost, feats, failed, end, k_learn)
+    else:
+        learner = carry.learner
+    live = info.live_steps
+    sums = carry.sums + jnp.stack(
+        [info.abs_force_error * live, info.abs_speed_error * live, info.contact * live, live]
+    )
+    steps = jnp.maximum(sums[3], 1.0)
+    row = jnp.stack(
+        [
+            sums[3] * float(setup.task.task.plant.dt),
+            sums[0] / steps,
+            sums[1] / steps,
+            sums[2] / steps,
+            info.reason.astype(sums.dtype),
+        ]
+    )
+    success = timeout & (row[1] <= FORCE_OK_N) & (row[2] <= SPEED_OK_CM_S)
+    trial = carry.trial
+    metrics = jnp.where(
+        end & (trial < setup.max_trials),
+        carry.metrics.at[jnp.minimum(trial, setup.max_trials - 1)].set(row),
+        carry.metrics,
+    )
+    signal = timeout if cfg.anneal_on == "survival" else success
+    learner = jax.tree.map(
+        lambda a, b: jnp.where(end, a, b), td.end_trial(cfg, learner, signal), learner
+    )
+    trial = trial + end.astype(jnp.int32)
+    slot = trial // setup.snapshot_every
+    take = end & (trial % setup.snapshot_every == 0) & (slot < carry.snapshots[0][0].shape[0])
+    snapshots = jax.tree.map(
+        lambda s, w: jnp.where(take, s.at[jnp.minimum(slot, s.shape[0] - 1)].set(w), s),
+        carry.snapshots,
+        learner.actor,
+    )
+    fresh, fresh_feats = fb.reset(setup.task)
+    block = jax.tree.map(lambda a, b: jnp.where(end, a, b), fresh, block)
+    feats = jnp.where(end, fresh_feats, feats)
+    return RunCarry(
+        block,
+        feats,
+        learner,
+        jnp.where(end, 0, blocks),
+        jnp.where(end, 0.0, sums),
+        trial,
+        metrics,
+        snapshots,
+        key,
+    )
+
+
+def train_chunk(setup: ForceSetup, carry: RunCarry, blocks: int) -> RunCarry:
+    """``blocks`` learning blocks of one seed (vmap this over seeds)."""
+    return jax.lax.fori_loop(0, blocks, lambda _, c: _block(setup, c), carry)
+
+
+def deterministic_trial(
+    setup: ForceSetup, actor: td.MLPParams, task: fb.BlockTask | None = None
+) -> Array:
+    """One 10 s trial with the mean action, no learning: the ``N_METRICS`` row (ended or not)."""
+    s = setup._replace(task=task) if task is not None else setup
+    learner = td.init(s.learner, jax.random.key(0))._replace(actor=actor)
+    carry = init_carry(s, jax.random.key(0))._replace(learner=learner)
+
+    def body(_, c):
+        done = c.trial > 0
+        nxt = _block(s, c, learn=False)
+        return jax.tree.map(lambda a, b: jnp.where(done, b, a), nxt, c)
+
+    carry = jax.lax.fori_loop(0, s.trial_blocks, body, carry)
+    return carry.metrics[0]
+
+
+def passes(row: Array) -> Array:
+    """The success criterion on a metrics row: 10 s, |eF| <= 0.1 N, |eV| <= 0.5 cm/s."""
+    full = row[..., 0] >= TRIAL_SECONDS - 1e-6
+    return full & (row[..., 1] <= FORCE_OK_N) & (row[..., 2] <= SPEED_OK_CM_S)
+
+
+def first_success(metrics, trials: int):
+    """Index of the first successful trial (None if none) from a (trials, N_METRICS) array."""
+    import numpy as np
+
+    rows = np.asarray(metrics)[:trials]
+    ok = np.flatnonzero(np.asarray(passes(jnp.asarray(rows))))
+    return int(ok[0]) if ok.size else None
