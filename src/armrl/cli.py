@@ -136,6 +136,28 @@ def build_parser() -> argparse.ArgumentParser:
     animate.add_argument("--fps", type=int, default=25, help="frames per second of the GIF")
     animate.add_argument("--seconds", type=float, help="animate at most this much [s]")
     animate.add_argument("--out", type=Path, help="GIF path (default: RUN/<trial>_trial.gif)")
+    beyond_force = sub.add_parser(
+        "beyond-force",
+        help="beyond the paper: the TD learner on force tracking, alone or on a force controller",
+        description="Train the TD actor-critic (20 ms blocks, bounded TD(lambda) critic, "
+        "annealing) on force tracking with contact loss on, alone (base none) or as the "
+        "compensator of a PI/PID force controller, at each configured stiffness [N/m], with its "
+        "null control; judge by the success criterion (10 s, |F - Fd| <= 0.1 N, |V - Vd| <= "
+        "0.5 cm/s) and write summary.json and figures. Presets: configs/beyond-force-*.toml.",
+    )
+    beyond_force.add_argument("--seeds", type=int, help="number of seeds 0..N-1 (default 10)")
+    _add_config_options(beyond_force, "runs/beyond-force")
+    beyond_tracking = sub.add_parser(
+        "beyond-tracking",
+        help="beyond the paper, Sec. 5: ILC, FEL, FEL+ILC, TD, computed torque, PID x2/x3",
+        description="Run the compensators and peers on experiment 1 (one link, PID, 3 kg) or 2 "
+        "(two links, PD, noise torques) and report RMS error [deg] as a ratio to the controller "
+        "alone, after learning and on unseen moves and loads. Presets: "
+        "configs/beyond-tracking-*.toml.",
+    )
+    beyond_tracking.add_argument("--seeds", type=int, help="number of seeds 0..N-1 (default 10)")
+    beyond_tracking.add_argument("--iterations", type=int, help="learning runs (default 100)")
+    _add_config_options(beyond_tracking, "runs/beyond-tracking")
     baseline = sub.add_parser(
         "baseline",
         help="Stable-Baselines3 SAC or PPO on an armrl env over seeds (needs armrl[baselines])",
@@ -215,6 +237,17 @@ def _run(args: argparse.Namespace) -> int:
         if not 1 <= args.fps <= 100:
             raise ConfigError("--fps", args.fps, "must be between 1 and 100")
         print(f"animation: {animate_run(args.run, args.trial, args.out, args.fps, args.seconds)}")
+        return 0
+    if args.command in ("beyond-force", "beyond-tracking"):
+        from armrl.experiments_beyond import run_beyond_force, run_beyond_tracking
+
+        force = args.command == "beyond-force"
+        model = cfg.BeyondForceConfig if force else cfg.BeyondTrackingConfig
+        flags = ("seeds",) if force else ("seeds", "iterations")
+        config = cfg.load(model, args.config, _flag_overrides(args, flags))
+        files = (run_beyond_force if force else run_beyond_tracking)(args.out, config)
+        for kind, path in files.items():
+            print(f"{kind:>14}: {path}")
         return 0
     if args.command == "baseline":
         return _baseline(args)

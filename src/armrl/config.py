@@ -163,6 +163,91 @@ class ForceTrackingConfig(_Model):
     learner: SRVLearnerConfig = SRVLearnerConfig()
 
 
+class TDLearnerConfig(_Model):
+    """The TD actor-critic (``armrl.learners.td``; SPEC.md "What made learning work")."""
+
+    hidden: int = Field(16, ge=1, le=1024, description="[-] tanh units, actor and critic")
+    torque_scale: list[float] = Field(
+        [1.0, 0.5], min_length=1, description="[N·m] a_max per joint (mu = a_max tanh(...))"
+    )
+    gamma: float = Field(0.98, gt=0, lt=1, description="[-] discount per control block")
+    lam: float = Field(0.9, ge=0, le=1, description="[-] trace decay lambda")
+    alpha: float = Field(2e-3, ge=0, le=1, description="[-] actor step")
+    beta: float = Field(0.01, ge=0, le=1, description="[-] critic step")
+    td_clip: float = Field(5.0, gt=0, description="[-] bound on the TD error")
+    noise: float = Field(1.0, ge=0, description="[-] exploration scale")
+    noise_floor: float = Field(0.05, ge=0, description="[-] sigma / a_max at V = 0")
+    noise_slope: float = Field(0.3, ge=0, description="[-] extra sigma / a_max per unit V")
+    anneal_depth: float = Field(
+        0.9, ge=0, le=1, description="[-] alpha and sigma scaled by 1 - depth * success average"
+    )
+    anneal_rate: float = Field(0.05, gt=0, le=1, description="[-] weight of the latest trial")
+    anneal_on: Literal["success", "survival"] = Field(
+        "success", description="what drives the annealing: a successful or a 10 s trial"
+    )
+    anneal_alpha: bool = Field(True, description="anneal the actor step too, not only sigma")
+    weight_clip: float = Field(50.0, gt=0, description="[-] bound on every weight")
+
+    def td_config(self, n_inputs: int, null_control: bool = False):
+        from armrl.learners import td
+
+        values = self.model_dump()
+        scale = tuple(values.pop("torque_scale"))
+        return td.TDConfig(
+            n_inputs=n_inputs, action_scale=scale, null_control=null_control, **values
+        )
+
+
+class BeyondForceConfig(_Model):
+    """Beyond the paper, force tracking: the TD learner alone (``base = "none"``) or as the
+    compensator of a conventional force controller (``"pi"``, ``"pid"``), contact loss on."""
+
+    base: Literal["none", "pi", "pid"] = Field("none", description="conventional controller")
+    path: Literal["circle", "bore", "line", "disc"] = Field("circle", description="surface")
+    stiffness: list[float] = Field(
+        [100.0], min_length=1, description="[N/m] train (and judge) at each of these"
+    )
+    unseen_stiffness: list[float] = Field(
+        [50.0, 300.0, 1000.0], description="[N/m] judge the learned policy here, untrained"
+    )
+    seeds: int = Field(10, ge=1, le=1000, description="[-] seeds 0..N-1")
+    simulated_seconds: float = Field(
+        12_000.0, gt=0, le=1e7, description="[s] learning budget per seed (trials reset inside)"
+    )
+    control_period: float = Field(0.02, ge=1e-3, le=0.2, description="[s] block length")
+    contact_loss_grace: float = Field(0.1, ge=0, description="[s] fail after F < 0.1 N this long")
+    max_trials: int = Field(4000, ge=1, le=1_000_000, description="[-] trials recorded per seed")
+    null_control: bool = Field(True, description="also run the null control on the same seeds")
+    learner: TDLearnerConfig = TDLearnerConfig()
+
+
+class BeyondTrackingConfig(_Model):
+    """Beyond the paper, Sec. 5: compensators and peers on experiment 1 or 2."""
+
+    experiment: Literal[1, 2] = Field(1, description="1: one link, PID, 3 kg; 2: two links, PD")
+    iterations: int = Field(100, ge=1, le=100_000, description="[-] learning runs per method")
+    seeds: int = Field(10, ge=1, le=1000, description="[-] seeds 0..N-1 (FEL and TD inits)")
+    methods: list[
+        Literal[
+            "pid_x2", "pid_x3", "ilc", "fel", "fel_ilc", "td", "ct_exact", "ct_no_load", "pid_ff"
+        ]
+    ] = Field(
+        ["pid_x2", "pid_x3", "ilc", "fel", "fel_ilc", "td", "ct_exact", "ct_no_load", "pid_ff"],
+        min_length=1,
+        description="methods to run (the null control runs with td)",
+    )
+    ilc_kp: float = Field(0.3, ge=0, description="[U/deg] ILC gain on e(k + lead)")
+    ilc_kd: float = Field(30.0, ge=0, description="[U/deg] ILC gain on the error's change")
+    ilc_lead: int = Field(1, ge=0, le=100, description="[steps] ILC lead")
+    ilc_q_filter: float = Field(0.9, ge=0, lt=1, description="[-] zero-phase low-pass pole")
+    fel_lr: float = Field(1e-4, ge=0, le=1, description="[-] FEL learning rate")
+    td_alpha: float = Field(1e-3, ge=0, le=1, description="[-] TD actor step")
+    td_period: float = Field(0.01, ge=1e-3, le=0.2, description="[s] TD control block")
+    stability_iterations: int = Field(
+        0, ge=0, le=100_000, description="[-] extra TD run checking for non-finite weights"
+    )
+
+
 def _format_error(err: ValidationError) -> ConfigError:
     first = err.errors()[0]
     field = ".".join(str(part) for part in first["loc"]) or "config"

@@ -48,6 +48,7 @@ class TDConfig(NamedTuple):
     anneal_depth: float = 0.0  #: [-] 0: constant alpha and sigma; 0.9: down to 10% when learned
     anneal_rate: float = 0.05  #: [-] weight of the latest trial in the success average
     anneal_on: str = "success"  #: what counts as a success: "success" or "survival" (10 s)
+    anneal_alpha: bool = True  #: anneal the actor step too (False: only the exploration)
     weight_clip: float = 50.0  #: [-] bound on every weight
     init_range: float = 0.5  #: [-] initial weights uniform in ±init_range (actor output: 0)
     null_control: bool = False  #: actor steps of the learner's size with a random sign
@@ -149,7 +150,7 @@ def update(
     direction = d
     if config.null_control:
         direction = jnp.abs(d) * jnp.where(jax.random.bernoulli(key), 1.0, -1.0)
-    step = config.alpha * _anneal(config, state) * direction
+    step = config.alpha * (_anneal(config, state) if config.anneal_alpha else 1.0) * direction
     clip = config.weight_clip
     critic = jax.tree.map(
         lambda w, e: jnp.clip(w + config.beta * d * e, -clip, clip), state.critic, critic_trace
