@@ -63,11 +63,12 @@ def make_setup(
     learner: td.TDConfig | None = None,
     period: float = 0.02,
     max_trials: int = 3000,
+    force_rate_scale: float = 20.0,
 ) -> ForceSetup:
     from armrl.envs.force_tracking import base_controller
 
     task = ft.make_params(path, stiffness, contact_loss_grace=contact_loss_grace)
-    bt = fb.BlockTask(task, base_controller(base))
+    bt = fb.BlockTask(task, base_controller(base), force_rate_scale)
     steps = max(1, round(period / float(task.plant.dt)))
     return ForceSetup(bt, learner or td.TDConfig(), steps, max_trials)
 

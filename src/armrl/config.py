@@ -217,6 +217,7 @@ class BeyondForceConfig(_Model):
     control_period: float = Field(0.02, ge=1e-3, le=0.2, description="[s] block length")
     contact_loss_grace: float = Field(0.1, ge=0, description="[s] fail after F < 0.1 N this long")
     max_trials: int = Field(4000, ge=1, le=1_000_000, description="[-] trials recorded per seed")
+    force_rate_scale: float = Field(20.0, gt=0, description="[N/s] dF/dt feature scaling")
     null_control: bool = Field(True, description="also run the null control on the same seeds")
     learner: TDLearnerConfig = TDLearnerConfig()
 

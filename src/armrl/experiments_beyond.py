@@ -115,6 +115,7 @@ def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:
                 cfg,
                 config.control_period,
                 config.max_trials,
+                config.force_rate_scale,
             )
             label = f"k={stiffness:g} {name}"
             t0 = time.perf_counter()
@@ -147,6 +148,7 @@ def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:
                         cfg,
                         config.control_period,
                         config.max_trials,
+                        config.force_rate_scale,
                     ).task
                     rows = _deterministic(setup, carry.learner.actor, other)
                     unseen[f"{k:g}"] = [_row(r) for r in rows]

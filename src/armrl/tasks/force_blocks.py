@@ -20,7 +20,7 @@ Features (normalised, shape (8,); SPEC.md's inputs plus dF/dt and ∫eF)
     2, 3  theta - theta0                       / 0.5 rad
     4, 5  dtheta                               / 0.3 rad/s
     6     ∫eF dt over the trial                / 0.5 N·s, clipped to ±5
-    7     dF/dt over the last block            / 20 N/s, clipped to ±5
+    7     dF/dt over the last block            / force_rate_scale (20 N/s), ±5
     ====  ===================================  =========================
 
 Cost of a block
@@ -51,6 +51,7 @@ N_FEATURES = 8
 class BlockTask(NamedTuple):
     task: ft.ForceTrackingParams
     base: force_control.ForceControlParams | None = None  #: conventional controller, or none
+    force_rate_scale: float = 20.0  #: [N/s] dF/dt feature scaling
 
 
 class BlockState(NamedTuple):
@@ -103,7 +104,9 @@ def features(bt: BlockTask, state: BlockState, block_seconds: float) -> Array:
             jnp.stack([e_force, e_speed]),
             (q - p.q0) / 0.5,
             state.task.plant.dq / 0.3,
-            jnp.clip(jnp.stack([state.force_error_integral / 0.5, df_dt / 20.0]), -5.0, 5.0),
+            jnp.clip(
+                jnp.stack([state.force_error_integral / 0.5, df_dt / bt.force_rate_scale]), -5, 5
+            ),
         ]
     )
 
