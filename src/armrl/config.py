@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import tomllib
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -163,11 +163,14 @@ class ForceTrackingConfig(_Model):
     learner: SRVLearnerConfig = SRVLearnerConfig()
 
 
+Positive = Annotated[float, Field(gt=0)]
+
+
 class TDLearnerConfig(_Model):
     """The TD actor-critic (``armrl.learners.td``; SPEC.md "What made learning work")."""
 
     hidden: int = Field(16, ge=1, le=1024, description="[-] tanh units, actor and critic")
-    torque_scale: list[float] = Field(
+    torque_scale: list[Positive] = Field(
         [1.0, 0.5], min_length=1, description="[N·m] a_max per joint (mu = a_max tanh(...))"
     )
     gamma: float = Field(0.98, gt=0, lt=1, description="[-] discount per control block")
@@ -204,10 +207,10 @@ class BeyondForceConfig(_Model):
 
     base: Literal["none", "pi", "pid"] = Field("none", description="conventional controller")
     path: Literal["circle", "bore", "line", "disc"] = Field("circle", description="surface")
-    stiffness: list[float] = Field(
+    stiffness: list[Positive] = Field(
         [100.0], min_length=1, description="[N/m] train (and judge) at each of these"
     )
-    unseen_stiffness: list[float] = Field(
+    unseen_stiffness: list[Positive] = Field(
         [50.0, 300.0, 1000.0], description="[N/m] judge the learned policy here, untrained"
     )
     seeds: int = Field(10, ge=1, le=1000, description="[-] seeds 0..N-1")

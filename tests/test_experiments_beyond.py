@@ -1,0 +1,113 @@
+"""Smoke runs of every beyond-the-paper preset (tiny settings), determinism, and the schema."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from armrl import beyond_force as bf
+from armrl import beyond_tracking as bt
+from armrl import cli
+from armrl import config as cfg
+from armrl.learners import td
+from armrl.tasks import trajectory_tracking as tt
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+
+
+@pytest.mark.parametrize(
+    "preset", ["beyond-force-td", "beyond-force-hybrid-pi", "beyond-force-hybrid-pid"]
+)
+def test_force_presets_smoke(tmp_path, preset):
+    out = tmp_path / preset
+    args = ["beyond-force", "--config", str(CONFIGS / f"{preset}.toml"), "--seeds", "2"]
+    args += ["--set", "simulated_seconds=12", "--set", "stiffness=[100.0]", "--out", str(out)]
+    assert cli.main(args) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    block = summary["stiffness"]["100"]
+    for name in ("learner", "null_control"):
+        row = block[name]["seeds"]["0"]
+        for key in ("survival_s", "mean_abs_force_error_N", "mean_abs_velocity_error_cm_s"):
+            assert isinstance(row[key], list)
+        assert row["trials"] >= 1 and len(row["survival_s"]) == min(row["trials"], 4000)
+        assert set(row["final"]) >= {"survival_s", "mean_abs_force_error_N", "success"}
+        assert "summary" in block[name]["criteria"]
+    assert (out / "force_error_per_trial.png").stat().st_size > 0
+
+
+@pytest.mark.parametrize("experiment", [1, 2])
+def test_tracking_presets_smoke(tmp_path, experiment):
+    out = tmp_path / f"exp{experiment}"
+    preset = CONFIGS / f"beyond-tracking-exp{experiment}.toml"
+    args = ["beyond-tracking", "--config", str(preset), "--seeds", "2", "--iterations", "4"]
+    if experiment == 2:  # the suite stays fast: experiment 1 runs every method
+        args += ["--set", 'methods=["pid_x2", "fel_ilc", "td", "ct_exact"]']
+    assert cli.main([*args, "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    methods = summary["methods"]
+    if experiment == 1:
+        assert set(cfg.load(cfg.BeyondTrackingConfig, preset).methods) <= set(methods)
+        assert methods["ilc"]["ratio"][0]["mean"] < 1.0  # four ILC runs already help
+    # Doubling the gains beats the controller alone; the exact model nearly removes the error.
+    assert methods["pid_x2"]["ratio"][0]["mean"] < 1.0
+    assert methods["ct_exact"]["ratio"][0]["mean"] < 0.1
+    assert methods["td"]["finite_weights"] == 2
+
+
+def test_force_training_is_deterministic_and_vmap_equals_single_seeds():
+    setup = bf.make_setup(learner=td.TDConfig(), max_trials=50)
+    keys = jax.vmap(jax.random.key)(jnp.arange(2, dtype=jnp.uint32))
+    run = jax.jit(jax.vmap(lambda k: bf.train_chunk(setup, bf.init_carry(setup, k), 400)))
+    a, b = run(keys), run(keys)
+    np.testing.assert_array_equal(a.metrics, b.metrics)
+    single = jax.jit(lambda k: bf.train_chunk(setup, bf.init_carry(setup, k), 400))(
+        jax.random.key(1)
+    )
+    np.testing.assert_allclose(single.metrics, a.metrics[1], rtol=1e-5, atol=1e-6)
+    assert int(a.trial[0]) >= 1
+
+
+def test_move_trajectory_reproduces_eqs_18_19():
+    """The generic move with 180° in 1.5 s is the paper's experiment-1 trajectory."""
+    np.testing.assert_allclose(
+        bt.move_trajectory(180.0, 1.5, 2500), tt.one_link_trajectory(2500), atol=1e-9
+    )
+
+
+def test_zero_td_compensator_leaves_the_controller_alone():
+    """Outputs start at zero, so an untrained TD compensator's run equals the PID alone."""
+    from armrl.experiments_tracking import rms, run_alone
+
+    task, ctrl = bt.experiment_task(1)
+    config = bt.td_config(task)
+    state = td.init(config, jax.random.key(0))
+    _, got = bt.td_iteration(task, ctrl, config, state, jax.random.key(0), 10, learn=False)
+    np.testing.assert_allclose(got, rms(run_alone(task, ctrl).e), rtol=1e-4)
+
+
+def test_every_preset_loads():
+    for path in CONFIGS.glob("beyond-*.toml"):
+        model = cfg.BeyondForceConfig if "force" in path.name else cfg.BeyondTrackingConfig
+        loaded = cfg.load(model, path)
+        assert cfg.load_dict(model, __import__("tomllib").loads(cfg.to_toml(loaded))) == loaded
+
+
+@pytest.mark.parametrize(
+    "args, field",
+    [
+        (["beyond-force", "--set", "base=lqr"], "base"),
+        (["beyond-force", "--set", "stiffness=[-5.0]"], "stiffness"),
+        (["beyond-tracking", "--set", 'methods=["magic"]'], "methods"),
+        (["beyond-tracking", "--set", "experiment=3"], "experiment"),
+    ],
+)
+def test_bad_input_exits_2(tmp_path, capsys, args, field):
+    assert cli.main([*args, "--out", str(tmp_path / "never")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"armrl: error: {field}"), err
+    assert not (tmp_path / "never").exists()
