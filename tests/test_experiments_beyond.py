@@ -111,3 +111,9 @@ def test_bad_input_exits_2(tmp_path, capsys, args, field):
     err = capsys.readouterr().err.strip()
     assert err.startswith(f"armrl: error: {field}"), err
     assert not (tmp_path / "never").exists()
+
+
+def test_presets_ship_with_the_package_and_unknown_names_are_errors():
+    assert cfg.preset_path("beyond-force-td").is_file()
+    with pytest.raises(cfg.ConfigError, match="preset"):
+        cfg.preset_path("beyond-force-magic")

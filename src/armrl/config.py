@@ -252,6 +252,18 @@ class BeyondTrackingConfig(_Model):
     )
 
 
+PRESETS = Path(__file__).parent / "presets"  #: armrl-mode presets (configs/ links to them)
+
+
+def preset_path(name: str) -> Path:
+    """The file of a named preset, e.g. ``beyond-force-td``; ``ConfigError`` if unknown."""
+    path = PRESETS / f"{name}.toml"
+    if not path.is_file():
+        known = ", ".join(sorted(p.stem for p in PRESETS.glob("*.toml")))
+        raise ConfigError("preset", name, f"allowed: {known}")
+    return path
+
+
 def _format_error(err: ValidationError) -> ConfigError:
     first = err.errors()[0]
     field = ".".join(str(part) for part in first["loc"]) or "config"

@@ -83,6 +83,8 @@ def reproduce(out: Path, quick: bool = False, progress: Callable[[str], None] = 
         )
         sections.append(_section5(number, name, summary, command, runs))
 
+    sections.append(_beyond(runs, quick, size, progress))
+
     wall = time.perf_counter() - started
     sections.append(
         f"## Run\n\nWall-clock time of this report: {wall:.0f} s "
@@ -94,6 +96,106 @@ def reproduce(out: Path, quick: bool = False, progress: Callable[[str], None] = 
     atomic_write_text(out / "README.md", markdown)
     atomic_write_text(out / "index.html", to_html(markdown, out))
     return out / "index.html"
+
+
+METHOD_LABELS = {
+    "pid_x2": "controller gains x2",
+    "pid_x3": "controller gains x3",
+    "ilc": "ILC (PD-type, zero-phase Q-filter)",
+    "fel": "feedback-error learning",
+    "fel_ilc": "FEL + ILC residual",
+    "td": "TD actor-critic compensator",
+    "td_null_control": "null control of the TD compensator",
+    "ct_exact": "computed torque, exact model",
+    "ct_no_load": "computed torque, load unknown",
+    "pid_ff": "controller + exact model feed-forward",
+}
+
+
+def _beyond(runs: Path, quick: bool, size: dict, progress) -> str:
+    """armrl mode: the beyond-the-paper presets (shortened with --quick)."""
+    from armrl.experiments_beyond import run_beyond_force, run_beyond_tracking
+
+    lines = [
+        "# armrl mode: learning that works, against the peers\n",
+        "Presets under configs/; the full runs and their reading are in "
+        "docs/results/beyond-the-paper.md.\n",
+    ]
+    for number in (1, 2):
+        name = f"beyond-tracking-exp{number}"
+        iterations = size["iterations"][number - 1]
+        overrides = [f"seeds={size['seeds']}", f"iterations={iterations}"]
+        config = cfg.load(cfg.BeyondTrackingConfig, cfg.preset_path(name), overrides)
+        progress(f"reproduce: beyond the paper, Section 5 experiment {number}")
+        run_beyond_tracking(runs / name, config, progress=False)
+        summary = json.loads((runs / name / "summary.json").read_text())
+        command = (
+            f"armrl beyond-tracking --config configs/{name}.toml --seeds {size['seeds']} "
+            f"--iterations {iterations} --out {runs / name}"
+        )
+        lines.append(_beyond_tracking(number, summary, command, name))
+    force_runs = [("beyond-force-td", None), ("beyond-force-hybrid-pi", "[100.0]")]
+    for name, stiffness in force_runs:
+        seconds = 1500.0 if quick else None
+        overrides = [f"seeds={size['seeds']}"]
+        if seconds is not None:
+            overrides.append(f"simulated_seconds={seconds}")
+        if stiffness is not None:
+            overrides.append(f"stiffness={stiffness}")
+        config = cfg.load(cfg.BeyondForceConfig, cfg.preset_path(name), overrides)
+        progress(f"reproduce: beyond the paper, {name}")
+        run_beyond_force(runs / name, config, progress=False)
+        summary = json.loads((runs / name / "summary.json").read_text())
+        sets = " ".join(f"--set '{o}'" for o in overrides[1:])
+        command = (
+            f"armrl beyond-force --config configs/{name}.toml --seeds {size['seeds']} {sets} "
+            f"--out {runs / name}"
+        ).replace("  ", " ")
+        lines.append(_beyond_force(name, summary, command))
+    return "\n".join(lines) + "\n"
+
+
+def _beyond_tracking(number: int, summary: dict, command: str, name: str) -> str:
+    ctrl = "PID" if number == 1 else "PD"
+    lines = [
+        f"## Section 5, experiment {number}, armrl mode\n",
+        f"RMS error as a ratio to the {ctrl} alone on the same disturbed case (deterministic run "
+        f"after {summary['iterations']} iterations; mean ± 95% CI over seeds, per joint); "
+        "unseen cases use what was learned on the paper's trajectory.\n",
+        "| method | after learning | unseen cases |",
+        "|---|---|---|",
+    ]
+    for key, entry in summary["methods"].items():
+        ratio = ", ".join(_mean_ci_text(r) for r in entry["ratio"])
+        unseen = "; ".join(
+            f"{case}: " + ", ".join(_mean_ci_text(r) for r in rows)
+            for case, rows in entry.get("unseen_ratio", {}).items()
+        )
+        lines.append(f"| {METHOD_LABELS.get(key, key)} | {ratio} | {unseen} |")
+    lines.append(f"\nCommand:\n\n    {command}\n")
+    lines.extend(
+        f"![{name} joint {j}](runs/{name}/learning_curves_joint{j}.png)"
+        for j in range(1, len(summary["baseline_rms_error_deg"]) + 1)
+    )
+    return "\n".join(lines) + "\n"
+
+
+def _mean_ci_text(r: dict) -> str:
+    half = r.get("ci95")
+    return f"{r['mean']:.3f}" + (f" ± {half:.3f}" if half is not None else "")
+
+
+def _beyond_force(name: str, summary: dict, command: str) -> str:
+    lines = [f"## Force tracking, armrl mode: {name}\n"]
+    lines.append("| stiffness [N/m] | learner | criteria (deterministic runs after learning) |")
+    lines.append("|---|---|---|")
+    for k, block in summary["stiffness"].items():
+        for learner, entry in block.items():
+            lines.append(f"| {k} | {learner} | {entry['criteria']['summary']} |")
+    lines.append(f"\nCommand:\n\n    {command}\n")
+    lines.append(f"![{name}: force error per trial](runs/{name}/force_error_per_trial.png)")
+    lines.append(f"![{name}: survival per trial](runs/{name}/survival_per_trial.png)")
+    return "\n".join(lines) + "\n"
 
 
 def _section4(rows, runs: Path) -> str:
