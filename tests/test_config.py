@@ -105,6 +105,7 @@ def test_presets_load_and_equal_the_defaults():
         "two-link.toml": cfg.TwoLinkConfig,
         "force-tracking.toml": cfg.ForceTrackingConfig,
     }
-    assert sorted(p.name for p in root.glob("*.toml")) == sorted(presets)
+    paper_mode = [p.name for p in root.glob("*.toml") if not p.name.startswith("beyond-")]
+    assert sorted(paper_mode) == sorted(presets)  # beyond-*: tests/test_experiments_beyond.py
     for name, model in presets.items():
         assert cfg.load(model, root / name) == model()

@@ -8,7 +8,15 @@ from armrl import cli, report
 
 
 def test_reproduce_tiny_writes_complete_report(tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr(report, "QUICK", {"seeds": 2, "trials": 8, "iterations": (2, 2)})
+    tiny = {
+        "seeds": 2,
+        "trials": 8,
+        "iterations": (2, 2),
+        "force_seconds": 4.0,
+        "tracking_overrides": ['methods=["pid_x2", "ilc"]'],  # every method: test_experiments_*
+        "force_overrides": ["unseen_stiffness=[]", "null_control=false"],
+    }
+    monkeypatch.setattr(report, "QUICK", tiny)
     out = tmp_path / "report"
     assert cli.main(["reproduce", "--quick", "--out", str(out)]) == 0
     assert str(out / "index.html") in capsys.readouterr().out
@@ -17,6 +25,10 @@ def test_reproduce_tiny_writes_complete_report(tmp_path, monkeypatch, capsys):
         "## Section 4",
         "## Section 5, experiment 1",
         "## Section 5, experiment 2",
+        "## Section 5, experiment 1, armrl mode",
+        "## Section 5, experiment 2, armrl mode",
+        "## Force tracking, armrl mode: beyond-force-td",
+        "## Force tracking, armrl mode: beyond-force-hybrid-pi",
         "## Run",
     ):
         assert heading in markdown
@@ -31,6 +43,8 @@ def test_reproduce_tiny_writes_complete_report(tmp_path, monkeypatch, capsys):
     # Every command is given and every table cell holds numbers, not NaN.
     assert markdown.count("armrl force-tracking") == 4
     assert "armrl one-link" in markdown and "armrl two-link" in markdown
+    assert markdown.count("armrl beyond-tracking") == 2
+    assert markdown.count("armrl beyond-force") == 2
     assert "nan" not in markdown.lower().replace("nanmean", "")
 
 

@@ -19,8 +19,8 @@ from armrl import config as cfg
 from armrl.runs import atomic_write_text
 from armrl.stats import fmt, section4_rows, section5_rows
 
-QUICK = {"seeds": 3, "trials": 150, "iterations": (20, 30)}
-FULL = {"seeds": 10, "trials": 3000, "iterations": (100, 180)}
+QUICK = {"seeds": 3, "trials": 150, "iterations": (20, 30), "force_seconds": 1500.0}
+FULL = {"seeds": 10, "trials": 3000, "iterations": (100, 180), "force_seconds": None}
 
 CLAIMS = {
     "s4": "After repeated trials the SRV controller runs the 10 s trial on the 8 cm circle "
@@ -125,23 +125,26 @@ def _beyond(runs: Path, quick: bool, size: dict, progress) -> str:
         name = f"beyond-tracking-exp{number}"
         iterations = size["iterations"][number - 1]
         overrides = [f"seeds={size['seeds']}", f"iterations={iterations}"]
+        overrides += size.get("tracking_overrides", [])
         config = cfg.load(cfg.BeyondTrackingConfig, cfg.preset_path(name), overrides)
         progress(f"reproduce: beyond the paper, Section 5 experiment {number}")
         run_beyond_tracking(runs / name, config, progress=False)
         summary = json.loads((runs / name / "summary.json").read_text())
+        sets = "".join(f" --set '{o}'" for o in overrides[2:])
         command = (
             f"armrl beyond-tracking --config configs/{name}.toml --seeds {size['seeds']} "
-            f"--iterations {iterations} --out {runs / name}"
+            f"--iterations {iterations}{sets} --out {runs / name}"
         )
         lines.append(_beyond_tracking(number, summary, command, name))
     force_runs = [("beyond-force-td", None), ("beyond-force-hybrid-pi", "[100.0]")]
     for name, stiffness in force_runs:
-        seconds = 1500.0 if quick else None
+        seconds = size.get("force_seconds")
         overrides = [f"seeds={size['seeds']}"]
         if seconds is not None:
             overrides.append(f"simulated_seconds={seconds}")
         if stiffness is not None:
             overrides.append(f"stiffness={stiffness}")
+        overrides += size.get("force_overrides", [])
         config = cfg.load(cfg.BeyondForceConfig, cfg.preset_path(name), overrides)
         progress(f"reproduce: beyond the paper, {name}")
         run_beyond_force(runs / name, config, progress=False)
