@@ -224,9 +224,10 @@ def evaluate_fel(task, ctrl, cfg, params, with_state, u_ff=None) -> Array:
     return rms(rollout(task, ctrl, u_ff, cfg, params, with_state).e)
 
 
-def learn_fel_ilc(task, ctrl, cfg, key, iterations, with_state, ilc_params):
-    """Half the iterations FEL alone, then FEL frozen and an ILC residual learned on top."""
-    first = iterations // 2
+def learn_fel_ilc(task, ctrl, cfg, key, iterations, with_state, ilc_params, fel_share=0.7):
+    """FEL alone for ``fel_share`` of the iterations, then FEL frozen and an ILC residual
+    learned on top for the rest."""
+    first = max(1, min(iterations - 1, round(fel_share * iterations)))
     p, curve1 = learn_fel(task, ctrl, cfg, key, first, with_state)
 
     def body(u, _):
