@@ -71,7 +71,7 @@ class ArmFuncEnv(FuncEnv):
             false,
             false,
             jnp.zeros((), jnp.int32),
-            jnp.zeros(len(self.metric_names)),
+            jnp.zeros(len(self.metric_names), jnp.float32),
         )
 
     def transition(self, state: EnvState, action: Array, rng: Any, params: Any = None) -> EnvState:
