@@ -224,9 +224,10 @@ def evaluate_fel(task, ctrl, cfg, params, with_state, u_ff=None) -> Array:
     return rms(rollout(task, ctrl, u_ff, cfg, params, with_state).e)
 
 
-def learn_fel_ilc(task, ctrl, cfg, key, iterations, with_state, ilc_params, fel_share=0.7):
+def learn_fel_ilc(task, ctrl, cfg, key, iterations, with_state, ilc_params, fel_share=0.5):
     """FEL alone for ``fel_share`` of the iterations, then FEL frozen and an ILC residual
-    learned on top for the rest."""
+    learned on top for the rest. (Measured on experiment 1, 10 seeds: a share of 0.7 gave 0.034
+    instead of 0.026; FEL learning on under the ILC gave about 0.10.)"""
     first = max(1, min(iterations - 1, round(fel_share * iterations)))
     p, curve1 = learn_fel(task, ctrl, cfg, key, first, with_state)
 
