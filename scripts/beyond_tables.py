@@ -26,7 +26,7 @@ def _ci(values) -> str:
 
 def tracking_table(summary: dict) -> str:
     lines = [
-        "| method | after learning (per joint) | unseen cases (per joint) | wall clock [s] |",
+        "| method | after learning (per joint) | unseen cases (per joint) | learning time [s] |",
         "|---|---|---|---|",
     ]
     for key, entry in summary["methods"].items():
@@ -35,7 +35,8 @@ def tracking_table(summary: dict) -> str:
             f"{case}: " + ", ".join(_mean_ci_text(r) for r in rows)
             for case, rows in entry.get("unseen_ratio", {}).items()
         )
-        wall = f"{entry.get('wall_clock_s', 0.0):.1f}"
+        seconds = entry.get("wall_clock_s", 0.0)
+        wall = f"{seconds:.1f}" if seconds > 0 else "- (no learning)"
         lines.append(f"| {METHOD_LABELS.get(key, key)} | {ratio} | {unseen} | {wall} |")
     return "\n".join(lines)
 
