@@ -210,3 +210,15 @@ def test_plant_failure_is_termination():
     nxt = func.transition(state._replace(inner=bad), jnp.zeros(2), None)
     assert bool(func.terminal(nxt))
     assert int(plants.Failure.NON_FINITE) == 1
+
+
+def test_module_prefixed_id_registers_on_demand():
+    import subprocess
+    import sys
+
+    code = (
+        "import gymnasium as g; e = g.make('armrl.envs:armrl/ForceTracking-v0'); "
+        "print(type(e.unwrapped).__name__)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "ForceTrackingEnv"

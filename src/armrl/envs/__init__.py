@@ -10,6 +10,10 @@ id                             task
 
 ``gymnasium.make(id, **kwargs)`` gives the stateful env, ``gymnasium.make_vec(id, n)`` a
 vmapped vector env, and ``*FuncEnv`` classes the pure functional form (jit/vmap).
+
+Without importing this module first, name it in the id: ``gymnasium.make(
+"armrl.envs:armrl/ForceTracking-v0")``. The package also declares a ``gymnasium.envs`` entry
+point, but Gymnasium 1.x no longer loads those.
 """
 
 from __future__ import annotations
