@@ -9,6 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import RTOL, X64
 
 from armrl import beyond_force as bf
 from armrl import beyond_tracking as bt
@@ -117,3 +118,38 @@ def test_presets_ship_with_the_package_and_unknown_names_are_errors():
     assert cfg.preset_path("beyond-force-td").is_file()
     with pytest.raises(cfg.ConfigError, match="preset"):
         cfg.preset_path("beyond-force-magic")
+
+
+@pytest.mark.parametrize("path", ["circle", "line", "disc"])
+def test_with_stiffness_replaces_the_surface_so_the_start_force_is_fd(path):
+    """SPEC placement: the tip starts Fd/k inside the surface, so F(0) = k · Fd/k = Fd."""
+    from armrl.tasks import force_blocks as fb
+
+    setup = bf.make_setup(path=path)
+    for k in (30.0, 700.0):
+        task = bf.with_stiffness(setup.task, jnp.asarray(k))
+        state, obs = fb.reset(task)
+        # The 1.4 mm penetration at 700 N/m is a difference of ~0.5 m coordinates: it keeps
+        # about 1e-10 of float64's precision and 1e-5 of float32's.
+        tol = 1e-8 if X64 else RTOL
+        np.testing.assert_allclose(state.reading.force, 1.0, rtol=tol)
+        np.testing.assert_allclose(task.task.plant.surface.stiffness, k, rtol=1e-6)
+        assert abs(float(obs[0])) < tol  # eF = 0 at the start
+
+
+def test_randomised_training_draws_a_new_stiffness_per_trial_within_the_range():
+    setup = bf.make_setup(learner=td.TDConfig(), max_trials=50, stiffness_range=(30.0, 1500.0))
+    carry = bf.init_carry(setup, jax.random.key(0))
+    seen = {float(carry.stiffness)}
+
+    def body(c, _):
+        c = bf._block(setup, c)
+        return c, c.stiffness
+
+    carry, ks = jax.jit(lambda c: jax.lax.scan(body, c, None, length=300))(carry)
+    seen |= set(np.unique(np.asarray(ks)).tolist())
+    assert int(carry.trial) >= 3 and len(seen) >= int(carry.trial)
+    assert min(seen) >= 30.0 and max(seen) <= 1500.0
+    # The judged run ignores the range: it stays on the setup's 100 N/m surface.
+    row = bf.deterministic_trial(setup, carry.learner.actor)
+    assert np.isfinite(np.asarray(row)).all()

@@ -13,6 +13,7 @@ Success (issue "Beyond the paper"): a 10 s trial with mean |F - Fd| <= 0.1 N and
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import jax
@@ -20,6 +21,7 @@ import jax.numpy as jnp
 from jax import Array
 
 from armrl.learners import td
+from armrl.surfaces import Bore, Line, place_bore, place_disc, place_line, start_tip
 from armrl.tasks import force_blocks as fb
 from armrl.tasks import force_tracking as ft
 
@@ -37,6 +39,7 @@ class ForceSetup(NamedTuple):
     period_steps: int = 20  #: physics steps per control block (20 ms)
     max_trials: int = 3000  #: size of the per-trial buffer (later trials are not recorded)
     snapshot_every: int = 20  #: trials between actor snapshots
+    stiffness_range: tuple[float, float] | None = None  #: [N/m] per-trial k, log-uniform
 
     @property
     def trial_blocks(self) -> int:
@@ -53,6 +56,7 @@ class RunCarry(NamedTuple):
     metrics: Array  #: (max_trials, N_METRICS)
     snapshots: td.MLPParams  #: actor copies, leading axis max_trials // snapshot_every + 1
     key: Array
+    stiffness: Array  #: [N/m] this trial's surface stiffness (randomised runs)
 
 
 def make_setup(
@@ -64,19 +68,50 @@ def make_setup(
     period: float = 0.02,
     max_trials: int = 3000,
     force_rate_scale: float = 20.0,
+    stiffness_range: tuple[float, float] | None = None,
 ) -> ForceSetup:
     from armrl.envs.force_tracking import base_controller
 
     task = ft.make_params(path, stiffness, contact_loss_grace=contact_loss_grace)
     bt = fb.BlockTask(task, base_controller(base), force_rate_scale)
     steps = max(1, round(period / float(task.plant.dt)))
-    return ForceSetup(bt, learner or td.TDConfig(), steps, max_trials)
+    return ForceSetup(
+        bt, learner or td.TDConfig(), steps, max_trials, stiffness_range=stiffness_range
+    )
+
+
+def with_stiffness(bt: fb.BlockTask, stiffness: Array) -> fb.BlockTask:
+    """The same task with the surface re-placed for another stiffness (tip Fd/k inside)."""
+    p = bt.task
+    tip = start_tip(p.plant.arm, p.q0)
+    s = p.plant.surface
+    if isinstance(s, Line):
+        new = place_line(tip, s.normal, stiffness, p.desired_force, s.direction)
+    elif isinstance(s, Bore):
+        new = place_bore(tip, s.radius, stiffness, p.desired_force, s.direction)
+    else:
+        new = place_disc(tip, s.radius, stiffness, p.desired_force, s.direction)
+    return bt._replace(task=p._replace(plant=p.plant.replace(surface=new)))
+
+
+def _sample_stiffness(setup: ForceSetup, key: Array) -> Array:
+    if setup.stiffness_range is None:
+        return jnp.asarray(setup.task.task.plant.surface.stiffness, float)
+    lo, hi = (math.log(k) for k in setup.stiffness_range)
+    return jnp.exp(jax.random.uniform(key, (), minval=lo, maxval=hi))
+
+
+def _task(setup: ForceSetup, stiffness: Array) -> fb.BlockTask:
+    if setup.stiffness_range is None:
+        return setup.task
+    return with_stiffness(setup.task, stiffness)
 
 
 def init_carry(setup: ForceSetup, key: Array) -> RunCarry:
     k_learner, k_run = jax.random.split(key)
     learner = td.init(setup.learner, k_learner)
-    block, feats = fb.reset(setup.task)
+    stiffness = _sample_stiffness(setup, jax.random.fold_in(k_run, 1 << 20))
+    block, feats = fb.reset(_task(setup, stiffness))
     n_snap = setup.max_trials // setup.snapshot_every + 1
     snapshots = jax.tree.map(lambda w: jnp.zeros((n_snap, *w.shape), w.dtype), learner.actor)
     snapshots = jax.tree.map(lambda s, w: s.at[0].set(w), snapshots, learner.actor)
@@ -90,6 +125,7 @@ def init_carry(setup: ForceSetup, key: Array) -> RunCarry:
         jnp.zeros((setup.max_trials, N_METRICS)),
         snapshots,
         k_run,
+        stiffness,
     )
 
 
@@ -99,7 +135,8 @@ def _block(setup: ForceSetup, carry: RunCarry, learn: bool = True) -> RunCarry:
     action, learner = td.act(cfg, carry.learner, carry.feats, k_act)
     if not learn:
         action = td.act_deterministic(cfg, carry.learner, carry.feats)
-    block, feats, cost, failed, info = fb.step(setup.task, carry.block, action, setup.period_steps)
+    task = _task(setup, carry.stiffness)
+    block, feats, cost, failed, info = fb.step(task, carry.block, action, setup.period_steps)
     blocks = carry.blocks_in_trial + 1
     timeout = (blocks >= setup.trial_blocks) & ~failed
     end = failed | timeout
@@ -140,7 +177,10 @@ def _block(setup: ForceSetup, carry: RunCarry, learn: bool = True) -> RunCarry:
         carry.snapshots,
         learner.actor,
     )
-    fresh, fresh_feats = fb.reset(setup.task)
+    next_stiffness = jnp.where(
+        end, _sample_stiffness(setup, jax.random.fold_in(k_learn, 7)), carry.stiffness
+    )
+    fresh, fresh_feats = fb.reset(_task(setup, next_stiffness))
     block = jax.tree.map(lambda a, b: jnp.where(end, a, b), fresh, block)
     feats = jnp.where(end, fresh_feats, feats)
     return RunCarry(
@@ -153,6 +193,7 @@ def _block(setup: ForceSetup, carry: RunCarry, learn: bool = True) -> RunCarry:
         metrics,
         snapshots,
         key,
+        next_stiffness,
     )
 
 
@@ -166,6 +207,7 @@ def deterministic_trial(
 ) -> Array:
     """One 10 s trial with the mean action, no learning: the ``N_METRICS`` row (ended or not)."""
     s = setup._replace(task=task) if task is not None else setup
+    s = s._replace(stiffness_range=None)  # judged on the given surface only
     learner = td.init(s.learner, jax.random.key(0))._replace(actor=actor)
     carry = init_carry(s, jax.random.key(0))._replace(learner=learner)
 

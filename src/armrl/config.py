@@ -221,6 +221,12 @@ class BeyondForceConfig(_Model):
     contact_loss_grace: float = Field(0.1, ge=0, description="[s] fail after F < 0.1 N this long")
     max_trials: int = Field(4000, ge=1, le=1_000_000, description="[-] trials recorded per seed")
     force_rate_scale: float = Field(20.0, gt=0, description="[N/s] dF/dt feature scaling")
+    train_stiffness_range: list[Positive] | None = Field(
+        None,
+        min_length=2,
+        max_length=2,
+        description="[N/m] draw each training trial's k log-uniformly here (none: train at k)",
+    )
     null_control: bool = Field(True, description="also run the null control on the same seeds")
     learner: TDLearnerConfig = TDLearnerConfig()
 

@@ -116,6 +116,9 @@ def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:
                 config.control_period,
                 config.max_trials,
                 config.force_rate_scale,
+                None
+                if config.train_stiffness_range is None
+                else tuple(config.train_stiffness_range),
             )
             label = f"k={stiffness:g} {name}"
             t0 = time.perf_counter()
