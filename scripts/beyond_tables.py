@@ -107,7 +107,7 @@ def main() -> None:
                 if extra:
                     print(f"- {key}: {extra}")
             print()
-    for name in ("force-td", "force-hybrid-pi", "force-hybrid-pid"):
+    for name in ("force-td", "force-td-randomized", "force-hybrid-pi", "force-hybrid-pid"):
         path = root / name / "summary.json"
         if path.is_file():
             print(f"### {name}\n\n{force_table(json.loads(path.read_text()))}\n")

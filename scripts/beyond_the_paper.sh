@@ -6,5 +6,6 @@ A=${ARMRL:-.venv/bin/armrl}
 $A beyond-tracking --config configs/beyond-tracking-exp1.toml --set stability_iterations=5000 --out runs/beyond/tracking-exp1
 $A beyond-tracking --config configs/beyond-tracking-exp2.toml --out runs/beyond/tracking-exp2
 $A beyond-force --config configs/beyond-force-td.toml --out runs/beyond/force-td
+$A beyond-force --config configs/beyond-force-td-randomized.toml --out runs/beyond/force-td-randomized
 $A beyond-force --config configs/beyond-force-hybrid-pi.toml --out runs/beyond/force-hybrid-pi
 $A beyond-force --config configs/beyond-force-hybrid-pid.toml --out runs/beyond/force-hybrid-pid

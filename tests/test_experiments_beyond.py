@@ -22,7 +22,13 @@ CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
 
 @pytest.mark.parametrize(
-    "preset", ["beyond-force-td", "beyond-force-hybrid-pi", "beyond-force-hybrid-pid"]
+    "preset",
+    [
+        "beyond-force-td",
+        "beyond-force-td-randomized",
+        "beyond-force-hybrid-pi",
+        "beyond-force-hybrid-pid",
+    ],
 )
 def test_force_presets_smoke(tmp_path, preset):
     out = tmp_path / preset
@@ -31,7 +37,7 @@ def test_force_presets_smoke(tmp_path, preset):
     assert cli.main(args) == 0
     summary = json.loads((out / "summary.json").read_text())
     block = summary["stiffness"]["100"]
-    for name in ("learner", "null_control"):
+    for name in block:  # the learner, and the null control where the preset runs it
         row = block[name]["seeds"]["0"]
         for key in ("survival_s", "mean_abs_force_error_N", "mean_abs_velocity_error_cm_s"):
             assert isinstance(row[key], list)
