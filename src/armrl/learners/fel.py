@@ -24,7 +24,7 @@ class FELConfig(NamedTuple):
     n_inputs: int
     n_outputs: int
     hidden: int = 20  #: [-] tanh units
-    lr: float = 2e-4  #: [-] learning rate (SPEC.md)
+    lr: float = 1e-4  #: [-] learning rate (SPEC: 2e-4; with our input scaling 2e-4 oscillated)
     init_range: float = 0.5  #: [-] hidden weights uniform in ±init_range
     weight_clip: float = 1e3  #: [-] guard on every weight
 
