@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from armrl.report import METHOD_LABELS, _mean_ci_text
+from armrl.report import _mean_ci_text, method_cells
 from armrl.stats import mean_ci
 
 
@@ -30,14 +30,10 @@ def tracking_table(summary: dict) -> str:
         "|---|---|---|---|",
     ]
     for key, entry in summary["methods"].items():
-        ratio = ", ".join(_mean_ci_text(r) for r in entry["ratio"])
-        unseen = "; ".join(
-            f"{case}: " + ", ".join(_mean_ci_text(r) for r in rows)
-            for case, rows in entry.get("unseen_ratio", {}).items()
-        )
+        label, ratio, unseen = method_cells(key, entry)
         seconds = entry.get("wall_clock_s", 0.0)
         wall = f"{seconds:.1f}" if seconds > 0 else "- (no learning)"
-        lines.append(f"| {METHOD_LABELS.get(key, key)} | {ratio} | {unseen} | {wall} |")
+        lines.append(f"| {label} | {ratio} | {unseen} | {wall} |")
     return "\n".join(lines)
 
 

@@ -102,10 +102,9 @@ def desired(task: tt.TrackingTask) -> Desired:
     return Desired(th, rate, accel)
 
 
-def fel_features(d: Desired, with_state: bool) -> tuple[Array, bool]:
+def fel_features(d: Desired) -> Array:
     """FEL inputs of the desired motion, normalised; the state is appended in the rollout."""
-    z = jnp.concatenate([d.theta_d / 180.0, d.rate / 180.0, d.accel / 360.0], axis=-1)
-    return z, with_state
+    return jnp.concatenate([d.theta_d / 180.0, d.rate / 180.0, d.accel / 360.0], axis=-1)
 
 
 # ---------------------------------------------------------------- the per-step rollout
@@ -128,7 +127,7 @@ def rollout(
     """One run from rest: motor torque Ka (U_fb + u_ff(k) + N(z_k)) [N·m]; FEL learns if asked."""
     agent = controller_agent(ctrl, task)
     d = desired(task)
-    z_d = fel_features(d, fel_state_inputs)[0]
+    z_d = fel_features(d)
     n = task.theta_d.shape[-1]
     u_ff = jnp.zeros_like(task.theta_d) if u_ff is None else u_ff
     key = jax.random.key(0)
@@ -178,10 +177,6 @@ def rollout_model(task: tt.TrackingTask, ctrl: Controller, mode: str, model) -> 
     zeros = jnp.zeros(n)
     start = (plants.initial_state(task.plant, task.q0), agent.init(key), zeros, zeros)
     return jax.lax.scan(body, start, (task.theta_d, q_d, dq_d, ddq_d))[1]
-
-
-def scaled(ctrl: Controller, factor: float) -> Controller:
-    return ctrl._replace(kp=ctrl.kp * factor, ki=ctrl.ki * factor, kd=ctrl.kd * factor)
 
 
 # ---------------------------------------------------------------- learners over iterations

@@ -18,7 +18,7 @@ import numpy as np
 
 from armrl import beyond_force as bf
 from armrl import beyond_tracking as bt
-from armrl.experiments_tracking import rms, run_alone
+from armrl.experiments_tracking import rms, run_alone, scaled
 from armrl.learners import ilc, td
 from armrl.stats import mean_ci
 from armrl.tasks import force_blocks as fb
@@ -95,8 +95,7 @@ def _relapse(setup: bf.ForceSetup, carry, seed_index: int) -> dict[str, Any]:
 def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:
     """Train the TD learner (and its null control) at each stiffness; judge; write the run."""
     from armrl import figures
-    from armrl.config import to_toml
-    from armrl.runs import atomic_write_text, save_figure, write_json
+    from armrl.runs import save_figure, write_run
 
     seeds = list(range(config.seeds))
     started = time.perf_counter()
@@ -186,11 +185,7 @@ def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:
         "stiffness": results,
     }
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    files = {
-        "config": atomic_write_text(out / "config.toml", to_toml(config)),
-        "summary": write_json(out / "summary.json", summary),
-    }
+    files = write_run(out, config, summary)
     force_curves = {k: v for k, v in curves.items() if not k.endswith("survival")}
     survival_curves = {
         k[: -len(" survival")]: v for k, v in curves.items() if k.endswith("survival")
@@ -257,8 +252,7 @@ def _force_criteria(config, per_seed, base_row, unseen) -> dict[str, Any]:
 def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
     """Every configured method on experiment 1 or 2; ratios to the controller alone."""
     from armrl import figures
-    from armrl.config import to_toml
-    from armrl.runs import atomic_write_text, save_figure, write_json
+    from armrl.runs import save_figure, write_run
 
     exp = config.experiment
     task, ctrl = bt.experiment_task(exp)
@@ -305,12 +299,12 @@ def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
 
     for factor, name in ((2.0, "pid_x2"), (3.0, "pid_x3")):
         if name in config.methods:
-            scaled = bt.scaled(ctrl, factor)
+            stronger = scaled(ctrl, factor)
             record(
                 name,
-                bt.ratio(rms(run_alone(task, scaled).e), base),
+                bt.ratio(rms(run_alone(task, stronger).e), base),
                 {
-                    k: bt.ratio(rms(run_alone(c, scaled).e), unseen_base[k])
+                    k: bt.ratio(rms(run_alone(c, stronger).e), unseen_base[k])
                     for k, c in unseen.items()
                 },
             )
@@ -340,18 +334,22 @@ def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
             wall,
             {"note": "time-indexed feed-forward: the unseen cases replay the trained u(k)"},
         )
-    if "fel" in config.methods or "fel_ilc" in config.methods:
+    evaluate_fel = jax.jit(  # FEL weights per seed, on one task
+        jax.vmap(lambda p, c: bt.evaluate_fel(c, ctrl, fel_cfg, p, with_state), (0, None))
+    )
+    if "fel" in config.methods:
         (params, curve), wall = timed(
             lambda: jax.jit(
                 jax.vmap(lambda k: bt.learn_fel(task, ctrl, fel_cfg, k, iters, with_state))
             )(keys)
         )
-        evaluate = jax.jit(
-            jax.vmap(lambda p, c: bt.evaluate_fel(c, ctrl, fel_cfg, p, with_state), (0, None))
+        record(
+            "fel",
+            bt.ratio(evaluate_fel(params, task), base),
+            {k: bt.ratio(evaluate_fel(params, c), unseen_base[k]) for k, c in unseen.items()},
+            curve,
+            wall,
         )
-        unseen_fel = {k: bt.ratio(evaluate(params, c), unseen_base[k]) for k, c in unseen.items()}
-        if "fel" in config.methods:
-            record("fel", bt.ratio(evaluate(params, task), base), unseen_fel, curve, wall)
     if "fel_ilc" in config.methods:
         (p2, u2, curve), wall = timed(
             lambda: jax.jit(
@@ -365,13 +363,10 @@ def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
         final = jax.jit(
             jax.vmap(lambda p, u: bt.evaluate_fel(task, ctrl, fel_cfg, p, with_state, u))
         )(p2, u2)
-        evaluate = jax.jit(
-            jax.vmap(lambda p, c: bt.evaluate_fel(c, ctrl, fel_cfg, p, with_state), (0, None))
-        )
         record(
             "fel_ilc",
             bt.ratio(final, base),
-            {k: bt.ratio(evaluate(p2, c), unseen_base[k]) for k, c in unseen.items()},
+            {k: bt.ratio(evaluate_fel(p2, c), unseen_base[k]) for k, c in unseen.items()},
             curve,
             wall,
             {
@@ -431,11 +426,7 @@ def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
         "methods": methods,
     }
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    files = {
-        "config": atomic_write_text(out / "config.toml", to_toml(config)),
-        "summary": write_json(out / "summary.json", summary),
-    }
+    files = write_run(out, config, summary)
     for j in range(base.shape[0]):
         fig = figures.learning_curves(
             {k: v[:, :, j] for k, v in curves.items()},

@@ -50,6 +50,11 @@ def paper_pd() -> Controller:
     return Controller("pd", jnp.array([3.0, 1.0]), jnp.zeros(2), jnp.array([1.5, 0.5]))
 
 
+def scaled(ctrl: Controller, factor: float) -> Controller:
+    """The same controller with every gain multiplied by ``factor``."""
+    return ctrl._replace(kp=ctrl.kp * factor, ki=ctrl.ki * factor, kd=ctrl.kd * factor)
+
+
 def compensator_config(
     n_joints: int, scale: Sequence[float], null_control: bool = False, **changes: float
 ) -> srv.SRVConfig:
@@ -208,8 +213,8 @@ def build_section5(config) -> tuple[TrackingTask, TrackingTask, Controller, srv.
 def run_section5(out, config, progress: bool = True) -> dict[str, Path]:
     """`armrl one-link` / `armrl two-link`: learner, null control and baselines over seeds."""
     from armrl import figures
-    from armrl.config import OneLinkConfig, to_toml
-    from armrl.runs import atomic_write_text, save_figure, write_json
+    from armrl.config import OneLinkConfig
+    from armrl.runs import save_figure, write_run
 
     experiment = 1 if isinstance(config, OneLinkConfig) else 2
     task, clean, ctrl, base_cfg = build_section5(config)
@@ -259,11 +264,7 @@ def run_section5(out, config, progress: bool = True) -> dict[str, Path]:
         "seeds": per_seed,
     }
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    files = {
-        "config": atomic_write_text(out / "config.toml", to_toml(config)),
-        "summary": write_json(out / "summary.json", summary),
-    }
+    files = write_run(out, config, summary)
     t = np.arange(task.theta_d.shape[0]) * float(task.plant.dt)
     det0 = jax.tree.map(lambda x: np.asarray(x[0]), results["learner"][1])
     base_np = jax.tree.map(np.asarray, base)

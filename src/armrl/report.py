@@ -169,18 +169,24 @@ def _beyond_tracking(number: int, summary: dict, command: str, name: str) -> str
         "|---|---|---|",
     ]
     for key, entry in summary["methods"].items():
-        ratio = ", ".join(_mean_ci_text(r) for r in entry["ratio"])
-        unseen = "; ".join(
-            f"{case}: " + ", ".join(_mean_ci_text(r) for r in rows)
-            for case, rows in entry.get("unseen_ratio", {}).items()
-        )
-        lines.append(f"| {METHOD_LABELS.get(key, key)} | {ratio} | {unseen} |")
+        label, ratio, unseen = method_cells(key, entry)
+        lines.append(f"| {label} | {ratio} | {unseen} |")
     lines.append(f"\nCommand:\n\n    {command}\n")
     lines.extend(
         f"![{name} joint {j}](runs/{name}/learning_curves_joint{j}.png)"
         for j in range(1, len(summary["baseline_rms_error_deg"]) + 1)
     )
     return "\n".join(lines) + "\n"
+
+
+def method_cells(key: str, entry: dict) -> tuple[str, str, str]:
+    """Table cells of one `armrl beyond-tracking` method: label, ratios, unseen-case ratios."""
+    ratio = ", ".join(_mean_ci_text(r) for r in entry["ratio"])
+    unseen = "; ".join(
+        f"{case}: " + ", ".join(_mean_ci_text(r) for r in rows)
+        for case, rows in entry.get("unseen_ratio", {}).items()
+    )
+    return METHOD_LABELS.get(key, key), ratio, unseen
 
 
 def _mean_ci_text(r: dict) -> str:

@@ -202,3 +202,16 @@ def checkpoint_meta(path: str | os.PathLike[str]) -> dict:
         raise ConfigError("checkpoint", str(path), "file not found") from None
     except (OSError, ValueError, KeyError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
         raise ConfigError("checkpoint", str(path), f"truncated or corrupted ({exc})") from None
+
+
+def write_run(out: Path | str, config, summary: Mapping) -> dict[str, Path]:
+    """Create a run folder and write its resolved ``config.toml`` and ``summary.json``
+    (atomically); return their paths under "config" and "summary"."""
+    from armrl.config import to_toml
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    return {
+        "config": atomic_write_text(out / "config.toml", to_toml(config)),
+        "summary": write_json(out / "summary.json", summary),
+    }

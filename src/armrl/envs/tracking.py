@@ -63,7 +63,7 @@ class TrackingFuncEnv(ArmFuncEnv):
         gain_factor: float = 1.0,
         reward: str = "survival",
     ):
-        from armrl.experiments_tracking import controller_agent, paper_pd, paper_pid
+        from armrl.experiments_tracking import controller_agent, paper_pd, paper_pid, scaled
 
         if experiment not in (1, 2):
             raise ValueError(f"experiment: {experiment} is not one of 1, 2")
@@ -74,8 +74,7 @@ class TrackingFuncEnv(ArmFuncEnv):
         self.experiment = experiment
         self.task = tt.one_link_task(load) if experiment == 1 else tt.two_link_task(noise_torque)
         ctrl = paper_pid() if experiment == 1 else paper_pd()
-        ctrl = ctrl._replace(kp=ctrl.kp * gain_factor, kd=ctrl.kd * gain_factor)
-        ctrl = ctrl._replace(ki=ctrl.ki * gain_factor)
+        ctrl = scaled(ctrl, gain_factor)
         self.controller = controller_agent(ctrl, self.task)
         n = int(self.task.theta_d.shape[-1])
         self.n_act, self.n_obs = n, 5 * n + 1

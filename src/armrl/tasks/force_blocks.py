@@ -150,7 +150,6 @@ def step(
     """
     p = bt.task
     start_force = state.reading.force
-    zero = jnp.zeros(())
 
     def body(carry, _):
         s, reason, sums = carry
@@ -176,7 +175,7 @@ def step(
         sums[3] / live,
         sums[4],
         reason,
-        state.reading.force + zero,
+        state.reading.force,
         100.0 * state.reading.tangential_velocity,
     )
     return state, features(bt, state, seconds), sums[0] / period_steps, reason != 0, info
