@@ -31,7 +31,8 @@ def main(run: str, seconds: float = 2.0) -> int:
     plant_step = jax.jit(lambda s, a: ft.step(task, s, a))  # the plant, as a constant
     plant_reset = jax.jit(lambda: ft.reset(task))
     state, obs = plant_reset()
-    jax.block_until_ready(plant_step(state, jnp.zeros(2)))  # compile the simulator, too
+    # Compile the simulator too, for the torque type the learner returns (float64 NumPy).
+    jax.block_until_ready(plant_step(state, jnp.asarray(np.zeros(2))))
 
     def read_sensors():  # hardware: force sensor and encoders -> the six learner inputs
         return np.asarray(obs, np.float32)
