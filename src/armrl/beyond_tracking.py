@@ -11,6 +11,8 @@ as a ratio to the controller alone on the same case:
 * ``fel``: feedback-error learning (``armrl.learners.fel``), a feed-forward of the desired
   motion that generalises to new moves and loads;
 * ``fel_ilc``: FEL plus an ILC residual on top (the ILC learns what FEL leaves);
+* ``fel_model`` / ``fel_model_ilc``: FEL on the arm's regressor (the structure of eqs. 13-15
+  known, the masses and frictions learned from zero), alone and with an ILC residual;
 * ``td``: the TD actor-critic (``armrl.learners.td``) adding a torque every 10 ms block, and its
   null control;
 * ``ct_exact`` / ``ct_no_load``: computed torque with the exact model / with the load unknown;
@@ -30,7 +32,12 @@ import numpy as np
 from jax import Array
 
 from armrl import plants
-from armrl.controllers.computed_torque import ComputedTorque, computed_torque, inverse_dynamics
+from armrl.controllers.computed_torque import (
+    ComputedTorque,
+    computed_torque,
+    inverse_dynamics,
+    regressor,
+)
 from armrl.experiments_tracking import (
     Controller,
     TrackingObs,
@@ -232,6 +239,88 @@ def learn_fel_ilc(task, ctrl, cfg, key, iterations, with_state, ilc_params, fel_
 
     u, curve2 = jax.lax.scan(body, jnp.zeros_like(task.theta_d), None, length=iterations - first)
     return p, u, jnp.concatenate([curve1, curve2])
+
+
+# ---------------------------------------------------------------- FEL on the arm's regressor
+
+
+def desired_regressor(task: tt.TrackingTask) -> Array:
+    """Y(theta_d, dtheta_d, ddtheta_d) along the trajectory, (steps, n, 4), angles in rad."""
+    d = desired(task)
+    rad = jnp.radians
+    return regressor(task.plant.arm, rad(d.theta_d), rad(d.rate), rad(d.accel))
+
+
+class ModelRollout(NamedTuple):
+    e: Array  #: [deg] error per step
+    w: Array  #: the regressor weights after the run
+
+
+def rollout_fel_model(
+    task: tt.TrackingTask,
+    ctrl: Controller,
+    cfg: fel.ModelFELConfig,
+    w: Array,
+    learn: bool = False,
+    u_ff: Array | None = None,
+) -> ModelRollout:
+    """One run from rest with tau = Ka U_fb + Y_d w (+ Ka u_ff(k)); w learns if asked."""
+    agent = controller_agent(ctrl, task)
+    y_d = desired_regressor(task)
+    n = task.theta_d.shape[-1]
+    u_ff = jnp.zeros_like(task.theta_d) if u_ff is None else u_ff
+    key = jax.random.key(0)
+
+    def body(carry, inputs):
+        s, c_state, e1, e2, w = carry
+        theta_d, uff, y = inputs
+        e = theta_d - tt.degrees(s.q)
+        tau_fb, c_state = agent.act(c_state, TrackingObs(e, e1, e2, s.q, s.dq), key, False)
+        tau = tau_fb + fel.model_output(w, y) + task.ka * uff
+        if learn:
+            w = fel.model_update(cfg, w, y, tau_fb)
+        s = plants.step(task.plant, s, tau)
+        return (s, c_state, e, e1, w), e
+
+    zeros = jnp.zeros(n)
+    start = (plants.initial_state(task.plant, task.q0), agent.init(key), zeros, zeros, w)
+    (*_, w), e = jax.lax.scan(body, start, (task.theta_d, u_ff, y_d))
+    return ModelRollout(e, w)
+
+
+def model_weights(task: tt.TrackingTask) -> Array:
+    """The regressor weights before learning: zero, no model."""
+    return jnp.zeros(4, task.theta_d.dtype)
+
+
+def learn_fel_model(
+    task: tt.TrackingTask, ctrl: Controller, cfg: fel.ModelFELConfig, iterations: int
+) -> tuple[Array, Array]:
+    """``iterations`` learning runs from w = 0: the final weights and the RMS per run."""
+
+    def body(w, _):
+        out = rollout_fel_model(task, ctrl, cfg, w, learn=True)
+        return out.w, rms(out.e)
+
+    return jax.lax.scan(body, model_weights(task), None, length=iterations)
+
+
+def evaluate_fel_model(task, ctrl, cfg, w, u_ff=None, learn=False) -> Array:
+    return rms(rollout_fel_model(task, ctrl, cfg, w, learn, u_ff).e)
+
+
+def learn_fel_model_ilc(task, ctrl, cfg, iterations, ilc_params, share=0.5):
+    """Regressor FEL alone for ``share`` of the iterations, then frozen under an ILC residual
+    (as ``learn_fel_ilc``)."""
+    first = max(1, min(iterations - 1, round(share * iterations)))
+    w, curve1 = learn_fel_model(task, ctrl, cfg, first)
+
+    def body(u, _):
+        e = rollout_fel_model(task, ctrl, cfg, w, False, u).e
+        return ilc.update(ilc_params, u, e), rms(e)
+
+    u, curve2 = jax.lax.scan(body, jnp.zeros_like(task.theta_d), None, length=iterations - first)
+    return w, u, jnp.concatenate([curve1, curve2])
 
 
 # ---------------------------------------------------------------- the TD compensator

@@ -239,10 +239,32 @@ class BeyondTrackingConfig(_Model):
     seeds: int = Field(10, ge=1, le=1000, description="[-] seeds 0..N-1 (FEL and TD inits)")
     methods: list[
         Literal[
-            "pid_x2", "pid_x3", "ilc", "fel", "fel_ilc", "td", "ct_exact", "ct_no_load", "pid_ff"
+            "pid_x2",
+            "pid_x3",
+            "ilc",
+            "fel",
+            "fel_ilc",
+            "fel_model",
+            "fel_model_ilc",
+            "td",
+            "ct_exact",
+            "ct_no_load",
+            "pid_ff",
         ]
     ] = Field(
-        ["pid_x2", "pid_x3", "ilc", "fel", "fel_ilc", "td", "ct_exact", "ct_no_load", "pid_ff"],
+        [
+            "pid_x2",
+            "pid_x3",
+            "ilc",
+            "fel",
+            "fel_ilc",
+            "fel_model",
+            "fel_model_ilc",
+            "td",
+            "ct_exact",
+            "ct_no_load",
+            "pid_ff",
+        ],
         min_length=1,
         description="methods to run (the null control runs with td)",
     )
@@ -251,6 +273,9 @@ class BeyondTrackingConfig(_Model):
     ilc_lead: int = Field(1, ge=0, le=100, description="[steps] ILC lead")
     ilc_q_filter: float = Field(0.9, ge=0, lt=1, description="[-] zero-phase low-pass pole")
     fel_lr: float = Field(1e-4, ge=0, le=1, description="[-] FEL learning rate")
+    fel_model_lr: float = Field(
+        3e-3, ge=0, le=1, description="[-] regressor FEL's normalised learning rate"
+    )
     td_alpha: float = Field(1e-3, ge=0, le=1, description="[-] TD actor step")
     td_period: float = Field(0.01, ge=1e-3, le=0.2, description="[s] TD control block")
     stability_iterations: int = Field(

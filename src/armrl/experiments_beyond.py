@@ -18,8 +18,9 @@ import numpy as np
 
 from armrl import beyond_force as bf
 from armrl import beyond_tracking as bt
+from armrl.controllers.computed_torque import REGRESSOR_PARAMETERS, regressor_parameters
 from armrl.experiments_tracking import rms, run_alone, scaled
-from armrl.learners import ilc, td
+from armrl.learners import fel, ilc, td
 from armrl.stats import mean_ci
 from armrl.tasks import force_blocks as fb
 
@@ -372,6 +373,53 @@ def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
             {
                 "note": "unseen cases: the FEL part alone (the ILC residual belongs to the trained "
                 "trajectory)"
+            },
+        )
+    model_cfg = fel.ModelFELConfig(lr=config.fel_model_lr)
+    evaluate_model = jax.jit(
+        lambda w, c, learn=False: bt.evaluate_fel_model(c, ctrl, model_cfg, w, learn=learn),
+        static_argnames="learn",
+    )
+    if "fel_model" in config.methods:  # deterministic (starts at w = 0): one run serves all seeds
+        (w, curve), wall = timed(
+            lambda: jax.jit(lambda: bt.learn_fel_model(task, ctrl, model_cfg, iters))()
+        )
+        record(
+            "fel_model",
+            bt.ratio(evaluate_model(w, task), base),
+            {k: bt.ratio(evaluate_model(w, c), unseen_base[k]) for k, c in unseen.items()},
+            curve,
+            wall,
+            {
+                "weights": np.asarray(w).tolist(),
+                "weights_names": list(REGRESSOR_PARAMETERS),
+                "true_weights": np.asarray(regressor_parameters(task.plant.arm)).tolist(),
+                "unseen_ratio_learning_on": {
+                    k: np.asarray(bt.ratio(evaluate_model(w, c, learn=True), unseen_base[k]))
+                    .reshape(-1)
+                    .tolist()
+                    for k, c in unseen.items()
+                },
+                "note": "deterministic; unseen cases frozen (unseen_ratio_learning_on: the "
+                "first run of the case with learning on)",
+            },
+        )
+    if "fel_model_ilc" in config.methods:
+        (w2, u2, curve), wall = timed(
+            lambda: jax.jit(
+                lambda: bt.learn_fel_model_ilc(task, ctrl, model_cfg, iters, ilc_params)
+            )()
+        )
+        final = jax.jit(lambda: bt.evaluate_fel_model(task, ctrl, model_cfg, w2, u2))()
+        record(
+            "fel_model_ilc",
+            bt.ratio(final, base),
+            {k: bt.ratio(evaluate_model(w2, c), unseen_base[k]) for k, c in unseen.items()},
+            curve,
+            wall,
+            {
+                "note": "deterministic; unseen cases: the regressor FEL part alone (the ILC "
+                "residual belongs to the trained trajectory)"
             },
         )
     if "td" in config.methods:

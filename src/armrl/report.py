@@ -104,6 +104,8 @@ METHOD_LABELS = {
     "ilc": "ILC (PD-type, zero-phase Q-filter)",
     "fel": "feedback-error learning",
     "fel_ilc": "FEL + ILC residual",
+    "fel_model": "FEL on the arm's regressor (structure known, parameters learned)",
+    "fel_model_ilc": "regressor FEL + ILC residual",
     "td": "TD actor-critic compensator",
     "td_null_control": "null control of the TD compensator",
     "ct_exact": "computed torque, exact model",

@@ -35,3 +35,16 @@ def test_computed_torque_with_the_exact_model_gives_the_designed_error_dynamics(
     tau = computed_torque(ct, q, dq, q_d, dq_d, ddq_d)
     expected = ddq_d + 400.0 * (q_d - q) + 40.0 * (dq_d - dq)
     np.testing.assert_allclose(forward_dynamics(arm, q, dq, tau), expected, rtol=RTOL)
+
+
+def test_regressor_times_the_true_parameters_is_the_inverse_dynamics(rng):
+    """Eqs. (13)-(15) are linear in (m1, m2 + m_load, b1, b2): tau = Y p, two links and one."""
+    from armrl.controllers.computed_torque import regressor, regressor_parameters
+
+    for n in (2, 1):
+        arm = ArmParams(m1=rng.uniform(1, 20), m2=2.5, m_load=rng.uniform(0, 5), b1=1.5, b2=0.7)
+        q, dq, ddq = (rng.uniform(-2, 2, (30, n)) for _ in range(3))
+        y = regressor(ArmParams(), q, dq, ddq)  # only the lengths are used
+        assert y.shape == (30, n, 4)
+        tau = jnp.einsum("...jp,p->...j", y, regressor_parameters(arm))
+        np.testing.assert_allclose(tau, inverse_dynamics(arm, q, dq, ddq), rtol=RTOL, atol=1e-4)

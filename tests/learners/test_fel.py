@@ -37,3 +37,29 @@ def test_fel_starts_with_no_feed_forward_and_drops_non_finite_steps():
     same = fel.update(cfg, params, z, jnp.array([jnp.nan, 1.0]))
     for a, b in zip(jax.tree.leaves(same), jax.tree.leaves(params), strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def test_regressor_fel_identifies_the_one_link_arm_and_silences_the_pid():
+    """On Sec. 5.1's link with the 3 kg load, FEL on the regressor converges to the true tip
+    mass (3 + 3 kg) and friction (2 N·m·s/rad), and the PID's share of the torque vanishes."""
+    from armrl import beyond_tracking as bt
+    from armrl.controllers.computed_torque import regressor_parameters
+    from armrl.experiments_tracking import rms, run_alone
+
+    task, ctrl = bt.experiment_task(1)
+    cfg = fel.ModelFELConfig(lr=3e-3)
+    w, curve = jax.jit(lambda: bt.learn_fel_model(task, ctrl, cfg, 30))()
+    true = np.asarray(regressor_parameters(task.plant.arm))
+    np.testing.assert_allclose(np.asarray(w)[[1, 3]], true[[1, 3]], rtol=0.02)
+    assert np.all(np.asarray(w)[[0, 2]] == 0.0)  # link 1 is held: its columns stay zero
+    base = float(rms(run_alone(task, ctrl).e)[0])
+    frozen = float(bt.evaluate_fel_model(task, ctrl, cfg, w)[0])
+    assert frozen < 0.02 * base and float(curve[-1, 0]) < float(curve[0, 0])
+
+
+def test_model_update_drops_non_finite_steps():
+    cfg = fel.ModelFELConfig()
+    w = jnp.ones(4)
+    y = jnp.ones((2, 4))
+    assert np.all(np.asarray(fel.model_update(cfg, w, y, jnp.array([jnp.nan, 0.0]))) == 1.0)
+    assert np.all(np.asarray(fel.model_update(cfg, w, y, jnp.array([1.0, 0.0]))) > 1.0)

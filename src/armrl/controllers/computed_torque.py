@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 from jax import Array
 
@@ -28,6 +29,28 @@ def inverse_dynamics(model: ArmParams, q: Array, dq: Array, ddq: Array) -> Array
     friction = jnp.stack([model.b1 * dq[..., 0], model.b2 * dq[..., 1]], axis=-1)
     inertial = jnp.einsum("...ij,...j->...i", mass_matrix(model, q), ddq)
     return inertial + bias_torques(model, q, dq) + friction
+
+
+#: The parameters eq. (13) is linear in, for fixed link lengths: link-1 mass, tip mass
+#: (m2 + m_load: they enter only as a sum) and the two viscous frictions.
+REGRESSOR_PARAMETERS = ("m1", "m_tip", "b1", "b2")
+
+
+def regressor_parameters(arm: ArmParams) -> Array:
+    """The true values of ``REGRESSOR_PARAMETERS`` for ``arm`` [kg, kg, N·m·s/rad, N·m·s/rad]."""
+    return jnp.asarray([arm.m1, arm.m2 + arm.m_load, arm.b1, arm.b2])
+
+
+def regressor(arm: ArmParams, q: Array, dq: Array, ddq: Array) -> Array:
+    """Y(q, dq, ddq), shape (..., n_joints, 4), with inverse dynamics tau = Y p and p =
+    ``regressor_parameters(arm)``: eqs. (13)-(15) are linear in the point masses and frictions
+    (Slotine & Li 1987). Only the lengths of ``arm`` are used."""
+
+    def torque(p):
+        model = arm._replace(m1=p[0], m2=p[1], m_load=0.0, b1=p[2], b2=p[3])
+        return inverse_dynamics(model, q, dq, ddq)
+
+    return jax.jacfwd(torque)(jnp.zeros(4, jnp.result_type(float)))
 
 
 class ComputedTorque(NamedTuple):

@@ -7,6 +7,11 @@ z describes the desired motion (theta_d, dtheta_d, ddtheta_d, normalised; option
 dtheta). When N has learned the inverse dynamics the feedback has nothing left to do (u_fb -> 0)
 and learning stops by itself. N is 20 tanh units plus a linear skip, both starting at zero
 (SPEC.md; it diverged at lr = 1e-3).
+
+The model-structured variant (``model_*``) replaces N by the arm's regressor: tau_ff = Y(theta_d,
+dtheta_d, ddtheta_d) w, linear in the weights, with the normalised step dw = lr Y^T tau_fb /
+(eps + |Y|²). The structure of the dynamics is known, the parameters are learned: Kawato's
+FEL used such nonlinear basis functions of the desired motion. Starts at w = 0 (no model).
 """
 
 from __future__ import annotations
@@ -56,3 +61,22 @@ def update(config: FELConfig, params: FELParams, z: Array, u_fb: Array) -> FELPa
     )
     finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(w)) for w in jax.tree.leaves(new)]))
     return jax.tree.map(lambda a, b: jnp.where(finite, a, b), new, params)
+
+
+class ModelFELConfig(NamedTuple):
+    lr: float = 3e-3  #: [-] normalised learning rate
+    eps: float = 1.0  #: [-] regulariser of the normalisation |Y|²
+    weight_clip: float = 1e3  #: [-] guard on every weight
+
+
+def model_output(w: Array, y: Array) -> Array:
+    """tau_ff = Y w [N·m]; y has shape (..., n_joints, n_parameters)."""
+    return jnp.einsum("...jp,p->...j", y, w)
+
+
+def model_update(config: ModelFELConfig, w: Array, y: Array, tau_fb: Array) -> Array:
+    """dw = lr Y^T tau_fb / (eps + |Y|²): the feedback torque is the error; a non-finite step
+    is dropped."""
+    step = config.lr * jnp.einsum("jp,j->p", y, tau_fb) / (config.eps + jnp.sum(y * y))
+    new = jnp.clip(w + step, -config.weight_clip, config.weight_clip)
+    return jnp.where(jnp.all(jnp.isfinite(new)), new, w)
