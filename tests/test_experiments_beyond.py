@@ -159,3 +159,21 @@ def test_randomised_training_draws_a_new_stiffness_per_trial_within_the_range():
     # The judged run ignores the range: it stays on the setup's 100 N/m surface.
     row = bf.deterministic_trial(setup, carry.learner.actor)
     assert np.isfinite(np.asarray(row)).all()
+
+
+def test_adaptive_feed_forward_handles_an_unseen_load_like_the_exact_model():
+    """Trained at 3 kg, run on line at 0 kg: the identified feed-forward tracks about as well as
+    the PID plus the exact 0 kg model's feed-forward (an independent model-based rollout)."""
+    from armrl.experiments_tracking import rms, run_alone
+    from armrl.learners import rls
+
+    task, ctrl = bt.experiment_task(1)
+    cfg = rls.RLSConfig()
+    theta, _ = jax.jit(lambda: bt.learn_adaptive_ff(task, ctrl, cfg, 3))()
+    np.testing.assert_allclose(np.asarray(theta)[[1, 3]], [6.0, 2.0], rtol=1e-3)
+    light = bt.unseen_cases(1)["load_0kg"]
+    base = float(rms(run_alone(light, ctrl).e)[0])
+    adaptive = float(bt.evaluate_adaptive_ff(light, ctrl, cfg, theta, learn=True)[0]) / base
+    frozen = float(bt.evaluate_adaptive_ff(light, ctrl, cfg, theta)[0]) / base
+    exact = float(rms(bt.rollout_model(light, ctrl, "ff", light.plant.arm))[0]) / base
+    assert adaptive < 1.5 * exact + 0.005 and adaptive < 0.1 < frozen

@@ -13,6 +13,8 @@ as a ratio to the controller alone on the same case:
 * ``fel_ilc``: FEL plus an ILC residual on top (the ILC learns what FEL leaves);
 * ``fel_model`` / ``fel_model_ilc``: FEL on the arm's regressor (the structure of eqs. 13-15
   known, the masses and frictions learned from zero), alone and with an ILC residual;
+* ``adaptive_ff``: the same feed-forward with its parameters identified on line by recursive
+  least squares from the applied torque and the measured motion (indirect adaptive control);
 * ``td``: the TD actor-critic (``armrl.learners.td``) adding a torque every 10 ms block, and its
   null control;
 * ``ct_exact`` / ``ct_no_load``: computed torque with the exact model / with the load unknown;
@@ -46,7 +48,7 @@ from armrl.experiments_tracking import (
     paper_pid,
     rms,
 )
-from armrl.learners import fel, ilc, td
+from armrl.learners import fel, ilc, rls, td
 from armrl.tasks import tracking_blocks as tb
 from armrl.tasks import trajectory_tracking as tt
 
@@ -321,6 +323,65 @@ def learn_fel_model_ilc(task, ctrl, cfg, iterations, ilc_params, share=0.5):
 
     u, curve2 = jax.lax.scan(body, jnp.zeros_like(task.theta_d), None, length=iterations - first)
     return w, u, jnp.concatenate([curve1, curve2])
+
+
+# ---------------------------------------------------------------- adaptive feed-forward (RLS)
+
+
+def rollout_adaptive_ff(
+    task: tt.TrackingTask,
+    ctrl: Controller,
+    cfg: rls.RLSConfig,
+    theta: Array,
+    learn: bool = True,
+) -> tuple[Array, Array]:
+    """One run from rest with tau = Ka U_fb + Y_d p_hat, starting from the estimate ``theta``.
+
+    With ``learn``, p_hat is identified from every step's applied torque and measured motion,
+    tau = Y(q, dq, ddq) p, where ddq is the change of the measured joint rate over the period
+    (exact for the semi-implicit Euler plant; a disturbance torque biases it). The covariance
+    is reset at the start of every run: the estimate is kept, its confidence is not, since a
+    new run may carry a new load. Returns the errors [deg] and the final estimate."""
+    agent = controller_agent(ctrl, task)
+    y_d = desired_regressor(task)
+    n = task.theta_d.shape[-1]
+    key = jax.random.key(0)
+    dt = task.plant.dt
+    arm = task.plant.arm
+
+    def body(carry, inputs):
+        s, c_state, e1, e2, est = carry
+        theta_d, y = inputs
+        e = theta_d - tt.degrees(s.q)
+        tau_fb, c_state = agent.act(c_state, TrackingObs(e, e1, e2, s.q, s.dq), key, False)
+        tau = plants.clip_motor(task.plant, tau_fb + fel.model_output(est.theta, y))
+        nxt = plants.step(task.plant, s, tau)
+        if learn:
+            measured = regressor(arm, s.q, s.dq, (nxt.dq - s.dq) / dt)
+            est = rls.update(cfg, est, measured, tau)
+        return (nxt, c_state, e, e1, est), e
+
+    zeros = jnp.zeros(n)
+    estimate = rls.init(cfg, theta)
+    start = (plants.initial_state(task.plant, task.q0), agent.init(key), zeros, zeros, estimate)
+    (*_, est), e = jax.lax.scan(body, start, (task.theta_d, y_d))
+    return e, est.theta
+
+
+def learn_adaptive_ff(
+    task: tt.TrackingTask, ctrl: Controller, cfg: rls.RLSConfig, iterations: int
+) -> tuple[Array, Array]:
+    """``iterations`` runs, the estimate carried from run to run, from p_hat = 0."""
+
+    def body(theta, _):
+        e, theta = rollout_adaptive_ff(task, ctrl, cfg, theta)
+        return theta, rms(e)
+
+    return jax.lax.scan(body, model_weights(task), None, length=iterations)
+
+
+def evaluate_adaptive_ff(task, ctrl, cfg, theta, learn=False) -> Array:
+    return rms(rollout_adaptive_ff(task, ctrl, cfg, theta, learn)[0])
 
 
 # ---------------------------------------------------------------- the TD compensator

@@ -246,6 +246,7 @@ class BeyondTrackingConfig(_Model):
             "fel_ilc",
             "fel_model",
             "fel_model_ilc",
+            "adaptive_ff",
             "td",
             "ct_exact",
             "ct_no_load",
@@ -260,6 +261,7 @@ class BeyondTrackingConfig(_Model):
             "fel_ilc",
             "fel_model",
             "fel_model_ilc",
+            "adaptive_ff",
             "td",
             "ct_exact",
             "ct_no_load",
@@ -275,6 +277,9 @@ class BeyondTrackingConfig(_Model):
     fel_lr: float = Field(1e-4, ge=0, le=1, description="[-] FEL learning rate")
     fel_model_lr: float = Field(
         3e-3, ge=0, le=1, description="[-] regressor FEL's normalised learning rate"
+    )
+    rls_forgetting: float = Field(
+        0.999, gt=0, le=1, description="[-] adaptive feed-forward's RLS forgetting factor"
     )
     td_alpha: float = Field(1e-3, ge=0, le=1, description="[-] TD actor step")
     td_period: float = Field(0.01, ge=1e-3, le=0.2, description="[s] TD control block")

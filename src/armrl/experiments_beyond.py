@@ -20,7 +20,7 @@ from armrl import beyond_force as bf
 from armrl import beyond_tracking as bt
 from armrl.controllers.computed_torque import REGRESSOR_PARAMETERS, regressor_parameters
 from armrl.experiments_tracking import rms, run_alone, scaled
-from armrl.learners import fel, ilc, td
+from armrl.learners import fel, ilc, rls, td
 from armrl.stats import mean_ci
 from armrl.tasks import force_blocks as fb
 
@@ -420,6 +420,38 @@ def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
             {
                 "note": "deterministic; unseen cases: the regressor FEL part alone (the ILC "
                 "residual belongs to the trained trajectory)"
+            },
+        )
+    if "adaptive_ff" in config.methods:  # deterministic: one run serves all seeds
+        rls_cfg = rls.RLSConfig(forgetting=config.rls_forgetting)
+        evaluate_adaptive = jax.jit(
+            lambda w, c, learn=False: bt.evaluate_adaptive_ff(c, ctrl, rls_cfg, w, learn),
+            static_argnames="learn",
+        )
+        (w, curve), wall = timed(
+            lambda: jax.jit(lambda: bt.learn_adaptive_ff(task, ctrl, rls_cfg, iters))()
+        )
+        record(
+            "adaptive_ff",
+            bt.ratio(evaluate_adaptive(w, task, learn=True), base),
+            {
+                k: bt.ratio(evaluate_adaptive(w, c, learn=True), unseen_base[k])
+                for k, c in unseen.items()
+            },
+            curve,
+            wall,
+            {
+                "weights": np.asarray(w).tolist(),
+                "weights_names": list(REGRESSOR_PARAMETERS),
+                "true_weights": np.asarray(regressor_parameters(task.plant.arm)).tolist(),
+                "ratio_frozen": np.asarray(bt.ratio(evaluate_adaptive(w, task), base)).tolist(),
+                "unseen_ratio_frozen": {
+                    k: np.asarray(bt.ratio(evaluate_adaptive(w, c), unseen_base[k])).tolist()
+                    for k, c in unseen.items()
+                },
+                "note": "deterministic; on-line: every case, seen or not, is one run with "
+                "identification on, from the trained estimate (ratio_frozen: identification "
+                "off)",
             },
         )
     if "td" in config.methods:

@@ -126,7 +126,8 @@ def elapsed(plant: Plant, state: PlantState) -> Array:
     return state.k * plant.dt
 
 
-def _clip_motor(plant: Plant, tau: Array) -> Array:
+def clip_motor(plant: Plant, tau: Array) -> Array:
+    """The motor torques ``tau`` saturated at the arm's limits [N·m] (what the plant applies)."""
     if isinstance(plant, OneLinkPlant):
         return jnp.clip(tau, -plant.arm.tau_max2, plant.arm.tau_max2)
     return clip_torque(plant.arm, tau)
@@ -150,7 +151,7 @@ def step(plant: Plant, state: PlantState, tau: Array, noise: Array | None = None
     of the period (``noise``: standard normal per joint, for the random variant); the contact
     force J^T(-F n) is re-evaluated at every integrator stage.
     """
-    tau_held = _clip_motor(plant, jnp.asarray(tau)) + disturbance_torque(
+    tau_held = clip_motor(plant, jnp.asarray(tau)) + disturbance_torque(
         plant.disturbance, state.q, noise
     )
     q, dq = integrate(
