@@ -106,7 +106,7 @@ METHOD_LABELS = {
     "fel_ilc": "FEL + ILC residual",
     "fel_model": "FEL on the arm's regressor (structure known, parameters learned)",
     "fel_model_ilc": "regressor FEL + ILC residual",
-    "adaptive_ff": "adaptive feed-forward (regressor, RLS on line)",
+    "adaptive_ff": "adaptive feed-forward (regressor, RLS on line in every case)",
     "td": "TD actor-critic compensator",
     "td_null_control": "null control of the TD compensator",
     "ct_exact": "computed torque, exact model",
