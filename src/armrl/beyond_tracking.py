@@ -391,7 +391,7 @@ def td_config(task: tt.TrackingTask, null_control: bool = False, **changes) -> t
     n = int(task.theta_d.shape[-1])
     scale = (3.0,) if n == 1 else (6.0, 3.0)
     return td.TDConfig(
-        n_inputs=5 * n + 1, action_scale=scale, null_control=null_control, alpha=1e-3
+        n_inputs=tb.n_features(n), action_scale=scale, null_control=null_control, alpha=1e-3
     )._replace(**changes)
 
 

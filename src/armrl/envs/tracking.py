@@ -13,8 +13,9 @@ Action Space
     ``torque_scale`` [N·m] (default: the paper's compensator range, 3 N·m; 6 and 3 N·m).
 
 Observation Space
-    ``Box(-10, 10, (5 n + 1,), float32)``, clipped: per joint e / 2 deg, de/dt / 50 deg/s,
-    theta_d / 90 deg, dtheta_d / 180 deg/s, dtheta / 3 rad/s; then k / steps.
+    ``Box(-10, 10, (6 n + 1,), float32)``, clipped: per joint e / 2 deg, de/dt / 50 deg/s,
+    theta_d / 90 deg, dtheta_d / 180 deg/s, dtheta / 3 rad/s; then k / steps; then per joint
+    ddtheta_d / 360 deg/s².
 
 Rewards
     c = the block mean of eq. (20), r = |theta_d - theta| / 1.5° clipped to [0, 1] (mean over
@@ -77,7 +78,7 @@ class TrackingFuncEnv(ArmFuncEnv):
         ctrl = scaled(ctrl, gain_factor)
         self.controller = controller_agent(ctrl, self.task)
         n = int(self.task.theta_d.shape[-1])
-        self.n_act, self.n_obs = n, 5 * n + 1
+        self.n_act, self.n_obs = n, tb.n_features(n)
         self.metric_names = tuple(f"rms_error_deg_joint{j + 1}" for j in range(n))
         self.period_steps = max(1, round(control_period / 1e-3))
         steps = int(self.task.theta_d.shape[0])

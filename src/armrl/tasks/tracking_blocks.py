@@ -6,7 +6,7 @@ Description
     ``period_steps`` steps, is added and held (zero-order hold). One episode is one iteration of
     the trajectory from rest.
 
-Features (normalised, per joint, then the time fraction; shape (5 n + 1,))
+Features (normalised, per joint, then the time fraction; shape (6 n + 1,))
     ===========  ===============================  ===========
     quantity     meaning                          scaling
     ===========  ===============================  ===========
@@ -16,7 +16,12 @@ Features (normalised, per joint, then the time fraction; shape (5 n + 1,))
     dtheta_d     desired rate                     / 180 deg/s
     dtheta       joint rate                       / 3 rad/s
     k / steps    time along the trajectory        [0, 1]
+    ddtheta_d    desired acceleration             / 360 deg/s²
     ===========  ===============================  ===========
+
+The desired acceleration lets a compensator express the load's torque, J ddtheta_d, which no
+other feature carries (measured: the TD compensator's ratio in experiment 1 went from 0.63 to
+0.52 with it; docs/results/beyond-the-paper.md).
 
 Cost of a block
     The mean of eq. (20) over the block's steps.
@@ -58,6 +63,18 @@ def _desired_rate(task: TrackingTask, k: Array) -> Array:
     return (task.theta_d[k1] - task.theta_d[k]) / task.plant.dt
 
 
+def _desired_acceleration(task: TrackingTask, k: Array) -> Array:
+    """Central second difference of theta_d at step k [deg/s²] (one-sided at the ends)."""
+    n = task.theta_d.shape[0]
+    before, after = jnp.maximum(k - 1, 0), jnp.minimum(k + 1, n - 1)
+    dt = task.plant.dt
+    return (task.theta_d[after] - 2.0 * task.theta_d[k] + task.theta_d[before]) / (dt * dt)
+
+
+def n_features(n_joints: int) -> int:
+    return 6 * n_joints + 1
+
+
 def features(task: TrackingTask, state: TrackingBlockState) -> Array:
     n = task.theta_d.shape[0]
     k = jnp.minimum(state.k, n - 1)
@@ -71,6 +88,7 @@ def features(task: TrackingTask, state: TrackingBlockState) -> Array:
             _desired_rate(task, k) / 180.0,
             state.plant.dq / 3.0,
             jnp.reshape(state.k / n, (1,)).astype(e.dtype),
+            _desired_acceleration(task, k) / 360.0,
         ]
     )
 
