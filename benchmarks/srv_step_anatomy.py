@@ -7,8 +7,10 @@ Prints ns per step and the loop body's kernel counts for: the task step alone; t
 and update; the whole learning step; the same with the weights carried as one flat vector;
 then the training chunk (``experiments_force.make_chunk``) against a variant that does the
 end-of-trial bookkeeping inside one ``lax.cond`` taken only when some seed's trial ended, at 1,
-10 and 32 seeds. The variant changes the floating-point results (XLA fuses differently), so it
-is measured here, not used by the training code.
+10 and 32 seeds; last, dense layers written as a broadcast product and a sum instead of matrix
+products (a 10-layer chain, the SRV act + update, and the chunk). The variants change the
+floating-point results (XLA fuses differently), so they are measured here, not used by the
+training code.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ from armrl.experiments_force import (
     make_chunk,
     traced_values,
 )
-from armrl.learners import srv
+from armrl.learners import networks, srv
 from armrl.tasks import force_tracking as ft
 
 STEPS = 20_000
@@ -134,6 +136,24 @@ def cond_chunk(config: srv.SRVConfig, chunk_steps: int):
     return jax.jit(chunk)
 
 
+def dense_mlp(params, x, hidden=networks.paper_sigmoid, output=lambda z: z):
+    """``networks.mlp`` with each layer as sum(x[:, None] * W, 0) + b: fusible, no matmul."""
+    for w, b in params[:-1]:
+        x = hidden((x[..., :, None] * w).sum(axis=-2) + b)
+    w, b = params[-1]
+    return output((x[..., :, None] * w).sum(axis=-2) + b)
+
+
+def chunk_rate(task, config, n: int, make=make_chunk) -> float:
+    hyper = traced_values(config)
+    keys = jax.vmap(jax.random.key)(jnp.arange(n, dtype=jnp.uint32))
+    carry = jax.vmap(lambda k: init_carry(task, config, k))(keys)
+    compiled = make(config, STEPS).lower(carry, task, hyper, 10**9, 10_000).compile()
+    out = compiled(carry, task, hyper, 10**9, 10_000)
+    best = min(_timed(compiled, out[0], task, hyper, 10**9, 10_000) for _ in range(3))
+    return n * STEPS / best
+
+
 def main() -> None:
     task, config = ft.make_params("circle"), srv.SRVConfig()
     c = init_carry(task, config, jax.random.key(0))
@@ -177,19 +197,33 @@ def main() -> None:
     per_step("learning step (act, task, update)", whole, (c.task, c.obs, c.learner))
     per_step("learning step, flat weights", whole_flat, (c.task, c.obs, weights, c.learner))
 
-    hyper = traced_values(config)
     for n in (1, 10, 32):
-        keys = jax.vmap(jax.random.key)(jnp.arange(n, dtype=jnp.uint32))
-        carry = jax.vmap(lambda k: init_carry(task, config, k))(keys)
-        rates = []
-        for make in (make_chunk, cond_chunk):
-            compiled = make(config, STEPS).lower(carry, task, hyper, 10**9, 10_000).compile()
-            out = compiled(carry, task, hyper, 10**9, 10_000)
-            best = min(_timed(compiled, out[0], task, hyper, 10**9, 10_000) for _ in range(3))
-            rates.append(n * STEPS / best)
+        old, new = chunk_rate(task, config, n), chunk_rate(task, config, n, cond_chunk)
         print(
-            f"chunk, {n:>2} seeds: make_chunk {rates[0] / 1e3:5.0f}k steps/s, "
-            f"bookkeeping in lax.cond {rates[1] / 1e3:5.0f}k ({rates[1] / rates[0]:.2f}x)"
+            f"chunk, {n:>2} seeds: make_chunk {old / 1e3:5.0f}k steps/s, "
+            f"bookkeeping in lax.cond {new / 1e3:5.0f}k ({new / old:.2f}x)"
+        )
+
+    w = 0.01 * jnp.ones((12, 12))
+
+    def chain(dense):
+        def body(x, _):
+            for _ in range(10):
+                x = jnp.tanh((x[:, None] * w).sum(0) if dense else x @ w)
+            return x, None
+
+        return body
+
+    per_step("10 tanh layers, matrix products", chain(False), jnp.ones(12))
+    per_step("10 tanh layers, product and sum", chain(True), jnp.ones(12))
+    matmul_rates = [chunk_rate(task, config, n) for n in (1, 32)]
+    srv.mlp = dense_mlp  # the SRV's networks, from here on
+    per_step("SRV act + update, dense layers", lambda s, x: act_update(s, x), (c.obs, c.learner))
+    for n, old in zip((1, 32), matmul_rates, strict=True):
+        new = chunk_rate(task, config, n)
+        print(
+            f"chunk, {n:>2} seeds: matrix products {old / 1e3:5.0f}k steps/s, "
+            f"dense layers {new / 1e3:5.0f}k ({new / old:.2f}x)"
         )
 
 
