@@ -103,7 +103,14 @@ def main() -> None:
                 if extra:
                     print(f"- {key}: {extra}")
             print()
-    for name in ("force-td", "force-td-randomized", "force-hybrid-pi", "force-hybrid-pid"):
+    for name in (
+        "force-td",
+        "force-td-at-50-300",
+        "force-td-at-1000",
+        "force-td-randomized",
+        "force-hybrid-pi",
+        "force-hybrid-pid",
+    ):
         path = root / name / "summary.json"
         if path.is_file():
             print(f"### {name}\n\n{force_table(json.loads(path.read_text()))}\n")
