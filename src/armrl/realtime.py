@@ -50,14 +50,41 @@ def _load_seed(run: str | Path, seed: int):
     return learner_cfg, pick.learner, pick.key, int(pick.step)
 
 
-def _reward_failure(reward: float) -> str | None:
-    """Eq. 17's failure (r >= 1), or a non-finite reward; None if the reward is usable."""
-    if reward < 1.0:
-        return None
-    return "reinforcement" if reward >= 1.0 else "non_finite"
+class _FailSafe:
+    """What both controllers share: the failure latch, ``reset`` and loading from a run."""
+
+    failed: bool = False
+    failure_reason: str | None = None
+    _has_previous: bool = False  # no action yet to learn from
+
+    @classmethod
+    def from_checkpoint(
+        cls, run: str | Path, seed: int = 0, torque_limit: np.ndarray | None = None, **kwargs
+    ):
+        """The learner of seed index ``seed`` at the end of an `armrl force-tracking` run."""
+        config, learner, key, step = _load_seed(run, seed)
+        return cls(config, learner, key, torque_limit, step, **kwargs)
+
+    def _refuses(self, reward: float) -> bool:
+        """True if this call must return zero torque: already failed, or ``reward`` is eq.
+        17's failure (r >= 1) or not finite, which latches the failure."""
+        if self.failed:
+            return True
+        if reward < 1.0:
+            return False
+        self.failed = True
+        self.failure_reason = "reinforcement" if reward >= 1.0 else "non_finite"
+        return True
+
+    def reset(self) -> None:
+        """After the plant has been reset: accept rewards again (the weights are kept); the next
+        call does not learn, as there is no previous action of this trial."""
+        self.failed = False
+        self.failure_reason = None
+        self._has_previous = False
 
 
-class RealtimeSRV:
+class RealtimeSRV(_FailSafe):
     """The SRV learner for a real-time loop: one numba call per period (see the module doc)."""
 
     def __init__(
@@ -103,17 +130,6 @@ class RealtimeSRV:
         )
         self._block_start = None  # no block drawn yet
         self._prev_sign = 1.0
-        self.failed = False
-        self.failure_reason: str | None = None
-        self._has_previous = False  # no action yet to learn from
-
-    @classmethod
-    def from_checkpoint(
-        cls, run: str | Path, seed: int = 0, torque_limit: np.ndarray | None = None, **kwargs
-    ):
-        """The learner of seed index ``seed`` at the end of an `armrl force-tracking` run."""
-        config, learner, key, step = _load_seed(run, seed)
-        return cls(config, learner, key, torque_limit, step, **kwargs)
 
     def refill(self) -> None:
         """Draw the exploration noise of the next ``noise_block`` calls (one JAX call). ``step``
@@ -156,11 +172,7 @@ class RealtimeSRV:
     def step(self, observation: np.ndarray, reward: float, learn: bool = True) -> np.ndarray:
         """Learn from ``reward`` (the r that followed the previous action), return the next
         torque [N·m]. The first call after construction or ``reset`` does not learn."""
-        if self.failed:
-            return self._zeros.copy()
-        reason = _reward_failure(reward)
-        if reason is not None:
-            self.failed, self.failure_reason = True, reason
+        if self._refuses(reward):
             return self._zeros.copy()
         i = -1 if self._block_start is None else self._n - self._block_start
         if not 0 <= i < self._block:
@@ -203,19 +215,12 @@ class RealtimeSRV:
         )
         return self._act_out.copy()
 
-    def reset(self) -> None:
-        """After the plant has been reset: accept rewards again (the weights are kept); the next
-        call does not learn, as there is no previous action of this trial."""
-        self.failed = False
-        self.failure_reason = None
-        self._has_previous = False
-
     @property
     def state(self) -> srv.SRVState:
         return self._unravel(jnp.asarray(self._s.astype(self._dtype)))
 
 
-class JaxRealtimeSRV:
+class JaxRealtimeSRV(_FailSafe):
     """The same learner as one jitted JAX call per period (the training code itself)."""
 
     def __init__(
@@ -232,9 +237,6 @@ class JaxRealtimeSRV:
         limit = config.action_scale if torque_limit is None else torque_limit
         self._limit = jnp.asarray(np.asarray(limit, np.float32))
         self._key = key
-        self.failed = False
-        self.failure_reason: str | None = None
-        self._has_previous = False  # no action yet to learn from
         self._device = (flat, jnp.uint32(start_step))
         self._inputs = np.zeros(config.n_inputs + 2, np.float32)  # observation, reward, learn
         self._zeros = np.zeros(n_out, np.float32)
@@ -242,8 +244,6 @@ class JaxRealtimeSRV:
         # 12 us for a trivial call); ``warmup`` compiles both before the loop.
         self._step = jax.jit(self._step_impl, donate_argnums=0)
         self._act = jax.jit(self._act_impl)
-
-    from_checkpoint = classmethod(RealtimeSRV.from_checkpoint.__func__)
 
     def _step_impl(self, device, inputs):
         flat, n = device
@@ -273,11 +273,7 @@ class JaxRealtimeSRV:
     def step(self, observation: np.ndarray, reward: float, learn: bool = True) -> np.ndarray:
         """Learn from ``reward`` (the r that followed the previous action), return the next
         torque [N·m]. The first call after construction or ``reset`` does not learn."""
-        if self.failed:
-            return self._zeros.copy()
-        reason = _reward_failure(reward)
-        if reason is not None:
-            self.failed, self.failure_reason = True, reason
+        if self._refuses(reward):
             return self._zeros.copy()
         inputs = self._inputs
         inputs[:-2] = observation
@@ -294,13 +290,6 @@ class JaxRealtimeSRV:
     def act(self, observation: np.ndarray) -> np.ndarray:
         """The deterministic policy mu(x) [N·m], saturated; no exploration, no learning."""
         return np.asarray(self._act(self._device[0], np.asarray(observation, np.float32)))
-
-    def reset(self) -> None:
-        """After the plant has been reset: accept rewards again (the weights are kept); the next
-        call does not learn, as there is no previous action of this trial."""
-        self.failed = False
-        self.failure_reason = None
-        self._has_previous = False
 
     @property
     def state(self) -> srv.SRVState:
