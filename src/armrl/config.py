@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import tomllib
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, get_args
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -231,42 +231,31 @@ class BeyondForceConfig(_Model):
     learner: TDLearnerConfig = TDLearnerConfig()
 
 
+#: Methods of `armrl beyond-tracking` (armrl.beyond_tracking); the default runs them all.
+TrackingMethod = Literal[
+    "pid_x2",
+    "pid_x3",
+    "ilc",
+    "fel",
+    "fel_ilc",
+    "fel_model",
+    "fel_model_ilc",
+    "adaptive_ff",
+    "td",
+    "ct_exact",
+    "ct_no_load",
+    "pid_ff",
+]
+
+
 class BeyondTrackingConfig(_Model):
     """Beyond the paper, Sec. 5: compensators and peers on experiment 1 or 2."""
 
     experiment: Literal[1, 2] = Field(1, description="1: one link, PID, 3 kg; 2: two links, PD")
     iterations: int = Field(100, ge=1, le=100_000, description="[-] learning runs per method")
     seeds: int = Field(10, ge=1, le=1000, description="[-] seeds 0..N-1 (FEL and TD inits)")
-    methods: list[
-        Literal[
-            "pid_x2",
-            "pid_x3",
-            "ilc",
-            "fel",
-            "fel_ilc",
-            "fel_model",
-            "fel_model_ilc",
-            "adaptive_ff",
-            "td",
-            "ct_exact",
-            "ct_no_load",
-            "pid_ff",
-        ]
-    ] = Field(
-        [
-            "pid_x2",
-            "pid_x3",
-            "ilc",
-            "fel",
-            "fel_ilc",
-            "fel_model",
-            "fel_model_ilc",
-            "adaptive_ff",
-            "td",
-            "ct_exact",
-            "ct_no_load",
-            "pid_ff",
-        ],
+    methods: list[TrackingMethod] = Field(
+        list(get_args(TrackingMethod)),
         min_length=1,
         description="methods to run (the null control runs with td)",
     )
