@@ -293,6 +293,19 @@ def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
         if progress:
             print(f"  {name}: ratio {np.round(ratios.mean(0), 4).tolist()}", file=sys.stderr)
 
+    def over_unseen(evaluate, as_list=False):
+        """``evaluate(case)`` as a ratio to the controller alone, per unseen case."""
+        ratios = {k: bt.ratio(evaluate(c), unseen_base[k]) for k, c in unseen.items()}
+        return {k: np.asarray(v).tolist() for k, v in ratios.items()} if as_list else ratios
+
+    def identified(w):
+        """The regressor weights a method learned, beside the true values."""
+        return {
+            "weights": np.asarray(w).tolist(),
+            "weights_names": list(REGRESSOR_PARAMETERS),
+            "true_weights": np.asarray(regressor_parameters(task.plant.arm)).tolist(),
+        }
+
     def timed(fn):
         t0 = time.perf_counter()
         out = jax.block_until_ready(fn())
@@ -304,10 +317,7 @@ def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
             record(
                 name,
                 bt.ratio(rms(run_alone(task, stronger).e), base),
-                {
-                    k: bt.ratio(rms(run_alone(c, stronger).e), unseen_base[k])
-                    for k, c in unseen.items()
-                },
+                over_unseen(lambda c, g=stronger: rms(run_alone(c, g).e)),
             )
     arm = task.plant.arm
     models = {"ct_exact": ("ct", arm), "pid_ff": ("ff", arm)}
@@ -318,10 +328,7 @@ def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
             record(
                 name,
                 bt.ratio(rms(bt.rollout_model(task, ctrl, mode, model)), base),
-                {
-                    k: bt.ratio(rms(bt.rollout_model(c, ctrl, mode, model)), unseen_base[k])
-                    for k, c in unseen.items()
-                },
+                over_unseen(lambda c, m=mode, a=model: rms(bt.rollout_model(c, ctrl, m, a))),
             )
     if "ilc" in config.methods:
         (u, curve), wall = timed(
@@ -330,7 +337,7 @@ def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
         record(
             "ilc",
             bt.ratio(rms(bt.rollout(task, ctrl, u).e), base),
-            {k: bt.ratio(rms(bt.rollout(c, ctrl, u).e), unseen_base[k]) for k, c in unseen.items()},
+            over_unseen(lambda c: rms(bt.rollout(c, ctrl, u).e)),
             curve,
             wall,
             {"note": "time-indexed feed-forward: the unseen cases replay the trained u(k)"},
@@ -347,7 +354,7 @@ def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
         record(
             "fel",
             bt.ratio(evaluate_fel(params, task), base),
-            {k: bt.ratio(evaluate_fel(params, c), unseen_base[k]) for k, c in unseen.items()},
+            over_unseen(lambda c: evaluate_fel(params, c)),
             curve,
             wall,
         )
@@ -367,7 +374,7 @@ def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
         record(
             "fel_ilc",
             bt.ratio(final, base),
-            {k: bt.ratio(evaluate_fel(p2, c), unseen_base[k]) for k, c in unseen.items()},
+            over_unseen(lambda c: evaluate_fel(p2, c)),
             curve,
             wall,
             {
@@ -387,18 +394,14 @@ def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
         record(
             "fel_model",
             bt.ratio(evaluate_model(w, task), base),
-            {k: bt.ratio(evaluate_model(w, c), unseen_base[k]) for k, c in unseen.items()},
+            over_unseen(lambda c: evaluate_model(w, c)),
             curve,
             wall,
             {
-                "weights": np.asarray(w).tolist(),
-                "weights_names": list(REGRESSOR_PARAMETERS),
-                "true_weights": np.asarray(regressor_parameters(task.plant.arm)).tolist(),
+                **identified(w),
                 "unseen_ratio_learning_on": {
-                    k: np.asarray(bt.ratio(evaluate_model(w, c, learn=True), unseen_base[k]))
-                    .reshape(-1)
-                    .tolist()
-                    for k, c in unseen.items()
+                    k: np.reshape(v, -1).tolist()
+                    for k, v in over_unseen(lambda c: evaluate_model(w, c, learn=True)).items()
                 },
                 "note": "deterministic; unseen cases frozen (unseen_ratio_learning_on: the "
                 "first run of the case with learning on)",
@@ -414,7 +417,7 @@ def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
         record(
             "fel_model_ilc",
             bt.ratio(final, base),
-            {k: bt.ratio(evaluate_model(w2, c), unseen_base[k]) for k, c in unseen.items()},
+            over_unseen(lambda c: evaluate_model(w2, c)),
             curve,
             wall,
             {
@@ -434,21 +437,13 @@ def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
         record(
             "adaptive_ff",
             bt.ratio(evaluate_adaptive(w, task, learn=True), base),
-            {
-                k: bt.ratio(evaluate_adaptive(w, c, learn=True), unseen_base[k])
-                for k, c in unseen.items()
-            },
+            over_unseen(lambda c: evaluate_adaptive(w, c, learn=True)),
             curve,
             wall,
             {
-                "weights": np.asarray(w).tolist(),
-                "weights_names": list(REGRESSOR_PARAMETERS),
-                "true_weights": np.asarray(regressor_parameters(task.plant.arm)).tolist(),
+                **identified(w),
                 "ratio_frozen": np.asarray(bt.ratio(evaluate_adaptive(w, task), base)).tolist(),
-                "unseen_ratio_frozen": {
-                    k: np.asarray(bt.ratio(evaluate_adaptive(w, c), unseen_base[k])).tolist()
-                    for k, c in unseen.items()
-                },
+                "unseen_ratio_frozen": over_unseen(lambda c: evaluate_adaptive(w, c), True),
                 "note": "deterministic; on-line: every case, seen or not, is one run with "
                 "identification on, from the trained estimate (ratio_frozen: identification "
                 "off)",
@@ -490,7 +485,7 @@ def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
             record(
                 name,
                 bt.ratio(evaluate(states, task), base),
-                {k: bt.ratio(evaluate(states, c), unseen_base[k]) for k, c in unseen.items()},
+                over_unseen(lambda c, f=evaluate, s=states: f(s, c)),
                 curve,
                 wall,
                 extra,
