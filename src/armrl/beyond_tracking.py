@@ -258,6 +258,34 @@ class ModelRollout(NamedTuple):
     w: Array  #: the regressor weights after the run
 
 
+def _regressor_run(task, ctrl, learner, weights_of, update, u_ff=None):
+    """One run from rest with tau = sat(Ka U_fb + Y_d w + Ka u_ff(k)), w = ``weights_of(learner)``.
+    With ``update``, ``learner = update(learner, y_d, state, next_state, tau_fb, tau)`` after
+    every step (tau: the saturated torque the plant applied). Returns errors [deg], learner."""
+    agent = controller_agent(ctrl, task)
+    y_d = desired_regressor(task)
+    n = task.theta_d.shape[-1]
+    u_ff = jnp.zeros_like(task.theta_d) if u_ff is None else u_ff
+    key = jax.random.key(0)
+
+    def body(carry, inputs):
+        s, c_state, e1, e2, learner = carry
+        theta_d, uff, y = inputs
+        e = theta_d - tt.degrees(s.q)
+        tau_fb, c_state = agent.act(c_state, TrackingObs(e, e1, e2, s.q, s.dq), key, False)
+        w = weights_of(learner)
+        tau = plants.clip_motor(task.plant, tau_fb + fel.model_output(w, y) + task.ka * uff)
+        nxt = plants.step(task.plant, s, tau)
+        if update is not None:
+            learner = update(learner, y, s, nxt, tau_fb, tau)
+        return (nxt, c_state, e, e1, learner), e
+
+    zeros = jnp.zeros(n)
+    start = (plants.initial_state(task.plant, task.q0), agent.init(key), zeros, zeros, learner)
+    (*_, learner), e = jax.lax.scan(body, start, (task.theta_d, u_ff, y_d))
+    return e, learner
+
+
 def rollout_fel_model(
     task: tt.TrackingTask,
     ctrl: Controller,
@@ -267,26 +295,11 @@ def rollout_fel_model(
     u_ff: Array | None = None,
 ) -> ModelRollout:
     """One run from rest with tau = Ka U_fb + Y_d w (+ Ka u_ff(k)); w learns if asked."""
-    agent = controller_agent(ctrl, task)
-    y_d = desired_regressor(task)
-    n = task.theta_d.shape[-1]
-    u_ff = jnp.zeros_like(task.theta_d) if u_ff is None else u_ff
-    key = jax.random.key(0)
 
-    def body(carry, inputs):
-        s, c_state, e1, e2, w = carry
-        theta_d, uff, y = inputs
-        e = theta_d - tt.degrees(s.q)
-        tau_fb, c_state = agent.act(c_state, TrackingObs(e, e1, e2, s.q, s.dq), key, False)
-        tau = tau_fb + fel.model_output(w, y) + task.ka * uff
-        if learn:
-            w = fel.model_update(cfg, w, y, tau_fb)
-        s = plants.step(task.plant, s, tau)
-        return (s, c_state, e, e1, w), e
+    def update(w, y, s, nxt, tau_fb, tau):
+        return fel.model_update(cfg, w, y, tau_fb)
 
-    zeros = jnp.zeros(n)
-    start = (plants.initial_state(task.plant, task.q0), agent.init(key), zeros, zeros, w)
-    (*_, w), e = jax.lax.scan(body, start, (task.theta_d, u_ff, y_d))
+    e, w = _regressor_run(task, ctrl, w, lambda w: w, update if learn else None, u_ff)
     return ModelRollout(e, w)
 
 
@@ -342,29 +355,14 @@ def rollout_adaptive_ff(
     (exact for the semi-implicit Euler plant; a disturbance torque biases it). The covariance
     is reset at the start of every run: the estimate is kept, its confidence is not, since a
     new run may carry a new load. Returns the errors [deg] and the final estimate."""
-    agent = controller_agent(ctrl, task)
-    y_d = desired_regressor(task)
-    n = task.theta_d.shape[-1]
-    key = jax.random.key(0)
     dt = task.plant.dt
-    arm = task.plant.arm
 
-    def body(carry, inputs):
-        s, c_state, e1, e2, est = carry
-        theta_d, y = inputs
-        e = theta_d - tt.degrees(s.q)
-        tau_fb, c_state = agent.act(c_state, TrackingObs(e, e1, e2, s.q, s.dq), key, False)
-        tau = plants.clip_motor(task.plant, tau_fb + fel.model_output(est.theta, y))
-        nxt = plants.step(task.plant, s, tau)
-        if learn:
-            measured = regressor(arm, s.q, s.dq, (nxt.dq - s.dq) / dt)
-            est = rls.update(cfg, est, measured, tau)
-        return (nxt, c_state, e, e1, est), e
+    def update(est, y, s, nxt, tau_fb, tau):
+        return rls.update(cfg, est, regressor(task.plant.arm, s.q, s.dq, (nxt.dq - s.dq) / dt), tau)
 
-    zeros = jnp.zeros(n)
-    estimate = rls.init(cfg, theta)
-    start = (plants.initial_state(task.plant, task.q0), agent.init(key), zeros, zeros, estimate)
-    (*_, est), e = jax.lax.scan(body, start, (task.theta_d, y_d))
+    e, est = _regressor_run(
+        task, ctrl, rls.init(cfg, theta), lambda est: est.theta, update if learn else None
+    )
     return e, est.theta
 
 
