@@ -142,32 +142,27 @@ class RealtimeSRV(_FailSafe):
     def warmup(self) -> None:
         """Compile the kernels and the noise draw before the loop; the state is left as it was."""
         saved = self._s.copy(), self._prev_sign
-        k = self._kernel
-        k.act_mean(
-            self._s,
-            self._layout,
-            self._scale,
-            self._limit,
-            self._obs,
-            self._act_out,
-            self._scratch[0],
-        )
-        k.step(
+        self.act(self._obs)
+        self._kernel_step(0.0, False, self._zeros, 1.0)
+        self._s[:], self._prev_sign = saved
+        self.refill()
+
+    def _kernel_step(self, reward: float, learn: bool, noise: np.ndarray, sign: float) -> int:
+        """``realtime_kernel.step`` on this controller's buffers (observation in ``_obs``)."""
+        return self._kernel.step(
             self._s,
             self._layout,
             self._hyper,
             self._scale,
             self._limit,
             self._obs,
-            0.0,
-            False,
-            self._zeros,
-            1.0,
+            reward,
+            learn,
+            noise,
+            sign,
             self._out,
             *self._scratch,
         )
-        self._s[:], self._prev_sign = saved
-        self.refill()
 
     def step(self, observation: np.ndarray, reward: float, learn: bool = True) -> np.ndarray:
         """Learn from ``reward`` (the r that followed the previous action), return the next
@@ -179,19 +174,8 @@ class RealtimeSRV(_FailSafe):
             self.refill()
             i = 0
         self._obs[:] = observation
-        status = self._kernel.step(
-            self._s,
-            self._layout,
-            self._hyper,
-            self._scale,
-            self._limit,
-            self._obs,
-            float(reward),
-            learn and self._has_previous,
-            self._noise[i],
-            self._prev_sign,
-            self._out,
-            *self._scratch,
+        status = self._kernel_step(
+            float(reward), learn and self._has_previous, self._noise[i], self._prev_sign
         )
         self._prev_sign = self._sign[i]
         self._n += 1
