@@ -177,3 +177,37 @@ def test_adaptive_feed_forward_handles_an_unseen_load_like_the_exact_model():
     frozen = float(bt.evaluate_adaptive_ff(light, ctrl, cfg, theta)[0]) / base
     exact = float(rms(bt.rollout_model(light, ctrl, "ff", light.plant.arm))[0]) / base
     assert adaptive < 1.5 * exact + 0.005 and adaptive < 0.1 < frozen
+
+
+def test_a_tip_force_action_is_the_joint_torque_j_transpose_f():
+    """With ``tip_force_action`` the action (a_n, a_t) [N] acts as the joint torque
+    J^T (a_n n + a_t t), J from autodiff of the tip position (independent of the closed form)."""
+    from armrl.dynamics import tip_position
+    from armrl.tasks import force_blocks as fb
+
+    joint = bf.make_setup("none")
+    tip = bf.make_setup("none", tip_force_action=True)
+    state, _ = fb.reset(tip.task)
+    arm = tip.task.task.plant.arm
+    jac = jax.jacfwd(lambda q: tip_position(arm, q))(state.task.plant.q)
+    a = jnp.array([0.7, -0.4])
+    force = a[0] * state.reading.normal + a[1] * state.reading.tangent
+    torque = jac.T @ force
+    by_tip = fb.step(tip.task, state, a, 1)[0]
+    by_joint = fb.step(joint.task, state, torque, 1)[0]
+    np.testing.assert_allclose(by_tip.task.plant.dq, by_joint.task.plant.dq, rtol=1e-4, atol=1e-9)
+    assert float(jnp.abs(by_tip.task.plant.dq).max()) > 0  # the action moved the arm
+
+
+def test_annealing_counts_only_trials_within_the_anneal_force_error():
+    """The damped base alone passes the 0.1 N test at 100 N/m (0.057 N), so with the default
+    threshold the success average rises after one trial; with 0.01 N it stays at zero."""
+    cfg_ = td.TDConfig(anneal_depth=0.9, null_control=False)
+    averages = []
+    for threshold in (bf.FORCE_OK_N, 0.01):
+        setup = bf.make_setup("pid", learner=cfg_, max_trials=4, anneal_force_error=threshold)
+        carry = bf.init_carry(setup, jax.random.key(0))
+        carry = jax.jit(lambda c, s=setup: bf.train_chunk(s, c, s.trial_blocks))(carry)
+        assert int(carry.trial) == 1 and bf.passes(carry.metrics[0])
+        averages.append(float(carry.learner.success))
+    assert averages[0] == pytest.approx(cfg_.anneal_rate) and averages[1] == 0.0

@@ -40,6 +40,7 @@ class ForceSetup(NamedTuple):
     max_trials: int = 3000  #: size of the per-trial buffer (later trials are not recorded)
     snapshot_every: int = 20  #: trials between actor snapshots
     stiffness_range: tuple[float, float] | None = None  #: [N/m] per-trial k, log-uniform
+    anneal_force_error: float = FORCE_OK_N  #: [N] a 10 s trial this precise counts for annealing
 
     @property
     def trial_blocks(self) -> int:
@@ -69,14 +70,21 @@ def make_setup(
     max_trials: int = 3000,
     force_rate_scale: float = 20.0,
     stiffness_range: tuple[float, float] | None = None,
+    anneal_force_error: float = FORCE_OK_N,
+    tip_force_action: bool = False,
 ) -> ForceSetup:
     from armrl.envs.force_tracking import base_controller
 
     task = ft.make_params(path, stiffness, contact_loss_grace=contact_loss_grace)
-    bt = fb.BlockTask(task, base_controller(base), force_rate_scale)
+    bt = fb.BlockTask(task, base_controller(base), force_rate_scale, tip_force_action)
     steps = max(1, round(period / float(task.plant.dt)))
     return ForceSetup(
-        bt, learner or td.TDConfig(), steps, max_trials, stiffness_range=stiffness_range
+        bt,
+        learner or td.TDConfig(),
+        steps,
+        max_trials,
+        stiffness_range=stiffness_range,
+        anneal_force_error=anneal_force_error,
     )
 
 
@@ -158,14 +166,14 @@ def _block(setup: ForceSetup, carry: RunCarry, learn: bool = True) -> RunCarry:
             info.reason.astype(sums.dtype),
         ]
     )
-    success = timeout & (row[1] <= FORCE_OK_N) & (row[2] <= SPEED_OK_CM_S)
     trial = carry.trial
     metrics = jnp.where(
         end & (trial < setup.max_trials),
         carry.metrics.at[jnp.minimum(trial, setup.max_trials - 1)].set(row),
         carry.metrics,
     )
-    signal = timeout if cfg.anneal_on == "survival" else success
+    precise = timeout & (row[1] <= setup.anneal_force_error) & (row[2] <= SPEED_OK_CM_S)
+    signal = timeout if cfg.anneal_on == "survival" else precise  # the success test by default
     learner = jax.tree.map(
         lambda a, b: jnp.where(end, a, b), td.end_trial(cfg, learner, signal), learner
     )

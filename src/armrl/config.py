@@ -221,11 +221,22 @@ class BeyondForceConfig(_Model):
     contact_loss_grace: float = Field(0.1, ge=0, description="[s] fail after F < 0.1 N this long")
     max_trials: int = Field(4000, ge=1, le=1_000_000, description="[-] trials recorded per seed")
     force_rate_scale: float = Field(20.0, gt=0, description="[N/s] dF/dt feature scaling")
+    tip_force_action: bool = Field(
+        False,
+        description="the learner's action is a tip force [N] along the surface normal and "
+        "tangent, through J^T (false: joint torques [N·m])",
+    )
     train_stiffness_range: list[Positive] | None = Field(
         None,
         min_length=2,
         max_length=2,
         description="[N/m] draw each training trial's k log-uniformly here (none: train at k)",
+    )
+    anneal_force_error: float = Field(
+        0.1,
+        gt=0,
+        description="[N] a 10 s trial with mean |F - Fd| at most this counts as a success for "
+        "the annealing (0.1: the success test)",
     )
     null_control: bool = Field(True, description="also run the null control on the same seeds")
     learner: TDLearnerConfig = TDLearnerConfig()

@@ -119,6 +119,8 @@ def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:
                 None
                 if config.train_stiffness_range is None
                 else tuple(config.train_stiffness_range),
+                config.anneal_force_error,
+                config.tip_force_action,
             )
             label = f"k={stiffness:g} {name}"
             t0 = time.perf_counter()
@@ -152,6 +154,7 @@ def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:
                         config.control_period,
                         config.max_trials,
                         config.force_rate_scale,
+                        tip_force_action=config.tip_force_action,
                     ).task
                     rows = _deterministic(setup, carry.learner.actor, other)
                     unseen[f"{k:g}"] = [_row(r) for r in rows]

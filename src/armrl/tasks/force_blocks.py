@@ -52,6 +52,7 @@ class BlockTask(NamedTuple):
     task: ft.ForceTrackingParams
     base: force_control.ForceControlParams | None = None  #: conventional controller, or none
     force_rate_scale: float = 20.0  #: [N/s] dF/dt feature scaling
+    tip_force_action: bool = False  #: the action is a tip force [N] (along n, t) through J^T
 
 
 class BlockState(NamedTuple):
@@ -113,12 +114,18 @@ def features(bt: BlockTask, state: BlockState, block_seconds: float) -> Array:
 
 def _physics_step(bt: BlockTask, state: BlockState, torque: Array):
     p = bt.task
-    tau = torque
     base = state.base
+    jac = None
+    if bt.tip_force_action or bt.base is not None:
+        jac = jacobian(p.plant.arm, state.task.plant.q)
+    if bt.tip_force_action:
+        r = state.reading
+        tip = torque[..., :1] * r.normal + torque[..., 1:2] * r.tangent
+        tau = jnp.einsum("...ji,...j->...i", jac, tip)
+    else:
+        tau = torque
     if bt.base is not None:
-        extra, base = force_control.update(
-            bt.base, state.base, state.reading, jacobian(p.plant.arm, state.task.plant.q)
-        )
+        extra, base = force_control.update(bt.base, state.base, state.reading, jac)
         tau = tau + extra
     plant_state = plants.step(p.plant, state.task.plant, tau)
     obs = plants.observe(p.plant, plant_state)
