@@ -211,3 +211,17 @@ def test_annealing_counts_only_trials_within_the_anneal_force_error():
         assert int(carry.trial) == 1 and bf.passes(carry.metrics[0])
         averages.append(float(carry.learner.success))
     assert averages[0] == pytest.approx(cfg_.anneal_rate) and averages[1] == 0.0
+
+
+def test_the_asinh_force_rate_feature_is_asinh_of_the_linear_one():
+    from armrl.tasks import force_blocks as fb
+
+    linear = bf.make_setup("none", force_rate_scale=2.0)
+    compressed = bf.make_setup("none", force_rate_scale=2.0, force_rate_asinh=True)
+    state, _ = fb.reset(linear.task)
+    torque = jnp.array([0.4, -0.2])
+    _, f_lin, *_ = fb.step(linear.task, state, torque, 20)
+    _, f_asinh, *_ = fb.step(compressed.task, state, torque, 20)
+    assert 0.1 < abs(float(f_lin[7])) < 5.0  # the push changed F, inside the clip
+    np.testing.assert_allclose(f_asinh[7], np.arcsinh(f_lin[7]), rtol=10 * RTOL)
+    np.testing.assert_array_equal(f_asinh[:7], f_lin[:7])

@@ -221,6 +221,9 @@ class BeyondForceConfig(_Model):
     contact_loss_grace: float = Field(0.1, ge=0, description="[s] fail after F < 0.1 N this long")
     max_trials: int = Field(4000, ge=1, le=1_000_000, description="[-] trials recorded per seed")
     force_rate_scale: float = Field(20.0, gt=0, description="[N/s] dF/dt feature scaling")
+    force_rate_asinh: bool = Field(
+        False, description="dF/dt feature as asinh(dF/dt / force_rate_scale) (false: linear)"
+    )
     tip_force_action: bool = Field(
         False,
         description="the learner's action is a tip force [N] along the surface normal and "

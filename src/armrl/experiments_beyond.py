@@ -121,6 +121,7 @@ def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:
                 else tuple(config.train_stiffness_range),
                 config.anneal_force_error,
                 config.tip_force_action,
+                config.force_rate_asinh,
             )
             label = f"k={stiffness:g} {name}"
             t0 = time.perf_counter()
@@ -155,6 +156,7 @@ def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:
                         config.max_trials,
                         config.force_rate_scale,
                         tip_force_action=config.tip_force_action,
+                        force_rate_asinh=config.force_rate_asinh,
                     ).task
                     rows = _deterministic(setup, carry.learner.actor, other)
                     unseen[f"{k:g}"] = [_row(r) for r in rows]

@@ -21,6 +21,7 @@ Features (normalised, shape (8,); SPEC.md's inputs plus dF/dt and ∫eF)
     4, 5  dtheta                               / 0.3 rad/s
     6     ∫eF dt over the trial                / 0.5 N·s, clipped to ±5
     7     dF/dt over the last block            / force_rate_scale (20 N/s), ±5
+                                               (or asinh of that, ``force_rate_asinh``)
     ====  ===================================  =========================
 
 Cost of a block
@@ -53,6 +54,7 @@ class BlockTask(NamedTuple):
     base: force_control.ForceControlParams | None = None  #: conventional controller, or none
     force_rate_scale: float = 20.0  #: [N/s] dF/dt feature scaling
     tip_force_action: bool = False  #: the action is a tip force [N] (along n, t) through J^T
+    force_rate_asinh: bool = False  #: dF/dt feature asinh(dF/dt / scale): fine near 0, log beyond
 
 
 class BlockState(NamedTuple):
@@ -98,16 +100,16 @@ def features(bt: BlockTask, state: BlockState, block_seconds: float) -> Array:
     r = state.reading
     e_force = p.desired_force - r.force
     e_speed = (p.desired_speed - 100.0 * r.tangential_velocity) / 5.0
-    df_dt = (r.force - state.block_start_force) / block_seconds
+    rate = (r.force - state.block_start_force) / block_seconds / bt.force_rate_scale
+    if bt.force_rate_asinh:
+        rate = jnp.arcsinh(rate)
     q = state.task.plant.q
     return jnp.concatenate(
         [
             jnp.stack([e_force, e_speed]),
             (q - p.q0) / 0.5,
             state.task.plant.dq / 0.3,
-            jnp.clip(
-                jnp.stack([state.force_error_integral / 0.5, df_dt / bt.force_rate_scale]), -5, 5
-            ),
+            jnp.clip(jnp.stack([state.force_error_integral / 0.5, rate]), -5, 5),
         ]
     )
 
