@@ -49,13 +49,14 @@ def main() -> None:
         config.stiffness[0],
         config.path,
         config.contact_loss_grace,
-        config.learner.td_config(fb.N_FEATURES),
+        config.learner.td_config(fb.n_features(config.time_feature)),
         config.control_period,
         config.max_trials,
         config.force_rate_scale,
         anneal_force_error=config.anneal_force_error,
         tip_force_action=config.tip_force_action,
         force_rate_asinh=config.force_rate_asinh,
+        time_feature=config.time_feature,
     )
     carry = eb.train_force(setup, list(range(config.seeds)), config.simulated_seconds, "", False)
     profile = jax.jit(lambda a: per_second_error(setup, a))

@@ -225,3 +225,37 @@ def test_the_asinh_force_rate_feature_is_asinh_of_the_linear_one():
     assert 0.1 < abs(float(f_lin[7])) < 5.0  # the push changed F, inside the clip
     np.testing.assert_allclose(f_asinh[7], np.arcsinh(f_lin[7]), rtol=10 * RTOL)
     np.testing.assert_array_equal(f_asinh[:7], f_lin[:7])
+
+
+def test_the_time_feature_decays_from_one_at_the_trial_start():
+    """With ``time_feature`` = tau the 9th input is exp(-t / tau), t the time in the trial."""
+    from armrl.tasks import force_blocks as fb
+
+    tau = 0.25
+    setup = bf.make_setup("pi", time_feature=tau)
+    assert fb.n_features(tau) == 9 and fb.n_features() == fb.N_FEATURES == 8
+    state, feats = fb.reset(setup.task)
+    assert feats.shape == (9,) and float(feats[8]) == 1.0
+    plain = bf.make_setup("pi")
+    _, plain_feats = fb.reset(plain.task)
+    for _ in range(3):
+        state, feats, *_ = fb.step(setup.task, state, jnp.zeros(2), 20)
+    np.testing.assert_allclose(feats[8], np.exp(-0.06 / tau), rtol=RTOL)
+    # A learner over the 9 inputs trains through the run (the config sizes it).
+    learner = td.TDConfig(n_inputs=9)
+    carry = bf.init_carry(setup._replace(learner=learner), jax.random.key(0))
+    assert carry.feats.shape == (9,) and plain_feats.shape == (8,)
+
+
+def test_the_options_reach_the_run_through_the_cli(tmp_path):
+    out = tmp_path / "options"
+    args = ["beyond-force", "--config", str(CONFIGS / "beyond-force-hybrid-pi.toml")]
+    args += ["--seeds", "1", "--set", "simulated_seconds=12", "--set", "stiffness=[100.0]"]
+    args += ["--set", "null_control=false", "--set", "time_feature=0.25"]
+    args += ["--set", "force_rate_asinh=true", "--set", "tip_force_action=true"]
+    assert cli.main([*args, "--set", "anneal_force_error=0.03", "--out", str(out)]) == 0
+    written = cfg.read_toml(out / "config.toml")
+    assert written["time_feature"] == 0.25 and written["tip_force_action"] is True
+    assert written["force_rate_asinh"] is True and written["anneal_force_error"] == 0.03
+    row = json.loads((out / "summary.json").read_text())["stiffness"]["100"]["learner"]
+    assert row["seeds"]["0"]["trials"] >= 1

@@ -73,12 +73,18 @@ def make_setup(
     anneal_force_error: float = FORCE_OK_N,
     tip_force_action: bool = False,
     force_rate_asinh: bool = False,
+    time_feature: float = 0.0,
 ) -> ForceSetup:
     from armrl.envs.force_tracking import base_controller
 
     task = ft.make_params(path, stiffness, contact_loss_grace=contact_loss_grace)
     bt = fb.BlockTask(
-        task, base_controller(base), force_rate_scale, tip_force_action, force_rate_asinh
+        task,
+        base_controller(base),
+        force_rate_scale,
+        tip_force_action,
+        force_rate_asinh,
+        time_feature,
     )
     steps = max(1, round(period / float(task.plant.dt)))
     return ForceSetup(

@@ -224,6 +224,11 @@ class BeyondForceConfig(_Model):
     force_rate_asinh: bool = Field(
         False, description="dF/dt feature as asinh(dF/dt / force_rate_scale) (false: linear)"
     )
+    time_feature: float = Field(
+        0.0,
+        ge=0,
+        description="[s] > 0: the learner also sees exp(-t / this), t the time in the trial",
+    )
     tip_force_action: bool = Field(
         False,
         description="the learner's action is a tip force [N] along the surface normal and "

@@ -106,7 +106,7 @@ def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:
         variants = [("learner", False)] + ([("null_control", True)] if config.null_control else [])
         block: dict[str, Any] = {}
         for name, null in variants:
-            cfg = config.learner.td_config(fb.N_FEATURES, null_control=null)
+            cfg = config.learner.td_config(fb.n_features(config.time_feature), null_control=null)
             setup = bf.make_setup(
                 config.base,
                 stiffness,
@@ -122,6 +122,7 @@ def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:
                 config.anneal_force_error,
                 config.tip_force_action,
                 config.force_rate_asinh,
+                config.time_feature,
             )
             label = f"k={stiffness:g} {name}"
             t0 = time.perf_counter()
@@ -157,6 +158,7 @@ def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:
                         config.force_rate_scale,
                         tip_force_action=config.tip_force_action,
                         force_rate_asinh=config.force_rate_asinh,
+                        time_feature=config.time_feature,
                     ).task
                     rows = _deterministic(setup, carry.learner.actor, other)
                     unseen[f"{k:g}"] = [_row(r) for r in rows]

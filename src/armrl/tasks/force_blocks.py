@@ -11,7 +11,7 @@ Description
 Action
     Joint torque [N·m], shape (2,), held for the block; the caller scales it (``torque_scale``).
 
-Features (normalised, shape (8,); SPEC.md's inputs plus dF/dt and ∫eF)
+Features (normalised, shape (8,) or (9,); SPEC.md's inputs plus dF/dt, ∫eF, optionally time)
     ====  ===================================  =========================
     idx   quantity                             scaling
     ====  ===================================  =========================
@@ -22,6 +22,8 @@ Features (normalised, shape (8,); SPEC.md's inputs plus dF/dt and ∫eF)
     6     ∫eF dt over the trial                / 0.5 N·s, clipped to ±5
     7     dF/dt over the last block            / force_rate_scale (20 N/s), ±5
                                                (or asinh of that, ``force_rate_asinh``)
+    8     only with ``time_feature`` > 0:      exp(-t / time_feature), t [s]
+          the time since the trial's start
     ====  ===================================  =========================
 
 Cost of a block
@@ -49,12 +51,18 @@ from armrl.tasks import force_tracking as ft
 N_FEATURES = 8
 
 
+def n_features(time_feature: float = 0.0) -> int:
+    """The learner's input size: 8, or 9 with the time-in-trial input."""
+    return N_FEATURES + (time_feature > 0)
+
+
 class BlockTask(NamedTuple):
     task: ft.ForceTrackingParams
     base: force_control.ForceControlParams | None = None  #: conventional controller, or none
     force_rate_scale: float = 20.0  #: [N/s] dF/dt feature scaling
     tip_force_action: bool = False  #: the action is a tip force [N] (along n, t) through J^T
     force_rate_asinh: bool = False  #: dF/dt feature asinh(dF/dt / scale): fine near 0, log beyond
+    time_feature: float = 0.0  #: [s] > 0: a 9th input exp(-t / this), t the time in the trial
 
 
 class BlockState(NamedTuple):
@@ -104,14 +112,16 @@ def features(bt: BlockTask, state: BlockState, block_seconds: float) -> Array:
     if bt.force_rate_asinh:
         rate = jnp.arcsinh(rate)
     q = state.task.plant.q
-    return jnp.concatenate(
-        [
-            jnp.stack([e_force, e_speed]),
-            (q - p.q0) / 0.5,
-            state.task.plant.dq / 0.3,
-            jnp.clip(jnp.stack([state.force_error_integral / 0.5, rate]), -5, 5),
-        ]
-    )
+    parts = [
+        jnp.stack([e_force, e_speed]),
+        (q - p.q0) / 0.5,
+        state.task.plant.dq / 0.3,
+        jnp.clip(jnp.stack([state.force_error_integral / 0.5, rate]), -5, 5),
+    ]
+    if bt.time_feature > 0:
+        t = plants.elapsed(p.plant, state.task.plant)
+        parts.append(jnp.exp(-t / bt.time_feature)[None])
+    return jnp.concatenate(parts)
 
 
 def _physics_step(bt: BlockTask, state: BlockState, torque: Array):
