@@ -111,6 +111,7 @@ def test_every_preset_loads():
         (["beyond-force", "--set", "stiffness=[-5.0]"], "stiffness"),
         (["beyond-tracking", "--set", 'methods=["magic"]'], "methods"),
         (["beyond-tracking", "--set", "experiment=3"], "experiment"),
+        (["beyond-tracking", "--set", "td_torque_scale=[1.0, 2.0]"], "td_torque_scale"),
     ],
 )
 def test_bad_input_exits_2(tmp_path, capsys, args, field):

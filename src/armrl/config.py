@@ -291,6 +291,12 @@ class BeyondTrackingConfig(_Model):
     )
     td_alpha: float = Field(1e-3, ge=0, le=1, description="[-] TD actor step")
     td_period: float = Field(0.01, ge=1e-3, le=0.2, description="[s] TD control block")
+    td_torque_scale: list[Positive] | None = Field(
+        None,
+        min_length=1,
+        max_length=2,
+        description="[N·m] a_max per joint of the TD compensator (none: 3, or 6 and 3)",
+    )
     stability_iterations: int = Field(
         0, ge=0, le=100_000, description="[-] extra TD run checking for non-finite weights"
     )

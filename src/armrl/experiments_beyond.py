@@ -19,6 +19,7 @@ import numpy as np
 from armrl import beyond_force as bf
 from armrl import beyond_tracking as bt
 from armrl.controllers.computed_torque import REGRESSOR_PARAMETERS, regressor_parameters
+from armrl.errors import ConfigError
 from armrl.experiments_tracking import rms, run_alone, scaled
 from armrl.learners import fel, ilc, rls, td
 from armrl.stats import mean_ci
@@ -263,6 +264,9 @@ def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
     from armrl.runs import save_figure, write_run
 
     exp = config.experiment
+    scale = config.td_torque_scale
+    if scale is not None and len(scale) != exp:  # experiment 1: one joint; 2: two
+        raise ConfigError("td_torque_scale", scale, f"needs one value per joint ({exp})")
     task, ctrl = bt.experiment_task(exp)
     base = rms(run_alone(task, ctrl).e)
     unseen = bt.unseen_cases(exp)
@@ -460,6 +464,8 @@ def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
         period = max(1, round(config.td_period / float(task.plant.dt)))
         for name, null in (("td", False), ("td_null_control", True)):
             cfg = bt.td_config(task, null, alpha=config.td_alpha)
+            if config.td_torque_scale is not None:
+                cfg = cfg._replace(action_scale=tuple(config.td_torque_scale))
             (states, curve), wall = timed(
                 lambda cfg=cfg: jax.jit(
                     jax.vmap(lambda key: bt.learn_td(task, ctrl, cfg, key, iters, period))
