@@ -22,7 +22,7 @@ from armrl.tasks import force_blocks as fb
 
 
 def per_second_error(setup: bf.ForceSetup, actor) -> np.ndarray:
-    """Mean |F - Fd| [N] in each second of the deterministic trial (after a failure: NaN)."""
+    """Mean |F - Fd| [N] in each second of the deterministic trial (NaN once it has failed)."""
     learner = td.init(setup.learner, jax.random.key(0))._replace(actor=actor)
 
     def body(carry, _):
@@ -35,7 +35,7 @@ def per_second_error(setup: bf.ForceSetup, actor) -> np.ndarray:
     state, feats = fb.reset(setup.task)
     carry = (state, feats, jax.numpy.zeros((), bool))
     errors = jax.lax.scan(body, carry, None, length=setup.trial_blocks)[1]
-    return errors.reshape(10, -1).mean(axis=1)
+    return errors.reshape(10, -1).mean(axis=1)  # a second with a failure in it is NaN
 
 
 def main() -> None:
@@ -67,6 +67,7 @@ def main() -> None:
         for i in range(config.seeds)
     ]
     print(f"base {config.base}, k = {config.stiffness[0]:g} N/m; mean |F - Fd| [N] per second")
+    print("(nan: the trial failed by then; with no base, the policy 'alone' is zero torque)")
     print("policy   trial   0-1 s   1-10 s  " + " ".join(f"{s:>5d}" for s in range(10)))
     for name, e in rows:
         e = np.asarray(e)
