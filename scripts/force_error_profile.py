@@ -44,20 +44,7 @@ def main() -> None:
     parser.add_argument("--set", action="append", default=[], dest="overrides")
     args = parser.parse_args()
     config = cfg.load(cfg.BeyondForceConfig, args.config, args.overrides)
-    setup = bf.make_setup(
-        config.base,
-        config.stiffness[0],
-        config.path,
-        config.contact_loss_grace,
-        config.learner.td_config(fb.n_features(config.time_feature)),
-        config.control_period,
-        config.max_trials,
-        config.force_rate_scale,
-        anneal_force_error=config.anneal_force_error,
-        tip_force_action=config.tip_force_action,
-        force_rate_asinh=config.force_rate_asinh,
-        time_feature=config.time_feature,
-    )
+    setup = eb.force_setup(config, config.stiffness[0])
     carry = eb.train_force(setup, list(range(config.seeds)), config.simulated_seconds, "", False)
     profile = jax.jit(lambda a: per_second_error(setup, a))
     untrained = td.init(setup.learner, jax.random.key(0)).actor  # outputs zero: the base alone

@@ -94,6 +94,26 @@ def _relapse(setup: bf.ForceSetup, carry, seed_index: int) -> dict[str, Any]:
     return {"runs": len(slots), "pass_rate": float(np.mean(np.asarray(bf.passes(rows))))}
 
 
+def force_setup(config, stiffness: float, null_control: bool = False) -> bf.ForceSetup:
+    """The run of a ``BeyondForceConfig`` at one stiffness (its learner sized to the inputs)."""
+    k_range = config.train_stiffness_range
+    return bf.make_setup(
+        config.base,
+        stiffness,
+        config.path,
+        config.contact_loss_grace,
+        config.learner.td_config(fb.n_features(config.time_feature), null_control=null_control),
+        config.control_period,
+        config.max_trials,
+        config.force_rate_scale,
+        None if k_range is None else tuple(k_range),
+        config.anneal_force_error,
+        config.tip_force_action,
+        config.force_rate_asinh,
+        config.time_feature,
+    )
+
+
 def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:
     """Train the TD learner (and its null control) at each stiffness; judge; write the run."""
     from armrl import figures
@@ -107,24 +127,8 @@ def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:
         variants = [("learner", False)] + ([("null_control", True)] if config.null_control else [])
         block: dict[str, Any] = {}
         for name, null in variants:
-            cfg = config.learner.td_config(fb.n_features(config.time_feature), null_control=null)
-            setup = bf.make_setup(
-                config.base,
-                stiffness,
-                config.path,
-                config.contact_loss_grace,
-                cfg,
-                config.control_period,
-                config.max_trials,
-                config.force_rate_scale,
-                None
-                if config.train_stiffness_range is None
-                else tuple(config.train_stiffness_range),
-                config.anneal_force_error,
-                config.tip_force_action,
-                config.force_rate_asinh,
-                config.time_feature,
-            )
+            setup = force_setup(config, stiffness, null)
+            cfg = setup.learner
             label = f"k={stiffness:g} {name}"
             t0 = time.perf_counter()
             carry = train_force(setup, seeds, config.simulated_seconds, label, progress)
@@ -148,19 +152,7 @@ def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:
             unseen = {}
             if config.base == "none":
                 for k in config.unseen_stiffness:
-                    other = bf.make_setup(
-                        config.base,
-                        k,
-                        config.path,
-                        config.contact_loss_grace,
-                        cfg,
-                        config.control_period,
-                        config.max_trials,
-                        config.force_rate_scale,
-                        tip_force_action=config.tip_force_action,
-                        force_rate_asinh=config.force_rate_asinh,
-                        time_feature=config.time_feature,
-                    ).task
+                    other = force_setup(config, k, null).task
                     rows = _deterministic(setup, carry.learner.actor, other)
                     unseen[f"{k:g}"] = [_row(r) for r in rows]
             block[name] = {
