@@ -7,6 +7,9 @@ float64/float32 cost ratio, and peak RSS of a 10-seed run at 1,000 and at 10,000
 
     python benchmarks/bench_srv.py [--quick]
 
+armrl's XLA option (``armrl.xla``: each scan compiled as one function) is set on import; the
+same rates without it are printed as the baseline of the same run.
+
 Goals (issue 3): one seed >= 500k steps/s on one core; >= 2.5M steps/s over seeds on 2 cores;
 compile <= 2 s; no recompilation across seeds or hyperparameters (tests check that); float64
 <= 1.5x float32; peak RSS of 10 seeds < 1 GiB and flat in the trial count.
@@ -178,9 +181,11 @@ def main() -> None:
 
     import jax
 
+    from armrl import xla
+
     print(
         f"jax {jax.__version__}, {platform.machine()}, {os.cpu_count()} cpus, "
-        f"XLA_FLAGS={os.environ.get('XLA_FLAGS', '')!r}"
+        f"XLA_FLAGS={os.environ.get('XLA_FLAGS', '')!r}, loops as one function: {xla.active()}"
     )
     numpy_rate = numpy_step_rate()
     print(f"plain NumPy step: {numpy_rate / 1e3:.1f}k steps/s")
@@ -191,8 +196,27 @@ def main() -> None:
             f"JAX, {n:>2} seed(s): {r / 1e3:8.0f}k steps/s aggregated "
             f"({r / numpy_rate:6.1f}x NumPy), compile {rates[f'compile_s_{n}']:.2f} s"
         )
+    # Baseline in the same run: XLA's default threshold, one kernel per operation.
+    default = dict(os.environ, XLA_FLAGS=f"--xla_backend_extra_options={xla.OPTION}=1024")
+    child = subprocess.run(
+        [sys.executable, __file__, "--child", "1,10"],
+        env=default,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    off = json.loads(child.stdout.strip().splitlines()[-1])
+    for n in (1, 10):
+        print(
+            f"  without armrl's XLA option, {n:>2} seed(s): {off[f'steps_per_s_{n}'] / 1e3:6.0f}k "
+            f"steps/s, compile {off[f'compile_s_{n}']:.2f} s; with it "
+            f"{rates[f'steps_per_s_{n}'] / off[f'steps_per_s_{n}']:.2f}x faster"
+        )
     if shutil.which("taskset") and (os.cpu_count() or 1) > 1:
-        pinned = dict(os.environ, XLA_FLAGS="--xla_cpu_multi_thread_eigen=false")
+        pinned = dict(
+            os.environ,
+            XLA_FLAGS="--xla_cpu_multi_thread_eigen=false " + os.environ.get("XLA_FLAGS", ""),
+        )
         children = [
             subprocess.Popen(
                 ["taskset", "-c", str(core), sys.executable, __file__, "--child", "32"],

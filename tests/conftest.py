@@ -6,6 +6,8 @@ import jax
 import numpy as np
 import pytest
 
+import armrl  # noqa: F401  (sets armrl's XLA option before any test computes)
+
 X64 = bool(jax.config.jax_enable_x64)
 #: Relative tolerance for comparing against an independent float64 computation.
 RTOL = 1e-10 if X64 else 2e-4  # float32: eps 1.2e-7, amplified by cancellation

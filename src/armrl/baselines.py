@@ -160,7 +160,7 @@ def run_baseline(
     """Train ``algo`` on ``env_name`` for seeds 0..seeds-1; write summary.json and a figure."""
     import sys
 
-    from armrl.runs import save_figure, write_json
+    from armrl.runs import environment, save_figure, write_json
 
     if algo not in ALGORITHMS:
         raise ConfigError("algorithm", algo, f"allowed: {', '.join(ALGORITHMS)}")
@@ -195,6 +195,7 @@ def run_baseline(
         "env_kwargs": env_kwargs,
         "budget": {"env_steps": steps, "minutes_per_seed": minutes, "torch_threads": 1},
         "seeds": per_seed,
+        "environment": environment(),
     }
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

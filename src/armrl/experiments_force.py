@@ -362,6 +362,7 @@ def run_paper_section4(out, config, progress: bool = True):
     from armrl.runs import (
         atomic_write_text,
         checkpoint_meta,
+        environment,
         save_traces,
         write_json,
     )
@@ -408,6 +409,7 @@ def run_paper_section4(out, config, progress: bool = True):
         "contact_loss_grace_s": config.contact_loss_grace,
         "wall_clock_s": wall,
         "seeds": per_seed,
+        "environment": environment(),
     }
     # Replay the best and the last trial of the seed with the longest best trial.
     best_seed = int(np.argmax(np.asarray(carry.best_steps)))

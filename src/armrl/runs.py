@@ -204,14 +204,31 @@ def checkpoint_meta(path: str | os.PathLike[str]) -> dict:
         raise ConfigError("checkpoint", str(path), f"truncated or corrupted ({exc})") from None
 
 
+def environment() -> dict[str, object]:
+    """What the numbers of a run depend on besides its config: versions, float width, and
+    whether XLA compiled each loop as one function (``armrl.xla``: results differ in the last
+    bits without it)."""
+    import jax
+
+    from armrl import __version__, xla
+
+    return {
+        "armrl": __version__,
+        "jax": jax.__version__,
+        "x64": bool(jax.config.read("jax_enable_x64")),
+        "xla_loops_as_one_function": xla.active(),
+    }
+
+
 def write_run(out: Path | str, config, summary: Mapping) -> dict[str, Path]:
     """Create a run folder and write its resolved ``config.toml`` and ``summary.json``
-    (atomically); return their paths under "config" and "summary"."""
+    (atomically, with ``environment()`` added); return their paths under "config" and
+    "summary"."""
     from armrl.config import to_toml
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     return {
         "config": atomic_write_text(out / "config.toml", to_toml(config)),
-        "summary": write_json(out / "summary.json", summary),
+        "summary": write_json(out / "summary.json", {**summary, "environment": environment()}),
     }

@@ -1,0 +1,96 @@
+"""The XLA setting armrl compiles with: a whole ``lax.scan`` as one kernel on the CPU.
+
+XLA's CPU runtime runs a loop body as a sequence of separate kernels ("thunks"), each paying
+tens of nanoseconds of dispatch whatever its arithmetic. The paper-mode training step has about
+60 of them, so one seed ran at 107-160k steps/s, all dispatch (docs/benchmarks.md). XLA hoists a
+while loop whose bytes accessed are below ``xla_cpu_small_while_loop_byte_threshold`` (default
+1,024 bytes) into a single compiled function. armrl raises that threshold to 1 GiB, so its scans
+compile to one function each: about 5x faster for one seed, and no slower elsewhere (measured in
+benchmarks/bench_srv.py and bench_simulator.py).
+
+The option lives in ``XLA_FLAGS`` and XLA reads it once, at JAX's first computation, so
+``configure`` runs when ``armrl`` is imported. It changes how floating-point expressions are
+compiled, so results differ in the last bits from runs without it, and chaotic learning runs then
+diverge. ``active()`` reports whether it is in effect; run summaries record it.
+
+Opting out: name the option yourself, e.g.
+``XLA_FLAGS=--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=1024`` (XLA's
+default); armrl never overrides a value you set.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import re
+import sys
+import warnings
+from collections.abc import MutableMapping
+
+OPTION = "xla_cpu_small_while_loop_byte_threshold"
+THRESHOLD = 1 << 30  #: [bytes] loops accessing less than this compile to one function
+_EXTRA = "--xla_backend_extra_options="
+
+
+def with_option(flags: str, threshold: int = THRESHOLD) -> str:
+    """``flags`` (an ``XLA_FLAGS`` value) with the option added, unless it already names it.
+
+    XLA takes the backend options as one comma-separated ``key=value`` list, so the option joins
+    an existing ``--xla_backend_extra_options`` instead of adding a second one.
+    """
+    if OPTION in flags:
+        return flags
+    entry = f"{OPTION}={threshold}"
+    match = re.search(r"(--xla_backend_extra_options=)(\S*)", flags)
+    if match is None:
+        return f"{flags} {_EXTRA}{entry}".strip()
+    values = f"{match.group(2)},{entry}" if match.group(2) else entry
+    return flags[: match.start()] + match.group(1) + values + flags[match.end() :]
+
+
+def _backend_started() -> bool:
+    if "jax" not in sys.modules:
+        return False
+    try:
+        from jax._src import xla_bridge
+    except ImportError:  # pragma: no cover - layout of a future jax
+        return False
+    return bool(xla_bridge.backends_are_initialized())
+
+
+def configure(environ: MutableMapping[str, str] | None = None) -> bool:
+    """Add the option to ``XLA_FLAGS`` if JAX has not computed anything yet.
+
+    Returns True when the option is (or will be) in effect. Warns once if JAX started before
+    armrl was imported: XLA has then read its flags, and this process runs without the option.
+    """
+    env = os.environ if environ is None else environ
+    flags = env.get("XLA_FLAGS", "")
+    if OPTION in flags:
+        return True
+    if environ is None and _backend_started():
+        warnings.warn(
+            "armrl: JAX started before armrl was imported, so XLA runs without "
+            f"{OPTION}: training runs about 5x slower, and float results differ from runs "
+            "that import armrl first",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+        return False
+    env["XLA_FLAGS"] = with_option(flags)
+    return True
+
+
+_CONFIGURED = configure()
+
+
+@functools.cache
+def active() -> bool:
+    """True when this process's XLA compiles a loop as one function (probed by compiling a
+    scan whose carry is above XLA's default threshold, so it answers for the flags XLA read)."""
+    import jax
+    import jax.numpy as jnp
+
+    carry = jnp.zeros(4096, jnp.float32)
+    loop = jax.jit(lambda c: jax.lax.scan(lambda c, _: (c * 0.5, None), c, None, length=2)[0])
+    return "xla_cpu_small_call" in loop.lower(carry).compile().as_text()
