@@ -14,6 +14,22 @@ from jax import Array
 Layer = tuple[Array, Array]
 MLPParams = tuple[Layer, ...]
 Activation = Callable[[Array], Array]
+Affine = Callable[[Array, Array, Array], Array]
+
+
+def matmul_affine(x: Array, w: Array, b: Array) -> Array:
+    """x @ w + b."""
+    return x @ w + b
+
+
+def summed_affine(x: Array, w: Array, b: Array) -> Array:
+    """x @ w + b written as a broadcast product and a sum over the inputs.
+
+    The same arithmetic, summed in another order. XLA fuses it with the activations around it,
+    where it gives each matrix product its own kernel; for the paper's 6-12-12-2 networks the
+    SRV step runs about 1.5x faster (benchmarks/srv_step_anatomy.py).
+    """
+    return (x[..., :, None] * w).sum(-2) + b
 
 
 def paper_sigmoid(x: Array) -> Array:
@@ -47,9 +63,10 @@ def mlp(
     x: Array,
     hidden: Activation = paper_sigmoid,
     output: Activation = lambda z: z,
+    affine: Affine = matmul_affine,
 ) -> Array:
     """Forward pass: ``hidden`` on every layer but the last, ``output`` on the last."""
     for w, b in params[:-1]:
-        x = hidden(x @ w + b)
+        x = hidden(affine(x, w, b))
     w, b = params[-1]
-    return output(x @ w + b)
+    return output(affine(x, w, b))

@@ -1,0 +1,36 @@
+"""armrl.learners.networks: the two forms of a layer's affine map agree."""
+
+from __future__ import annotations
+
+import jax
+import numpy as np
+import pytest
+from conftest import RTOL
+
+from armrl.learners.networks import init_mlp, matmul_affine, mlp, summed_affine
+
+
+@pytest.mark.parametrize("batch", [(), (5,), (3, 4)])
+def test_summed_affine_equals_the_matrix_product(rng, batch):
+    """Independent reference: NumPy's float64 x @ w + b."""
+    x = rng.normal(size=(*batch, 6))
+    w = rng.normal(size=(6, 12))
+    b = rng.normal(size=12)
+    expected = x @ w + b
+    for affine in (matmul_affine, summed_affine):
+        got = np.asarray(affine(jax.numpy.asarray(x), jax.numpy.asarray(w), jax.numpy.asarray(b)))
+        np.testing.assert_allclose(got, expected, rtol=RTOL, atol=RTOL * 10)
+
+
+def test_mlp_and_its_gradient_agree_for_both_affine_forms():
+    params = init_mlp(jax.random.key(1), (6, 12, 12, 2))
+    x = jax.random.normal(jax.random.key(2), (6,))
+
+    def loss(p, affine):
+        return mlp(p, x, affine=affine).sum()
+
+    g_mat = jax.grad(loss)(params, matmul_affine)
+    g_sum = jax.grad(loss)(params, summed_affine)
+    np.testing.assert_allclose(loss(params, summed_affine), loss(params, matmul_affine), rtol=RTOL)
+    for a, b in zip(jax.tree.leaves(g_sum), jax.tree.leaves(g_mat), strict=True):
+        np.testing.assert_allclose(a, b, rtol=RTOL, atol=RTOL)
