@@ -217,23 +217,24 @@ def main() -> None:
             os.environ,
             XLA_FLAGS="--xla_cpu_multi_thread_eigen=false " + os.environ.get("XLA_FLAGS", ""),
         )
-        children = [
-            subprocess.Popen(
-                ["taskset", "-c", str(core), sys.executable, __file__, "--child", "32"],
-                env=pinned,
-                stdout=subprocess.PIPE,
-                text=True,
+        for n in (1, 10, 32):
+            children = [
+                subprocess.Popen(
+                    ["taskset", "-c", str(core), sys.executable, __file__, "--child", str(n)],
+                    env=pinned,
+                    stdout=subprocess.PIPE,
+                    text=True,
+                )
+                for core in range(os.cpu_count() or 1)
+            ]
+            total = sum(
+                json.loads(c.communicate()[0].strip().splitlines()[-1])[f"steps_per_s_{n}"]
+                for c in children
             )
-            for core in range(os.cpu_count() or 1)
-        ]
-        total = sum(
-            json.loads(c.communicate()[0].strip().splitlines()[-1])["steps_per_s_32"]
-            for c in children
-        )
-        print(
-            f"one pinned process per core (eigen threads off), 32 seeds each: "
-            f"{total / 1e3:.0f}k steps/s aggregated ({total / numpy_rate:.1f}x NumPy)"
-        )
+            print(
+                f"one pinned process per core (eigen threads off), {n:>2} seed(s) each: "
+                f"{total / 1e3:.0f}k steps/s aggregated ({total / numpy_rate:.1f}x NumPy)"
+            )
     if args.quick:
         return
     env = dict(os.environ, JAX_ENABLE_X64="1")

@@ -8,9 +8,10 @@ and update; the whole learning step; the same with the weights carried as one fl
 then the training chunk (``experiments_force.make_chunk``) against a variant that does the
 end-of-trial bookkeeping inside one ``lax.cond`` taken only when some seed's trial ended, at 1,
 10 and 32 seeds; last, dense layers written as a broadcast product and a sum instead of matrix
-products (a 10-layer chain, the SRV act + update, and the chunk). The variants change the
-floating-point results (XLA fuses differently), so they are measured here, not used by the
-training code.
+products (a 10-layer chain, the SRV act + update, and the chunk). The SRV's layers are the
+product and sum (``networks.summed_affine``), so there the matrix products are the variant.
+The other variants change the floating-point results (XLA fuses differently), so they are
+measured here, not used by the training code.
 """
 
 from __future__ import annotations
@@ -136,12 +137,9 @@ def cond_chunk(config: srv.SRVConfig, chunk_steps: int):
     return jax.jit(chunk)
 
 
-def dense_mlp(params, x, hidden=networks.paper_sigmoid, output=lambda z: z):
-    """``networks.mlp`` with each layer as sum(x[:, None] * W, 0) + b: fusible, no matmul."""
-    for w, b in params[:-1]:
-        x = hidden((x[..., :, None] * w).sum(axis=-2) + b)
-    w, b = params[-1]
-    return output((x[..., :, None] * w).sum(axis=-2) + b)
+def matmul_mlp(params, x, hidden=networks.paper_sigmoid, output=lambda z: z, affine=None):
+    """``networks.mlp`` with matrix products (``networks.matmul_affine``), whatever is asked."""
+    return networks.mlp(params, x, hidden, output, networks.matmul_affine)
 
 
 def chunk_rate(task, config, n: int, make=make_chunk) -> float:
@@ -216,14 +214,14 @@ def main() -> None:
 
     per_step("10 tanh layers, matrix products", chain(False), jnp.ones(12))
     per_step("10 tanh layers, product and sum", chain(True), jnp.ones(12))
-    matmul_rates = [chunk_rate(task, config, n) for n in (1, 32)]
-    srv.mlp = dense_mlp  # the SRV's networks, from here on
-    per_step("SRV act + update, dense layers", lambda s, x: act_update(s, x), (c.obs, c.learner))
-    for n, old in zip((1, 32), matmul_rates, strict=True):
-        new = chunk_rate(task, config, n)
+    summed_rates = [chunk_rate(task, config, n) for n in (1, 10, 32)]
+    srv.mlp = matmul_mlp  # the SRV's networks, from here on
+    per_step("SRV act + update, matrix products", lambda s, x: act_update(s, x), (c.obs, c.learner))
+    for n, new in zip((1, 10, 32), summed_rates, strict=True):
+        old = chunk_rate(task, config, n)
         print(
             f"chunk, {n:>2} seeds: matrix products {old / 1e3:5.0f}k steps/s, "
-            f"dense layers {new / 1e3:5.0f}k ({new / old:.2f}x)"
+            f"product and sum (the SRV's layers) {new / 1e3:5.0f}k ({new / old:.2f}x)"
         )
 
 
