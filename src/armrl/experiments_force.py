@@ -1,7 +1,8 @@
 """Paper Sec. 4 in paper mode: the SRV learner on the force-tracking task, vmapped over seeds.
 
 Training is a host loop over compiled chunks of ``chunk_steps`` control periods; one chunk is a
-``lax.scan`` vmapped over seeds, so 10 seeds cost about what one does. The carry holds only the
+``lax.scan`` over periods of a step vmapped over seeds, all seeds in one compiled call (compiled
+as one function, ``armrl.xla``). The carry holds only the
 running sums of the current trial; each finished trial is emitted as a scan output and streamed
 to the host between chunks, so the compiled step does not grow with the number of trials.
 A trial ends on failure (r = 1, contact loss where on, a plant failure) or after
@@ -151,9 +152,14 @@ def traced_values(config: srv.SRVConfig) -> dict[str, Array]:
 def make_chunk(
     config: srv.SRVConfig, chunk_steps: int
 ) -> Callable[..., tuple[TrainCarry, tuple[Array, Array]]]:
-    """A jitted, seed-vmapped ``chunk(carry, task, hyper, n_trials, trial_steps)`` advancing every
-    seed by ``chunk_steps`` periods; returns the new carry and, per step, (did a counted trial
-    end here, that trial's sums).
+    """A jitted ``chunk(carry, task, hyper, n_trials, trial_steps)`` advancing every seed (the
+    carry's leading axis) by ``chunk_steps`` periods; returns the new carry and, per seed and
+    step, (did a counted trial end here, that trial's sums).
+
+    One ``lax.scan`` over the periods of a step ``vmap``ped over seeds. The end-of-trial
+    snapshots (three weight vectors per seed) are copied inside a ``lax.cond`` taken only in
+    the periods where some seed's trial ended: copying them every period cost more than the
+    branch.
 
     The task, the learning constants ``hyper`` (``traced_values(config)``), the trial count and
     the trial length are arguments, not constants: one compilation serves every stiffness,
@@ -163,17 +169,30 @@ def make_chunk(
     def chunk(carry, task, hyper, n_trials, trial_steps):
         cfg = config._replace(**hyper)
         reset_state, reset_obs = ft.reset(task)
-        body = functools.partial(
-            _chunk_body, task, cfg, reset_state, reset_obs, n_trials, trial_steps
+        period = jax.vmap(
+            functools.partial(_period, task, cfg, reset_state, reset_obs, n_trials, trial_steps)
         )
-        noise = draws(cfg, carry.key, carry.step + jnp.arange(chunk_steps, dtype=jnp.uint32))
-        return jax.lax.scan(body, carry, noise)
+        offsets = jnp.arange(chunk_steps, dtype=jnp.uint32)
+        noise = jax.vmap(lambda key, step: draws(cfg, key, step + offsets))(carry.key, carry.step)
 
-    return jax.jit(jax.vmap(chunk, in_axes=(0, None, None, None, None)))
+        def body(c, draw):
+            c, flags, out = period(c, draw)
+            c = jax.lax.cond(
+                jnp.any(flags[0]), lambda c: jax.vmap(_take_snapshots)(c, flags), lambda c: c, c
+            )
+            return c, out
+
+        time_major = jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), noise)
+        carry, out = jax.lax.scan(body, carry, time_major)
+        return carry, jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), out)
+
+    return jax.jit(chunk)
 
 
-def _chunk_body(task, config, reset_state, reset_obs, n_trials, trial_steps, c: TrainCarry, draw):
-    """One period of training: learn, account the trial, reset on its end."""
+def _period(task, config, reset_state, reset_obs, n_trials, trial_steps, c: TrainCarry, draw):
+    """One period of one seed: learn, account the trial, reset on its end. Returns the carry
+    (snapshots not yet taken), the flags (trial ended, ended as the best so far, counted) for
+    ``_take_snapshots``, and the step's output (counted, the trial's sums)."""
     active = c.trial < n_trials
     task_state, obs, learner, failed, info = learning_step(
         task, config, c.task, c.obs, c.learner, *draw
@@ -197,27 +216,28 @@ def _chunk_body(task, config, reset_state, reset_obs, n_trials, trial_steps, c: 
     # their trials are not emitted and do not touch the best/last snapshots.
     counted = end & active
     better = counted & (step_in_trial > c.best_steps)
-    best = _select(better, c.trial_start, c.best)
-    best_steps = jnp.where(better, step_in_trial, c.best_steps)
-    last = _select(counted, c.trial_start, c.last)
-    task_state = _select(end, reset_state, task_state)
-    obs = jnp.where(end, reset_obs, obs)
-    trial_start = _select(end, _snapshot(learner, c.key, step), c.trial_start)
-    new = TrainCarry(
-        task_state,
-        obs,
-        learner,
-        c.key,
-        step,
-        jnp.where(end, i + 1, i).astype(jnp.int32),
-        jnp.where(end, 0, step_in_trial).astype(jnp.int32),
-        jnp.where(end, 0.0, sums),
-        trial_start,
-        best,
-        best_steps.astype(jnp.int32),
-        last,
+    new = c._replace(
+        task=_select(end, reset_state, task_state),
+        obs=jnp.where(end, reset_obs, obs),
+        learner=learner,
+        step=step,
+        trial=jnp.where(end, i + 1, i).astype(jnp.int32),
+        step_in_trial=jnp.where(end, 0, step_in_trial).astype(jnp.int32),
+        running=jnp.where(end, 0.0, sums),
+        best_steps=jnp.where(better, step_in_trial, c.best_steps).astype(jnp.int32),
     )
-    return new, (counted, finished)
+    return new, (end, better, counted), (counted, finished)
+
+
+def _take_snapshots(c: TrainCarry, flags: tuple[Array, Array, Array]) -> TrainCarry:
+    """The best and last trial take the start snapshot of the trial that just ended; a new
+    trial's start snapshot is the learner after this period's update."""
+    end, better, counted = flags
+    return c._replace(
+        trial_start=_select(end, _snapshot(c.learner, c.key, c.step), c.trial_start),
+        best=_select(better, c.trial_start, c.best),
+        last=_select(counted, c.trial_start, c.last),
+    )
 
 
 class TrialTrace(NamedTuple):
