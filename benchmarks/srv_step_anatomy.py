@@ -5,9 +5,7 @@ its own ``lax.scan``, and the XLA kernels left in the loop body.
 
 Prints ns per step and the loop body's kernel counts for: the task step alone; the SRV act; act
 and update; the whole learning step; the same with the weights carried as one flat vector;
-then the training chunk (``experiments_force.make_chunk``) against a variant that does the
-end-of-trial bookkeeping inside one ``lax.cond`` taken only when some seed's trial ended, at 1,
-10 and 32 seeds; last, dense layers written as a broadcast product and a sum instead of matrix
+last, dense layers written as a broadcast product and a sum instead of matrix
 products (a 10-layer chain, the SRV act + update, and the chunk). The SRV's layers are the
 product and sum (``networks.summed_affine``), so there the matrix products are the variant.
 The other variants change the floating-point results (XLA fuses differently), so they are
@@ -25,9 +23,6 @@ import jax.numpy as jnp
 from jax.flatten_util import ravel_pytree
 
 from armrl.experiments_force import (
-    _select,
-    _snapshot,
-    draws,
     init_carry,
     learning_step,
     make_chunk,
@@ -60,81 +55,6 @@ def _timed(fn, *args) -> float:
     start = time.perf_counter()
     jax.block_until_ready(fn(*args))
     return time.perf_counter() - start
-
-
-def cond_chunk(config: srv.SRVConfig, chunk_steps: int):
-    """``make_chunk`` with the trial bookkeeping in a ``lax.cond`` over all seeds at once."""
-
-    def chunk(carry, task, hyper, n_trials, trial_steps):
-        cfg = config._replace(**hyper)
-        reset_state, reset_obs = ft.reset(task)
-        stream = jax.vmap(
-            lambda k, s: draws(cfg, k, s + jnp.arange(chunk_steps, dtype=jnp.uint32))
-        )(carry.key, carry.step)
-        stream = jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), stream)
-        n_seeds = carry.trial.shape[0]
-
-        def learn(c, draw):
-            task_state, obs, learner, failed, info = learning_step(
-                task, cfg, c.task, c.obs, c.learner, *draw
-            )
-            in_trial = c.step_in_trial + 1
-            sums = c.running + jnp.stack(
-                [
-                    jnp.ones_like(info.force),
-                    jnp.abs(info.force - task.desired_force),
-                    jnp.abs(info.speed - task.desired_speed),
-                    (info.force > 0).astype(info.force.dtype),
-                ]
-            )
-            reason = jnp.where(failed, info.reason, ft.TrialEnd.TIMEOUT)
-            c = c._replace(
-                task=task_state,
-                obs=obs,
-                learner=learner,
-                step=c.step + jnp.uint32(1),
-                step_in_trial=in_trial,
-                running=sums,
-            )
-            return c, failed | (in_trial >= trial_steps), reason
-
-        def account(c, end, reason, rows, mask, t):
-            counted = end & (c.trial < n_trials)
-            row = jnp.concatenate([c.running, reason.astype(c.running.dtype)[None]])
-            better = counted & (c.step_in_trial > c.best_steps)
-            c = c._replace(
-                task=_select(end, reset_state, c.task),
-                obs=jnp.where(end, reset_obs, c.obs),
-                trial=jnp.where(end, c.trial + 1, c.trial).astype(jnp.int32),
-                step_in_trial=jnp.where(end, 0, c.step_in_trial).astype(jnp.int32),
-                running=jnp.where(end, 0.0, c.running),
-                trial_start=_select(end, _snapshot(c.learner, c.key, c.step), c.trial_start),
-                best=_select(better, c.trial_start, c.best),
-                best_steps=jnp.where(better, c.step_in_trial, c.best_steps).astype(jnp.int32),
-                last=_select(counted, c.trial_start, c.last),
-            )
-            return c, jnp.where(counted, rows.at[t].set(row), rows), mask.at[t].set(counted)
-
-        def body(state, xs):
-            c, rows, mask = state
-            draw, t = xs
-            c, end, reason = jax.vmap(learn)(c, draw)
-            return jax.lax.cond(
-                jnp.any(end),
-                lambda a: jax.vmap(account, in_axes=(0, 0, 0, 0, 0, None))(*a, t),
-                lambda a: (a[0], a[3], a[4]),
-                (c, end, reason, rows, mask),
-            ), None
-
-        start = (
-            carry,
-            jnp.zeros((n_seeds, chunk_steps, 5)),
-            jnp.zeros((n_seeds, chunk_steps), bool),
-        )
-        (carry, rows, mask), _ = jax.lax.scan(body, start, (stream, jnp.arange(chunk_steps)))
-        return carry, (mask, rows)
-
-    return jax.jit(chunk)
 
 
 def matmul_mlp(params, x, hidden=networks.paper_sigmoid, output=lambda z: z, affine=None):
@@ -194,13 +114,6 @@ def main() -> None:
     per_step("SRV act + update (eqs. 1-8)", act_update, (c.obs, c.learner))
     per_step("learning step (act, task, update)", whole, (c.task, c.obs, c.learner))
     per_step("learning step, flat weights", whole_flat, (c.task, c.obs, weights, c.learner))
-
-    for n in (1, 10, 32):
-        old, new = chunk_rate(task, config, n), chunk_rate(task, config, n, cond_chunk)
-        print(
-            f"chunk, {n:>2} seeds: make_chunk {old / 1e3:5.0f}k steps/s, "
-            f"bookkeeping in lax.cond {new / 1e3:5.0f}k ({new / old:.2f}x)"
-        )
 
     w = 0.01 * jnp.ones((12, 12))
 
