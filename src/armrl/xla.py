@@ -16,9 +16,9 @@ diverge. ``active()`` reports whether it is in effect; run summaries record it.
 Determinism: the same config, seed count included, gives the same numbers. With the option, the
 numbers of one seed can depend on how many seeds are vmapped with it (checked: a beyond-force
 run of 3, 10 and 20 seeds gives seed 0 three different weight vectors after 20 simulated s;
-paper mode was the same for 3 and 10 seeds). XLA then vectorises the batch as a whole, and a
-seed's elements take the vector or the scalar path of the loop depending on the batch size.
-Without the option seed 0 was the same in all three.
+paper mode was the same for 3 and 10 seeds; without the option seed 0 was the same in all
+three). The likely cause, not verified: the one function vectorises the batch as a whole, so a
+seed's elements take a vector or a scalar path depending on the batch size.
 
 Opting out: name the option yourself, e.g.
 ``XLA_FLAGS=--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=1024`` (XLA's
