@@ -5,8 +5,9 @@ tens of nanoseconds of dispatch whatever its arithmetic. The paper-mode training
 60 of them, so one seed ran at 107-160k steps/s, all dispatch (docs/benchmarks.md). XLA hoists a
 while loop whose bytes accessed are below ``xla_cpu_small_while_loop_byte_threshold`` (default
 1,024 bytes) into a single compiled function. armrl raises that threshold to 1 GiB, so its scans
-compile to one function each: about 5x faster for one seed, and no slower elsewhere (measured in
-benchmarks/bench_srv.py and bench_simulator.py).
+compile to one function each: about 6x faster for one seed in benchmarks/bench_srv.py, faster
+with semi-implicit Euler in bench_simulator.py, and within the run-to-run noise of a single run
+in bench_envs.py (docs/benchmarks.md).
 
 The option lives in ``XLA_FLAGS`` and XLA reads it once, at JAX's first computation, so
 ``configure`` runs when ``armrl`` is imported. It changes how floating-point expressions are
@@ -68,8 +69,9 @@ def _backend_started() -> bool:
 def configure(environ: MutableMapping[str, str] | None = None) -> bool:
     """Add the option to ``XLA_FLAGS`` if JAX has not computed anything yet.
 
-    Returns True when the option is (or will be) in effect. Warns once if JAX started before
-    armrl was imported: XLA has then read its flags, and this process runs without the option.
+    Returns True when ``XLA_FLAGS`` names the option (armrl's value or one set before), False
+    when JAX started before armrl was imported: XLA has then read its flags, and this process
+    runs without the option (with a warning).
     """
     env = os.environ if environ is None else environ
     flags = env.get("XLA_FLAGS", "")
@@ -88,7 +90,7 @@ def configure(environ: MutableMapping[str, str] | None = None) -> bool:
     return True
 
 
-_CONFIGURED = configure()
+configure()
 
 
 @functools.cache
