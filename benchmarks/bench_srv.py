@@ -170,6 +170,18 @@ def peak_rss_run(trials: int, seeds: int) -> float:
     return float(result.stdout.strip().splitlines()[-1])
 
 
+def child_rates(seed_counts: str, env: dict[str, str]) -> dict[str, float]:
+    """``jax_rates`` for ``seed_counts`` ("1,10") in a fresh process with environment ``env``."""
+    child = subprocess.run(
+        [sys.executable, __file__, "--child", seed_counts],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    return json.loads(child.stdout.strip().splitlines()[-1])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="skip float64 and memory runs")
@@ -198,14 +210,7 @@ def main() -> None:
         )
     # Baseline in the same run: XLA's default threshold, one kernel per operation.
     default = dict(os.environ, XLA_FLAGS=f"--xla_backend_extra_options={xla.OPTION}=1024")
-    child = subprocess.run(
-        [sys.executable, __file__, "--child", "1,10"],
-        env=default,
-        capture_output=True,
-        text=True,
-        check=True,
-    )
-    off = json.loads(child.stdout.strip().splitlines()[-1])
+    off = child_rates("1,10", default)
     for n in (1, 10):
         print(
             f"  without armrl's XLA option, {n:>2} seed(s): {off[f'steps_per_s_{n}'] / 1e3:6.0f}k "
@@ -237,15 +242,7 @@ def main() -> None:
             )
     if args.quick:
         return
-    env = dict(os.environ, JAX_ENABLE_X64="1")
-    child = subprocess.run(
-        [sys.executable, __file__, "--child", "10"],
-        env=env,
-        capture_output=True,
-        text=True,
-        check=True,
-    )
-    r64 = json.loads(child.stdout.strip().splitlines()[-1])["steps_per_s_10"]
+    r64 = child_rates("10", dict(os.environ, JAX_ENABLE_X64="1"))["steps_per_s_10"]
     print(
         f"float64, 10 seeds: {r64 / 1e3:.0f}k steps/s; float64 costs "
         f"{rates['steps_per_s_10'] / r64:.2f}x float32"

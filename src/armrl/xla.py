@@ -49,7 +49,7 @@ def with_option(flags: str, threshold: int = THRESHOLD) -> str:
     if OPTION in flags:
         return flags
     entry = f"{OPTION}={threshold}"
-    match = re.search(r"(--xla_backend_extra_options=)(\S*)", flags)
+    match = re.search(f"({re.escape(_EXTRA)})" + r"(\S*)", flags)
     if match is None:
         return f"{flags} {_EXTRA}{entry}".strip()
     values = f"{match.group(2)},{entry}" if match.group(2) else entry
