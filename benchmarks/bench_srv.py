@@ -1,7 +1,8 @@
 """Paper-mode SRV training throughput, compile time, float64 cost and peak memory (issue 3).
 
 One step = plant (two-link arm on the 8 cm bore, 1 ms semi-implicit Euler) + actor and critic
-forward + both updates. Prints steps/s of one seed and of vmapped seeds, the ratio against a
+forward + both updates. Prints steps/s of one seed and of vmapped seeds (in training's groups
+of at most ``experiments_force.SEEDS_PER_GROUP``), the ratio against a
 plain NumPy implementation of the same step measured in the same run, compile time, the
 float64/float32 cost ratio, and peak RSS of a 10-seed run at 1,000 and at 10,000 trials.
 
@@ -124,29 +125,39 @@ def numpy_step_rate(steps: int = 3000) -> float:
 
 
 def jax_rates(seed_counts: list[int], chunk_steps: int) -> dict[str, float]:
+    """Steps/s and compile time of training's chunk for each seed count, run as ``train`` runs
+    it: in groups of at most ``SEEDS_PER_GROUP`` seeds, one after the other."""
     import jax
     import jax.numpy as jnp
 
-    from armrl.experiments_force import init_carry, make_chunk, traced_values
+    from armrl.experiments_force import (
+        init_carry,
+        make_chunk,
+        run_grouped,
+        seed_groups,
+        traced_values,
+    )
     from armrl.learners import srv
     from armrl.tasks import force_tracking as ft
 
     task, config = ft.make_params("circle"), srv.SRVConfig()
     hyper = traced_values(config)
-    chunk = make_chunk(config, chunk_steps)
     out: dict[str, float] = {}
     for n in seed_counts:
+        index = seed_groups(n)
         keys = jax.vmap(jax.random.key)(jnp.arange(n, dtype=jnp.uint32))
         carry = jax.vmap(lambda k: init_carry(task, config, k))(keys)
+        group = jax.tree.map(lambda x, i=index[0]: x[i], carry)
+        chunk = make_chunk(config, chunk_steps)
         start = time.perf_counter()
-        compiled = chunk.lower(carry, task, hyper, 10**9, 10_000).compile()
+        chunk.lower(group, task, hyper, 10**9, 10_000).compile()
         out[f"compile_s_{n}"] = time.perf_counter() - start
-        carry, _ = compiled(carry, task, hyper, 10**9, 10_000)
+        carry, _ = run_grouped(chunk, carry, index, task, hyper, 10**9, 10_000)
         jax.block_until_ready(carry)
         best = math.inf
         for _ in range(3):
             start = time.perf_counter()
-            carry, _ = compiled(carry, task, hyper, 10**9, 10_000)
+            carry, _ = run_grouped(chunk, carry, index, task, hyper, 10**9, 10_000)
             jax.block_until_ready(carry)
             best = min(best, time.perf_counter() - start)
         out[f"steps_per_s_{n}"] = n * chunk_steps / best

@@ -7,9 +7,11 @@ import json
 import jax
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from armrl import cli
-from armrl.experiments_force import replay_trial, summarise, train
+from armrl.experiments_force import replay_trial, seed_groups, summarise, train
 from armrl.learners import srv
 from armrl.tasks import force_tracking as ft
 
@@ -73,6 +75,28 @@ def test_training_is_deterministic_and_replay_is_exact():
     assert int(trace.steps) == int(a.best_steps[1])
     summary = summarise(jax.tree.map(lambda x: x[1], a_metrics), 8, 1e-3)
     assert max(summary["survival_s"]) == pytest.approx(int(trace.steps) * 1e-3)
+
+
+@given(st.integers(1, 200), st.integers(1, 16))
+def test_seed_groups_cover_every_seed_once_in_equal_groups(n, size):
+    index = seed_groups(n, size)
+    assert index.shape[1] <= size
+    # In order; only the last group is padded, by repeating the last seed, fewer than one per group.
+    np.testing.assert_array_equal(index.ravel()[:n], np.arange(n))
+    assert set(index.ravel()[n:]) <= {n - 1}
+    assert index.size - n < index.shape[0]
+
+
+def test_grouped_training_equals_each_group_trained_alone():
+    task, config = ft.make_params("circle"), srv.SRVConfig()
+    kw = dict(chunk_steps=500, progress=None)
+    # Three seeds in groups of two: [0, 1] and [2, 2 (padding)], run on two devices where
+    # armrl.xla gave two; each group alone runs on the default device.
+    _, grouped = train(task, config, [0, 1, 2], 6, group_size=2, **kw)
+    _, first = train(task, config, [0, 1], 6, **kw)
+    _, second = train(task, config, [2, 2], 6, **kw)
+    for g, a, b in zip(grouped, first, second, strict=True):
+        np.testing.assert_array_equal(g, np.concatenate([a, b[:1]]))
 
 
 def test_no_recompilation_across_seeds_rates_and_stiffness():

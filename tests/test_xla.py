@@ -43,12 +43,19 @@ def test_with_option(flags, expected):
 
 
 def test_configure_never_overrides_the_users_value():
-    env = {"XLA_FLAGS": f"--xla_backend_extra_options={xla.OPTION}=1024"}
+    mine = f"--xla_backend_extra_options={xla.OPTION}=1024 {xla.DEVICES_FLAG}=1"
+    env = {"XLA_FLAGS": mine}
     assert xla.configure(env)
-    assert env["XLA_FLAGS"] == f"--xla_backend_extra_options={xla.OPTION}=1024"
+    assert env["XLA_FLAGS"] == mine
     env = {}
     assert xla.configure(env)
-    assert env["XLA_FLAGS"] == f"--xla_backend_extra_options={ENTRY}"
+    devices = f"{xla.DEVICES_FLAG}={xla.host_device_count()}"
+    assert env["XLA_FLAGS"] == f"--xla_backend_extra_options={ENTRY} {devices}"
+
+
+def test_one_cpu_device_per_usable_core():
+    assert 1 <= xla.host_device_count() <= xla.MAX_HOST_DEVICES
+    assert len(jax.devices("cpu")) == xla.host_device_count()
 
 
 def test_the_option_is_in_effect_in_this_process():

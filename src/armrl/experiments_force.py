@@ -293,6 +293,55 @@ def summarise(metrics: TrialMetrics, n_trials: int, dt: float) -> dict[str, obje
     }
 
 
+#: [-] most seeds in one vmapped batch. A scan over a wide batch runs far slower per seed
+#: (32 seeds: about 2x the cost of 8), so wider runs go through the same chunk group by group.
+SEEDS_PER_GROUP = 8
+
+
+def seed_groups(n_seeds: int, group_size: int = SEEDS_PER_GROUP) -> np.ndarray:
+    """How ``n_seeds`` seeds are cut into ceil(n / group_size) groups of one equal size: the
+    seed positions of each group, shape (groups, size), in order, the last group padded by
+    repeating the last seed. Equal sizes mean one compilation, and a seed's numbers depend on
+    the group size only (set by the seed count, never by the machine).
+    """
+    if n_seeds < 1 or group_size < 1:
+        raise ValueError(f"seed_groups: n_seeds={n_seeds}, group_size={group_size}: need >= 1")
+    groups = math.ceil(n_seeds / group_size)
+    size = math.ceil(n_seeds / groups)
+    return np.minimum(np.arange(groups * size), n_seeds - 1).reshape(groups, size)
+
+
+@functools.partial(jax.jit, static_argnums=1)
+def _split(carry: TrainCarry, index: tuple[tuple[int, ...], ...]) -> tuple[TrainCarry, ...]:
+    return tuple(jax.tree.map(lambda x, i=i: x[jnp.asarray(i)], carry) for i in index)
+
+
+@functools.partial(jax.jit, static_argnums=1)
+def _merge(parts, n_seeds: int):
+    return jax.tree.map(lambda *xs: jnp.concatenate(xs)[:n_seeds], *parts)
+
+
+def run_grouped(chunk, carry: TrainCarry, index: np.ndarray, *args, devices=None):
+    """``chunk(carry, *args)`` run group by group (``seed_groups``), the outputs put back in
+    seed order with the padding dropped.
+
+    The groups are dispatched round-robin over ``devices`` (default: all of JAX's devices;
+    ``armrl.xla`` gives the CPU one per core) and run concurrently. Each device compiles the
+    chunk once; the numbers are the same on every device, so they do not depend on how many
+    there are.
+    """
+    n_seeds = int(carry.trial.shape[0])
+    if index.size == n_seeds == index.shape[1]:
+        return chunk(carry, *args)
+    devices = jax.devices() if devices is None else devices
+    groups = _split(carry, tuple(map(tuple, index.tolist())))
+    parts = [
+        chunk(jax.device_put(group, devices[g % len(devices)]), *args)
+        for g, group in enumerate(groups)
+    ]
+    return _merge(jax.device_put(parts, devices[0]), n_seeds)
+
+
 def train(
     task: ft.ForceTrackingParams,
     config: srv.SRVConfig,
@@ -303,8 +352,11 @@ def train(
     progress: Callable[[int, str], None] | None = None,
     checkpoint: Path | None = None,
     run_id: str = "",
+    group_size: int = SEEDS_PER_GROUP,
 ) -> tuple[TrainCarry, TrialMetrics]:
     """Train every seed until it has finished ``n_trials`` trials.
+
+    Seeds are trained in ``seed_groups`` of at most ``group_size``, one compiled chunk each.
 
     With ``checkpoint``, the state is written there (atomically) after every chunk, and a run
     finding a checkpoint there continues from it: the numbers are exactly those of an
@@ -317,6 +369,7 @@ def train(
     keys = jax.vmap(jax.random.key)(jnp.asarray(seeds, dtype=jnp.uint32))
     carry = jax.vmap(lambda k: init_carry(task, config, k))(keys)
     chunk = make_chunk(config, chunk_steps)
+    index = seed_groups(len(seeds), group_size)
     hyper = traced_values(config)
     collected: list[list[np.ndarray]] = [[] for _ in seeds]
     simulated = 0
@@ -327,7 +380,7 @@ def train(
         collected = [[np.asarray(d)] for d in done]
         simulated = int(meta["simulated_steps"])
     while int(jnp.min(carry.trial)) < n_trials:
-        carry, (ended, sums) = chunk(carry, task, hyper, n_trials, trial_steps)
+        carry, (ended, sums) = run_grouped(chunk, carry, index, task, hyper, n_trials, trial_steps)
         ended = np.asarray(ended)
         rows = np.asarray(sums, dtype=np.float64)  # (seeds, chunk_steps, 5)
         for i in range(len(seeds)):

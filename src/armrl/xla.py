@@ -1,4 +1,5 @@
-"""The XLA setting armrl compiles with: a whole ``lax.scan`` as one kernel on the CPU.
+"""The XLA settings armrl runs with: a whole ``lax.scan`` as one kernel on the CPU, and one
+CPU device per core.
 
 XLA's CPU runtime runs a loop body as a sequence of separate kernels ("thunks"), each paying
 tens of nanoseconds of dispatch whatever its arithmetic. The paper-mode training step has about
@@ -24,6 +25,13 @@ seed's elements take a vector or a scalar path depending on the batch size.
 Opting out: name the option yourself, e.g.
 ``XLA_FLAGS=--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=1024`` (XLA's
 default); armrl never overrides a value you set.
+
+One CPU device per core: JAX's CPU client runs one computation at a time per device, so a
+process trains on one core. armrl asks for one host device per usable core (at most
+``MAX_HOST_DEVICES``, ``--xla_force_host_platform_device_count``), and paper-mode training
+runs its seed groups on them concurrently (``experiments_force.run_grouped``). Computations not
+placed elsewhere still run on the first device; the numbers are the same on every device.
+Opt out with ``--xla_force_host_platform_device_count=1``.
 """
 
 from __future__ import annotations
@@ -38,6 +46,24 @@ from collections.abc import MutableMapping
 OPTION = "xla_cpu_small_while_loop_byte_threshold"
 THRESHOLD = 1 << 30  #: [bytes] loops accessing less than this compile to one function
 _EXTRA = "--xla_backend_extra_options="
+DEVICES_FLAG = "--xla_force_host_platform_device_count"
+MAX_HOST_DEVICES = 16  #: [-] cap on the CPU devices armrl asks for
+
+
+def host_device_count() -> int:
+    """The cores this process may run on, capped at ``MAX_HOST_DEVICES``."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        cores = os.cpu_count() or 1
+    return max(1, min(cores, MAX_HOST_DEVICES))
+
+
+def with_host_devices(flags: str, count: int) -> str:
+    """``flags`` asking for ``count`` CPU devices, unless it already names a count."""
+    if DEVICES_FLAG in flags:
+        return flags
+    return f"{flags} {DEVICES_FLAG}={count}".strip()
 
 
 def with_option(flags: str, threshold: int = THRESHOLD) -> str:
@@ -67,17 +93,21 @@ def _backend_started() -> bool:
 
 
 def configure(environ: MutableMapping[str, str] | None = None) -> bool:
-    """Add the option to ``XLA_FLAGS`` if JAX has not computed anything yet.
+    """Add the loop option and the CPU device count to ``XLA_FLAGS`` if JAX has not computed
+    anything yet; values already there are kept.
 
-    Returns True when ``XLA_FLAGS`` names the option (armrl's value or one set before), False
-    when JAX started before armrl was imported: XLA has then read its flags, and this process
-    runs without the option (with a warning).
+    Returns True when ``XLA_FLAGS`` names the loop option (armrl's value or one set before),
+    False when JAX started before armrl was imported: XLA has then read its flags, and this
+    process runs without the option (with a warning).
     """
     env = os.environ if environ is None else environ
     flags = env.get("XLA_FLAGS", "")
-    if OPTION in flags:
+    wanted = with_host_devices(with_option(flags), host_device_count())
+    if wanted == flags:
         return True
     if environ is None and _backend_started():
+        if OPTION in flags:
+            return True
         warnings.warn(
             "armrl: JAX started before armrl was imported, so XLA runs without "
             f"{OPTION}: training runs about 5x slower, and float results differ from runs "
@@ -86,7 +116,7 @@ def configure(environ: MutableMapping[str, str] | None = None) -> bool:
             stacklevel=3,
         )
         return False
-    env["XLA_FLAGS"] = with_option(flags)
+    env["XLA_FLAGS"] = wanted
     return True
 
 
