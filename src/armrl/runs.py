@@ -217,6 +217,7 @@ def environment() -> dict[str, object]:
         "jax": jax.__version__,
         "x64": bool(jax.config.read("jax_enable_x64")),
         "xla_loops_as_one_function": xla.active(),
+        "cpu_devices": len(jax.devices("cpu")),  #: training's groups run on these at once
     }
 
 
