@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import re
 import subprocess
 import sys
 
@@ -55,7 +57,10 @@ def test_configure_never_overrides_the_users_value():
 
 def test_one_cpu_device_per_usable_core():
     assert 1 <= xla.host_device_count() <= xla.MAX_HOST_DEVICES
-    assert len(jax.devices("cpu")) == xla.host_device_count()
+    # armrl's count, or the one set before armrl was imported (never overridden).
+    asked = re.search(f"{xla.DEVICES_FLAG}=(\\d+)", os.environ["XLA_FLAGS"])
+    assert asked is not None
+    assert len(jax.devices("cpu")) == int(asked.group(1))
 
 
 def test_the_option_is_in_effect_in_this_process():
