@@ -62,11 +62,11 @@ def matmul_mlp(params, x, hidden=networks.paper_sigmoid, output=lambda z: z, aff
     return networks.mlp(params, x, hidden, output, networks.matmul_affine)
 
 
-def chunk_rate(task, config, n: int, make=make_chunk) -> float:
+def chunk_rate(task, config, n: int) -> float:
     hyper = traced_values(config)
     keys = jax.vmap(jax.random.key)(jnp.arange(n, dtype=jnp.uint32))
     carry = jax.vmap(lambda k: init_carry(task, config, k))(keys)
-    compiled = make(config, STEPS).lower(carry, task, hyper, 10**9, 10_000).compile()
+    compiled = make_chunk(config, STEPS).lower(carry, task, hyper, 10**9, 10_000).compile()
     out = compiled(carry, task, hyper, 10**9, 10_000)
     best = min(_timed(compiled, out[0], task, hyper, 10**9, 10_000) for _ in range(3))
     return n * STEPS / best

@@ -375,7 +375,8 @@ def train(
 ) -> tuple[TrainCarry, TrialMetrics]:
     """Train every seed until it has finished ``n_trials`` trials.
 
-    Seeds are trained in ``seed_groups`` of at most ``group_size``, one compiled chunk each.
+    Seeds are trained in ``seed_groups`` of at most ``group_size``, all through one compiled
+    chunk (compiled once per device, ``run_grouped``).
 
     With ``checkpoint``, the state is written there (atomically) after every chunk, and a run
     finding a checkpoint there continues from it: the numbers are exactly those of an
