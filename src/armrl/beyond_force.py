@@ -176,11 +176,10 @@ def _block(setup: ForceSetup, carry: RunCarry, learn: bool = True) -> RunCarry:
         ]
     )
     trial = carry.trial
-    metrics = jnp.where(
-        end & (trial < setup.max_trials),
-        carry.metrics.at[jnp.minimum(trial, setup.max_trials - 1)].set(row),
-        carry.metrics,
-    )
+    # Select one row, not the whole buffer: a per-block select over the buffer cost O(max_trials).
+    at = jnp.minimum(trial, setup.max_trials - 1)
+    record = end & (trial < setup.max_trials)
+    metrics = carry.metrics.at[at].set(jnp.where(record, row, carry.metrics[at]))
     precise = timeout & (row[1] <= setup.anneal_force_error) & (row[2] <= SPEED_OK_CM_S)
     signal = timeout if cfg.anneal_on == "survival" else precise  # the success test by default
     learner = jax.tree.map(
@@ -189,8 +188,9 @@ def _block(setup: ForceSetup, carry: RunCarry, learn: bool = True) -> RunCarry:
     trial = trial + end.astype(jnp.int32)
     slot = trial // setup.snapshot_every
     take = end & (trial % setup.snapshot_every == 0) & (slot < carry.snapshots[0][0].shape[0])
+    snap_at = jnp.minimum(slot, carry.snapshots[0][0].shape[0] - 1)
     snapshots = jax.tree.map(
-        lambda s, w: jnp.where(take, s.at[jnp.minimum(slot, s.shape[0] - 1)].set(w), s),
+        lambda s, w: s.at[snap_at].set(jnp.where(take, w, s[snap_at])),
         carry.snapshots,
         learner.actor,
     )
@@ -224,7 +224,8 @@ def deterministic_trial(
 ) -> Array:
     """One 10 s trial with the mean action, no learning: the ``N_METRICS`` row (ended or not)."""
     s = setup._replace(task=task) if task is not None else setup
-    s = s._replace(stiffness_range=None)  # judged on the given surface only
+    # Judged on the given surface only; one trial, so buffers of one row suffice.
+    s = s._replace(stiffness_range=None, max_trials=1, snapshot_every=1)
     learner = td.init(s.learner, jax.random.key(0))._replace(actor=actor)
     carry = init_carry(s, jax.random.key(0))._replace(learner=learner)
 
