@@ -79,6 +79,33 @@ def test_force_training_is_deterministic_and_vmap_equals_single_seeds():
     assert int(a.trial[0]) >= 1
 
 
+def test_the_trial_buffers_record_every_trial_and_do_not_change_the_training():
+    """Rows and snapshots land at their trial's index, whatever the buffer size; a full buffer
+    stops recording and the learning goes on exactly as with a larger one."""
+
+    def run(max_trials):
+        setup = bf.make_setup(learner=td.TDConfig(), max_trials=max_trials)
+        setup = setup._replace(snapshot_every=2)
+        carry = bf.init_carry(setup, jax.random.key(3))
+        return jax.jit(lambda c: bf.train_chunk(setup, c, 600))(carry)
+
+    small, large = run(4), run(200)
+    trials = int(large.trial)
+    assert trials > 5  # the small buffer overflows
+    np.testing.assert_array_equal(small.metrics, large.metrics[:4])
+    assert (np.asarray(large.metrics[:trials, 0]) > 0).all()  # a survival time per trial
+    assert (np.asarray(large.metrics[trials:]) == 0).all()  # nothing past the last trial
+    for a, b in zip(jax.tree.leaves(small.learner), jax.tree.leaves(large.learner), strict=True):
+        np.testing.assert_array_equal(a, b)
+    # Snapshot k is the actor after trial 2k: slot 0 the initial actor, the small buffer's
+    # last slot (trial 4) the same as the large one's.
+    for a, b in zip(
+        jax.tree.leaves(small.snapshots), jax.tree.leaves(large.snapshots), strict=True
+    ):
+        np.testing.assert_array_equal(a, b[: a.shape[0]])
+        assert not np.array_equal(b[1], b[0])
+
+
 def test_move_trajectory_reproduces_eqs_18_19():
     """The generic move with 180° in 1.5 s is the paper's experiment-1 trajectory."""
     np.testing.assert_allclose(
