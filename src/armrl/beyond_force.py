@@ -176,10 +176,7 @@ def _block(setup: ForceSetup, carry: RunCarry, learn: bool = True) -> RunCarry:
         ]
     )
     trial = carry.trial
-    # Select one row, not the whole buffer: a per-block select over the buffer cost O(max_trials).
-    at = jnp.minimum(trial, setup.max_trials - 1)
-    record = end & (trial < setup.max_trials)
-    metrics = carry.metrics.at[at].set(jnp.where(record, row, carry.metrics[at]))
+    metrics = _write_row(carry.metrics, trial, row, end)
     precise = timeout & (row[1] <= setup.anneal_force_error) & (row[2] <= SPEED_OK_CM_S)
     signal = timeout if cfg.anneal_on == "survival" else precise  # the success test by default
     learner = jax.tree.map(
@@ -187,12 +184,9 @@ def _block(setup: ForceSetup, carry: RunCarry, learn: bool = True) -> RunCarry:
     )
     trial = trial + end.astype(jnp.int32)
     slot = trial // setup.snapshot_every
-    take = end & (trial % setup.snapshot_every == 0) & (slot < carry.snapshots[0][0].shape[0])
-    snap_at = jnp.minimum(slot, carry.snapshots[0][0].shape[0] - 1)
+    take = end & (trial % setup.snapshot_every == 0)
     snapshots = jax.tree.map(
-        lambda s, w: s.at[snap_at].set(jnp.where(take, w, s[snap_at])),
-        carry.snapshots,
-        learner.actor,
+        lambda s, w: _write_row(s, slot, w, take), carry.snapshots, learner.actor
     )
     next_stiffness = jnp.where(
         end, _sample_stiffness(setup, jax.random.fold_in(k_learn, 7)), carry.stiffness
@@ -214,6 +208,17 @@ def _block(setup: ForceSetup, carry: RunCarry, learn: bool = True) -> RunCarry:
     )
 
 
+def _write_row(buffer: Array, index: Array, value: Array, write: Array) -> Array:
+    """``buffer[index] = value`` where ``write`` and the index fits; otherwise unchanged.
+
+    Selects one row, not the whole buffer: a select over the buffer made every block cost
+    O(max_trials).
+    """
+    at = jnp.minimum(index, buffer.shape[0] - 1)
+    keep = write & (index < buffer.shape[0])
+    return buffer.at[at].set(jnp.where(keep, value, buffer[at]))
+
+
 def train_chunk(setup: ForceSetup, carry: RunCarry, blocks: int) -> RunCarry:
     """``blocks`` learning blocks of one seed (vmap this over seeds)."""
     return jax.lax.fori_loop(0, blocks, lambda _, c: _block(setup, c), carry)
@@ -225,7 +230,7 @@ def deterministic_trial(
     """One 10 s trial with the mean action, no learning: the ``N_METRICS`` row (ended or not)."""
     s = setup._replace(task=task) if task is not None else setup
     # Judged on the given surface only; one trial, so buffers of one row suffice.
-    s = s._replace(stiffness_range=None, max_trials=1, snapshot_every=1)
+    s = s._replace(stiffness_range=None, max_trials=1)
     learner = td.init(s.learner, jax.random.key(0))._replace(actor=actor)
     carry = init_carry(s, jax.random.key(0))._replace(learner=learner)
 
