@@ -287,3 +287,71 @@ def test_the_options_reach_the_run_through_the_cli(tmp_path):
     assert written["force_rate_asinh"] is True and written["anneal_force_error"] == 0.03
     row = json.loads((out / "summary.json").read_text())["stiffness"]["100"]["learner"]
     assert row["seeds"]["0"]["trials"] >= 1
+
+
+def _acted(setup, key):
+    """A trained-looking actor (random output weights) that has just acted on the reset."""
+    from armrl.tasks import force_blocks as fb
+
+    learner = td.init(setup.learner, jax.random.key(5))
+    out_w, out_b = learner.actor[1]
+    out_w = 0.5 * jax.random.normal(jax.random.key(6), out_w.shape, out_w.dtype)
+    learner = learner._replace(actor=(learner.actor[0], (out_w, out_b)))
+    state, feats = fb.reset(setup.task)
+    action, learner = td.act(setup.learner, learner, feats, key)
+    return state, feats, action, learner
+
+
+def test_actor_substeps_recompute_the_mean_with_the_noise_held():
+    """With ``actor_substeps`` = 2 a 10 ms block is two 5 ms ``fb.step`` calls, the second with
+    mu(x at 5 ms) + (a - mu at the start); the cost is the mean over the 10 steps, and the
+    eligibility is the gradient of -sum_i |a_i - mu(x_i)|^2 / (2 sigma) (eq. 4's direction)."""
+    from armrl.tasks import force_blocks as fb
+
+    setup = bf.make_setup("none", learner=td.TDConfig(), period=0.01, actor_substeps=2)
+    state, feats, action, learner = _acted(setup, jax.random.key(1))
+    got = bf._substep_block(setup, setup.task, learner, state, action, True)
+    noise = action - learner.mu
+    mid, x_mid, c1, *_ = fb.step(setup.task, state, action, 5)
+    second = td.policy_mean(setup.learner, learner.actor, x_mid) + noise
+    end, x_end, c2, failed, info = fb.step(setup.task, mid, second, 5)
+    np.testing.assert_allclose(got[0].task.plant.q, end.task.plant.q, rtol=RTOL)
+    np.testing.assert_allclose(got[1], x_end, rtol=RTOL, atol=1e-6)
+    np.testing.assert_allclose(got[2], (c1 + c2) / 2, rtol=RTOL)
+    assert not bool(got[3]) and not bool(failed)
+    assert float(jnp.abs(second - action).max()) > 1e-4  # the mean really changed
+
+    def log_likelihood(actor):
+        total = 0.0
+        for x, a in ((feats, action), (x_mid, second)):
+            mu = td.policy_mean(setup.learner, actor, x)
+            total = total - jnp.sum((a - mu) ** 2 / (2 * learner.sigma))
+        return total
+
+    expected = jax.grad(log_likelihood)(learner.actor)
+    for a, b in zip(jax.tree.leaves(got[5]), jax.tree.leaves(expected), strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-6)
+
+
+def test_a_fixed_mean_over_actor_substeps_gives_the_physics_of_one_block():
+    """With a zero actor the mean never changes, so two sub-steps give the physics, cost and
+    block statistics of one 10 ms block."""
+    from armrl.tasks import force_blocks as fb
+
+    two = bf.make_setup("none", learner=td.TDConfig(), period=0.01, actor_substeps=2)
+    learner = td.init(two.learner, jax.random.key(5))  # output weights zero: mu = 0
+    state, feats = fb.reset(two.task)
+    action, learner = td.act(two.learner, learner, feats, jax.random.key(3))
+    got = bf._substep_block(two, two.task, learner, state, action, True)
+    want = fb.step(two.task, state, action, 10)
+    np.testing.assert_allclose(got[0].task.plant.q, want[0].task.plant.q, rtol=RTOL)
+    np.testing.assert_allclose(got[2], want[2], rtol=RTOL)
+    for name in ("abs_force_error", "abs_speed_error", "contact", "live_steps"):
+        np.testing.assert_allclose(getattr(got[4], name), getattr(want[4], name), rtol=10 * RTOL)
+
+
+def test_actor_substeps_must_divide_the_block():
+    from armrl.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="actor_substeps"):
+        bf.make_setup(period=0.01, actor_substeps=3)

@@ -20,6 +20,7 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
+from armrl.errors import ConfigError
 from armrl.learners import td
 from armrl.surfaces import Bore, Line, place_bore, place_disc, place_line, start_tip
 from armrl.tasks import force_blocks as fb
@@ -41,6 +42,7 @@ class ForceSetup(NamedTuple):
     snapshot_every: int = 20  #: trials between actor snapshots
     stiffness_range: tuple[float, float] | None = None  #: [N/m] per-trial k, log-uniform
     anneal_force_error: float = FORCE_OK_N  #: [N] a 10 s trial this precise counts for annealing
+    actor_substeps: int = 1  #: actor means per block, the block's exploration noise held
 
     @property
     def trial_blocks(self) -> int:
@@ -74,6 +76,7 @@ def make_setup(
     tip_force_action: bool = False,
     force_rate_asinh: bool = False,
     time_feature: float = 0.0,
+    actor_substeps: int = 1,
 ) -> ForceSetup:
     from armrl.envs.force_tracking import base_controller
 
@@ -87,6 +90,10 @@ def make_setup(
         time_feature,
     )
     steps = max(1, round(period / float(task.plant.dt)))
+    if actor_substeps < 1 or steps % actor_substeps:
+        raise ConfigError(
+            "actor_substeps", actor_substeps, f"must divide the block's {steps} physics steps"
+        )
     return ForceSetup(
         bt,
         learner or td.TDConfig(),
@@ -94,6 +101,7 @@ def make_setup(
         max_trials,
         stiffness_range=stiffness_range,
         anneal_force_error=anneal_force_error,
+        actor_substeps=actor_substeps,
     )
 
 
@@ -153,12 +161,18 @@ def _block(setup: ForceSetup, carry: RunCarry, learn: bool = True) -> RunCarry:
     if not learn:
         action = td.act_deterministic(cfg, carry.learner, carry.feats)
     task = _task(setup, carry.stiffness)
-    block, feats, cost, failed, info = fb.step(task, carry.block, action, setup.period_steps)
+    if setup.actor_substeps == 1:
+        block, feats, cost, failed, info = fb.step(task, carry.block, action, setup.period_steps)
+        score = None
+    else:
+        block, feats, cost, failed, info, score = _substep_block(
+            setup, task, learner, carry.block, action, learn
+        )
     blocks = carry.blocks_in_trial + 1
     timeout = (blocks >= setup.trial_blocks) & ~failed
     end = failed | timeout
     if learn:
-        learner = td.update(cfg, learner, cost, feats, failed, end, k_learn)
+        learner = td.update(cfg, learner, cost, feats, failed, end, k_learn, score)
     else:
         learner = carry.learner
     live = info.live_steps
@@ -206,6 +220,60 @@ def _block(setup: ForceSetup, carry: RunCarry, learn: bool = True) -> RunCarry:
         key,
         next_stiffness,
     )
+
+
+def _substep_block(
+    setup: ForceSetup,
+    task: fb.BlockTask,
+    learner: td.TDState,
+    block: fb.BlockState,
+    action: Array,
+    learn: bool,
+):
+    """One control block in which the actor recomputes its mean ``actor_substeps`` times from
+    the current features, the block's exploration noise a - mu held: faster feedback, the
+    exploration and the critic's block as before. Departs from SPEC's one action per block.
+
+    Returns ``fb.step``'s tuple and the actor's eligibility increment, the sum over the
+    sub-blocks of (dmu/dw)^T (a - mu) / sigma (each sub-block's mean moves toward its action).
+    """
+    cfg = setup.learner
+    sub = setup.period_steps // setup.actor_substeps
+    noise = (action - learner.mu) if learn else jnp.zeros_like(action)
+    direction = noise / learner.sigma
+    x = learner.x
+    score = None
+    failed = jnp.zeros((), bool)
+    reason = jnp.zeros((), jnp.int32)
+    cost = jnp.zeros(())
+    sums = jnp.zeros(4)  #: live-step-weighted |eF|, |eV|, contact, live steps
+    info = None
+    for i in range(setup.actor_substeps):
+        if i:
+            action = td.policy_mean(cfg, learner.actor, x) + noise
+        new, new_x, c, f, inf = fb.step(task, block, action, sub)
+        live = ~failed
+        inc = td.actor_score(cfg, learner.actor, x, jnp.where(live, direction, 0.0))
+        score = inc if score is None else jax.tree.map(jnp.add, score, inc)
+        block = jax.tree.map(lambda a, b: jnp.where(live, a, b), new, block)
+        x = jnp.where(live, new_x, x)
+        cost = cost + jnp.where(live, c, 1.0) * sub
+        steps = jnp.where(live, inf.live_steps, 0.0)
+        sums = sums + jnp.stack(
+            [inf.abs_force_error * steps, inf.abs_speed_error * steps, inf.contact * steps, steps]
+        )
+        reason = jnp.where(live, inf.reason, reason)
+        info = inf if info is None else jax.tree.map(lambda a, b: jnp.where(live, a, b), inf, info)
+        failed = failed | f
+    n = jnp.maximum(sums[3], 1.0)
+    info = info._replace(
+        abs_force_error=sums[0] / n,
+        abs_speed_error=sums[1] / n,
+        contact=sums[2] / n,
+        live_steps=sums[3],
+        reason=reason,
+    )
+    return block, x, cost / setup.period_steps, failed, info, score
 
 
 def _write_row(buffer: Array, index: Array, value: Array, write: Array) -> Array:

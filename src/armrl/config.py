@@ -246,6 +246,13 @@ class BeyondForceConfig(_Model):
         description="[N] a 10 s trial with mean |F - Fd| at most this counts as a success for "
         "the annealing (0.1: the success test)",
     )
+    actor_substeps: int = Field(
+        1,
+        ge=1,
+        le=200,
+        description="[-] the actor's mean is recomputed this many times per control block, "
+        "the block's exploration noise held (1: one action per block)",
+    )
     null_control: bool = Field(True, description="also run the null control on the same seeds")
     learner: TDLearnerConfig = TDLearnerConfig()
 

@@ -111,6 +111,7 @@ def force_setup(config, stiffness: float, null_control: bool = False) -> bf.Forc
         config.tip_force_action,
         config.force_rate_asinh,
         config.time_feature,
+        config.actor_substeps,
     )
 
 

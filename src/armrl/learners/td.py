@@ -122,6 +122,13 @@ def act_deterministic(config: TDConfig, state: TDState, x: Array) -> Array:
     return policy_mean(config, state.actor, x)
 
 
+def actor_score(config: TDConfig, actor: MLPParams, x: Array, direction: Array) -> MLPParams:
+    """(dmu/dw)^T direction at x: eq. (4)'s search direction through the network, with
+    direction = (a - mu) / sigma."""
+    _, pullback = jax.vjp(lambda w: policy_mean(config, w, x), actor)
+    return pullback(direction)[0]
+
+
 def td_error(config: TDConfig, v: Array, cost: Array, v_next: Array) -> Array:
     """d = c + (gamma V' - V) / (1 - gamma), clipped."""
     d = cost + (config.gamma * v_next - v) / (1.0 - config.gamma)
@@ -136,16 +143,21 @@ def update(
     failed: Array,
     episode_end: Array,
     key: Array,
+    score: MLPParams | None = None,
 ) -> TDState:
     """Learn from the block that followed the last ``act``: its cost, the next features, and
-    whether it failed (V' = 1) or ended the episode another way (bootstrap, then traces reset)."""
+    whether it failed (V' = 1) or ended the episode another way (bootstrap, then traces reset).
+
+    ``score``: the actor's eligibility increment for the block, if the caller acted more than
+    once in it (``actor_score`` summed); by default the one action of the last ``act``."""
     v, v_grad = jax.value_and_grad(value)(state.critic, state.x)
     v_next = jnp.where(failed, 1.0, value(state.critic, x_next))
     d = td_error(config, v, cost, v_next)
     decay = config.gamma * config.lam
     critic_trace = jax.tree.map(lambda e, g: decay * e + g, state.critic_trace, v_grad)
-    _, pullback = jax.vjp(lambda w: policy_mean(config, w, state.x), state.actor)
-    (mu_grad,) = pullback((state.action - state.mu) / state.sigma)
+    if score is None:
+        score = actor_score(config, state.actor, state.x, (state.action - state.mu) / state.sigma)
+    mu_grad = score
     actor_trace = jax.tree.map(lambda e, g: decay * e + g, state.actor_trace, mu_grad)
     direction = d
     if config.null_control:
