@@ -314,7 +314,7 @@ def test_actor_substeps_recompute_the_mean_with_the_noise_held():
     noise = action - learner.mu
     mid, x_mid, c1, *_ = fb.step(setup.task, state, action, 5)
     second = td.policy_mean(setup.learner, learner.actor, x_mid) + noise
-    end, x_end, c2, failed, info = fb.step(setup.task, mid, second, 5)
+    end, x_end, c2, failed, _ = fb.step(setup.task, mid, second, 5)
     np.testing.assert_allclose(got[0].task.plant.q, end.task.plant.q, rtol=RTOL)
     np.testing.assert_allclose(got[1], x_end, rtol=RTOL, atol=1e-6)
     np.testing.assert_allclose(got[2], (c1 + c2) / 2, rtol=RTOL)
@@ -355,3 +355,25 @@ def test_actor_substeps_must_divide_the_block():
 
     with pytest.raises(ConfigError, match="actor_substeps"):
         bf.make_setup(period=0.01, actor_substeps=3)
+
+
+def test_noise_hold_shares_one_exploration_draw_over_consecutive_blocks():
+    """With ``noise_hold`` = 2 blocks 0 and 1 of a trial take the same standard normal draw
+    (a - mu) / sigma, block 2 a new one; with 1 every block draws afresh."""
+
+    def draws(hold):
+        setup = bf.make_setup(learner=td.TDConfig(), period=0.01, max_trials=4, noise_hold=hold)
+        carry = bf.init_carry(setup, jax.random.key(4))
+        out = []
+        for _ in range(3):
+            carry = jax.jit(lambda c, s=setup: bf.train_chunk(s, c, 1))(carry)
+            last = carry.learner
+            out.append(np.asarray((last.action - last.mu) / last.sigma))
+        assert int(carry.blocks_in_trial) == 3  # one trial throughout
+        return out
+
+    held, fresh = draws(2), draws(1)
+    np.testing.assert_allclose(held[1], held[0], rtol=1e-5)
+    assert np.abs(held[2] - held[1]).max() > 1e-3
+    assert np.abs(fresh[1] - fresh[0]).max() > 1e-3
+    np.testing.assert_allclose(held[0], fresh[0], rtol=1e-6)  # the first draw is the same

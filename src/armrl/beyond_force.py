@@ -43,6 +43,7 @@ class ForceSetup(NamedTuple):
     stiffness_range: tuple[float, float] | None = None  #: [N/m] per-trial k, log-uniform
     anneal_force_error: float = FORCE_OK_N  #: [N] a 10 s trial this precise counts for annealing
     actor_substeps: int = 1  #: actor means per block, the block's exploration noise held
+    noise_hold: int = 1  #: blocks that share one exploration draw (from each trial's start)
 
     @property
     def trial_blocks(self) -> int:
@@ -77,6 +78,7 @@ def make_setup(
     force_rate_asinh: bool = False,
     time_feature: float = 0.0,
     actor_substeps: int = 1,
+    noise_hold: int = 1,
 ) -> ForceSetup:
     from armrl.envs.force_tracking import base_controller
 
@@ -90,6 +92,8 @@ def make_setup(
         time_feature,
     )
     steps = max(1, round(period / float(task.plant.dt)))
+    if noise_hold < 1:
+        raise ConfigError("noise_hold", noise_hold, "must be >= 1")
     if actor_substeps < 1 or steps % actor_substeps:
         raise ConfigError(
             "actor_substeps", actor_substeps, f"must divide the block's {steps} physics steps"
@@ -102,6 +106,7 @@ def make_setup(
         stiffness_range=stiffness_range,
         anneal_force_error=anneal_force_error,
         actor_substeps=actor_substeps,
+        noise_hold=noise_hold,
     )
 
 
@@ -157,7 +162,13 @@ def init_carry(setup: ForceSetup, key: Array) -> RunCarry:
 def _block(setup: ForceSetup, carry: RunCarry, learn: bool = True) -> RunCarry:
     cfg = setup.learner
     key, k_act, k_learn = jax.random.split(carry.key, 3)
-    action, learner = td.act(cfg, carry.learner, carry.feats, k_act)
+    eps = None
+    if setup.noise_hold > 1:
+        last = carry.learner
+        held = (last.action - last.mu) / last.sigma
+        fresh = jax.random.normal(k_act, held.shape, held.dtype)
+        eps = jnp.where(carry.blocks_in_trial % setup.noise_hold == 0, fresh, held)
+    action, learner = td.act(cfg, carry.learner, carry.feats, k_act, eps)
     if not learn:
         action = td.act_deterministic(cfg, carry.learner, carry.feats)
     task = _task(setup, carry.stiffness)
@@ -193,9 +204,7 @@ def _block(setup: ForceSetup, carry: RunCarry, learn: bool = True) -> RunCarry:
     metrics = _write_row(carry.metrics, trial, row, end)
     precise = timeout & (row[1] <= setup.anneal_force_error) & (row[2] <= SPEED_OK_CM_S)
     signal = timeout if cfg.anneal_on == "survival" else precise  # the success test by default
-    learner = jax.tree.map(
-        lambda a, b: jnp.where(end, a, b), td.end_trial(cfg, learner, signal), learner
-    )
+    learner = _select(end, td.end_trial(cfg, learner, signal), learner)
     trial = trial + end.astype(jnp.int32)
     slot = trial // setup.snapshot_every
     take = end & (trial % setup.snapshot_every == 0)
@@ -206,7 +215,7 @@ def _block(setup: ForceSetup, carry: RunCarry, learn: bool = True) -> RunCarry:
         end, _sample_stiffness(setup, jax.random.fold_in(k_learn, 7)), carry.stiffness
     )
     fresh, fresh_feats = fb.reset(_task(setup, next_stiffness))
-    block = jax.tree.map(lambda a, b: jnp.where(end, a, b), fresh, block)
+    block = _select(end, fresh, block)
     feats = jnp.where(end, fresh_feats, feats)
     return RunCarry(
         block,
@@ -255,7 +264,7 @@ def _substep_block(
         live = ~failed
         inc = td.actor_score(cfg, learner.actor, x, jnp.where(live, direction, 0.0))
         score = inc if score is None else jax.tree.map(jnp.add, score, inc)
-        block = jax.tree.map(lambda a, b: jnp.where(live, a, b), new, block)
+        block = _select(live, new, block)
         x = jnp.where(live, new_x, x)
         cost = cost + jnp.where(live, c, 1.0) * sub
         steps = jnp.where(live, inf.live_steps, 0.0)
@@ -263,7 +272,7 @@ def _substep_block(
             [inf.abs_force_error * steps, inf.abs_speed_error * steps, inf.contact * steps, steps]
         )
         reason = jnp.where(live, inf.reason, reason)
-        info = inf if info is None else jax.tree.map(lambda a, b: jnp.where(live, a, b), inf, info)
+        info = inf if info is None else _select(live, inf, info)
         failed = failed | f
     n = jnp.maximum(sums[3], 1.0)
     info = info._replace(
@@ -274,6 +283,11 @@ def _substep_block(
         reason=reason,
     )
     return block, x, cost / setup.period_steps, failed, info, score
+
+
+def _select(cond: Array, a, b):
+    """The pytree ``a`` where ``cond``, else ``b``."""
+    return jax.tree.map(lambda x, y: jnp.where(cond, x, y), a, b)
 
 
 def _write_row(buffer: Array, index: Array, value: Array, write: Array) -> Array:

@@ -253,6 +253,13 @@ class BeyondForceConfig(_Model):
         description="[-] the actor's mean is recomputed this many times per control block, "
         "the block's exploration noise held (1: one action per block)",
     )
+    noise_hold: int = Field(
+        1,
+        ge=1,
+        le=1000,
+        description="[-] consecutive control blocks that share one exploration draw "
+        "(1: a fresh draw every block)",
+    )
     null_control: bool = Field(True, description="also run the null control on the same seeds")
     learner: TDLearnerConfig = TDLearnerConfig()
 

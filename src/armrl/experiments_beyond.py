@@ -112,6 +112,7 @@ def force_setup(config, stiffness: float, null_control: bool = False) -> bf.Forc
         config.force_rate_asinh,
         config.time_feature,
         config.actor_substeps,
+        config.noise_hold,
     )
 
 

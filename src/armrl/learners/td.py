@@ -104,8 +104,12 @@ def _anneal(config: TDConfig, state: TDState) -> Array:
     return 1.0 - config.anneal_depth * state.success
 
 
-def act(config: TDConfig, state: TDState, x: Array, key: Array) -> tuple[Array, TDState]:
-    """Exploring action a ~ N(mu, sigma) [N·m]; remembers x, mu, a, sigma for ``update``."""
+def act(
+    config: TDConfig, state: TDState, x: Array, key: Array, eps: Array | None = None
+) -> tuple[Array, TDState]:
+    """Exploring action a ~ N(mu, sigma) [N·m]; remembers x, mu, a, sigma for ``update``.
+
+    ``eps``: the standard normal draw to use (a held noise); by default drawn from ``key``."""
     mu = policy_mean(config, state.actor, x)
     v = value(state.critic, x)
     sigma = (
@@ -114,7 +118,9 @@ def act(config: TDConfig, state: TDState, x: Array, key: Array) -> tuple[Array, 
         * _anneal(config, state)
         * (config.noise_floor + config.noise_slope * v)
     )
-    a = mu + sigma * jax.random.normal(key, mu.shape, mu.dtype)
+    if eps is None:
+        eps = jax.random.normal(key, mu.shape, mu.dtype)
+    a = mu + sigma * eps
     return a, state._replace(x=x, mu=mu, action=a, sigma=sigma)
 
 
