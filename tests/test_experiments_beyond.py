@@ -42,6 +42,10 @@ def test_force_presets_smoke(tmp_path, preset):
         for key in ("survival_s", "mean_abs_force_error_N", "mean_abs_velocity_error_cm_s"):
             assert isinstance(row[key], list)
         assert row["trials"] >= 1 and len(row["survival_s"]) == min(row["trials"], 4000)
+        reasons = [summary["end_reason_codes"][c] for c in row["end_reason"]]
+        assert len(reasons) == len(row["survival_s"])
+        for reason, survived in zip(reasons, row["survival_s"], strict=True):
+            assert (reason == "timeout") == (survived >= 10 - 1e-6) and reason != "none"
         assert set(row["final"]) >= {"survival_s", "mean_abs_force_error_N", "success"}
         assert "summary" in block[name]["criteria"]
     assert (out / "force_error_per_trial.png").stat().st_size > 0

@@ -24,6 +24,7 @@ from armrl.experiments_tracking import rms, run_alone, scaled
 from armrl.learners import fel, ilc, rls, td
 from armrl.stats import mean_ci
 from armrl.tasks import force_blocks as fb
+from armrl.tasks.force_tracking import TRIAL_END_REASONS, TrialEnd
 
 METRIC_KEYS = (
     "survival_s",
@@ -36,12 +37,16 @@ CHUNK_BLOCKS = 50_000  #: control blocks per compiled chunk (progress is reporte
 
 
 def _row(metrics: np.ndarray) -> dict[str, Any]:
-    from armrl.tasks.force_tracking import TRIAL_END_REASONS
-
     row = {k: float(metrics[i]) for i, k in enumerate(METRIC_KEYS)}
     row["end_reason"] = TRIAL_END_REASONS[int(metrics[4])] if metrics[0] < 10 - 1e-6 else "timeout"
     row["success"] = bool(bf.passes(jnp.asarray(metrics)))
     return row
+
+
+def _end_codes(metrics: np.ndarray) -> np.ndarray:
+    """Per trial, why it ended: a ``TrialEnd`` code (``TIMEOUT`` for a full 10 s trial)."""
+    full = metrics[:, 0] >= 10 - 1e-6
+    return np.where(full, int(TrialEnd.TIMEOUT), metrics[:, 4]).astype(int)
 
 
 def _ci(values) -> dict[str, float]:
@@ -143,6 +148,7 @@ def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:
             for i, seed in enumerate(seeds):
                 n = min(int(trials[i]), setup.max_trials)
                 row = {k: metrics[i, :n, j].tolist() for j, k in enumerate(METRIC_KEYS)}
+                row["end_reason"] = _end_codes(metrics[i, :n]).tolist()
                 row["first_success_trial"] = bf.first_success(metrics[i], n)
                 row["trials"] = int(trials[i])
                 row["final"] = _row(final[i])
@@ -184,6 +190,7 @@ def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:
         results[f"{stiffness:g}"] = block
     summary = {
         "experiment": f"beyond-force-{config.base}",
+        "end_reason_codes": list(TRIAL_END_REASONS),
         "wall_clock_s": time.perf_counter() - started,
         "stiffness": results,
     }
