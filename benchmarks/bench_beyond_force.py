@@ -45,7 +45,13 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--blocks", type=int, default=20000)
     args = parser.parse_args()
-    print(f"jax {jax.__version__}, {args.seeds} seeds, {args.blocks} blocks of 10 ms per seed")
+    period_ms = (
+        1e3 * cfg.load(cfg.BeyondForceConfig, cfg.preset_path("beyond-force-td")).control_period
+    )
+    print(
+        f"jax {jax.__version__}, {args.seeds} seeds, "
+        f"{args.blocks} blocks of {period_ms:g} ms per seed"
+    )
     small, c_small = rate(500, args.seeds, args.blocks)
     large, c_large = rate(6000, args.seeds, args.blocks)
     print(f"max_trials  500: {small / 1e3:7.1f}k blocks/s aggregated, compile {c_small:.2f} s")

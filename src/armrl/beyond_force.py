@@ -7,6 +7,14 @@ survival [s], mean |F - Fd| [N], mean |V - Vd| [cm/s], contact fraction and the 
 ``armrl force-tracking`` schema), and every ``snapshot_every`` trials a copy of the actor, so the
 relapse check (deterministic runs every 20 trials over the last 500) runs afterwards.
 
+Two options depart from SPEC's one fresh Gaussian action per block:
+
+* ``noise_hold``: consecutive blocks share one standard normal draw eps, a = mu(x) + sigma eps,
+  so short blocks decide often while the exploration keeps a longer block's spectrum
+  (``beyond-force-td``: 5 ms blocks, each draw held for two, since session 8).
+* ``actor_substeps``: within one block the actor's mean is recomputed from the current features,
+  the block's a - mu held (tried in session 8; not in a preset).
+
 Success (issue "Beyond the paper"): a 10 s trial with mean |F - Fd| <= 0.1 N and mean
 |V - Vd| <= 0.5 cm/s, contact-loss failure on.
 """
