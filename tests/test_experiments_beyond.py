@@ -140,6 +140,8 @@ def test_every_preset_loads():
     [
         (["beyond-force", "--set", "base=lqr"], "base"),
         (["beyond-force", "--set", "stiffness=[-5.0]"], "stiffness"),
+        (["beyond-force", "--set", "noise_hold=0"], "noise_hold"),
+        (["beyond-force", "--set", "actor_substeps=3"], "actor_substeps"),  # 20 ms: 20 steps
         (["beyond-tracking", "--set", 'methods=["magic"]'], "methods"),
         (["beyond-tracking", "--set", "experiment=3"], "experiment"),
         (["beyond-tracking", "--set", "td_torque_scale=[1.0, 2.0]"], "td_torque_scale"),
