@@ -261,7 +261,6 @@ def _substep_block(
     x = learner.x
     score = None
     failed = jnp.zeros((), bool)
-    reason = jnp.zeros((), jnp.int32)
     cost = jnp.zeros(())
     sums = jnp.zeros(4)  #: live-step-weighted |eF|, |eV|, contact, live steps
     info = None
@@ -279,7 +278,6 @@ def _substep_block(
         sums = sums + jnp.stack(
             [inf.abs_force_error * steps, inf.abs_speed_error * steps, inf.contact * steps, steps]
         )
-        reason = jnp.where(live, inf.reason, reason)
         info = inf if info is None else _select(live, inf, info)
         failed = failed | f
     n = jnp.maximum(sums[3], 1.0)
@@ -288,7 +286,6 @@ def _substep_block(
         abs_speed_error=sums[1] / n,
         contact=sums[2] / n,
         live_steps=sums[3],
-        reason=reason,
     )
     return block, x, cost / setup.period_steps, failed, info, score
 
@@ -333,10 +330,14 @@ def deterministic_trial(
     return carry.metrics[0]
 
 
+def full_trial(row):
+    """Whether a metrics row (or rows, numpy or JAX) lasted the whole 10 s."""
+    return row[..., 0] >= TRIAL_SECONDS - 1e-6
+
+
 def passes(row: Array) -> Array:
     """The success criterion on a metrics row: 10 s, |eF| <= 0.1 N, |eV| <= 0.5 cm/s."""
-    full = row[..., 0] >= TRIAL_SECONDS - 1e-6
-    return full & (row[..., 1] <= FORCE_OK_N) & (row[..., 2] <= SPEED_OK_CM_S)
+    return full_trial(row) & (row[..., 1] <= FORCE_OK_N) & (row[..., 2] <= SPEED_OK_CM_S)
 
 
 def first_success(metrics, trials: int):

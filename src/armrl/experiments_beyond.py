@@ -38,15 +38,14 @@ CHUNK_BLOCKS = 50_000  #: control blocks per compiled chunk (progress is reporte
 
 def _row(metrics: np.ndarray) -> dict[str, Any]:
     row = {k: float(metrics[i]) for i, k in enumerate(METRIC_KEYS)}
-    row["end_reason"] = TRIAL_END_REASONS[int(metrics[4])] if metrics[0] < 10 - 1e-6 else "timeout"
+    row["end_reason"] = TRIAL_END_REASONS[int(_end_codes(metrics[None])[0])]
     row["success"] = bool(bf.passes(jnp.asarray(metrics)))
     return row
 
 
 def _end_codes(metrics: np.ndarray) -> np.ndarray:
     """Per trial, why it ended: a ``TrialEnd`` code (``TIMEOUT`` for a full 10 s trial)."""
-    full = metrics[:, 0] >= 10 - 1e-6
-    return np.where(full, int(TrialEnd.TIMEOUT), metrics[:, 4]).astype(int)
+    return np.where(bf.full_trial(metrics), int(TrialEnd.TIMEOUT), metrics[:, 4]).astype(int)
 
 
 def _ci(values) -> dict[str, float]:
