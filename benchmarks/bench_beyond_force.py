@@ -1,4 +1,4 @@
-"""Training blocks/s of the beyond-force TD learner (``armrl.beyond_force``), as a ratio of a
+"""Training blocks/s of the beyond-force TD learner (``armrl.train.blocks``), as a ratio of a
 large per-trial buffer to a small one in the same run.
 
     python benchmarks/bench_beyond_force.py [--seeds 10] [--blocks 20000]
@@ -17,15 +17,15 @@ import time
 import jax
 
 import armrl.xla  # noqa: F401  (armrl's XLA option before JAX starts)
-from armrl import beyond_force as bf
 from armrl import config as cfg
-from armrl.experiments_beyond import force_setup
+from armrl.experiments.force import force_setup
+from armrl.train import blocks as bf
 
 
 def rate(max_trials: int, seeds: int, blocks: int) -> tuple[float, float]:
     """(aggregated blocks/s, compile s) for ``blocks`` learning blocks of ``seeds`` seeds."""
     preset = cfg.load(
-        cfg.BeyondForceConfig, cfg.preset_path("beyond-force-td"), [f"max_trials={max_trials}"]
+        cfg.BeyondForceConfig, cfg.preset_path("force-td"), [f"max_trials={max_trials}"]
     )
     setup = force_setup(preset, 100.0)
     keys = jax.random.split(jax.random.key(0), seeds)
@@ -46,7 +46,7 @@ def main() -> None:
     parser.add_argument("--blocks", type=int, default=20000)
     args = parser.parse_args()
     period_ms = (
-        1e3 * cfg.load(cfg.BeyondForceConfig, cfg.preset_path("beyond-force-td")).control_period
+        1e3 * cfg.load(cfg.BeyondForceConfig, cfg.preset_path("force-td")).control_period
     )
     print(
         f"jax {jax.__version__}, {args.seeds} seeds, "

@@ -20,7 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from armrl.learners import srv
+from armrl.learn import srv
 from armrl.realtime import JaxRealtimeSRV, RealtimeSRV
 from armrl.tasks import force_tracking as ft
 

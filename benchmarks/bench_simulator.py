@@ -29,9 +29,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from armrl.dynamics import ArmParams
-from armrl.plants import TwoLinkPlant, initial_state, simulate, step
-from armrl.surfaces import place_surface, start_tip
+from armrl.sim.dynamics import ArmParams
+from armrl.sim.plants import TwoLinkPlant, initial_state, simulate, step
+from armrl.sim.surfaces import place_surface, start_tip
 
 Q0 = (math.radians(45.0), math.radians(-45.0))
 

@@ -130,14 +130,14 @@ def jax_rates(seed_counts: list[int], chunk_steps: int) -> dict[str, float]:
     import jax
     import jax.numpy as jnp
 
-    from armrl.experiments_force import (
+    from armrl.experiments.paper_force import (
         init_carry,
         make_chunk,
         run_grouped,
         seed_groups,
         traced_values,
     )
-    from armrl.learners import srv
+    from armrl.learn import srv
     from armrl.tasks import force_tracking as ft
 
     task, config = ft.make_params("circle"), srv.SRVConfig()
@@ -167,8 +167,8 @@ def jax_rates(seed_counts: list[int], chunk_steps: int) -> dict[str, float]:
 def peak_rss_run(trials: int, seeds: int) -> float:
     """Peak RSS [MiB] of a fresh process training ``seeds`` seeds for ``trials`` trials."""
     code = (
-        "from armrl.experiments_force import train; "
-        "from armrl.learners import srv; from armrl.tasks import force_tracking as ft; "
+        "from armrl.experiments.paper_force import train; "
+        "from armrl.learn import srv; from armrl.tasks import force_tracking as ft; "
         f"train(ft.make_params('circle'), srv.SRVConfig(), list(range({seeds})), {trials}, "
         "progress=None); "
         # VmHWM is this process's own high-water mark; ru_maxrss survives exec from the parent.

@@ -22,13 +22,13 @@ import jax
 import jax.numpy as jnp
 from jax.flatten_util import ravel_pytree
 
-from armrl.experiments_force import (
+from armrl.experiments.paper_force import (
     init_carry,
     learning_step,
     make_chunk,
     traced_values,
 )
-from armrl.learners import networks, srv
+from armrl.learn import networks, srv
 from armrl.tasks import force_tracking as ft
 
 STEPS = 20_000

@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from armrl import config as cfg
-from armrl.experiments_force import build_section4
+from armrl.experiments.paper_force import build_section4
 from armrl.realtime import RealtimeSRV
 from armrl.tasks import force_tracking as ft
 

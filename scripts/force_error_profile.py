@@ -14,11 +14,11 @@ import argparse
 import jax
 import numpy as np
 
-from armrl import beyond_force as bf
 from armrl import config as cfg
-from armrl import experiments_beyond as eb
-from armrl.learners import td
+from armrl.experiments import force as eb
+from armrl.learn import td
 from armrl.tasks import force_blocks as fb
+from armrl.train import blocks as bf
 
 
 def per_second_error(setup: bf.ForceSetup, actor) -> np.ndarray:

@@ -17,8 +17,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from armrl import beyond_tracking as bt
-from armrl.experiments_tracking import rms, run_alone
+from armrl.experiments.paper_tracking import rms, run_alone
+from armrl.train import iterations as bt
 
 
 def main() -> None:

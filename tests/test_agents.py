@@ -7,8 +7,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from armrl import agents
-from armrl.controllers import pid
-from armrl.learners import srv
+from armrl.control import pid
+from armrl.learn import srv
 
 
 def _p_controller(gain):

@@ -16,8 +16,8 @@ import pytest
 
 from armrl import cli
 from armrl.errors import ConfigError
-from armrl.experiments_force import train
-from armrl.learners import srv
+from armrl.experiments.paper_force import train
+from armrl.learn import srv
 from armrl.runs import CHECKPOINT_SCHEMA, load_checkpoint, save_checkpoint
 from armrl.tasks import force_tracking as ft
 

@@ -9,8 +9,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from armrl import config as cfg
-from armrl.dynamics import ArmParams
 from armrl.errors import ConfigError
+from armrl.sim.dynamics import ArmParams
 
 
 def test_defaults_are_paper_values():
@@ -101,11 +101,11 @@ def test_presets_load_and_equal_the_defaults():
     root = Path(__file__).resolve().parents[1] / "configs"
     presets = {
         "simulate.toml": cfg.SimulateConfig,
-        "one-link.toml": cfg.OneLinkConfig,
-        "two-link.toml": cfg.TwoLinkConfig,
-        "force-tracking.toml": cfg.ForceTrackingConfig,
+        "paper-one-link.toml": cfg.OneLinkConfig,
+        "paper-two-link.toml": cfg.TwoLinkConfig,
+        "paper-force.toml": cfg.ForceTrackingConfig,
     }
-    paper_mode = [p.name for p in root.glob("*.toml") if not p.name.startswith("beyond-")]
-    assert sorted(paper_mode) == sorted(presets)  # beyond-*: tests/test_experiments_beyond.py
+    paper_mode = [p.name for p in root.glob("*.toml") if p.name.startswith(("paper-", "sim"))]
+    assert sorted(paper_mode) == sorted(presets)  # the others: tests/test_experiments_beyond.py
     for name, model in presets.items():
         assert cfg.load(model, root / name) == model()

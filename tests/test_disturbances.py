@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from armrl.disturbances import (
+from armrl.sim.disturbances import (
     WindowDisturbance,
     disturbance_torque,
     paper_noise_torque,

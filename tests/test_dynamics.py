@@ -11,9 +11,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from lagrangian import evaluate
 
-from armrl import dynamics as dyn
 from armrl.errors import ConfigError
-from armrl.integrators import integrate
+from armrl.sim import dynamics as dyn
+from armrl.sim.integrators import integrate
 
 ARM = dyn.ArmParams()
 N_STATES = 200

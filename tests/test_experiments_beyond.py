@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 from conftest import RTOL, X64
 
-from armrl import beyond_force as bf
-from armrl import beyond_tracking as bt
 from armrl import cli
 from armrl import config as cfg
-from armrl.learners import td
+from armrl.learn import td
 from armrl.tasks import trajectory_tracking as tt
+from armrl.train import blocks as bf
+from armrl.train import iterations as bt
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
@@ -24,10 +24,10 @@ CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 @pytest.mark.parametrize(
     "preset",
     [
-        "beyond-force-td",
-        "beyond-force-td-randomized",
-        "beyond-force-hybrid-pi",
-        "beyond-force-hybrid-pid",
+        "force-td",
+        "force-td-randomized",
+        "force-hybrid-pi",
+        "force-hybrid-pid",
     ],
 )
 def test_force_presets_smoke(tmp_path, preset):
@@ -54,7 +54,7 @@ def test_force_presets_smoke(tmp_path, preset):
 @pytest.mark.parametrize("experiment", [1, 2])
 def test_tracking_presets_smoke(tmp_path, experiment):
     out = tmp_path / f"exp{experiment}"
-    preset = CONFIGS / f"beyond-tracking-exp{experiment}.toml"
+    preset = CONFIGS / f"tracking-exp{experiment}.toml"
     args = ["beyond-tracking", "--config", str(preset), "--seeds", "2", "--iterations", "4"]
     if experiment == 2:  # the suite stays fast: experiment 1 runs every method
         args += ["--set", 'methods=["pid_x2", "fel_ilc", "td", "ct_exact"]']
@@ -119,7 +119,7 @@ def test_move_trajectory_reproduces_eqs_18_19():
 
 def test_zero_td_compensator_leaves_the_controller_alone():
     """Outputs start at zero, so an untrained TD compensator's run equals the PID alone."""
-    from armrl.experiments_tracking import rms, run_alone
+    from armrl.experiments.paper_tracking import rms, run_alone
 
     task, ctrl = bt.experiment_task(1)
     config = bt.td_config(task)
@@ -129,7 +129,7 @@ def test_zero_td_compensator_leaves_the_controller_alone():
 
 
 def test_every_preset_loads():
-    for path in CONFIGS.glob("beyond-*.toml"):
+    for path in CONFIGS.glob("[ft][or]*-*.toml"):
         model = cfg.BeyondForceConfig if "force" in path.name else cfg.BeyondTrackingConfig
         loaded = cfg.load(model, path)
         assert cfg.load_dict(model, __import__("tomllib").loads(cfg.to_toml(loaded))) == loaded
@@ -155,7 +155,7 @@ def test_bad_input_exits_2(tmp_path, capsys, args, field):
 
 
 def test_presets_ship_with_the_package_and_unknown_names_are_errors():
-    assert cfg.preset_path("beyond-force-td").is_file()
+    assert cfg.preset_path("force-td").is_file()
     with pytest.raises(cfg.ConfigError, match="preset"):
         cfg.preset_path("beyond-force-magic")
 
@@ -198,8 +198,8 @@ def test_randomised_training_draws_a_new_stiffness_per_trial_within_the_range():
 def test_adaptive_feed_forward_handles_an_unseen_load_like_the_exact_model():
     """Trained at 3 kg, run on line at 0 kg: the identified feed-forward tracks about as well as
     the PID plus the exact 0 kg model's feed-forward (an independent model-based rollout)."""
-    from armrl.experiments_tracking import rms, run_alone
-    from armrl.learners import rls
+    from armrl.experiments.paper_tracking import rms, run_alone
+    from armrl.learn import rls
 
     task, ctrl = bt.experiment_task(1)
     cfg = rls.RLSConfig()
@@ -216,7 +216,7 @@ def test_adaptive_feed_forward_handles_an_unseen_load_like_the_exact_model():
 def test_a_tip_force_action_is_the_joint_torque_j_transpose_f():
     """With ``tip_force_action`` the action (a_n, a_t) [N] acts as the joint torque
     J^T (a_n n + a_t t), J from autodiff of the tip position (independent of the closed form)."""
-    from armrl.dynamics import tip_position
+    from armrl.sim.dynamics import tip_position
     from armrl.tasks import force_blocks as fb
 
     joint = bf.make_setup("none")
@@ -283,7 +283,7 @@ def test_the_time_feature_decays_from_one_at_the_trial_start():
 
 def test_the_options_reach_the_run_through_the_cli(tmp_path):
     out = tmp_path / "options"
-    args = ["beyond-force", "--config", str(CONFIGS / "beyond-force-hybrid-pi.toml")]
+    args = ["beyond-force", "--config", str(CONFIGS / "force-hybrid-pi.toml")]
     args += ["--seeds", "1", "--set", "simulated_seconds=12", "--set", "stiffness=[100.0]"]
     args += ["--set", "null_control=false", "--set", "time_feature=0.25"]
     args += ["--set", "force_rate_asinh=true", "--set", "tip_force_action=true"]

@@ -11,8 +11,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from armrl import cli
-from armrl.experiments_force import replay_trial, seed_groups, summarise, train
-from armrl.learners import srv
+from armrl.experiments.paper_force import replay_trial, seed_groups, summarise, train
+from armrl.learn import srv
 from armrl.tasks import force_tracking as ft
 
 PER_TRIAL = (
@@ -100,7 +100,7 @@ def test_grouped_training_equals_each_group_trained_alone():
 
 
 def test_no_recompilation_across_seeds_rates_and_stiffness():
-    from armrl.experiments_force import init_carry, make_chunk, traced_values
+    from armrl.experiments.paper_force import init_carry, make_chunk, traced_values
 
     config = srv.SRVConfig()
     chunk = make_chunk(config, 50)
@@ -115,7 +115,7 @@ def test_no_recompilation_across_seeds_rates_and_stiffness():
 
 def test_config_fields_reach_the_task_and_learner():
     from armrl import config as cfg
-    from armrl.experiments_force import build_section4
+    from armrl.experiments.paper_force import build_section4
 
     config = cfg.load(
         cfg.ForceTrackingConfig,

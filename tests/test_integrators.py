@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from conftest import X64
 
-from armrl.integrators import integrate, rk4, semi_implicit_euler
+from armrl.sim.integrators import integrate, rk4, semi_implicit_euler
 
 OMEGA = 6.0  # [rad/s] about the contact mode of k = 100 N/m on the paper arm
 

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from conftest import X64
 
-from armrl import plants
-from armrl.disturbances import WindowDisturbance, paper_noise_torque
-from armrl.dynamics import ArmParams, forward_dynamics, kinetic_energy
-from armrl.plants import Failure, OneLinkPlant, TwoLinkPlant, initial_state
-from armrl.surfaces import place_surface, start_tip
+from armrl.sim import plants
+from armrl.sim.disturbances import WindowDisturbance, paper_noise_torque
+from armrl.sim.dynamics import ArmParams, forward_dynamics, kinetic_energy
+from armrl.sim.plants import Failure, OneLinkPlant, TwoLinkPlant, initial_state
+from armrl.sim.surfaces import place_surface, start_tip
 
 ARM = ArmParams()
 Q0 = jnp.radians(jnp.array([45.0, -45.0]))

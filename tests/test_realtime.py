@@ -11,10 +11,11 @@ import numpy as np
 import pytest
 from jax.flatten_util import ravel_pytree
 
-from armrl import cli, realtime_kernel
-from armrl.experiments_force import init_carry, make_chunk, traced_values
-from armrl.learners import srv
+from armrl import cli
+from armrl.experiments.paper_force import init_carry, make_chunk, traced_values
+from armrl.learn import srv
 from armrl.realtime import JaxRealtimeSRV, RealtimeSRV
+from armrl.realtime import srv_kernel as realtime_kernel
 from armrl.tasks import force_tracking as ft
 
 CONTROLLERS = {

@@ -27,8 +27,8 @@ def test_reproduce_tiny_writes_complete_report(tmp_path, monkeypatch, capsys):
         "## Section 5, experiment 2",
         "## Section 5, experiment 1, armrl mode",
         "## Section 5, experiment 2, armrl mode",
-        "## Force tracking, armrl mode: beyond-force-td",
-        "## Force tracking, armrl mode: beyond-force-hybrid-pi",
+        "## Force tracking, armrl mode: force-td",
+        "## Force tracking, armrl mode: force-hybrid-pi",
         "## Run",
     ):
         assert heading in markdown

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from conftest import X64
 
-from armrl import surfaces as srf
-from armrl.dynamics import ArmParams, jacobian, tip_position
+from armrl.sim import surfaces as srf
+from armrl.sim.dynamics import ArmParams, jacobian, tip_position
 
 ARM = ArmParams()
 Q0 = jnp.radians(jnp.array([45.0, -45.0]))
@@ -148,7 +148,7 @@ def test_fused_hot_path_equals_reference_dynamics(kind, rng):
     """The simulator's fused path equals forward_dynamics(tau + J^T(-F n)) built from parts."""
     import functools
 
-    from armrl.dynamics import forward_dynamics, forward_dynamics_with_tip_force
+    from armrl.sim.dynamics import forward_dynamics, forward_dynamics_with_tip_force
 
     surface = _all_kinds(stiffness=300.0)[kind]
     q = Q0 + rng.uniform(-0.05, 0.05, (50, 2))

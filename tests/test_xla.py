@@ -12,8 +12,8 @@ import jax.numpy as jnp
 import pytest
 
 from armrl import xla
-from armrl.experiments_force import init_carry, make_chunk, traced_values
-from armrl.learners import srv
+from armrl.experiments.paper_force import init_carry, make_chunk, traced_values
+from armrl.learn import srv
 from armrl.runs import environment
 from armrl.tasks import force_tracking as ft
 

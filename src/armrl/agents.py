@@ -24,7 +24,7 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
-from armrl.learners import srv
+from armrl.learn import srv
 
 
 class Agent(NamedTuple):

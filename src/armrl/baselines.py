@@ -201,7 +201,7 @@ def run_baseline(
     out.mkdir(parents=True, exist_ok=True)
     files = {"summary": write_json(out / "summary.json", summary)}
     if env_name == "force-tracking":
-        from armrl import figures
+        from armrl.report import figures
 
         curves = [np.asarray(r["survival_s"]) for r in per_seed.values() if r["survival_s"]]
         if curves:

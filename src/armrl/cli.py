@@ -13,7 +13,9 @@ EXIT_BAD_INPUT = 2
 
 
 def _add_config_options(parser: argparse.ArgumentParser, default_out: str) -> None:
-    parser.add_argument("--config", type=Path, help="TOML config file (defaults: paper values)")
+    parser.add_argument(
+        "--config", help="preset name (e.g. force-td) or TOML file (defaults: paper values)"
+    )
     parser.add_argument(
         "--set",
         dest="overrides",
@@ -75,10 +77,12 @@ def build_parser() -> argparse.ArgumentParser:
     _add_config_options(force, "runs/force-tracking")
     train = sub.add_parser(
         "train",
-        help="train the Sec. 4 learner from a config, or --resume an interrupted run",
-        description="Train the force-tracking learner as configured (`--config`, `--set`), "
-        "checkpointing after every chunk; `--resume DIR` continues an interrupted run from its "
-        "checkpoint and gives exactly the numbers of an uninterrupted run.",
+        help="train any learner from a preset or config file, or --resume an interrupted run",
+        description="Run the job a config names (its `family`: paper-force, paper-one-link, "
+        "paper-two-link, force, tracking), e.g. `armrl train --config force-td --out RUN`. "
+        "Every run writes one policy file per seed under RUN/policies/. Force runs checkpoint "
+        "after every chunk; `--resume RUN` continues an interrupted run and gives exactly the "
+        "numbers of an uninterrupted one.",
     )
     train.add_argument("--resume", type=Path, metavar="DIR", help="run folder to continue")
     _add_config_options(train, "runs/train")
@@ -143,7 +147,8 @@ def build_parser() -> argparse.ArgumentParser:
         "annealing) on force tracking with contact loss on, alone (base none) or as the "
         "compensator of a PI/PID force controller, at each configured stiffness [N/m], with its "
         "null control; judge by the success criterion (10 s, |F - Fd| <= 0.1 N, |V - Vd| <= "
-        "0.5 cm/s) and write summary.json and figures. Presets: configs/beyond-force-*.toml.",
+        "0.5 cm/s) and write summary.json and figures. Presets: force-td, force-td-randomized, "
+        "force-hybrid-pi, force-hybrid-pid.",
     )
     beyond_force.add_argument("--seeds", type=int, help="number of seeds 0..N-1 (default 10)")
     _add_config_options(beyond_force, "runs/beyond-force")
@@ -153,7 +158,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run the compensators and peers on experiment 1 (one link, PID, 3 kg) or 2 "
         "(two links, PD, noise torques) and report RMS error [deg] as a ratio to the controller "
         "alone, after learning and on unseen moves and loads. Presets: "
-        "configs/beyond-tracking-*.toml.",
+        "configs/tracking-exp*.toml.",
     )
     beyond_tracking.add_argument("--seeds", type=int, help="number of seeds 0..N-1 (default 10)")
     beyond_tracking.add_argument("--iterations", type=int, help="learning runs (default 100)")
@@ -204,7 +209,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _run(args: argparse.Namespace) -> int:
     from armrl import config as cfg
-    from armrl import experiments
+    from armrl.experiments import contact as experiments
 
     if args.command == "force-tracking":
         return _force_tracking(args)
@@ -213,7 +218,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.command == "train":
         return _train(args)
     if args.command == "evaluate":
-        from armrl.experiments_force import evaluate_run
+        from armrl.experiments.paper_force import evaluate_run
 
         result = evaluate_run(args.run, args.overrides)
         for seed, row in result["seeds"].items():
@@ -226,20 +231,21 @@ def _run(args: argparse.Namespace) -> int:
         print(f"evaluation: {args.run / 'evaluation.json'}")
         return 0
     if args.command == "plot":
-        from armrl.experiments_force import plot_run
+        from armrl.experiments.paper_force import plot_run
 
         for kind, path in plot_run(args.run).items():
             print(f"{kind:>22}: {path}")
         return 0
     if args.command == "animate":
-        from armrl.animate import animate_run
+        from armrl.report.animate import animate_run
 
         if not 1 <= args.fps <= 100:
             raise ConfigError("--fps", args.fps, "must be between 1 and 100")
         print(f"animation: {animate_run(args.run, args.trial, args.out, args.fps, args.seconds)}")
         return 0
     if args.command in ("beyond-force", "beyond-tracking"):
-        from armrl.experiments_beyond import run_beyond_force, run_beyond_tracking
+        from armrl.experiments.force import run_beyond_force
+        from armrl.experiments.tracking import run_beyond_tracking
 
         force = args.command == "beyond-force"
         model = cfg.BeyondForceConfig if force else cfg.BeyondTrackingConfig
@@ -279,7 +285,7 @@ def _flag_overrides(args: argparse.Namespace, flags: Sequence[str]) -> list[str]
 
 def _force_tracking(args: argparse.Namespace) -> int:
     from armrl import config as cfg
-    from armrl.experiments_force import run_paper_section4
+    from armrl.experiments.paper_force import run_paper_section4
 
     flags = ("path", "seeds", "trials", "null_control", "contact_loss_grace")
     config = cfg.load(cfg.ForceTrackingConfig, args.config, _flag_overrides(args, flags))
@@ -291,7 +297,6 @@ def _force_tracking(args: argparse.Namespace) -> int:
 
 def _train(args: argparse.Namespace) -> int:
     from armrl import config as cfg
-    from armrl.experiments_force import run_paper_section4
 
     if args.resume is not None:
         if args.config is not None or args.overrides:
@@ -300,15 +305,43 @@ def _train(args: argparse.Namespace) -> int:
                 str(args.resume),
                 "takes no --config or --set: the run continues with its own config.toml",
             )
-        if not (args.resume / "checkpoint.npz").is_file():
-            raise ConfigError("--resume", str(args.resume), "has no checkpoint.npz")
-        config, out = cfg.load(cfg.ForceTrackingConfig, args.resume / "config.toml"), args.resume
+        if not (args.resume / "config.toml").is_file():
+            raise ConfigError("--resume", str(args.resume), "has no config.toml (not a run?)")
+        config = cfg.load_any(args.resume / "config.toml", default="paper-force")
+        if config.family not in ("paper-force", "force"):
+            raise ConfigError(
+                "--resume", str(args.resume), f"a {config.family} run has no checkpoints"
+            )
+        out = args.resume
     else:
-        config, out = cfg.load(cfg.ForceTrackingConfig, args.config, args.overrides), args.out
-    files = run_paper_section4(out, config)
+        config, out = cfg.load_any(args.config, args.overrides, default="paper-force"), args.out
+    files = run_config(config, out)
     for kind, path in files.items():
         print(f"{kind:>22}: {path}")
     return 0
+
+
+def run_config(config, out: Path) -> dict[str, Path]:
+    """Run the job a config's ``family`` names, into ``out``."""
+    if config.family == "paper-force":
+        from armrl.experiments.paper_force import run_paper_section4
+
+        return run_paper_section4(out, config)
+    if config.family in ("paper-one-link", "paper-two-link"):
+        from armrl.experiments.paper_tracking import run_section5
+
+        return run_section5(out, config)
+    if config.family == "force":
+        from armrl.experiments.force import run_beyond_force
+
+        return run_beyond_force(out, config)
+    if config.family == "tracking":
+        from armrl.experiments.tracking import run_beyond_tracking
+
+        return run_beyond_tracking(out, config)
+    from armrl.experiments import contact
+
+    return contact.simulate(config, Path(out))
 
 
 def _env_kwargs(pairs: Sequence[str]) -> dict:
@@ -345,7 +378,7 @@ def _baseline(args: argparse.Namespace) -> int:
 
 def _section5(args: argparse.Namespace) -> int:
     from armrl import config as cfg
-    from armrl.experiments_tracking import run_section5
+    from armrl.experiments.paper_tracking import run_section5
 
     model = cfg.OneLinkConfig if args.experiment == 1 else cfg.TwoLinkConfig
     config = cfg.load(model, args.config, _flag_overrides(args, ("seeds", "iterations")))

@@ -13,8 +13,8 @@ from typing import Annotated, Any, Literal, get_args
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from armrl.dynamics import ArmParams
 from armrl.errors import ConfigError
+from armrl.sim.dynamics import ArmParams
 
 
 class _Model(BaseModel):
@@ -75,6 +75,8 @@ class ForceControlConfig(_Model):
 class SimulateConfig(_Model):
     """The demo job: the arm pressing on a surface under the conventional force controller."""
 
+    family: Literal["simulate"] = Field("simulate", description="which job this config runs")
+
     arm: ArmConfig = ArmConfig()
     plant: PlantConfig = PlantConfig()
     surface: SurfaceConfig = SurfaceConfig()
@@ -101,6 +103,10 @@ class CompensatorConfig(_Model):
 class OneLinkConfig(_Model):
     """Paper Sec. 5.1 (SPEC.md defaults): link 2 alone, PID eq. 22, a tip load."""
 
+    family: Literal["paper-one-link"] = Field(
+        "paper-one-link", description="which job this config runs"
+    )
+
     seeds: int = Field(10, ge=1, le=10_000, description="[-] seeds 0..N-1")
     iterations: int = Field(100, ge=1, le=1_000_000, description="[-] learning iterations")
     load: float = Field(3.0, ge=0, description="[kg] tip load (the disturbance)")
@@ -117,6 +123,10 @@ class OneLinkConfig(_Model):
 
 class TwoLinkConfig(_Model):
     """Paper Sec. 5.2 (SPEC.md defaults): both links, PD eq. 25, noise torques."""
+
+    family: Literal["paper-two-link"] = Field(
+        "paper-two-link", description="which job this config runs"
+    )
 
     seeds: int = Field(10, ge=1, le=10_000, description="[-] seeds 0..N-1")
     iterations: int = Field(180, ge=1, le=1_000_000, description="[-] learning iterations")
@@ -147,6 +157,8 @@ class SRVLearnerConfig(_Model):
 class ForceTrackingConfig(_Model):
     """Paper Sec. 4: the SRV learner on force/velocity tracking (eq. 17)."""
 
+    family: Literal["paper-force"] = Field("paper-force", description="which job this config runs")
+
     path: Literal["circle", "bore", "line", "disc"] = Field("circle", description="surface")
     direction: Literal["ccw", "cw"] = Field("ccw", description="travel direction")
     stiffness: float = Field(100.0, gt=0, description="[N/m] surface stiffness k")
@@ -167,7 +179,7 @@ Positive = Annotated[float, Field(gt=0)]
 
 
 class TDLearnerConfig(_Model):
-    """The TD actor-critic (``armrl.learners.td``; SPEC.md "What made learning work")."""
+    """The TD actor-critic (``armrl.learn.td``; SPEC.md "What made learning work")."""
 
     hidden: int = Field(16, ge=1, le=1024, description="[-] tanh units, actor and critic")
     torque_scale: list[Positive] = Field(
@@ -192,7 +204,7 @@ class TDLearnerConfig(_Model):
     weight_clip: float = Field(50.0, gt=0, description="[-] bound on every weight")
 
     def td_config(self, n_inputs: int, null_control: bool = False):
-        from armrl.learners import td
+        from armrl.learn import td
 
         values = self.model_dump()
         scale = tuple(values.pop("torque_scale"))
@@ -204,6 +216,8 @@ class TDLearnerConfig(_Model):
 class BeyondForceConfig(_Model):
     """Beyond the paper, force tracking: the TD learner alone (``base = "none"``) or as the
     compensator of a conventional force controller (``"pi"``, ``"pid"``), contact loss on."""
+
+    family: Literal["force"] = Field("force", description="which job this config runs")
 
     base: Literal["none", "pi", "pid"] = Field("none", description="conventional controller")
     path: Literal["circle", "bore", "line", "disc"] = Field("circle", description="surface")
@@ -264,7 +278,7 @@ class BeyondForceConfig(_Model):
     learner: TDLearnerConfig = TDLearnerConfig()
 
 
-#: Methods of `armrl beyond-tracking` (armrl.beyond_tracking); the default runs them all.
+#: Methods of `armrl beyond-tracking` (armrl.train.iterations); the default runs them all.
 TrackingMethod = Literal[
     "pid_x2",
     "pid_x3",
@@ -283,6 +297,8 @@ TrackingMethod = Literal[
 
 class BeyondTrackingConfig(_Model):
     """Beyond the paper, Sec. 5: compensators and peers on experiment 1 or 2."""
+
+    family: Literal["tracking"] = Field("tracking", description="which job this config runs")
 
     experiment: Literal[1, 2] = Field(1, description="1: one link, PID, 3 kg; 2: two links, PD")
     iterations: int = Field(100, ge=1, le=100_000, description="[-] learning runs per method")
@@ -316,16 +332,72 @@ class BeyondTrackingConfig(_Model):
     )
 
 
-PRESETS = Path(__file__).parent / "presets"  #: armrl-mode presets (configs/ links to them)
+PRESETS = Path(__file__).parent / "presets"  #: the named presets (configs/ links to them)
+
+#: Earlier preset names, still accepted by ``--config``.
+PRESET_ALIASES = {
+    "force-tracking": "paper-force",
+    "one-link": "paper-one-link",
+    "two-link": "paper-two-link",
+    "beyond-force-td": "force-td",
+    "beyond-force-td-randomized": "force-td-randomized",
+    "beyond-force-hybrid-pi": "force-hybrid-pi",
+    "beyond-force-hybrid-pid": "force-hybrid-pid",
+    "beyond-tracking-exp1": "tracking-exp1",
+    "beyond-tracking-exp2": "tracking-exp2",
+}
+
+
+def preset_names() -> list[str]:
+    return sorted(p.stem for p in PRESETS.glob("*.toml"))
 
 
 def preset_path(name: str) -> Path:
-    """The file of a named preset, e.g. ``beyond-force-td``; ``ConfigError`` if unknown."""
-    path = PRESETS / f"{name}.toml"
+    """The file of a named preset, e.g. ``force-td``; ``ConfigError`` if unknown."""
+    path = PRESETS / f"{PRESET_ALIASES.get(name, name)}.toml"
     if not path.is_file():
-        known = ", ".join(sorted(p.stem for p in PRESETS.glob("*.toml")))
-        raise ConfigError("preset", name, f"allowed: {known}")
+        raise ConfigError("preset", name, f"allowed: {', '.join(preset_names())}")
     return path
+
+
+def config_path(text: str | Path) -> Path:
+    """``--config NAME|FILE``: an existing file, else a preset name (``force-td``), else an
+    error naming both."""
+    path = Path(text)
+    if path.is_file():
+        return path
+    name = str(text)
+    if (PRESETS / f"{PRESET_ALIASES.get(name, name)}.toml").is_file():
+        return preset_path(name)
+    if "/" in str(text) or str(text).endswith(".toml"):
+        raise ConfigError("--config", str(text), "file not found")
+    raise ConfigError(
+        "--config", str(text), f"no such preset (presets: {', '.join(preset_names())})"
+    )
+
+
+def family_model(family: str) -> type[_Model]:
+    """The config model of a job family (the ``family`` field of every config)."""
+    models = {m.model_fields["family"].default: m for m in FAMILIES}
+    if family not in models:
+        raise ConfigError("family", family, f"allowed: {', '.join(sorted(models))}")
+    return models[family]
+
+
+def load_any(path: str | Path | None, overrides: list[str] | None = None, default=None):
+    """A config of whichever family its ``family`` field names (``default`` where it has none)."""
+    data = read_toml(config_path(path)) if path is not None else {}
+    data = apply_overrides(data, overrides or [])
+    family = data.get("family", default)
+    if family is None:
+        raise ConfigError(
+            "family",
+            None,
+            'the config names no family; add family = "..." ('
+            + ", ".join(sorted(m.model_fields["family"].default for m in FAMILIES))
+            + ")",
+        )
+    return load_dict(family_model(family), data)
 
 
 def _format_error(err: ValidationError) -> ConfigError:
@@ -378,8 +450,9 @@ def read_toml(path: str | Path) -> dict[str, Any]:
 def load(
     model: type[_Model], path: str | Path | None = None, overrides: list[str] | None = None
 ) -> _Model:
-    """Build ``model`` from an optional TOML file plus overrides; raise ``ConfigError`` if bad."""
-    data = read_toml(path) if path is not None else {}
+    """Build ``model`` from an optional TOML file or preset name plus overrides; raise
+    ``ConfigError`` if bad."""
+    data = read_toml(config_path(path)) if path is not None else {}
     return load_dict(model, apply_overrides(data, overrides or []))
 
 
@@ -414,3 +487,14 @@ def to_toml(config: BaseModel) -> str:
         lines.append(f"\n[{name}]")
         lines.extend(f"{k} = {scalar(v)}" for k, v in table.items() if v is not None)
     return "\n".join(lines).lstrip("\n") + "\n"
+
+
+#: Every job's config model, told apart by its ``family`` field.
+FAMILIES = (
+    SimulateConfig,
+    ForceTrackingConfig,
+    OneLinkConfig,
+    TwoLinkConfig,
+    BeyondForceConfig,
+    BeyondTrackingConfig,
+)

@@ -6,8 +6,8 @@ import jax.numpy as jnp
 import numpy as np
 from conftest import RTOL
 
-from armrl.controllers.computed_torque import ComputedTorque, computed_torque, inverse_dynamics
-from armrl.dynamics import ArmParams, forward_dynamics, one_link_forward_dynamics
+from armrl.control.computed_torque import ComputedTorque, computed_torque, inverse_dynamics
+from armrl.sim.dynamics import ArmParams, forward_dynamics, one_link_forward_dynamics
 
 
 def test_inverse_then_forward_dynamics_is_the_identity(rng):
@@ -39,7 +39,7 @@ def test_computed_torque_with_the_exact_model_gives_the_designed_error_dynamics(
 
 def test_regressor_times_the_true_parameters_is_the_inverse_dynamics(rng):
     """Eqs. (13)-(15) are linear in (m1, m2 + m_load, b1, b2): tau = Y p, two links and one."""
-    from armrl.controllers.computed_torque import regressor, regressor_parameters
+    from armrl.control.computed_torque import regressor, regressor_parameters
 
     for n in (2, 1):
         arm = ArmParams(m1=rng.uniform(1, 20), m2=2.5, m_load=rng.uniform(0, 5), b1=1.5, b2=0.7)

@@ -10,7 +10,7 @@ from conftest import X64
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from armrl.controllers import pid
+from armrl.control import pid
 
 
 @settings(max_examples=50, deadline=None)

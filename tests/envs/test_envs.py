@@ -12,9 +12,9 @@ from conftest import RTOL
 from gymnasium.utils.env_checker import check_env
 
 import armrl.envs
-from armrl import plants
 from armrl.envs.force_tracking import ForceTrackingFuncEnv
 from armrl.envs.tracking import TrackingFuncEnv
+from armrl.sim import plants
 from armrl.tasks import force_tracking as ft
 
 
@@ -81,7 +81,7 @@ def test_force_env_equals_the_task_code_at_1ms():
 
 def test_tracking_env_with_zero_action_is_the_controller_alone():
     """Zero compensation: the env's per-block RMS equals ``run_alone``'s over the same steps."""
-    from armrl.experiments_tracking import paper_pid, rms, run_alone
+    from armrl.experiments.paper_tracking import paper_pid, rms, run_alone
 
     func = TrackingFuncEnv(experiment=1)
     env = armrl.envs.OneLinkTrackingEnv()

@@ -6,7 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from armrl.learners import fel
+from armrl.learn import fel
 
 
 def test_fel_learns_the_inverse_of_a_static_plant():
@@ -42,9 +42,9 @@ def test_fel_starts_with_no_feed_forward_and_drops_non_finite_steps():
 def test_regressor_fel_identifies_the_one_link_arm_and_silences_the_pid():
     """On Sec. 5.1's link with the 3 kg load, FEL on the regressor converges to the true tip
     mass (3 + 3 kg) and friction (2 N·m·s/rad), and the PID's share of the torque vanishes."""
-    from armrl import beyond_tracking as bt
-    from armrl.controllers.computed_torque import regressor_parameters
-    from armrl.experiments_tracking import rms, run_alone
+    from armrl.control.computed_torque import regressor_parameters
+    from armrl.experiments.paper_tracking import rms, run_alone
+    from armrl.train import iterations as bt
 
     task, ctrl = bt.experiment_task(1)
     cfg = fel.ModelFELConfig(lr=3e-3)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-from armrl.learners import ilc
+from armrl.learn import ilc
 
 
 def test_p_type_ilc_converges_at_one_minus_g_kp_on_a_static_plant():

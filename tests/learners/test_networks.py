@@ -1,4 +1,4 @@
-"""armrl.learners.networks: the two forms of a layer's affine map agree."""
+"""armrl.learn.networks: the two forms of a layer's affine map agree."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from conftest import RTOL
 
-from armrl.learners.networks import init_mlp, matmul_affine, mlp, summed_affine
+from armrl.learn.networks import init_mlp, matmul_affine, mlp, summed_affine
 
 
 @pytest.mark.parametrize("batch", [(), (5,), (3, 4)])

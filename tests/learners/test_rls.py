@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 from conftest import X64
 
-from armrl.learners import rls
+from armrl.learn import rls
 
 
 def _feed(cfg, state, rows, theta_true):

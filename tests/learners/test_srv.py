@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from conftest import X64
 
-from armrl.learners import srv
-from armrl.learners.networks import bipolar, paper_sigmoid
+from armrl.learn import srv
+from armrl.learn.networks import bipolar, paper_sigmoid
 
 TINY = srv.SRVConfig(n_inputs=1, action_scale=(3.0,), hidden=(1,), alpha=0.1, beta=0.2)
 TOL = dict(rtol=1e-10, atol=1e-12) if X64 else dict(rtol=2e-5, atol=1e-6)

@@ -6,7 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from armrl.learners import td
+from armrl.learn import td
 
 GAMMA = 0.9
 COSTS = np.array([0.1, 0.3, 0.5, 0.2, 0.4])

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from armrl import cli
-from armrl.experiments_tracking import paper_pd, paper_pid, rms, run_alone
+from armrl.experiments.paper_tracking import paper_pd, paper_pid, rms, run_alone
 from armrl.tasks import trajectory_tracking as tt
 
 

@@ -6,7 +6,7 @@ Description
     along it at Vd = 5 cm/s (paper Sec. 4). The agent acts once per control period (default
     20 ms) over 1 ms physics with its torque held (``armrl.tasks.force_blocks``). With
     ``base="pi"`` or ``"pid"`` the action is added to a conventional force controller through
-    J^T (``armrl.controllers.force``), the hybrid of the paper's conclusion.
+    J^T (``armrl.control.force``), the hybrid of the paper's conclusion.
 
 Action Space
     ``Box(-1, 1, (2,), float32)``: joint torques as a fraction of ``torque_scale`` [N·m]
@@ -56,7 +56,7 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
-from armrl.controllers import force as force_control
+from armrl.control import force as force_control
 from armrl.envs.base import ArmEnv, ArmFuncEnv, ArmVectorEnv, _check_reward
 from armrl.tasks import force_blocks as fb
 from armrl.tasks import force_tracking as ft

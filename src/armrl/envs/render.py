@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from armrl.runs import atomic_write_bytes
-from armrl.surfaces import Line
+from armrl.sim.surfaces import Line
 
 SIZE_IN = 4.0  #: [in] frame size at 80 dpi: 320 x 320 pixels
 DPI = 80

@@ -5,7 +5,7 @@ Description
     The task of ``armrl.tasks.force_tracking`` (same plant, surface, eq. 17 and end rules), but
     the learner acts once per control *block* of ``period_steps`` physics steps and its torque is
     held (zero-order hold). An optional conventional force controller
-    (``armrl.controllers.force``, through J^T) runs inside the block at every 1 ms step, so the
+    (``armrl.control.force``, through J^T) runs inside the block at every 1 ms step, so the
     action is a compensator torque added to it (the hybrid of the paper's own conclusion).
 
 Action
@@ -42,10 +42,10 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
-from armrl import plants
-from armrl.controllers import force as force_control
-from armrl.dynamics import jacobian
-from armrl.surfaces import ContactReading
+from armrl.control import force as force_control
+from armrl.sim import plants
+from armrl.sim.dynamics import jacobian
+from armrl.sim.surfaces import ContactReading
 from armrl.tasks import force_tracking as ft
 
 N_FEATURES = 8

@@ -46,9 +46,9 @@ from typing import NamedTuple
 import jax.numpy as jnp
 from jax import Array
 
-from armrl import plants
-from armrl.plants import PlantState, TwoLinkPlant
-from armrl.surfaces import place_surface, start_tip
+from armrl.sim import plants
+from armrl.sim.plants import PlantState, TwoLinkPlant
+from armrl.sim.surfaces import place_surface, start_tip
 
 
 class TrialEnd(enum.IntEnum):

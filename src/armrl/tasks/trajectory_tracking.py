@@ -32,9 +32,9 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
-from armrl.disturbances import paper_noise_torque
-from armrl.dynamics import ArmParams
-from armrl.plants import OneLinkPlant, Plant, TwoLinkPlant
+from armrl.sim.disturbances import paper_noise_torque
+from armrl.sim.dynamics import ArmParams
+from armrl.sim.plants import OneLinkPlant, Plant, TwoLinkPlant
 
 
 def one_link_trajectory(steps: int = 2500, dt: float = 1e-3) -> np.ndarray:

@@ -1,0 +1,65 @@
+"""Normal-force / tangential-velocity control through J^T (SPEC.md, "Force tracking, conventional").
+
+The controller knows the surface geometry (its normal ``n`` and tangent ``t`` at the tip) but not
+its stiffness. It commands a Cartesian tip force and maps it to joint torques with J(theta)^T:
+
+    fn  = Fd + kp_f eF + ki_f ∫eF dt - kd_n v_n         (push along n)
+    ft  = kp_v eV + ki_v ∫eV dt                          (drive along t)
+    tau = J^T (fn n + ft t)
+
+with eF = Fd - F [N] and eV = Vd - V [m/s]. Defaults are SPEC's measured design, which holds
+|eF| near 0.04 N at every stiffness from 50 to 1000 N/m; ``kd_normal = 0`` with ``ki_force = 0.5``
+is its PI-only variant.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax.numpy as jnp
+from jax import Array
+
+from armrl.sim.surfaces import ContactReading
+
+
+class ForceControlParams(NamedTuple):
+    desired_force: float = 1.0  #: [N] Fd (paper Sec. 4)
+    desired_speed: float = 0.05  #: [m/s] Vd (paper: 5 cm/s)
+    kp_force: float = 3.0  #: [-] proportional gain on the force error
+    ki_force: float = 20.0  #: [1/s] integral gain on the force error
+    kd_normal: float = 80.0  #: [N·s/m] damping on the normal tip velocity
+    kp_speed: float = 300.0  #: [N·s/m] proportional gain on the speed error
+    ki_speed: float = 1000.0  #: [N/m] integral gain on the speed error
+    dt: float = 1e-3  #: [s] control period
+
+
+class ForceControlState(NamedTuple):
+    force_error_integral: Array  #: [N·s] ∫eF dt
+    speed_error_integral: Array  #: [m] ∫eV dt
+
+
+def init(params: ForceControlParams, batch_shape: tuple[int, ...] = ()) -> ForceControlState:
+    del params
+    zero = jnp.zeros(batch_shape)
+    return ForceControlState(zero, zero)
+
+
+def update(
+    params: ForceControlParams, state: ForceControlState, contact: ContactReading, jac: Array
+) -> tuple[Array, ForceControlState]:
+    """One control period: joint torques [N·m] from the contact reading and Jacobian J(theta)."""
+    e_force = params.desired_force - contact.force
+    e_speed = params.desired_speed - contact.tangential_velocity
+    state = ForceControlState(
+        state.force_error_integral + params.dt * e_force,
+        state.speed_error_integral + params.dt * e_speed,
+    )
+    f_normal = (
+        params.desired_force
+        + params.kp_force * e_force
+        + params.ki_force * state.force_error_integral
+        - params.kd_normal * contact.normal_velocity
+    )
+    f_tangent = params.kp_speed * e_speed + params.ki_speed * state.speed_error_integral
+    f_tip = f_normal[..., None] * contact.normal + f_tangent[..., None] * contact.tangent
+    return jnp.einsum("...ji,...j->...i", jac, f_tip), state

@@ -1,0 +1,253 @@
+"""Force tracking in armrl mode (`armrl beyond-force`): the TD learner alone and as the
+compensator of a PI / PID force controller, judged by the success criterion (10 s, mean
+|F - Fd| <= 0.1 N, mean |V - Vd| <= 0.5 cm/s), with the null control on the same seeds.
+
+Every number in summary.json comes from a deterministic run (mean action, no exploration, no
+learning) unless its name says ``online``.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from armrl.learn import td
+from armrl.stats import mean_ci
+from armrl.tasks import force_blocks as fb
+from armrl.tasks.force_tracking import TRIAL_END_REASONS, TrialEnd
+from armrl.train import blocks as bf
+from armrl.train import iterations as bt
+
+METRIC_KEYS = (
+    "survival_s",
+    "mean_abs_force_error_N",
+    "mean_abs_velocity_error_cm_s",
+    "contact_fraction",
+)
+RELAPSE_WINDOW = 500  #: [trials] the relapse check looks at the last this many trials
+CHUNK_BLOCKS = 50_000  #: control blocks per compiled chunk (progress is reported between)
+
+
+def _row(metrics: np.ndarray) -> dict[str, Any]:
+    row = {k: float(metrics[i]) for i, k in enumerate(METRIC_KEYS)}
+    row["end_reason"] = TRIAL_END_REASONS[int(_end_codes(metrics[None])[0])]
+    row["success"] = bool(bf.passes(jnp.asarray(metrics)))
+    return row
+
+
+def _end_codes(metrics: np.ndarray) -> np.ndarray:
+    """Per trial, why it ended: a ``TrialEnd`` code (``TIMEOUT`` for a full 10 s trial)."""
+    return np.where(bf.full_trial(metrics), int(TrialEnd.TIMEOUT), metrics[:, 4]).astype(int)
+
+
+def _ci(values) -> dict[str, float]:
+    v = np.asarray(values, float)
+    m, h = mean_ci(v)
+    return {"mean": float(m), "ci95": float(h) if np.isfinite(h) else None, "n": int(v.size)}
+
+
+def train_force(setup: bf.ForceSetup, seeds: list[int], seconds: float, label: str, progress):
+    """Learn on every seed for ``seconds`` of simulated time; returns the final carry (batched)."""
+    from armrl.progress import Progress
+
+    blocks = max(1, round(seconds / (setup.period_steps * float(setup.task.task.plant.dt))))
+    keys = jax.vmap(jax.random.key)(jnp.asarray(seeds, dtype=jnp.uint32))
+    carry = jax.jit(jax.vmap(lambda k: bf.init_carry(setup, k)))(keys)
+    chunk = min(CHUNK_BLOCKS, blocks)
+    run = jax.jit(jax.vmap(lambda c: bf.train_chunk(setup, c, chunk)))
+    bar = Progress(blocks, "blocks", label) if progress else None
+    done = 0
+    while done < blocks:
+        if blocks - done < chunk:  # the tail: one more compile, only at the end
+            tail = blocks - done
+            carry = jax.jit(jax.vmap(lambda c, n=tail: bf.train_chunk(setup, c, n)))(carry)
+            done = blocks
+        else:
+            carry = run(carry)
+            done += chunk
+        if bar is not None:
+            trials = np.asarray(carry.trial)
+            bar(done, f"trials {int(trials.min())}-{int(trials.max())}")
+    return carry
+
+
+def _deterministic(setup: bf.ForceSetup, actors, task: fb.BlockTask | None = None) -> np.ndarray:
+    return np.asarray(jax.jit(jax.vmap(lambda a: bf.deterministic_trial(setup, a, task)))(actors))
+
+
+def _relapse(setup: bf.ForceSetup, carry, seed_index: int) -> dict[str, Any]:
+    """Deterministic runs of the actor snapshots taken over the last RELAPSE_WINDOW trials."""
+    trials = int(carry.trial[seed_index])
+    every = setup.snapshot_every
+    n_slots = carry.snapshots[0][0].shape[1]
+    first = max(1, -(-(trials - RELAPSE_WINDOW) // every))
+    last = min(trials // every, n_slots - 1)
+    slots = list(range(first, last + 1))
+    if not slots:
+        return {"runs": 0, "pass_rate": None}
+    actors = jax.tree.map(lambda s: s[seed_index, jnp.asarray(slots)], carry.snapshots)
+    rows = _deterministic(setup, actors)
+    return {"runs": len(slots), "pass_rate": float(np.mean(np.asarray(bf.passes(rows))))}
+
+
+def force_setup(config, stiffness: float, null_control: bool = False) -> bf.ForceSetup:
+    """The run of a ``BeyondForceConfig`` at one stiffness (its learner sized to the inputs)."""
+    k_range = config.train_stiffness_range
+    return bf.make_setup(
+        config.base,
+        stiffness,
+        config.path,
+        config.contact_loss_grace,
+        config.learner.td_config(fb.n_features(config.time_feature), null_control=null_control),
+        config.control_period,
+        config.max_trials,
+        config.force_rate_scale,
+        None if k_range is None else tuple(k_range),
+        config.anneal_force_error,
+        config.tip_force_action,
+        config.force_rate_asinh,
+        config.time_feature,
+        config.actor_substeps,
+        config.noise_hold,
+    )
+
+
+def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:
+    """Train the TD learner (and its null control) at each stiffness; judge; write the run."""
+    from armrl.report import figures
+    from armrl.runs import save_figure, write_run
+
+    seeds = list(range(config.seeds))
+    started = time.perf_counter()
+    results: dict[str, Any] = {}
+    curves: dict[str, np.ndarray] = {}
+    for stiffness in config.stiffness:
+        variants = [("learner", False)] + ([("null_control", True)] if config.null_control else [])
+        block: dict[str, Any] = {}
+        for name, null in variants:
+            setup = force_setup(config, stiffness, null)
+            cfg = setup.learner
+            label = f"k={stiffness:g} {name}"
+            t0 = time.perf_counter()
+            carry = train_force(setup, seeds, config.simulated_seconds, label, progress)
+            wall = time.perf_counter() - t0
+            metrics, trials = np.asarray(carry.metrics), np.asarray(carry.trial)
+            final = _deterministic(setup, carry.learner.actor)
+            untrained = td.init(cfg, jax.random.key(0)).actor  # outputs zero: the base alone
+            base_row = _deterministic(setup, jax.tree.map(lambda w: w[None], untrained))[0]
+            per_seed = {}
+            for i, seed in enumerate(seeds):
+                n = min(int(trials[i]), setup.max_trials)
+                row = {k: metrics[i, :n, j].tolist() for j, k in enumerate(METRIC_KEYS)}
+                row["end_reason"] = _end_codes(metrics[i, :n]).tolist()
+                row["first_success_trial"] = bf.first_success(metrics[i], n)
+                row["trials"] = int(trials[i])
+                row["final"] = _row(final[i])
+                row["relapse"] = _relapse(setup, carry, i) if config.base == "none" else None
+                row["finite_weights"] = bool(
+                    bt.finite_weights(jax.tree.map(lambda w, i=i: w[i], carry.learner))
+                )
+                per_seed[str(seed)] = row
+            unseen = {}
+            if config.base == "none":
+                for k in config.unseen_stiffness:
+                    other = force_setup(config, k, null).task
+                    rows = _deterministic(setup, carry.learner.actor, other)
+                    unseen[f"{k:g}"] = [_row(r) for r in rows]
+            block[name] = {
+                "seeds": per_seed,
+                "base_alone": _row(base_row),
+                "unseen_stiffness": unseen,
+                "wall_clock_s": wall,
+                "blocks_per_s": carry.trial.shape[0]
+                * round(config.simulated_seconds / config.control_period)
+                / max(wall, 1e-9),
+            }
+            first = [r["first_success_trial"] for r in per_seed.values()]
+            block[name]["criteria"] = _force_criteria(config, per_seed, base_row, unseen)
+            n_min = max(1, min(len(r["survival_s"]) for r in per_seed.values()))
+            curves[f"{label}"] = np.stack(
+                [np.asarray(r["mean_abs_force_error_N"][:n_min]) for r in per_seed.values()]
+            )
+            curves[f"{label} survival"] = np.stack(
+                [np.asarray(r["survival_s"][:n_min]) for r in per_seed.values()]
+            )
+            if progress:
+                print(
+                    f"  {label}: first successes {first}, "
+                    f"criteria {block[name]['criteria']['summary']}",
+                    file=sys.stderr,
+                )
+        results[f"{stiffness:g}"] = block
+    summary = {
+        "experiment": f"beyond-force-{config.base}",
+        "end_reason_codes": list(TRIAL_END_REASONS),
+        "wall_clock_s": time.perf_counter() - started,
+        "stiffness": results,
+    }
+    out = Path(out)
+    files = write_run(out, config, summary)
+    force_curves = {k: v for k, v in curves.items() if not k.endswith("survival")}
+    survival_curves = {
+        k[: -len(" survival")]: v for k, v in curves.items() if k.endswith("survival")
+    }
+    files["force_error"] = save_figure(
+        figures.learning_curves(
+            force_curves, None, "trial", "mean |F - Fd| [N]", "Force error per trial (online)"
+        ),
+        out / "force_error_per_trial.png",
+    )
+    files["survival"] = save_figure(
+        figures.learning_curves(
+            survival_curves, None, "trial", "time before failure [s]", "Survival per trial"
+        ),
+        out / "survival_per_trial.png",
+    )
+    return files
+
+
+def _force_criteria(config, per_seed, base_row, unseen) -> dict[str, Any]:
+    rows = list(per_seed.values())
+    final_force = [r["final"]["mean_abs_force_error_N"] for r in rows]
+    crit: dict[str, Any] = {
+        "final_force_error_N": _ci(final_force),
+        "final_pass": sum(r["final"]["success"] for r in rows),
+        "seeds": len(rows),
+    }
+    if config.base == "none":
+        firsts = [r["first_success_trial"] for r in rows]
+        found = sorted(f for f in firsts if f is not None)
+        crit["seeds_with_success"] = len(found)
+        # Seeds that never succeeded count as later than any that did (median over all seeds).
+        padded = sorted(found + [float("inf")] * (len(rows) - len(found)))
+        median = (
+            padded[len(padded) // 2]
+            if len(padded) % 2
+            else (0.5 * (padded[len(padded) // 2 - 1] + padded[len(padded) // 2]))
+        )
+        crit["median_trials_to_first_success"] = None if median == float("inf") else median
+        rates = [r["relapse"]["pass_rate"] for r in rows if r["relapse"]["pass_rate"] is not None]
+        crit["relapse_pass_rate"] = _ci(rates) if rates else None
+        crit["unseen_pass"] = {k: sum(x["success"] for x in v) for k, v in unseen.items()}
+        crit["summary"] = (
+            f"{crit['seeds_with_success']}/{len(rows)} seeds succeed, median first success "
+            f"{crit['median_trials_to_first_success']}, final pass {crit['final_pass']}/"
+            f"{len(rows)}, final |eF| {np.mean(final_force):.3f} N"
+        )
+    else:
+        base = float(base_row[1])
+        cuts = [1.0 - f / base for f in final_force]
+        crit["base_force_error_N"] = base
+        crit["force_error_cut"] = _ci(cuts)
+        crit["min_cut"] = float(min(cuts))
+        crit["summary"] = (
+            f"base |eF| {base:.4f} N, learned {np.mean(final_force):.4f} N, cut "
+            f"{100 * np.mean(cuts):.0f}% (min {100 * min(cuts):.0f}%)"
+        )
+    return crit

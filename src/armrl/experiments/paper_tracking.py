@@ -1,0 +1,315 @@
+"""Paper Sec. 5 in paper mode: PID/PD plus the on-line SRV compensator of Fig. 8.
+
+Per control period k: e(k) = theta_d(k) - theta(k) [deg]; the PID (exp. 1, eq. 22) or PD
+(exp. 2, eq. 25) gives U(k); the compensator, an SRV unit with one hidden layer of 10 and the
+inputs e(k), e(k-1), e(k-2), U(k-1), theta, dtheta per joint, adds a torque; the motor torque
+is Ka · U(k) + compensator torque, held for T. The compensator learns from r(k+1) of eq. (20).
+
+An iteration is one run of the trajectory from rest; the plant resets and the weights carry
+over. All iterations of all seeds are one compiled computation: ``lax.scan`` over iterations of
+``lax.scan`` over periods, ``vmap`` over seeds. "After learning" is a deterministic run: the
+compensator's mean torque, no exploration, no learning.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import Array
+
+from armrl import agents
+from armrl.agents import Agent
+from armrl.control import pid
+from armrl.learn import srv
+from armrl.sim import plants
+from armrl.tasks.trajectory_tracking import TrackingTask, degrees, tracking_cost
+
+
+class Controller(NamedTuple):
+    """The conventional controller: incremental PID (eq. 22) or PD (eq. 25), per joint."""
+
+    kind: str  #: "pid" or "pd" (static)
+    kp: Array
+    ki: Array
+    kd: Array
+
+
+def paper_pid() -> Controller:
+    """Sec. 5.1: Kp = 3.0, Ki' = 0.005, Kd' = 1.5."""
+    return Controller("pid", jnp.array([3.0]), jnp.array([0.005]), jnp.array([1.5]))
+
+
+def paper_pd() -> Controller:
+    """Sec. 5.2: Kp = (3, 1), Kd' = (1.5, 0.5)."""
+    return Controller("pd", jnp.array([3.0, 1.0]), jnp.zeros(2), jnp.array([1.5, 0.5]))
+
+
+def scaled(ctrl: Controller, factor: float) -> Controller:
+    """The same controller with every gain multiplied by ``factor``."""
+    return ctrl._replace(kp=ctrl.kp * factor, ki=ctrl.ki * factor, kd=ctrl.kd * factor)
+
+
+def compensator_config(
+    n_joints: int, scale: Sequence[float], null_control: bool = False, **changes: float
+) -> srv.SRVConfig:
+    """The Fig. 8 compensator: 6 inputs per joint, one hidden layer of 10, one output per joint."""
+    return srv.SRVConfig(
+        n_inputs=6 * n_joints, action_scale=tuple(scale), hidden=(10,), null_control=null_control
+    )._replace(**changes)
+
+
+class RunTrace(NamedTuple):
+    e: Array  #: [deg] tracking error per step, shape (steps, n_joints)
+    theta: Array  #: [deg] joint angles per step
+    tau: Array  #: [N·m] commanded motor torque per step (controller + compensator)
+
+
+class TrackingObs(NamedTuple):
+    """What the agents see at period k."""
+
+    e: Array  #: [deg] e(k) = theta_d(k) - theta(k)
+    e1: Array  #: [deg] e(k-1)
+    e2: Array  #: [deg] e(k-2)
+    q: Array  #: [rad] theta(k)
+    dq: Array  #: [rad/s] dtheta(k)
+
+
+def controller_agent(ctrl: Controller, task: TrackingTask) -> Agent:
+    """The PID (eq. 22) or PD (eq. 25) on e(k) [deg] as an agent whose action is Ka · U [N·m]."""
+    n = task.theta_d.shape[-1]
+    if ctrl.kind == "pid":
+        params = pid.IncrementalPID(ctrl.kp, ctrl.ki, ctrl.kd, task.u_max)
+        init, update = (lambda: pid.incremental_init((n,))), pid.incremental_update
+    else:
+        params = pid.PD(ctrl.kp, ctrl.kd, task.u_max)
+        init, update = (lambda: pid.pd_init((n,))), pid.pd_update
+
+    def act(state, obs: TrackingObs):
+        u, state = update(params, state, obs.e)
+        return task.ka * u, state
+
+    return agents.controller(init, act)
+
+
+def fig8_agent(ctrl: Controller, task: TrackingTask, comp_cfg: srv.SRVConfig) -> Agent:
+    """Fig. 8: the controller plus the SRV compensator, whose inputs per joint are e(k), e(k-1),
+    e(k-2) [deg], the controller output U(k-1), theta [rad] and dtheta [rad/s]."""
+
+    def features(obs: TrackingObs, torque_prev: Array) -> Array:
+        return jnp.concatenate([obs.e, obs.e1, obs.e2, torque_prev / task.ka, obs.q, obs.dq])
+
+    n = task.theta_d.shape[-1]
+    return agents.hybrid(controller_agent(ctrl, task), agents.srv_agent(comp_cfg), features, (n,))
+
+
+def run_iteration(
+    task: TrackingTask, agent: Agent, state: Any, key: Array, learn: bool
+) -> tuple[Any, RunTrace]:
+    """One run of the trajectory from rest. ``learn=False``: the deterministic evaluation (no
+    exploration, no update)."""
+    zeros = jnp.zeros(task.theta_d.shape[-1])
+
+    def body(carry, inputs):
+        s, agent_state, e1, e2, key = carry
+        theta_d, next_theta_d = inputs
+        e = theta_d - degrees(s.q)
+        key, k_act, k_learn = jax.random.split(key, 3)
+        tau, agent_state = agent.act(agent_state, TrackingObs(e, e1, e2, s.q, s.dq), k_act, learn)
+        s_next = plants.step(task.plant, s, tau)
+        if learn:
+            r_next = tracking_cost(next_theta_d - degrees(s_next.q), task.critic_scale)
+            agent_state = agent.learn(agent_state, r_next, k_learn)
+        return (s_next, agent_state, e, e1, key), RunTrace(e, degrees(s.q), tau)
+
+    next_d = jnp.concatenate([task.theta_d[1:], task.theta_d[-1:]], axis=0)
+    start = plants.initial_state(task.plant, task.q0)
+    carry, trace = jax.lax.scan(body, (start, state, zeros, zeros, key), (task.theta_d, next_d))
+    return carry[1], trace
+
+
+def run_alone(task: TrackingTask, ctrl: Controller) -> RunTrace:
+    """The controller without a compensator (deterministic)."""
+    agent = controller_agent(ctrl, task)
+    key = jax.random.key(0)
+    return run_iteration(task, agent, agent.init(key), key, learn=False)[1]
+
+
+def rms(e: Array) -> Array:
+    """RMS over steps, per joint [deg]."""
+    return jnp.sqrt(jnp.mean(e * e, axis=0))
+
+
+class Learning(NamedTuple):
+    rms: Array  #: [deg] per iteration and joint (online run, exploring and learning)
+    max: Array  #: [deg] per iteration and joint
+    initial: Any  #: the agent's state before learning
+    final: Any  #: the agent's state after the last iteration
+
+
+def learn(task: TrackingTask, agent: Agent, key: Array, iterations: int) -> Learning:
+    """``iterations`` learning runs from ``agent.init``; one ``lax.scan`` over iterations."""
+    k_init, k_run = jax.random.split(key)
+    initial = agent.init(k_init)
+
+    def body(state, k):
+        state, trace = run_iteration(task, agent, state, k, learn=True)
+        return state, (rms(trace.e), jnp.max(jnp.abs(trace.e), axis=0))
+
+    final, (r, m) = jax.lax.scan(body, initial, jax.random.split(k_run, iterations))
+    return Learning(r, m, initial, final)
+
+
+def build_section5(config) -> tuple[TrackingTask, TrackingTask, Controller, srv.SRVConfig]:
+    """Disturbed task, undisturbed task, controller and compensator from a validated config
+    (``armrl.config.OneLinkConfig`` or ``TwoLinkConfig``)."""
+    from armrl.config import OneLinkConfig
+    from armrl.tasks import trajectory_tracking as tt
+
+    comp = config.compensator
+    steps = max(1, round(config.duration / config.dt))
+    common = dict(
+        friction=config.friction,
+        tau_max=config.tau_max,
+        ka=config.ka,
+        steps=steps,
+        dt=config.dt,
+        critic_scale=comp.critic_scale_deg,
+    )
+    if isinstance(config, OneLinkConfig):
+        task, clean = tt.one_link_task(config.load, **common), tt.one_link_task(0.0, **common)
+        ctrl = Controller(
+            "pid", jnp.array([config.kp]), jnp.array([config.ki]), jnp.array([config.kd])
+        )
+        scale = comp.scale or (3.0,)
+    else:
+        common.update(noise_magnitude=config.noise_torque, noise_window_deg=config.noise_window_deg)
+        task, clean = tt.two_link_task(True, **common), tt.two_link_task(False, **common)
+        ctrl = Controller("pd", jnp.asarray(config.kp), jnp.zeros(2), jnp.asarray(config.kd))
+        scale = comp.scale or (6.0, 3.0)
+    n = int(task.theta_d.shape[-1])
+    if len(scale) != n:
+        from armrl.errors import ConfigError
+
+        raise ConfigError("compensator.scale", list(scale), f"needs {n} value(s), one per joint")
+    comp_cfg = compensator_config(
+        n,
+        scale,
+        hidden=(comp.hidden,),
+        alpha=comp.alpha,
+        beta=comp.beta,
+        momentum=comp.momentum,
+        sigma_scale=comp.sigma_scale,
+        init_range=comp.init_range,
+    )
+    return task, clean, ctrl, comp_cfg
+
+
+def run_section5(out, config, progress: bool = True) -> dict[str, Path]:
+    """`armrl one-link` / `armrl two-link`: learner, null control and baselines over seeds."""
+    from armrl.config import OneLinkConfig
+    from armrl.report import figures
+    from armrl.runs import save_figure, write_run
+
+    experiment = 1 if isinstance(config, OneLinkConfig) else 2
+    task, clean, ctrl, base_cfg = build_section5(config)
+    iterations = config.iterations
+    seeds = list(range(config.seeds))
+    n = int(task.theta_d.shape[-1])
+    seeds = list(seeds)
+    keys = jax.vmap(jax.random.key)(jnp.asarray(seeds, dtype=jnp.uint32))
+    started = time.perf_counter()
+    results = {}
+    for name, null in (("learner", False), ("null_control", True)):
+        agent = fig8_agent(ctrl, task, base_cfg._replace(null_control=null))
+        res = jax.jit(jax.vmap(lambda k, agent=agent: learn(task, agent, k, iterations)))(keys)
+        evaluate = jax.jit(
+            jax.vmap(
+                lambda state, agent=agent: run_iteration(
+                    task, agent, state, jax.random.key(0), False
+                )[1]
+            )
+        )
+        results[name] = (res, evaluate(res.final), evaluate(res.initial))
+        if progress:
+            print(f"  {name}: {iterations} iterations x {len(seeds)} seeds done", file=sys.stderr)
+    base, base_clean = run_alone(task, ctrl), run_alone(clean, ctrl)
+    wall = time.perf_counter() - started
+
+    per_seed = {}
+    for i, seed in enumerate(seeds):
+        res, det, before = results["learner"]
+        null_res, null_det, _ = results["null_control"]
+        per_seed[str(seed)] = {
+            "rms_error_deg": np.asarray(res.rms[i]).tolist(),
+            "max_error_deg": np.asarray(res.max[i]).tolist(),
+            "baseline_rms_error_deg": np.asarray(rms(base.e)).tolist(),
+            "baseline_no_disturbance_rms_error_deg": np.asarray(rms(base_clean.e)).tolist(),
+            "null_control_rms_error_deg": np.asarray(rms(null_det.e[i])).tolist(),
+            "null_control_online_rms_error_deg": np.asarray(null_res.rms[i]).tolist(),
+            "initial_rms_error_deg": np.asarray(rms(before.e[i])).tolist(),
+            "final_rms_error_deg": np.asarray(rms(det.e[i])).tolist(),
+            "final_max_error_deg": np.asarray(jnp.max(jnp.abs(det.e[i]), axis=0)).tolist(),
+        }
+    summary = {
+        "experiment": f"paper-section5-exp{experiment}",
+        "iterations": iterations,
+        "controller": ctrl.kind,
+        "wall_clock_s": wall,
+        "seeds": per_seed,
+    }
+    out = Path(out)
+    files = write_run(out, config, summary)
+    t = np.arange(task.theta_d.shape[0]) * float(task.plant.dt)
+    det0 = jax.tree.map(lambda x: np.asarray(x[0]), results["learner"][1])
+    base_np = jax.tree.map(np.asarray, base)
+    theta_d = np.asarray(task.theta_d)
+    if experiment == 1:
+        figs = {
+            "fig10_response": figures.before_after(
+                t,
+                theta_d[:, 0],
+                {
+                    "PID, before learning": base_np.theta[:, 0],
+                    "PID + compensator, after learning": det0.theta[:, 0],
+                },
+                "joint 2 angle [deg]",
+                "Fig. 10: one link with 3 kg load, response",
+            ),
+            "fig11_error": figures.before_after(
+                t,
+                None,
+                {"before learning": base_np.e[:, 0], "after learning": det0.e[:, 0]},
+                "position error [deg]",
+                "Fig. 11: one link, position error",
+            ),
+        }
+    else:
+        figs = {
+            "fig12_tracking": figures.before_after(
+                t,
+                theta_d[:, 0],
+                {f"θ{j + 1}, after learning": det0.theta[:, j] for j in range(2)},
+                "joint angle [deg]",
+                "Fig. 12: two links with noise torques, after learning",
+            ),
+        }
+    online = np.asarray(results["learner"][0].rms)
+    null_online = np.asarray(results["null_control"][0].rms)
+    for j in range(n):
+        figs[f"rms_per_iteration_joint{j + 1}"] = figures.learning_curves(
+            {"SRV compensator": online[:, :, j], "null control": null_online[:, :, j]},
+            float(rms(base.e)[j]),
+            "iteration",
+            f"RMS error, joint {j + 1} [deg]",
+            f"Experiment {experiment}: online RMS error per iteration",
+        )
+    for name, fig in figs.items():
+        files[name] = save_figure(fig, out / f"{name}.png")
+    return files

@@ -1,0 +1,213 @@
+"""Plants: the arm plus what acts on it (contact surface, payload, disturbances), stepped in time.
+
+A plant is a frozen dataclass registered as a pytree: the physical numbers are leaves (so a batch
+of plants, or a gradient with respect to a mass, is ordinary JAX), while the integrator name and
+sub-step count are static. ``step(plant, state, tau, noise) -> state`` advances one control
+period ``dt`` with the motor torque held (zero-order hold); ``observe(plant, state)`` reads the
+sensors. Neither ever raises inside a jitted loop: a non-finite state or a violated joint or
+workspace limit is reported as a failure code (``Failure``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import functools
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from jax import Array
+
+from armrl.sim.disturbances import WindowDisturbance, disturbance_torque
+from armrl.sim.dynamics import (
+    ArmParams,
+    clip_torque,
+    forward_dynamics,
+    forward_dynamics_with_tip_force,
+    one_link_forward_dynamics,
+    tip_position,
+    tip_velocity,
+)
+from armrl.sim.integrators import integrate
+from armrl.sim.surfaces import ContactReading, Surface, read_contact, tip_force
+
+
+class Failure(enum.IntEnum):
+    """Why a plant state is unusable; 0 means it is fine."""
+
+    NONE = 0
+    NON_FINITE = 1
+    JOINT_LIMIT = 2
+    WORKSPACE = 3
+
+
+FAILURE_REASONS: tuple[str, ...] = tuple(f.name.lower() for f in Failure)
+
+
+class PlantState(NamedTuple):
+    """Joint state of a plant: angles [rad], rates [rad/s], and the step counter.
+
+    Time is kept as an integer count of control periods (``elapsed`` gives seconds), so a 10 s
+    trial ends on exactly step 10,000 in float32 too.
+    """
+
+    q: Array  #: [rad] joint angles, shape (..., n_joints)
+    dq: Array  #: [rad/s] joint rates, shape (..., n_joints)
+    k: Array  #: [-] control periods since the start, int32
+
+
+def _pytree_dataclass(cls: type, static: tuple[str, ...]) -> type:
+    cls = dataclasses.dataclass(frozen=True)(cls)
+    names = [f.name for f in dataclasses.fields(cls)]
+    return jax.tree_util.register_dataclass(
+        cls, data_fields=[n for n in names if n not in static], meta_fields=list(static)
+    )
+
+
+_INF2 = (math.inf, math.inf)
+
+
+class TwoLinkPlant:
+    """The paper's two-link SCARA arm (eqs. 13-15) with an optional surface and disturbance."""
+
+    arm: ArmParams = ArmParams()
+    surface: Surface | None = None  #: contact surface; None: free motion
+    disturbance: WindowDisturbance | None = None  #: joint-window disturbance torque
+    dt: float = 1e-3  #: [s] control period T (paper: 1 ms)
+    q_lower: tuple[float, float] = (-math.inf, -math.inf)  #: [rad] joint lower limits
+    q_upper: tuple[float, float] = _INF2  #: [rad] joint upper limits
+    reach_min: float = 0.0  #: [m] smallest allowed tip distance from the base
+    reach_max: float = math.inf  #: [m] largest allowed tip distance from the base
+    substeps: int = 1  #: physics sub-steps per control period (static)
+    integrator: str = "semi_implicit_euler"  #: "semi_implicit_euler" or "rk4" (static)
+
+    def replace(self, **changes: object) -> TwoLinkPlant:
+        return dataclasses.replace(self, **changes)
+
+
+TwoLinkPlant = _pytree_dataclass(TwoLinkPlant, static=("substeps", "integrator"))
+
+
+class OneLinkPlant:
+    """Link 1 held fixed, link 2 driven by motor 2 (paper Sec. 5.1); state arrays of shape (1,)."""
+
+    arm: ArmParams = ArmParams()
+    disturbance: WindowDisturbance | None = None  #: window disturbance on joint 2, shape (1,)
+    dt: float = 1e-3  #: [s] control period T
+    q_lower: tuple[float] = (-math.inf,)  #: [rad] joint-2 lower limit
+    q_upper: tuple[float] = (math.inf,)  #: [rad] joint-2 upper limit
+    substeps: int = 1  #: physics sub-steps per control period (static)
+    integrator: str = "semi_implicit_euler"  #: "semi_implicit_euler" or "rk4" (static)
+
+    def replace(self, **changes: object) -> OneLinkPlant:
+        return dataclasses.replace(self, **changes)
+
+
+OneLinkPlant = _pytree_dataclass(OneLinkPlant, static=("substeps", "integrator"))
+
+Plant = TwoLinkPlant | OneLinkPlant
+
+
+def n_joints(plant: Plant) -> int:
+    return 1 if isinstance(plant, OneLinkPlant) else 2
+
+
+def initial_state(plant: Plant, q0: Array, dq0: Array | None = None) -> PlantState:
+    """A state at rest (or moving with ``dq0``) at joint angles ``q0`` [rad], time 0."""
+    q0 = jnp.asarray(q0, dtype=jnp.result_type(float))
+    dq0 = jnp.zeros_like(q0) if dq0 is None else jnp.asarray(dq0, dtype=q0.dtype)
+    return PlantState(q0, dq0, jnp.zeros(q0.shape[:-1], jnp.int32))
+
+
+def elapsed(plant: Plant, state: PlantState) -> Array:
+    """Time since the start [s]: step count times the control period."""
+    return state.k * plant.dt
+
+
+def clip_motor(plant: Plant, tau: Array) -> Array:
+    """The motor torques ``tau`` saturated at the arm's limits [N·m] (what the plant applies)."""
+    if isinstance(plant, OneLinkPlant):
+        return jnp.clip(tau, -plant.arm.tau_max2, plant.arm.tau_max2)
+    return clip_torque(plant.arm, tau)
+
+
+def accelerations(plant: Plant, q: Array, dq: Array, tau_held: Array) -> Array:
+    """Joint accelerations with the held torque ``tau_held`` plus the state-dependent contact."""
+    if isinstance(plant, OneLinkPlant):
+        return one_link_forward_dynamics(plant.arm, q, dq, tau_held)
+    if plant.surface is None:
+        return forward_dynamics(plant.arm, q, dq, tau_held)
+    return forward_dynamics_with_tip_force(
+        plant.arm, q, dq, tau_held, functools.partial(tip_force, plant.surface)
+    )
+
+
+def step(plant: Plant, state: PlantState, tau: Array, noise: Array | None = None) -> PlantState:
+    """Advance one control period with motor torque ``tau`` [N·m] held (zero-order hold).
+
+    The motor torque is saturated at the arm's limits; the disturbance is evaluated at the start
+    of the period (``noise``: standard normal per joint, for the random variant); the contact
+    force J^T(-F n) is re-evaluated at every integrator stage.
+    """
+    tau_held = clip_motor(plant, jnp.asarray(tau)) + disturbance_torque(
+        plant.disturbance, state.q, noise
+    )
+    q, dq = integrate(
+        lambda q, dq: accelerations(plant, q, dq, tau_held),
+        state.q,
+        state.dq,
+        plant.dt,
+        plant.substeps,
+        plant.integrator,
+    )
+    return PlantState(q, dq, state.k + 1)
+
+
+def failure(plant: Plant, state: PlantState) -> Array:
+    """Failure code (``Failure``) of a state: non-finite, joint limit, or workspace limit."""
+    finite = jnp.all(jnp.isfinite(state.q), axis=-1) & jnp.all(jnp.isfinite(state.dq), axis=-1)
+    lower = jnp.asarray(plant.q_lower, state.q.dtype)
+    upper = jnp.asarray(plant.q_upper, state.q.dtype)
+    joints_ok = jnp.all((state.q >= lower) & (state.q <= upper), axis=-1)
+    code = jnp.where(joints_ok, Failure.NONE, Failure.JOINT_LIMIT)
+    if isinstance(plant, TwoLinkPlant):
+        tip = tip_position(plant.arm, state.q)
+        reach = jnp.sqrt(jnp.sum(tip * tip, axis=-1))
+        inside = (reach >= plant.reach_min) & (reach <= plant.reach_max)
+        code = jnp.where(inside, code, Failure.WORKSPACE)
+    return jnp.where(finite, code, Failure.NON_FINITE).astype(jnp.int32)
+
+
+class Observation(NamedTuple):
+    """What the sensors read: joints, tip, contact (None without a surface), failure code."""
+
+    q: Array  #: [rad] joint angles
+    dq: Array  #: [rad/s] joint rates
+    tip: Array  #: [m] tip position (two-link) or joint-2 angle copy (one-link)
+    tip_velocity: Array  #: [m/s] tip velocity (two-link) or joint-2 rate copy (one-link)
+    contact: ContactReading | None
+    failure: Array  #: int32 ``Failure`` code
+
+
+def observe(plant: Plant, state: PlantState) -> Observation:
+    """Read the plant's sensors at ``state``."""
+    if isinstance(plant, OneLinkPlant):
+        return Observation(state.q, state.dq, state.q, state.dq, None, failure(plant, state))
+    tip = tip_position(plant.arm, state.q)
+    vel = tip_velocity(plant.arm, state.q, state.dq)
+    contact = None if plant.surface is None else read_contact(plant.surface, tip, vel)
+    return Observation(state.q, state.dq, tip, vel, contact, failure(plant, state))
+
+
+def simulate(
+    plant: Plant, state: PlantState, torques: Array, noise: Array | None = None
+) -> tuple[PlantState, PlantState]:
+    """Open-loop run: apply ``torques`` (shape (steps, n_joints)); return (final, trajectory)."""
+
+    def body(s: PlantState, inputs: tuple[Array, Array | None]) -> tuple[PlantState, PlantState]:
+        nxt = step(plant, s, *inputs)
+        return nxt, nxt
+
+    return jax.lax.scan(body, state, (jnp.asarray(torques), noise))

@@ -1,0 +1,349 @@
+"""Beyond the paper, force tracking: the TD actor-critic alone, and as a compensator on a
+conventional force controller (the hybrid), trained over many trials of 10 s.
+
+The whole run of one seed is a ``lax.scan`` over control blocks (``armrl.tasks.force_blocks``)
+in compiled chunks, ``vmap``ped over seeds; trials reset inside the scan. Per trial it records
+survival [s], mean |F - Fd| [N], mean |V - Vd| [cm/s], contact fraction and the end reason (the
+``armrl force-tracking`` schema), and every ``snapshot_every`` trials a copy of the actor, so the
+relapse check (deterministic runs every 20 trials over the last 500) runs afterwards.
+
+Two options depart from SPEC's one fresh Gaussian action per block:
+
+* ``noise_hold``: consecutive blocks share one standard normal draw eps, a = mu(x) + sigma eps,
+  so short blocks decide often while the exploration keeps a longer block's spectrum
+  (``beyond-force-td``: 5 ms blocks, each draw held for two, since session 8).
+* ``actor_substeps``: within one block the actor's mean is recomputed from the current features,
+  the block's a - mu held (tried in session 8; not in a preset).
+
+Success (issue "Beyond the paper"): a 10 s trial with mean |F - Fd| <= 0.1 N and mean
+|V - Vd| <= 0.5 cm/s, contact-loss failure on.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from jax import Array
+
+from armrl.errors import ConfigError
+from armrl.learn import td
+from armrl.sim.surfaces import Bore, Line, place_bore, place_disc, place_line, start_tip
+from armrl.tasks import force_blocks as fb
+from armrl.tasks import force_tracking as ft
+
+FORCE_OK_N = 0.1  #: [N] success threshold on the trial's mean |F - Fd|
+SPEED_OK_CM_S = 0.5  #: [cm/s] success threshold on the trial's mean |V - Vd|
+TRIAL_SECONDS = 10.0
+N_METRICS = 5  #: survival_s, |eF|, |eV|, contact, reason
+
+
+class ForceSetup(NamedTuple):
+    """What a run needs besides the seed (static where it shapes the computation)."""
+
+    task: fb.BlockTask
+    learner: td.TDConfig
+    period_steps: int = 20  #: physics steps per control block (20 ms)
+    max_trials: int = 3000  #: size of the per-trial buffer (later trials are not recorded)
+    snapshot_every: int = 20  #: trials between actor snapshots
+    stiffness_range: tuple[float, float] | None = None  #: [N/m] per-trial k, log-uniform
+    anneal_force_error: float = FORCE_OK_N  #: [N] a 10 s trial this precise counts for annealing
+    actor_substeps: int = 1  #: actor means per block, the block's exploration noise held
+    noise_hold: int = 1  #: blocks that share one exploration draw (from each trial's start)
+
+    @property
+    def trial_blocks(self) -> int:
+        return round(TRIAL_SECONDS / (self.period_steps * float(self.task.task.plant.dt)))
+
+
+class RunCarry(NamedTuple):
+    block: fb.BlockState
+    feats: Array
+    learner: td.TDState
+    blocks_in_trial: Array  #: int32
+    sums: Array  #: live-step-weighted |eF|, |eV|, contact, live steps over the trial
+    trial: Array  #: int32 trials finished
+    metrics: Array  #: (max_trials, N_METRICS)
+    snapshots: td.MLPParams  #: actor copies, leading axis max_trials // snapshot_every + 1
+    key: Array
+    stiffness: Array  #: [N/m] this trial's surface stiffness (randomised runs)
+
+
+def make_setup(
+    base: str = "none",
+    stiffness: float = 100.0,
+    path: str = "circle",
+    contact_loss_grace: float = 0.1,
+    learner: td.TDConfig | None = None,
+    period: float = 0.02,
+    max_trials: int = 3000,
+    force_rate_scale: float = 20.0,
+    stiffness_range: tuple[float, float] | None = None,
+    anneal_force_error: float = FORCE_OK_N,
+    tip_force_action: bool = False,
+    force_rate_asinh: bool = False,
+    time_feature: float = 0.0,
+    actor_substeps: int = 1,
+    noise_hold: int = 1,
+) -> ForceSetup:
+    from armrl.envs.force_tracking import base_controller
+
+    task = ft.make_params(path, stiffness, contact_loss_grace=contact_loss_grace)
+    bt = fb.BlockTask(
+        task,
+        base_controller(base),
+        force_rate_scale,
+        tip_force_action,
+        force_rate_asinh,
+        time_feature,
+    )
+    steps = max(1, round(period / float(task.plant.dt)))
+    if noise_hold < 1:
+        raise ConfigError("noise_hold", noise_hold, "must be >= 1")
+    if actor_substeps < 1 or steps % actor_substeps:
+        raise ConfigError(
+            "actor_substeps", actor_substeps, f"must divide the block's {steps} physics steps"
+        )
+    return ForceSetup(
+        bt,
+        learner or td.TDConfig(),
+        steps,
+        max_trials,
+        stiffness_range=stiffness_range,
+        anneal_force_error=anneal_force_error,
+        actor_substeps=actor_substeps,
+        noise_hold=noise_hold,
+    )
+
+
+def with_stiffness(bt: fb.BlockTask, stiffness: Array) -> fb.BlockTask:
+    """The same task with the surface re-placed for another stiffness (tip Fd/k inside)."""
+    p = bt.task
+    tip = start_tip(p.plant.arm, p.q0)
+    s = p.plant.surface
+    if isinstance(s, Line):
+        new = place_line(tip, s.normal, stiffness, p.desired_force, s.direction)
+    elif isinstance(s, Bore):
+        new = place_bore(tip, s.radius, stiffness, p.desired_force, s.direction)
+    else:
+        new = place_disc(tip, s.radius, stiffness, p.desired_force, s.direction)
+    return bt._replace(task=p._replace(plant=p.plant.replace(surface=new)))
+
+
+def _sample_stiffness(setup: ForceSetup, key: Array) -> Array:
+    if setup.stiffness_range is None:
+        return jnp.asarray(setup.task.task.plant.surface.stiffness, float)
+    lo, hi = (math.log(k) for k in setup.stiffness_range)
+    return jnp.exp(jax.random.uniform(key, (), minval=lo, maxval=hi))
+
+
+def _task(setup: ForceSetup, stiffness: Array) -> fb.BlockTask:
+    if setup.stiffness_range is None:
+        return setup.task
+    return with_stiffness(setup.task, stiffness)
+
+
+def init_carry(setup: ForceSetup, key: Array) -> RunCarry:
+    k_learner, k_run = jax.random.split(key)
+    learner = td.init(setup.learner, k_learner)
+    stiffness = _sample_stiffness(setup, jax.random.fold_in(k_run, 1 << 20))
+    block, feats = fb.reset(_task(setup, stiffness))
+    n_snap = setup.max_trials // setup.snapshot_every + 1
+    snapshots = jax.tree.map(lambda w: jnp.zeros((n_snap, *w.shape), w.dtype), learner.actor)
+    snapshots = jax.tree.map(lambda s, w: s.at[0].set(w), snapshots, learner.actor)
+    return RunCarry(
+        block,
+        feats,
+        learner,
+        jnp.zeros((), jnp.int32),
+        jnp.zeros(4),
+        jnp.zeros((), jnp.int32),
+        jnp.zeros((setup.max_trials, N_METRICS)),
+        snapshots,
+        k_run,
+        stiffness,
+    )
+
+
+def _block(setup: ForceSetup, carry: RunCarry, learn: bool = True) -> RunCarry:
+    cfg = setup.learner
+    key, k_act, k_learn = jax.random.split(carry.key, 3)
+    eps = None
+    if setup.noise_hold > 1:
+        last = carry.learner
+        held = (last.action - last.mu) / last.sigma
+        fresh = jax.random.normal(k_act, held.shape, held.dtype)
+        eps = jnp.where(carry.blocks_in_trial % setup.noise_hold == 0, fresh, held)
+    action, learner = td.act(cfg, carry.learner, carry.feats, k_act, eps)
+    if not learn:
+        action = td.act_deterministic(cfg, carry.learner, carry.feats)
+    task = _task(setup, carry.stiffness)
+    if setup.actor_substeps == 1:
+        block, feats, cost, failed, info = fb.step(task, carry.block, action, setup.period_steps)
+        score = None
+    else:
+        block, feats, cost, failed, info, score = _substep_block(
+            setup, task, learner, carry.block, action, learn
+        )
+    blocks = carry.blocks_in_trial + 1
+    timeout = (blocks >= setup.trial_blocks) & ~failed
+    end = failed | timeout
+    if learn:
+        learner = td.update(cfg, learner, cost, feats, failed, end, k_learn, score)
+    else:
+        learner = carry.learner
+    live = info.live_steps
+    sums = carry.sums + jnp.stack(
+        [info.abs_force_error * live, info.abs_speed_error * live, info.contact * live, live]
+    )
+    steps = jnp.maximum(sums[3], 1.0)
+    row = jnp.stack(
+        [
+            sums[3] * float(setup.task.task.plant.dt),
+            sums[0] / steps,
+            sums[1] / steps,
+            sums[2] / steps,
+            info.reason.astype(sums.dtype),
+        ]
+    )
+    trial = carry.trial
+    metrics = _write_row(carry.metrics, trial, row, end)
+    precise = timeout & (row[1] <= setup.anneal_force_error) & (row[2] <= SPEED_OK_CM_S)
+    signal = timeout if cfg.anneal_on == "survival" else precise  # the success test by default
+    learner = _select(end, td.end_trial(cfg, learner, signal), learner)
+    trial = trial + end.astype(jnp.int32)
+    slot = trial // setup.snapshot_every
+    take = end & (trial % setup.snapshot_every == 0)
+    snapshots = jax.tree.map(
+        lambda s, w: _write_row(s, slot, w, take), carry.snapshots, learner.actor
+    )
+    next_stiffness = jnp.where(
+        end, _sample_stiffness(setup, jax.random.fold_in(k_learn, 7)), carry.stiffness
+    )
+    fresh, fresh_feats = fb.reset(_task(setup, next_stiffness))
+    block = _select(end, fresh, block)
+    feats = jnp.where(end, fresh_feats, feats)
+    return RunCarry(
+        block,
+        feats,
+        learner,
+        jnp.where(end, 0, blocks),
+        jnp.where(end, 0.0, sums),
+        trial,
+        metrics,
+        snapshots,
+        key,
+        next_stiffness,
+    )
+
+
+def _substep_block(
+    setup: ForceSetup,
+    task: fb.BlockTask,
+    learner: td.TDState,
+    block: fb.BlockState,
+    action: Array,
+    learn: bool,
+):
+    """One control block in which the actor recomputes its mean ``actor_substeps`` times from
+    the current features, the block's exploration noise a - mu held: faster feedback, the
+    exploration and the critic's block as before. Departs from SPEC's one action per block.
+
+    Returns ``fb.step``'s tuple and the actor's eligibility increment, the sum over the
+    sub-blocks of (dmu/dw)^T (a - mu) / sigma (each sub-block's mean moves toward its action).
+    """
+    cfg = setup.learner
+    sub = setup.period_steps // setup.actor_substeps
+    noise = (action - learner.mu) if learn else jnp.zeros_like(action)
+    direction = noise / learner.sigma
+    x = learner.x
+    score = None
+    failed = jnp.zeros((), bool)
+    cost = jnp.zeros(())
+    sums = jnp.zeros(4)  #: live-step-weighted |eF|, |eV|, contact, live steps
+    info = None
+    for i in range(setup.actor_substeps):
+        if i:
+            action = td.policy_mean(cfg, learner.actor, x) + noise
+        new, new_x, c, f, inf = fb.step(task, block, action, sub)
+        live = ~failed
+        inc = td.actor_score(cfg, learner.actor, x, jnp.where(live, direction, 0.0))
+        score = inc if score is None else jax.tree.map(jnp.add, score, inc)
+        block = _select(live, new, block)
+        x = jnp.where(live, new_x, x)
+        cost = cost + jnp.where(live, c, 1.0) * sub
+        steps = jnp.where(live, inf.live_steps, 0.0)
+        sums = sums + jnp.stack(
+            [inf.abs_force_error * steps, inf.abs_speed_error * steps, inf.contact * steps, steps]
+        )
+        info = inf if info is None else _select(live, inf, info)
+        failed = failed | f
+    n = jnp.maximum(sums[3], 1.0)
+    info = info._replace(
+        abs_force_error=sums[0] / n,
+        abs_speed_error=sums[1] / n,
+        contact=sums[2] / n,
+        live_steps=sums[3],
+    )
+    return block, x, cost / setup.period_steps, failed, info, score
+
+
+def _select(cond: Array, a, b):
+    """The pytree ``a`` where ``cond``, else ``b``."""
+    return jax.tree.map(lambda x, y: jnp.where(cond, x, y), a, b)
+
+
+def _write_row(buffer: Array, index: Array, value: Array, write: Array) -> Array:
+    """``buffer[index] = value`` where ``write`` and the index fits; otherwise unchanged.
+
+    Selects one row, not the whole buffer: a select over the buffer made every block cost
+    O(max_trials).
+    """
+    at = jnp.minimum(index, buffer.shape[0] - 1)
+    keep = write & (index < buffer.shape[0])
+    return buffer.at[at].set(jnp.where(keep, value, buffer[at]))
+
+
+def train_chunk(setup: ForceSetup, carry: RunCarry, blocks: int) -> RunCarry:
+    """``blocks`` learning blocks of one seed (vmap this over seeds)."""
+    return jax.lax.fori_loop(0, blocks, lambda _, c: _block(setup, c), carry)
+
+
+def deterministic_trial(
+    setup: ForceSetup, actor: td.MLPParams, task: fb.BlockTask | None = None
+) -> Array:
+    """One 10 s trial with the mean action, no learning: the ``N_METRICS`` row (ended or not)."""
+    s = setup._replace(task=task) if task is not None else setup
+    # Judged on the given surface only; one trial, so buffers of one row suffice.
+    s = s._replace(stiffness_range=None, max_trials=1)
+    learner = td.init(s.learner, jax.random.key(0))._replace(actor=actor)
+    carry = init_carry(s, jax.random.key(0))._replace(learner=learner)
+
+    def body(_, c):
+        done = c.trial > 0
+        nxt = _block(s, c, learn=False)
+        return jax.tree.map(lambda a, b: jnp.where(done, b, a), nxt, c)
+
+    carry = jax.lax.fori_loop(0, s.trial_blocks, body, carry)
+    return carry.metrics[0]
+
+
+def full_trial(row):
+    """Whether a metrics row (or rows, numpy or JAX) lasted the whole 10 s."""
+    return row[..., 0] >= TRIAL_SECONDS - 1e-6
+
+
+def passes(row: Array) -> Array:
+    """The success criterion on a metrics row: 10 s, |eF| <= 0.1 N, |eV| <= 0.5 cm/s."""
+    return full_trial(row) & (row[..., 1] <= FORCE_OK_N) & (row[..., 2] <= SPEED_OK_CM_S)
+
+
+def first_success(metrics, trials: int):
+    """Index of the first successful trial (None if none) from a (trials, N_METRICS) array."""
+    import numpy as np
+
+    rows = np.asarray(metrics)[:trials]
+    ok = np.flatnonzero(np.asarray(passes(jnp.asarray(rows))))
+    return int(ok[0]) if ok.size else None
