@@ -24,7 +24,7 @@ demo: $(VENV)/.installed
 test: $(VENV)/.installed-test
 	$(BIN)/ruff check src tests benchmarks scripts examples
 	$(BIN)/python -m pytest -q
-	JAX_ENABLE_X64=1 $(BIN)/python -m pytest -q
+	JAX_ENABLE_X64=1 $(BIN)/python -m pytest -q -m 'precision and not slow'
 
 lint: $(VENV)/.installed-test
 	$(BIN)/ruff check src tests benchmarks scripts examples

@@ -2,7 +2,7 @@
 
 One step = plant (two-link arm on the 8 cm bore, 1 ms semi-implicit Euler) + actor and critic
 forward + both updates. Prints steps/s of one seed and of vmapped seeds (in training's groups
-of at most ``experiments_force.SEEDS_PER_GROUP``), the ratio against a
+of at most ``armrl.train.engine.SEEDS_PER_GROUP``), the ratio against a
 plain NumPy implementation of the same step measured in the same run, compile time, the
 float64/float32 cost ratio, and peak RSS of a 10-seed run at 1,000 and at 10,000 trials.
 

@@ -24,3 +24,22 @@ def random_states(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndar
     dq = rng.uniform(-3.0, 3.0, (n, 2))
     tau = rng.uniform(-10.0, 10.0, (n, 2))
     return q, dq, tau
+
+
+#: Test modules whose subject is numerical precision; `make test` runs them again in float64.
+PRECISION_MODULES = (
+    "tests/test_dynamics.py",
+    "tests/test_integrators.py",
+    "tests/test_plants.py",
+    "tests/test_surfaces.py",
+    "tests/test_disturbances.py",
+    "tests/learners/",
+    "tests/controllers/",
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        path = item.path.as_posix()
+        if any(f"/{module}" in path or path.endswith(module) for module in PRECISION_MODULES):
+            item.add_marker(pytest.mark.precision)

@@ -85,6 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
         "numbers of an uninterrupted one.",
     )
     train.add_argument("--resume", type=Path, metavar="DIR", help="run folder to continue")
+    train.add_argument("--seeds", type=int, help="number of seeds 0..N-1 (--set seeds=N)")
     _add_config_options(train, "runs/train")
     for name, number, what, iterations in (
         ("one-link", 1, "Sec. 5.1: one link, PID (eq. 22), 3 kg load (Figs 10-11)", 100),
@@ -107,13 +108,15 @@ def build_parser() -> argparse.ArgumentParser:
         _add_config_options(cmd, f"runs/{name}")
     evaluate = sub.add_parser(
         "evaluate",
-        help="deterministic trial per seed with a force-tracking run's learned weights",
-        description="Run one trial per seed with the learned mean action (no exploration, no "
-        "learning) and write RUN/evaluation.json (survival [s], mean |F - Fd| [N], mean |V - Vd| "
-        "[cm/s], contact fraction). `--set stiffness=300` evaluates on a task the learner was "
-        "not trained on.",
+        help="deterministic run of every seed's policy, on the trained task or a changed one",
+        description="Load RUN/policies/ and run each seed's policy once, deterministically, on "
+        "the task it was trained on, changed by --set (e.g. --set path=line --set "
+        "stiffness=200); write RUN/evaluations/<name>.json: per seed pass, survival [s], mean "
+        "|F - Fd| [N], mean |V - Vd| [cm/s], contact fraction, end reason. Task fields: path, "
+        "stiffness, radius, direction, desired_force, desired_speed, contact_loss_grace, "
+        "q0_deg, duration.",
     )
-    evaluate.add_argument("run", type=Path, help="run folder of `armrl force-tracking`")
+    evaluate.add_argument("run", type=Path, help="run folder with policies/")
     evaluate.add_argument(
         "--set",
         dest="overrides",
@@ -122,6 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="change the task for the evaluation",
     )
+    evaluate.add_argument("--name", help="evaluation file name (default: from the --set values)")
     plot = sub.add_parser(
         "plot",
         help="redraw a force-tracking run's figures from its files",
@@ -218,17 +222,18 @@ def _run(args: argparse.Namespace) -> int:
     if args.command == "train":
         return _train(args)
     if args.command == "evaluate":
-        from armrl.experiments.paper_force import evaluate_run
+        from armrl.train.evaluate import evaluate_run
 
-        result = evaluate_run(args.run, args.overrides)
-        for seed, row in result["seeds"].items():
-            print(
-                f"seed {seed}: survived {row['survival_s']:.2f} s "
-                f"({row['end_reason']}), |F - Fd| {row['mean_abs_force_error_N']:.3f} N, "
-                f"|V - Vd| {row['mean_abs_velocity_error_cm_s']:.2f} cm/s, "
-                f"contact {row['contact_fraction']:.2f}"
-            )
-        print(f"evaluation: {args.run / 'evaluation.json'}")
+        result = evaluate_run(args.run, args.overrides, args.name)
+        for group, block in result["groups"].items():
+            for seed, row in block["seeds"].items():
+                print(
+                    f"{group} seed {seed}: {'pass' if row['pass'] else 'fail'}, survived "
+                    f"{row['survival_s']:.2f} s ({row['end_reason']}), |F - Fd| "
+                    f"{row['mean_abs_force_error_N']:.3f} N, |V - Vd| "
+                    f"{row['mean_abs_velocity_error_cm_s']:.2f} cm/s"
+                )
+        print(f"evaluation: {result['file']}")
         return 0
     if args.command == "plot":
         from armrl.experiments.paper_force import plot_run
@@ -299,7 +304,7 @@ def _train(args: argparse.Namespace) -> int:
     from armrl import config as cfg
 
     if args.resume is not None:
-        if args.config is not None or args.overrides:
+        if args.config is not None or args.overrides or args.seeds is not None:
             raise ConfigError(
                 "--resume",
                 str(args.resume),
@@ -314,7 +319,8 @@ def _train(args: argparse.Namespace) -> int:
             )
         out = args.resume
     else:
-        config, out = cfg.load_any(args.config, args.overrides, default="paper-force"), args.out
+        overrides = _flag_overrides(args, ("seeds",))
+        config, out = cfg.load_any(args.config, overrides, default="paper-force"), args.out
     files = run_config(config, out)
     for kind, path in files.items():
         print(f"{kind:>22}: {path}")

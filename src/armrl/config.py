@@ -85,6 +85,25 @@ class SimulateConfig(_Model):
     q0_deg: tuple[float, float] = Field((45.0, -45.0), description="[deg] start angles")
 
 
+class ForceTaskConfig(_Model):
+    """A force-tracking task a policy is judged on (``armrl evaluate RUN --set key=value``)."""
+
+    path: Literal["circle", "bore", "line", "disc"] = Field("circle", description="surface")
+    stiffness: float = Field(100.0, gt=0, description="[N/m] surface stiffness k")
+    radius: float = Field(0.08, gt=0, le=0.3, description="[m] radius of the bore or disc")
+    direction: Literal["ccw", "cw"] = Field("ccw", description="travel direction")
+    desired_force: float = Field(1.0, gt=0, description="[N] Fd")
+    desired_speed: float = Field(5.0, description="[cm/s] Vd")
+    contact_loss_grace: float | None = Field(
+        0.1, ge=0, description="[s] fail after F < 0.1 N this long; none: off"
+    )
+    q0_deg: tuple[float, float] = Field((45.0, -45.0), description="[deg] start angles")
+    duration: float = Field(10.0, gt=0, le=600, description="[s] length of the run")
+    train_stiffness_range: list[float] | None = Field(
+        None, description="[N/m] the range the policy was trained over (information only)"
+    )
+
+
 class CompensatorConfig(_Model):
     """The Fig. 8 learning compensator: an SRV unit (paper-mode constants of Sec. 3)."""
 
@@ -275,6 +294,13 @@ class BeyondForceConfig(_Model):
         "(1: a fresh draw every block)",
     )
     null_control: bool = Field(True, description="also run the null control on the same seeds")
+    chunk_blocks: int = Field(
+        50_000,
+        ge=1,
+        le=10_000_000,
+        description="[-] control blocks per compiled chunk: progress and a checkpoint between "
+        "chunks (the numbers do not depend on it)",
+    )
     learner: TDLearnerConfig = TDLearnerConfig()
 
 
@@ -366,7 +392,7 @@ def config_path(text: str | Path) -> Path:
     path = Path(text)
     if path.is_file():
         return path
-    name = str(text)
+    name = path.stem if path.suffix == ".toml" and path.parent.name == "configs" else str(text)
     if (PRESETS / f"{PRESET_ALIASES.get(name, name)}.toml").is_file():
         return preset_path(name)
     if "/" in str(text) or str(text).endswith(".toml"):

@@ -29,7 +29,7 @@ default); armrl never overrides a value you set.
 One CPU device per core: JAX's CPU client runs one computation at a time per device, so a
 process trains on one core. armrl asks for one host device per usable core (at most
 ``MAX_HOST_DEVICES``, ``--xla_force_host_platform_device_count``), and paper-mode training
-runs its seed groups on them concurrently (``experiments_force.run_grouped``). Computations not
+runs its seed groups on them concurrently (``armrl.train.engine.run_grouped``). Computations not
 placed elsewhere still run on the first device; the numbers are the same on every device.
 Opt out with ``--xla_force_host_platform_device_count=1``.
 """

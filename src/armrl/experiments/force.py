@@ -8,6 +8,7 @@ learning) unless its name says ``online``.
 
 from __future__ import annotations
 
+import hashlib
 import sys
 import time
 from pathlib import Path
@@ -22,6 +23,7 @@ from armrl.stats import mean_ci
 from armrl.tasks import force_blocks as fb
 from armrl.tasks.force_tracking import TRIAL_END_REASONS, TrialEnd
 from armrl.train import blocks as bf
+from armrl.train import engine
 from armrl.train import iterations as bt
 
 METRIC_KEYS = (
@@ -52,28 +54,42 @@ def _ci(values) -> dict[str, float]:
     return {"mean": float(m), "ci95": float(h) if np.isfinite(h) else None, "n": int(v.size)}
 
 
-def train_force(setup: bf.ForceSetup, seeds: list[int], seconds: float, label: str, progress):
-    """Learn on every seed for ``seconds`` of simulated time; returns the final carry (batched)."""
+def train_force(
+    setup: bf.ForceSetup,
+    seeds: list[int],
+    seconds: float,
+    label: str,
+    progress,
+    checkpoint: Path | None = None,
+    run_id: str = "",
+    chunk_blocks: int = CHUNK_BLOCKS,
+):
+    """Learn on every seed for ``seconds`` of simulated time through the engine (chunks of
+    ``chunk_blocks`` blocks, checkpointed after each where ``checkpoint`` is given); returns
+    the final carry (batched)."""
     from armrl.progress import Progress
 
     blocks = max(1, round(seconds / (setup.period_steps * float(setup.task.task.plant.dt))))
     keys = jax.vmap(jax.random.key)(jnp.asarray(seeds, dtype=jnp.uint32))
     carry = jax.jit(jax.vmap(lambda k: bf.init_carry(setup, k)))(keys)
-    chunk = min(CHUNK_BLOCKS, blocks)
-    run = jax.jit(jax.vmap(lambda c: bf.train_chunk(setup, c, chunk)))
     bar = Progress(blocks, "blocks", label) if progress else None
-    done = 0
-    while done < blocks:
-        if blocks - done < chunk:  # the tail: one more compile, only at the end
-            tail = blocks - done
-            carry = jax.jit(jax.vmap(lambda c, n=tail: bf.train_chunk(setup, c, n)))(carry)
-            done = blocks
-        else:
-            carry = run(carry)
-            done += chunk
+
+    def chunk_of(n: int):
+        return jax.jit(jax.vmap(lambda c: bf.train_chunk(setup, c, n)))
+
+    def report(carry, host, done):
         if bar is not None:
             trials = np.asarray(carry.trial)
             bar(done, f"trials {int(trials.min())}-{int(trials.max())}")
+
+    carry, _, _ = engine.run(
+        carry,
+        engine.fixed_chunks(chunk_of, blocks, min(chunk_blocks, blocks)),
+        lambda carry, done: done >= blocks,
+        checkpoint=checkpoint,
+        run_id=run_id,
+        progress=report,
+    )
     return carry
 
 
@@ -118,8 +134,69 @@ def force_setup(config, stiffness: float, null_control: bool = False) -> bf.Forc
     )
 
 
+def policy_header(config, setup: bf.ForceSetup, stiffness: float, seed: int) -> dict[str, Any]:
+    """The ``armrl.policy`` header of one seed's TD force policy."""
+    from armrl import __version__
+    from armrl.policy import OBSERVATION_FIELDS
+
+    plant = setup.task.task.plant
+    arm = {k: (None if v == float("inf") else float(v)) for k, v in plant.arm._asdict().items()}
+    base = setup.task.base
+    learner = {
+        k: list(v) if isinstance(v, tuple) else v for k, v in setup.learner._asdict().items()
+    }
+    k_range = config.train_stiffness_range
+    return {
+        "kind": "td-force",
+        "armrl": __version__,
+        "learner": learner,
+        "period_steps": setup.period_steps,
+        "physics_dt_s": float(plant.dt),
+        "control_period_s": setup.period_steps * float(plant.dt),
+        "features": {
+            "force_rate_scale": setup.task.force_rate_scale,
+            "force_rate_asinh": setup.task.force_rate_asinh,
+            "time_feature": setup.task.time_feature,
+            "tip_force_action": setup.task.tip_force_action,
+        },
+        "base": None if base is None else base._asdict(),
+        "base_name": config.base,
+        "arm": arm,
+        "plant": {"integrator": plant.integrator, "substeps": plant.substeps},
+        "task": {
+            "path": config.path,
+            "stiffness": float(stiffness),
+            "radius": 0.08,
+            "direction": "ccw",
+            "desired_force": float(setup.task.task.desired_force),
+            "desired_speed": float(setup.task.task.desired_speed),
+            "contact_loss_grace": config.contact_loss_grace,
+            "q0_deg": [45.0, -45.0],
+            "duration": bf.TRIAL_SECONDS,
+            "train_stiffness_range": None if k_range is None else list(k_range),
+        },
+        "trained": {"family": config.family, "seed": seed},
+        "observation": OBSERVATION_FIELDS,
+        "action": "[N·m] joint torques (2,)",
+    }
+
+
+def write_policies(folder: Path, config, setup: bf.ForceSetup, carry, seeds) -> None:
+    """One policy file per seed, ``folder/seed<N>.policy`` (``armrl.policy``)."""
+    from armrl import policy
+
+    stiffness = float(setup.task.task.plant.surface.stiffness)
+    for i, seed in enumerate(seeds):
+        actor = jax.tree.map(lambda w, i=i: w[i], carry.learner.actor)
+        header = policy_header(config, setup, stiffness, seed)
+        policy.save(Path(folder) / f"seed{seed}.policy", header, actor)
+
+
 def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:
-    """Train the TD learner (and its null control) at each stiffness; judge; write the run."""
+    """Train the TD learner (and its null control) at each stiffness; judge; write the run,
+    one policy per seed under ``policies/k<stiffness>/``. Each training checkpoints into
+    ``checkpoints/``; a rerun into the same folder continues from them."""
+    from armrl.config import to_toml
     from armrl.report import figures
     from armrl.runs import save_figure, write_run
 
@@ -127,6 +204,8 @@ def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:
     started = time.perf_counter()
     results: dict[str, Any] = {}
     curves: dict[str, np.ndarray] = {}
+    out = Path(out)
+    run_id = hashlib.sha256(to_toml(config).encode()).hexdigest()
     for stiffness in config.stiffness:
         variants = [("learner", False)] + ([("null_control", True)] if config.null_control else [])
         block: dict[str, Any] = {}
@@ -135,7 +214,18 @@ def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:
             cfg = setup.learner
             label = f"k={stiffness:g} {name}"
             t0 = time.perf_counter()
-            carry = train_force(setup, seeds, config.simulated_seconds, label, progress)
+            carry = train_force(
+                setup,
+                seeds,
+                config.simulated_seconds,
+                label,
+                progress,
+                checkpoint=out / "checkpoints" / f"k{stiffness:g}-{name}.ckpt",
+                run_id=f"{run_id}/{label}",
+                chunk_blocks=config.chunk_blocks,
+            )
+            if not null:
+                write_policies(out / "policies" / f"k{stiffness:g}", config, setup, carry, seeds)
             wall = time.perf_counter() - t0
             metrics, trials = np.asarray(carry.metrics), np.asarray(carry.trial)
             final = _deterministic(setup, carry.learner.actor)
@@ -191,8 +281,8 @@ def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:
         "wall_clock_s": time.perf_counter() - started,
         "stiffness": results,
     }
-    out = Path(out)
     files = write_run(out, config, summary)
+    files["policies"] = out / "policies"
     force_curves = {k: v for k, v in curves.items() if not k.endswith("survival")}
     survival_curves = {
         k[: -len(" survival")]: v for k, v in curves.items() if k.endswith("survival")

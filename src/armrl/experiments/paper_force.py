@@ -22,7 +22,7 @@ import functools
 import hashlib
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from pathlib import Path
 from typing import NamedTuple
 
@@ -37,6 +37,8 @@ from armrl.learn import srv
 from armrl.learn.networks import MLPParams
 from armrl.sim.plants import TwoLinkPlant
 from armrl.tasks import force_tracking as ft
+from armrl.train import engine
+from armrl.train.engine import SEEDS_PER_GROUP, run_grouped, seed_groups
 
 
 class TrialMetrics(NamedTuple):
@@ -312,55 +314,6 @@ def summarise(metrics: TrialMetrics, n_trials: int, dt: float) -> dict[str, obje
     }
 
 
-#: [-] most seeds in one vmapped batch. A scan over a wide batch runs far slower per seed
-#: (32 seeds: about 2x the cost of 8), so wider runs go through the same chunk group by group.
-SEEDS_PER_GROUP = 8
-
-
-def seed_groups(n_seeds: int, group_size: int = SEEDS_PER_GROUP) -> np.ndarray:
-    """How ``n_seeds`` seeds are cut into ceil(n / group_size) groups of one equal size: the
-    seed positions of each group, shape (groups, size), in order, the last group padded by
-    repeating the last seed. Equal sizes mean one compilation, and a seed's numbers depend on
-    the group size only (set by the seed count, never by the machine).
-    """
-    if n_seeds < 1 or group_size < 1:
-        raise ValueError(f"seed_groups: n_seeds={n_seeds}, group_size={group_size}: need >= 1")
-    groups = math.ceil(n_seeds / group_size)
-    size = math.ceil(n_seeds / groups)
-    return np.minimum(np.arange(groups * size), n_seeds - 1).reshape(groups, size)
-
-
-@functools.partial(jax.jit, static_argnums=1)
-def _split(carry: TrainCarry, index: tuple[tuple[int, ...], ...]) -> tuple[TrainCarry, ...]:
-    return tuple(jax.tree.map(lambda x, i=i: x[jnp.asarray(i)], carry) for i in index)
-
-
-@functools.partial(jax.jit, static_argnums=1)
-def _merge(parts, n_seeds: int):
-    return jax.tree.map(lambda *xs: jnp.concatenate(xs)[:n_seeds], *parts)
-
-
-def run_grouped(chunk, carry: TrainCarry, index: np.ndarray, *args, devices=None):
-    """``chunk(carry, *args)`` run group by group (``seed_groups``), the outputs put back in
-    seed order with the padding dropped.
-
-    The groups are dispatched round-robin over ``devices`` (default: all of JAX's devices;
-    ``armrl.xla`` gives the CPU one per core) and run concurrently. Each device compiles the
-    chunk once; the numbers are the same on every device, so they do not depend on how many
-    there are.
-    """
-    n_seeds = int(carry.trial.shape[0])
-    if index.size == n_seeds == index.shape[1]:
-        return chunk(carry, *args)
-    devices = jax.devices() if devices is None else devices
-    groups = _split(carry, tuple(map(tuple, index.tolist())))
-    parts = [
-        chunk(jax.device_put(group, devices[g % len(devices)]), *args)
-        for g, group in enumerate(groups)
-    ]
-    return _merge(jax.device_put(parts, devices[0]), n_seeds)
-
-
 def train(
     task: ft.ForceTrackingParams,
     config: srv.SRVConfig,
@@ -384,41 +337,43 @@ def train(
     counter-based. Returns the batched carry and the per-trial metrics as numpy arrays, shape
     (seeds, n_trials).
     """
-    from armrl.runs import load_checkpoint, save_checkpoint
-
     keys = jax.vmap(jax.random.key)(jnp.asarray(seeds, dtype=jnp.uint32))
     carry = jax.vmap(lambda k: init_carry(task, config, k))(keys)
     chunk = make_chunk(config, chunk_steps)
     index = seed_groups(len(seeds), group_size)
     hyper = traced_values(config)
-    collected: list[list[np.ndarray]] = [[] for _ in seeds]
-    simulated = 0
-    if checkpoint is not None and Path(checkpoint).exists():
-        (carry, done), meta = load_checkpoint(checkpoint, _checkpoint_template(carry))
-        if meta.get("run_id") != run_id:
-            raise ConfigError("checkpoint", str(checkpoint), "belongs to another configuration")
-        collected = [[np.asarray(d)] for d in done]
-        simulated = int(meta["simulated_steps"])
-    while int(jnp.min(carry.trial)) < n_trials:
-        carry, (ended, sums) = run_grouped(chunk, carry, index, task, hyper, n_trials, trial_steps)
-        ended = np.asarray(ended)
-        rows = np.asarray(sums, dtype=np.float64)  # (seeds, chunk_steps, 5)
-        for i in range(len(seeds)):
-            collected[i].append(rows[i][ended[i]])
-        simulated += chunk_steps
-        if checkpoint is not None:
-            done = [np.concatenate(c) for c in collected]
-            meta = {"simulated_steps": simulated, "run_id": run_id}
-            save_checkpoint(checkpoint, (carry, done), meta)
+
+    def advance(carry, done):
+        carry, outputs = run_grouped(chunk, carry, index, task, hyper, n_trials, trial_steps)
+        return carry, outputs, chunk_steps
+
+    def collect(rows_per_seed, outputs):
+        ended, sums = (np.asarray(x) for x in outputs)
+        rows = sums.astype(np.float64)  # (seeds, chunk_steps, 5)
+        return [np.concatenate([r, rows[i][ended[i]]]) for i, r in enumerate(rows_per_seed)]
+
+    def report(carry, rows_per_seed, done):
         if progress is not None:
-            survival = [np.concatenate(c)[-50:, 0] * float(task.plant.dt) for c in collected]
-            recent = [s.mean() if s.size else 0.0 for s in survival]
+            recent = [
+                r[-50:, 0].mean() * float(task.plant.dt) if r.size else 0.0 for r in rows_per_seed
+            ]
             progress(
                 min(int(jnp.min(carry.trial)), n_trials),
                 f"median survival (last 50 trials) {np.median(recent):.2f} s, "
-                f"{simulated * task.plant.dt:.0f} s simulated per seed",
+                f"{done * task.plant.dt:.0f} s simulated per seed",
             )
-    table = np.stack([np.concatenate(c)[:n_trials] for c in collected])
+
+    carry, collected, _ = engine.run(
+        carry,
+        advance,
+        lambda carry, done: int(jnp.min(carry.trial)) >= n_trials,
+        host=[np.zeros((0, len(TrialMetrics._fields)))] * len(seeds),
+        collect=collect,
+        checkpoint=checkpoint,
+        run_id=run_id,
+        progress=report,
+    )
+    table = np.stack([c[:n_trials] for c in collected])
     metrics = TrialMetrics(*(table[..., j] for j in range(4)), table[..., 4].astype(np.int32))
     return carry, metrics
 
@@ -515,6 +470,7 @@ def run_paper_section4(out, config, progress: bool = True):
     files = {
         "config": out / "config.toml",
         "checkpoint": out / "checkpoint.npz",
+        "policies": write_policies(out, config, learner, carry, seeds),
         "summary": write_json(out / "summary.json", summary),
         "traces": save_traces(out / "traces.npz", traces),
     }
@@ -574,66 +530,55 @@ def plot_run(run: Path) -> dict[str, Path]:
     return draw_section4_figures(run, summary, load_traces(run / "traces.npz"), config)
 
 
-def evaluate_run(run: Path, overrides: Sequence[str] = ()) -> dict[str, object]:
-    """`armrl evaluate RUN`: one deterministic trial per seed (mean action, no exploration, no
-    learning) with the learned weights, on the run's task or one changed by ``overrides``."""
-    from armrl import config as cfg
-    from armrl.runs import write_json
+def policy_header(config, learner: srv.SRVConfig, seed: int) -> dict[str, object]:
+    """The ``armrl.policy`` header of one seed's SRV actor (kind ``srv-force``)."""
+    from armrl import __version__
+    from armrl.policy import OBSERVATION_FIELDS
 
-    run = Path(run)
-    base, learner_cfg, carry = load_run(run)
-    changed = cfg.load_dict(
-        cfg.ForceTrackingConfig, cfg.apply_overrides(base.model_dump(), list(overrides))
-    )
-    task, _, trial_steps = build_section4(changed)
-
-    def one(learner: srv.SRVState):
-        def body(c, _):
-            state, obs, done, sums = c
-            action = srv.act_deterministic(learner_cfg, learner, obs)
-            state, obs, _, failed, info = ft.step(task, state, action)
-            row = jnp.stack(
-                [
-                    1.0,
-                    jnp.abs(info.force - task.desired_force),
-                    jnp.abs(info.speed - task.desired_speed),
-                    (info.force > 0).astype(float),
-                ]
-            )
-            sums = sums + jnp.where(done, 0.0, row)
-            reason = jnp.where(done, 0, info.reason)
-            return (state, obs, done | failed, sums), reason
-
-        start, obs = ft.reset(task)
-        carry0 = (start, obs, jnp.bool_(False), jnp.zeros(4))
-        (_, _, _, sums), reasons = jax.lax.scan(body, carry0, None, length=trial_steps)
-        return sums, jnp.max(reasons)
-
-    sums, reasons = jax.jit(jax.vmap(one))(carry.learner)
-    sums, reasons = np.asarray(sums, dtype=float), np.asarray(reasons)
-    dt = float(task.plant.dt)
-    result = {
-        "run": str(run),
-        "overrides": list(overrides),
-        "seeds": {
-            str(i): {
-                "survival_s": sums[i, 0] * dt,
-                "mean_abs_force_error_N": sums[i, 1] / sums[i, 0],
-                "mean_abs_velocity_error_cm_s": sums[i, 2] / sums[i, 0],
-                "contact_fraction": sums[i, 3] / sums[i, 0],
-                "end_reason": ft.TRIAL_END_REASONS[int(reasons[i])] if reasons[i] else "timeout",
-            }
-            for i in range(base.seeds)
+    return {
+        "kind": "srv-force",
+        "armrl": __version__,
+        "learner": {
+            k: list(v) if isinstance(v, tuple) else v for k, v in learner._asdict().items()
         },
+        "period_steps": 1,
+        "physics_dt_s": config.dt,
+        "control_period_s": config.dt,
+        "base": None,
+        "arm": {k: None if v == math.inf else v for k, v in TwoLinkPlant().arm._asdict().items()},
+        "plant": {"integrator": "semi_implicit_euler", "substeps": 1},
+        "task": {
+            "path": config.path,
+            "stiffness": config.stiffness,
+            "radius": 0.08,
+            "direction": config.direction,
+            "desired_force": config.desired_force,
+            "desired_speed": config.desired_speed,
+            "contact_loss_grace": config.contact_loss_grace,
+            "q0_deg": [45.0, -45.0],
+            "duration": config.trial_duration,
+        },
+        "trained": {"family": config.family, "seed": seed},
+        "observation": OBSERVATION_FIELDS,
+        "action": "[N·m] joint torques (2,)",
     }
-    write_json(run / "evaluation.json", result)
-    return result
+
+
+def write_policies(out: Path, config, learner: srv.SRVConfig, carry: TrainCarry, seeds) -> Path:
+    """One policy file per seed, ``out/policies/k<stiffness>/seed<N>.policy``."""
+    from armrl import policy
+
+    folder = Path(out) / "policies" / f"k{config.stiffness:g}"
+    for i, seed in enumerate(seeds):
+        actor = jax.tree.map(lambda w, i=i: w[i], carry.learner.actor)
+        policy.save(folder / f"seed{seed}.policy", policy_header(config, learner, seed), actor)
+    return folder.parent
 
 
 def _checkpoint_template(carry: TrainCarry) -> tuple[TrainCarry, list[np.ndarray]]:
     """The structure a training checkpoint holds: the batched carry and the finished trials'
     metric rows per seed."""
-    return carry, [np.zeros((0, 5))] * int(carry.trial.shape[0])
+    return carry, [np.zeros((0, len(TrialMetrics._fields)))] * int(carry.trial.shape[0])
 
 
 def load_run(run: Path):

@@ -94,12 +94,19 @@ def make_params(
     q0_deg: tuple[float, float] = (45.0, -45.0),
     desired_force: float = 1.0,
     contact_loss_grace: float = math.inf,
+    radius: float = 0.08,
 ) -> ForceTrackingParams:
-    """Task parameters with the surface placed at the start tip (SPEC.md placement)."""
+    """Task parameters with the surface placed at the start tip (SPEC.md placement);
+    ``radius`` [m] of the bore or disc."""
     plant = TwoLinkPlant() if plant is None else plant
     q0 = jnp.radians(jnp.asarray(q0_deg, dtype=float))
     surface = place_surface(
-        path, start_tip(plant.arm, q0), stiffness, desired_force=desired_force, direction=direction
+        path,
+        start_tip(plant.arm, q0),
+        stiffness,
+        desired_force=desired_force,
+        direction=direction,
+        radius=radius,
     )
     return ForceTrackingParams(
         plant=plant.replace(surface=surface),

@@ -1,0 +1,374 @@
+"""A trained controller as a file: ``save`` writes one, ``load(PATH)`` gives it back as a
+deterministic controller that needs nothing else from its run.
+
+File layout (little-endian, no pickle, the same bytes for the same weights):
+``b"ARMRL-POLICY\\n"``, the header's length as 8 bytes, the header as UTF-8 JSON, then the weight
+arrays back to back. The header says what the policy is (``kind``, the learner's constants, the
+feature scaling, the control period, the base controller, the arm and the task it was trained on,
+the armrl version, the seed) and where each array lies; ``sha256`` covers the header and the
+arrays, so a damaged file is refused (``ConfigError``, exit status 2 from the CLI).
+
+Kinds
+    ``td-force``: the TD actor-critic's actor (``armrl.learn.td``) on force tracking at a control
+    block (``armrl.tasks.force_blocks``), alone or with a PI / PID force controller under it.
+    ``srv-force``: the paper's SRV actor (eqs. 1, 9-11) on the force task at 1 ms.
+
+Observation (``ForceObservation``, one per physics step, SI units)
+    ======================  ======  ==============================================
+    field                   unit    meaning
+    ======================  ======  ==============================================
+    q                       rad     joint angles theta1, theta2
+    dq                      rad/s   joint rates
+    force                   N       normal contact force F (0 out of contact)
+    tangential_velocity     m/s     tip velocity along the travel tangent (V)
+    normal_velocity         m/s     tip velocity along the push direction n
+    normal                  -       unit push direction n at the contact, (2,)
+    tangent                 -       unit travel tangent t, (2,)
+    ======================  ======  ==============================================
+
+Action: joint torques [N·m], shape (2,), for the next physics step (the learner's part is held
+over its control block; the base controller's part is recomputed every step).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import Array
+
+from armrl.control import force as force_control
+from armrl.errors import ConfigError
+from armrl.learn import srv, td
+from armrl.learn.networks import MLPParams
+from armrl.sim.dynamics import ArmParams, jacobian
+from armrl.sim.surfaces import ContactReading
+
+MAGIC = b"ARMRL-POLICY\n"
+SCHEMA = 1  #: version of the file layout; another version is refused
+KINDS = ("td-force", "srv-force")
+
+OBSERVATION_FIELDS = {
+    "q": "[rad] joint angles (2,)",
+    "dq": "[rad/s] joint rates (2,)",
+    "force": "[N] normal contact force F",
+    "tangential_velocity": "[m/s] tip velocity along the travel tangent",
+    "normal_velocity": "[m/s] tip velocity along the push direction",
+    "normal": "[-] unit push direction at the contact (2,)",
+    "tangent": "[-] unit travel tangent (2,)",
+}
+
+
+class ForceObservation(NamedTuple):
+    """What a force controller measures each step (see the module docstring)."""
+
+    q: Array  #: [rad]
+    dq: Array  #: [rad/s]
+    force: Array  #: [N]
+    tangential_velocity: Array  #: [m/s]
+    normal_velocity: Array  #: [m/s]
+    normal: Array  #: [-] (2,)
+    tangent: Array  #: [-] (2,)
+
+    @classmethod
+    def from_reading(cls, q: Array, dq: Array, reading: ContactReading) -> ForceObservation:
+        return cls(
+            q,
+            dq,
+            reading.force,
+            reading.tangential_velocity,
+            reading.normal_velocity,
+            reading.normal,
+            reading.tangent,
+        )
+
+    def reading(self) -> ContactReading:
+        return ContactReading(
+            self.force,
+            jnp.zeros_like(self.force),
+            self.tangential_velocity,
+            self.normal_velocity,
+            self.normal,
+            self.tangent,
+        )
+
+
+class PolicySpec(NamedTuple):
+    """The static part of a policy (hashable: a change recompiles)."""
+
+    kind: str
+    period_steps: int  #: [-] physics steps per learner decision
+    dt: float  #: [s] physics step
+    desired_force: float  #: [N] Fd
+    desired_speed: float  #: [cm/s] Vd
+    q0: tuple[float, float]  #: [rad] start angles (the features are relative to them)
+    action_scale: tuple[float, ...]  #: [N·m] or [N]: a_max per output
+    force_rate_scale: float = 20.0  #: [N/s]
+    force_rate_asinh: bool = False
+    time_feature: float = 0.0  #: [s]
+    tip_force_action: bool = False
+    base: force_control.ForceControlParams | None = None
+    l1: float = 0.4  #: [m]
+    l2: float = 0.3  #: [m]
+
+
+class PolicyState(NamedTuple):
+    k: Array  #: int32 physics steps since the start
+    action: Array  #: the learner's output held over the block
+    force_error_integral: Array  #: [N·s] ∫(Fd - F) dt since the start
+    decision_force: Array  #: [N] F at the last decision (for dF/dt)
+    base: force_control.ForceControlState
+
+
+def init_state(spec: PolicySpec) -> PolicyState:
+    zero = jnp.zeros(())
+    return PolicyState(
+        jnp.zeros((), jnp.int32),
+        jnp.zeros(len(spec.action_scale)),
+        zero,
+        zero,
+        force_control.ForceControlState(zero, zero),
+    )
+
+
+def _td_features(spec: PolicySpec, state: PolicyState, obs: ForceObservation, integral) -> Array:
+    """``armrl.tasks.force_blocks.features`` from the measurements (the same numbers)."""
+    rate = jnp.where(
+        state.k > 0,
+        (obs.force - state.decision_force) / (spec.period_steps * spec.dt),
+        0.0,
+    )
+    rate = rate / spec.force_rate_scale
+    if spec.force_rate_asinh:
+        rate = jnp.arcsinh(rate)
+    parts = [
+        jnp.stack(
+            [
+                spec.desired_force - obs.force,
+                (spec.desired_speed - 100.0 * obs.tangential_velocity) / 5.0,
+            ]
+        ),
+        (obs.q - jnp.asarray(spec.q0)) / 0.5,
+        obs.dq / 0.3,
+        jnp.clip(jnp.stack([integral / 0.5, rate]), -5, 5),
+    ]
+    if spec.time_feature > 0:
+        parts.append(jnp.exp(-(state.k * spec.dt) / spec.time_feature)[None])
+    return jnp.concatenate(parts)
+
+
+def step(
+    spec: PolicySpec, weights: MLPParams, state: PolicyState, obs: ForceObservation
+) -> tuple[Array, PolicyState]:
+    """One physics step of the deterministic controller: ``(torque [N·m], state)``."""
+    if spec.kind == "srv-force":
+        x = jnp.concatenate(
+            [
+                jnp.stack(
+                    [
+                        spec.desired_force - obs.force,
+                        (spec.desired_speed - 100.0 * obs.tangential_velocity) / 5.0,
+                    ]
+                ),
+                obs.q,
+                obs.dq,
+            ]
+        )
+        config = srv.SRVConfig(action_scale=spec.action_scale)
+        torque = srv.actor_mean(config, weights, x)
+        return torque, state._replace(k=state.k + 1, action=torque)
+    integral = state.force_error_integral + jnp.where(
+        state.k > 0, spec.dt * (spec.desired_force - obs.force), 0.0
+    )
+    decide = state.k % spec.period_steps == 0
+    config = td.TDConfig(action_scale=spec.action_scale)
+    mu = td.policy_mean(config, weights, _td_features(spec, state, obs, integral))
+    action = jnp.where(decide, mu, state.action)
+    jac = None
+    if spec.tip_force_action or spec.base is not None:
+        jac = jacobian(ArmParams(l1=spec.l1, l2=spec.l2), obs.q)
+    if spec.tip_force_action:
+        tip = action[:1] * obs.normal + action[1:2] * obs.tangent
+        torque = jnp.einsum("ji,j->i", jac, tip)
+    else:
+        torque = action
+    base = state.base
+    if spec.base is not None:
+        extra, base = force_control.update(spec.base, state.base, obs.reading(), jac)
+        torque = torque + extra
+    return torque, PolicyState(
+        state.k + 1,
+        action,
+        integral,
+        jnp.where(decide, obs.force, state.decision_force),
+        base,
+    )
+
+
+@dataclass(frozen=True)
+class Policy:
+    """A loaded policy: ``act(obs) -> torque`` keeps its own state (``reset()`` starts again);
+    ``init_state`` / ``step`` are the same as pure JAX functions (jit, vmap, scan)."""
+
+    header: dict[str, Any]
+    weights: MLPParams
+    spec: PolicySpec
+    _state: list = field(default_factory=list, repr=False, compare=False)
+
+    @property
+    def kind(self) -> str:
+        return self.spec.kind
+
+    def init_state(self) -> PolicyState:
+        return init_state(self.spec)
+
+    def step(self, state: PolicyState, obs: ForceObservation) -> tuple[Array, PolicyState]:
+        return step(self.spec, self.weights, state, obs)
+
+    def reset(self) -> None:
+        self._state[:] = [self.init_state()]
+
+    def act(self, obs: ForceObservation) -> np.ndarray:
+        """The torque [N·m] for this step's observation (one jitted call)."""
+        if not self._state:
+            self.reset()
+        torque, self._state[0] = _jitted_step(self.spec)(self.weights, self._state[0], obs)
+        return np.asarray(torque)
+
+    def for_task(self, **task: Any) -> Policy:
+        """The same weights judged on another task: ``desired_force`` [N], ``desired_speed``
+        [cm/s] and ``q0`` [rad] change the features (and the base controller's set points)."""
+        spec = self.spec._replace(**task)
+        if spec.base is not None:
+            spec = spec._replace(
+                base=spec.base._replace(
+                    desired_force=spec.desired_force, desired_speed=spec.desired_speed / 100.0
+                )
+            )
+        return Policy(self.header, self.weights, spec)
+
+
+_JITTED: dict[PolicySpec, Any] = {}
+
+
+def _jitted_step(spec: PolicySpec):
+    if spec not in _JITTED:
+        _JITTED[spec] = jax.jit(lambda w, s, o: step(spec, w, s, o))
+    return _JITTED[spec]
+
+
+def spec_from_header(header: dict[str, Any]) -> PolicySpec:
+    kind = header["kind"]
+    if kind not in KINDS:
+        raise ValueError(f"kind {kind!r}")
+    feats = header.get("features", {})
+    base = header.get("base")
+    task = header["task"]
+    arm = header.get("arm", {})
+    return PolicySpec(
+        kind=kind,
+        period_steps=int(header["period_steps"]),
+        dt=float(header["physics_dt_s"]),
+        desired_force=float(task["desired_force"]),
+        desired_speed=float(task["desired_speed"]),
+        q0=tuple(math.radians(float(a)) for a in task["q0_deg"]),
+        action_scale=tuple(float(a) for a in header["learner"]["action_scale"]),
+        force_rate_scale=float(feats.get("force_rate_scale", 20.0)),
+        force_rate_asinh=bool(feats.get("force_rate_asinh", False)),
+        time_feature=float(feats.get("time_feature", 0.0)),
+        tip_force_action=bool(feats.get("tip_force_action", False)),
+        base=None if base is None else force_control.ForceControlParams(**base),
+        l1=float(arm.get("l1", 0.4)),
+        l2=float(arm.get("l2", 0.3)),
+    )
+
+
+def _digest(header: dict[str, Any], arrays: list[np.ndarray]) -> str:
+    h = hashlib.sha256(json.dumps(header, sort_keys=True).encode())
+    for a in arrays:
+        h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()
+
+
+def to_bytes(header: dict[str, Any], weights: MLPParams) -> bytes:
+    """The file's bytes: the same header and weights always give the same bytes."""
+    arrays = [np.asarray(a) for a in jax.tree.leaves(weights)]
+    index, offset = [], 0
+    for a in arrays:
+        a = np.ascontiguousarray(a, dtype=a.dtype.newbyteorder("<"))
+        index.append({"dtype": a.dtype.str, "shape": list(a.shape), "offset": offset})
+        offset += a.nbytes
+    body = {key: value for key, value in header.items() if key != "sha256"}
+    body["format"], body["schema"] = "armrl-policy", SCHEMA
+    body["layers"] = len(weights)
+    body["arrays"] = index
+    body["sha256"] = _digest(body, arrays)
+    text = json.dumps(body, sort_keys=True, allow_nan=False).encode()
+    data = b"".join(np.ascontiguousarray(a).tobytes() for a in arrays)
+    return MAGIC + struct.pack("<Q", len(text)) + text + data
+
+
+def save(path: str | Path, header: dict[str, Any], weights: MLPParams) -> Path:
+    """Write a policy file atomically (``header``: see the module docstring)."""
+    from armrl.runs import atomic_write_bytes
+
+    spec_from_header(header)  # a header that cannot be loaded is never written
+    return atomic_write_bytes(path, to_bytes(header, weights))
+
+
+def load(path: str | Path) -> Policy:
+    """A policy file as a ``Policy``; a missing, truncated or corrupted file raises
+    ``ConfigError`` naming the file."""
+    name = str(path)
+    try:
+        raw = Path(path).read_bytes()
+    except FileNotFoundError:
+        raise ConfigError("policy", name, "file not found") from None
+    except OSError as exc:
+        raise ConfigError("policy", name, f"cannot read: {exc.strerror}") from None
+    if not raw.startswith(MAGIC) or len(raw) < len(MAGIC) + 8:
+        raise ConfigError("policy", name, "not an armrl policy file")
+    (size,) = struct.unpack("<Q", raw[len(MAGIC) : len(MAGIC) + 8])
+    start = len(MAGIC) + 8
+    try:
+        header = json.loads(raw[start : start + size].decode())
+        if header.get("schema") != SCHEMA:
+            raise ConfigError(
+                "policy", name, f"schema {header.get('schema')!r}; this armrl reads {SCHEMA}"
+            )
+        data = raw[start + size :]
+        arrays = []
+        for entry in header["arrays"]:
+            dtype = np.dtype(entry["dtype"])
+            count = math.prod(entry["shape"])
+            lo = entry["offset"]
+            hi = lo + count * dtype.itemsize
+            if hi > len(data):
+                raise ValueError("truncated")
+            arrays.append(np.frombuffer(data[lo:hi], dtype).reshape(entry["shape"]))
+        if _digest({k: v for k, v in header.items() if k != "sha256"}, arrays) != header.get(
+            "sha256"
+        ):
+            raise ConfigError("policy", name, "hash mismatch: the file is corrupted")
+        spec = spec_from_header(header)
+        layers = int(header["layers"])
+        if len(arrays) != 2 * layers:
+            raise ValueError("array count")
+    except ConfigError:
+        raise
+    except (ValueError, KeyError, TypeError, UnicodeDecodeError) as exc:
+        raise ConfigError("policy", name, f"truncated or corrupted ({exc})") from None
+    dtype = jnp.result_type(float)
+    weights = tuple(
+        (jnp.asarray(arrays[2 * i], dtype), jnp.asarray(arrays[2 * i + 1], dtype))
+        for i in range(layers)
+    )
+    return Policy(header, weights, spec)

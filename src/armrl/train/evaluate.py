@@ -1,0 +1,194 @@
+"""Deterministic runs of saved policies (``armrl.policy``) on the task they were trained on or
+a changed one: `armrl evaluate RUN [--set key=value ...]`.
+
+The closed loop here is independent of the training engine: each physics step the policy reads
+the measurements (``ForceObservation``), returns a torque, and the plant steps under it; the
+task's rules (eq. 17, contact loss, plant failures) end the run. On the trained task it gives the
+engine's deterministic trial (tested to 1e-6).
+
+Per seed: pass (the full duration, mean |F - Fd| <= 0.1 N, mean |V - Vd| <= 0.5 cm/s),
+survival [s], mean |F - Fd| [N], mean |V - Vd| [cm/s], contact fraction and the end reason.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import Array
+
+from armrl import policy as pol
+from armrl.errors import ConfigError
+from armrl.sim import plants
+from armrl.sim.dynamics import ArmParams
+from armrl.sim.plants import TwoLinkPlant
+from armrl.tasks import force_tracking as ft
+
+FORCE_OK_N = 0.1  #: [N] pass threshold on the run's mean |F - Fd|
+SPEED_OK_CM_S = 0.5  #: [cm/s] pass threshold on the run's mean |V - Vd|
+
+
+def force_task(header: dict[str, Any], task) -> ft.ForceTrackingParams:
+    """The ``ForceTrackingParams`` of a ``config.ForceTaskConfig`` on the policy's arm."""
+    arm = {k: (math.inf if v is None else v) for k, v in header.get("arm", {}).items()}
+    plant_cfg = header.get("plant", {})
+    plant = TwoLinkPlant(
+        arm=ArmParams(**arm),
+        dt=float(header["physics_dt_s"]),
+        integrator=plant_cfg.get("integrator", "semi_implicit_euler"),
+        substeps=int(plant_cfg.get("substeps", 1)),
+    )
+    grace = math.inf if task.contact_loss_grace is None else task.contact_loss_grace
+    return ft.make_params(
+        task.path,
+        stiffness=task.stiffness,
+        direction=1.0 if task.direction == "ccw" else -1.0,
+        plant=plant,
+        q0_deg=tuple(task.q0_deg),
+        desired_force=task.desired_force,
+        contact_loss_grace=grace,
+        radius=task.radius,
+    )._replace(desired_speed=task.desired_speed)
+
+
+def task_config(header: dict[str, Any], overrides: list[str] | tuple[str, ...] = ()):
+    """The trained task from a policy header, changed by ``key=value`` overrides (validated)."""
+    from armrl import config as cfg
+
+    data = cfg.apply_overrides(dict(header["task"]), list(overrides))
+    return cfg.load_dict(cfg.ForceTaskConfig, data)
+
+
+def force_trial(
+    spec: pol.PolicySpec, weights, task: ft.ForceTrackingParams, steps: int
+) -> tuple[Array, Array]:
+    """One deterministic run of ``steps`` physics steps: the metrics row (survival [s], mean
+    |F - Fd| [N], mean |V - Vd| [cm/s], contact fraction, end code) and the trace (q [rad],
+    F [N], V [cm/s], torque [N·m]) per step, frozen after the end."""
+    start, _ = ft.reset(task)
+
+    def body(carry, _):
+        state, pstate, reason, sums = carry
+        contact = plants.observe(task.plant, state.plant).contact
+        obs = pol.ForceObservation.from_reading(state.plant.q, state.plant.dq, contact)
+        torque, new_pstate = pol.step(spec, weights, pstate, obs)
+        new, _, _, _, info = ft.step(task, state, torque)
+        live = reason == ft.TrialEnd.NONE
+        add = jnp.stack(
+            [
+                jnp.ones_like(info.force),
+                jnp.abs(task.desired_force - info.force),
+                jnp.abs(task.desired_speed - info.speed),
+                (info.force >= task.contact_loss_threshold).astype(info.force.dtype),
+            ]
+        )
+        sums = sums + jnp.where(live, add, 0.0)
+        keep = jax.tree.map(lambda a, b: jnp.where(live, a, b), (new, new_pstate), (state, pstate))
+        reason = jnp.where(live, info.reason, reason)
+        trace = (new.plant.q, info.force, info.speed, torque)
+        return (*keep, reason, sums), trace
+
+    init = (start, pol.init_state(spec), jnp.asarray(ft.TrialEnd.NONE, jnp.int32), jnp.zeros(4))
+    (_, _, reason, sums), trace = jax.lax.scan(body, init, None, length=steps)
+    n = jnp.maximum(sums[0], 1.0)
+    row = jnp.stack(
+        [sums[0] * task.plant.dt, sums[1] / n, sums[2] / n, sums[3] / n, reason.astype(n.dtype)]
+    )
+    return row, trace
+
+
+def row_dict(row, duration: float) -> dict[str, Any]:
+    """A metrics row as the evaluation schema."""
+    row = np.asarray(row, float)
+    full = row[0] >= duration - 1e-6
+    code = int(ft.TrialEnd.TIMEOUT) if full else int(row[4])
+    return {
+        "pass": bool(full and row[1] <= FORCE_OK_N and row[2] <= SPEED_OK_CM_S),
+        "survival_s": float(row[0]),
+        "mean_abs_force_error_N": float(row[1]),
+        "mean_abs_velocity_error_cm_s": float(row[2]),
+        "contact_fraction": float(row[3]),
+        "end_reason": ft.TRIAL_END_REASONS[code],
+    }
+
+
+def policy_files(run: Path) -> dict[str, list[Path]]:
+    """The run's policy files by group (``k100``, ...), seeds in order; none: ``ConfigError``."""
+    run = Path(run)
+    folder = run / "policies"
+    groups: dict[str, list[Path]] = {}
+    for path in sorted(folder.glob("**/seed*.policy")):
+        group = path.parent.relative_to(folder).as_posix()
+        groups.setdefault("." if group == "." else group, []).append(path)
+    if not groups:
+        raise ConfigError("RUN", str(run), "has no policies/ (train it with `armrl train`)")
+    for paths in groups.values():
+        paths.sort(key=lambda p: int(re.sub(r"\D", "", p.stem) or 0))
+    return groups
+
+
+def evaluation_name(overrides: list[str] | tuple[str, ...]) -> str:
+    """A file name for an evaluation: ``trained``, or the overrides, e.g. ``path-line_k-200``."""
+    if not overrides:
+        return "trained"
+    text = "_".join(o.replace("=", "-") for o in overrides)
+    return re.sub(r"[^A-Za-z0-9._-]+", "", text)[:120] or "changed"
+
+
+_TRIALS: dict[Any, Any] = {}
+
+
+def _batched_trial(spec: pol.PolicySpec, steps: int):
+    key = (spec, steps)
+    if key not in _TRIALS:
+        _TRIALS[key] = jax.jit(
+            jax.vmap(lambda w, task: force_trial(spec, w, task, steps), in_axes=(0, None))
+        )
+    return _TRIALS[key]
+
+
+def evaluate_run(
+    run: Path, overrides: list[str] | tuple[str, ...] = (), name: str | None = None
+) -> dict[str, Any]:
+    """Every seed's policy of a run on its trained task changed by ``overrides``; written to
+    ``RUN/evaluations/<name>.json`` (default name from the overrides)."""
+    from armrl.runs import write_json
+
+    run = Path(run)
+    result: dict[str, Any] = {"run": str(run), "overrides": list(overrides), "groups": {}}
+    for group, paths in policy_files(run).items():
+        policies = [pol.load(p) for p in paths]
+        header = policies[0].header
+        task_cfg = task_config(header, overrides)
+        task = force_task(header, task_cfg)
+        changed = {
+            "desired_force": task_cfg.desired_force,
+            "desired_speed": task_cfg.desired_speed,
+            "q0": tuple(math.radians(a) for a in task_cfg.q0_deg),
+        }
+        spec = policies[0].for_task(**changed).spec
+        weights = jax.tree.map(lambda *ws: jnp.stack(ws), *[p.weights for p in policies])
+        steps = max(1, round(task_cfg.duration / float(task.plant.dt)))
+        rows, _ = _batched_trial(spec, steps)(weights, task)
+        seeds = {
+            str(p.header["trained"]["seed"]): row_dict(r, task_cfg.duration)
+            for p, r in zip(policies, np.asarray(rows), strict=True)
+        }
+        result["groups"][group] = {
+            "task": task_cfg.model_dump(),
+            "kind": header["kind"],
+            "seeds": seeds,
+            "passed": sum(s["pass"] for s in seeds.values()),
+            "mean_abs_force_error_N": float(
+                np.mean([s["mean_abs_force_error_N"] for s in seeds.values()])
+            ),
+        }
+    path = run / "evaluations" / f"{name or evaluation_name(overrides)}.json"
+    write_json(path, result)
+    result["file"] = str(path)
+    return result

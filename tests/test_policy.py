@@ -1,0 +1,155 @@
+"""Policy files: save / load round trips, the same bytes for the same weights, damaged files
+refused, and a loaded policy's deterministic run equal to the training engine's."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from conftest import X64
+
+from armrl import cli, policy
+from armrl import config as cfg
+from armrl.errors import ConfigError
+from armrl.experiments import force as ef
+from armrl.experiments import paper_force as pf
+from armrl.learn import srv, td
+from armrl.tasks import force_tracking as ft
+from armrl.train import blocks as bf
+from armrl.train import evaluate as ev
+
+
+def _random_actor(setup: bf.ForceSetup, seed: int):
+    """A TD actor whose output layer is not zero (a fresh one outputs nothing)."""
+    actor = td.init(setup.learner, jax.random.key(seed)).actor
+    keys = jax.random.split(jax.random.key(seed + 100), 2 * len(actor))
+    return tuple(
+        (
+            w + 0.3 * jax.random.normal(keys[2 * i], w.shape),
+            b + 0.02 * jax.random.normal(keys[2 * i + 1], b.shape),
+        )
+        for i, (w, b) in enumerate(actor)
+    )
+
+
+def _td_policy(tmp_path, preset: str, overrides=(), seed=0):
+    config = cfg.load(cfg.BeyondForceConfig, preset, list(overrides))
+    setup = ef.force_setup(config, config.stiffness[0])
+    actor = _random_actor(setup, seed)
+    path = tmp_path / "p.policy"
+    policy.save(path, ef.policy_header(config, setup, config.stiffness[0], seed), actor)
+    return config, setup, actor, path
+
+
+CASES = [
+    ("force-td", ()),
+    ("force-hybrid-pi", ()),
+    ("force-hybrid-pid", ()),
+    ("force-td", ("tip_force_action=true", "time_feature=2.0", "force_rate_asinh=true")),
+]
+
+
+@pytest.mark.precision
+@pytest.mark.parametrize(("preset", "overrides"), CASES)
+def test_loaded_policy_runs_the_engines_deterministic_trial(tmp_path, preset, overrides):
+    _, setup, actor, path = _td_policy(tmp_path, preset, overrides)
+    engine_row = np.asarray(jax.jit(lambda a: bf.deterministic_trial(setup, a))(actor))
+    loaded = policy.load(path)
+    task = ev.force_task(loaded.header, ev.task_config(loaded.header))
+    row, _ = jax.jit(lambda w: ev.force_trial(loaded.spec, w, task, 10_000))(loaded.weights)
+    row = np.asarray(row)
+    assert engine_row[0] > 0.5, "a trial this short tests little"
+    # The two loops sum the same steps in another order (per step here, per block there).
+    np.testing.assert_allclose(row[:4], engine_row[:4], rtol=0 if X64 else 1e-5, atol=1e-6)
+    assert row[4] == engine_row[4]
+
+
+def test_act_keeps_the_state_of_the_pure_step(tmp_path):
+    from armrl.sim import plants
+
+    *_, path = _td_policy(tmp_path, "force-hybrid-pi")
+    loaded = policy.load(path)
+    task = ev.force_task(loaded.header, ev.task_config(loaded.header))
+    state, _ = ft.reset(task)
+    pure = loaded.init_state()
+    for _ in range(12):  # two control blocks and a bit: the held action and its refresh
+        contact = plants.observe(task.plant, state.plant).contact
+        obs = policy.ForceObservation.from_reading(state.plant.q, state.plant.dq, contact)
+        torque = loaded.act(obs)
+        expected, pure = loaded.step(pure, obs)  # eager, not the jitted call act makes
+        np.testing.assert_allclose(torque, np.asarray(expected), rtol=1e-9 if X64 else 1e-6)
+        state, *_ = ft.step(task, state, jnp.asarray(torque))
+    assert int(loaded._state[0].k) == 12
+    loaded.reset()
+    assert int(loaded._state[0].k) == 0
+
+
+def test_the_same_weights_give_the_same_bytes_and_round_trip(tmp_path):
+    config, setup, actor, path = _td_policy(tmp_path, "force-td")
+    again = tmp_path / "again.policy"
+    policy.save(again, ef.policy_header(config, setup, config.stiffness[0], 0), actor)
+    assert path.read_bytes() == again.read_bytes()
+    loaded = policy.load(path)
+    jax.tree.map(np.testing.assert_array_equal, loaded.weights, actor)
+    assert loaded.kind == "td-force" and loaded.spec.period_steps == setup.period_steps
+    assert loaded.header["task"]["stiffness"] == 100.0
+    assert set(loaded.header["observation"]) == set(policy.ForceObservation._fields)
+
+
+def test_srv_policy_runs_the_paper_learners_mean_action(tmp_path):
+    config = cfg.load(cfg.ForceTrackingConfig, "paper-force")
+    task, learner, _ = pf.build_section4(config)
+    state = srv.init(learner, jax.random.key(3))
+    path = policy.save(tmp_path / "s.policy", pf.policy_header(config, learner, 3), state.actor)
+    loaded = policy.load(path)
+    jax.tree.map(np.testing.assert_array_equal, loaded.weights, state.actor)
+    steps = 2000
+    row, _ = jax.jit(lambda w: ev.force_trial(loaded.spec, w, task, steps))(loaded.weights)
+
+    def body(c, _):  # the learner's own deterministic act, stepped on the task
+        s, done, n, err = c
+        action = srv.act_deterministic(learner, state, s_obs(s))
+        s2, _, _, failed, info = ft.step(task, s, action)
+        live = ~done
+        return (
+            jax.tree.map(lambda a, b: jnp.where(live, a, b), s2, s),
+            done | failed,
+            n + live,
+            err + jnp.where(live, jnp.abs(task.desired_force - info.force), 0.0),
+        ), None
+
+    def s_obs(s):
+        return ft.observation(task, s)
+
+    start, _ = ft.reset(task)
+    (_, _, n, err), _ = jax.lax.scan(body, (start, False, 0, 0.0), None, length=steps)
+    np.testing.assert_allclose(float(row[0]), float(n) * 1e-3, rtol=1e-6)
+    np.testing.assert_allclose(float(row[1]), float(err) / float(n), rtol=1e-5)
+
+
+@pytest.mark.parametrize("damage", ["truncate", "flip", "magic", "missing", "header"])
+def test_damaged_policy_files_are_one_line_errors(tmp_path, damage, capsys):
+    _, _, _, path = _td_policy(tmp_path, "force-td")
+    raw = path.read_bytes()
+    if damage == "truncate":
+        path.write_bytes(raw[: len(raw) - 40])
+    elif damage == "flip":
+        path.write_bytes(raw[:-5] + bytes([raw[-5] ^ 0xFF]) + raw[-4:])
+    elif damage == "magic":
+        path.write_bytes(b"PK" + raw[2:])
+    elif damage == "header":
+        path.write_bytes(raw.replace(b'"kind"', b'"kinx"'))
+    else:
+        path.unlink()
+    with pytest.raises(ConfigError) as info:
+        policy.load(path)
+    assert str(info.value).startswith("policy:") and "\n" not in str(info.value)
+    run = tmp_path / "run"
+    (run / "policies" / "k100").mkdir(parents=True)
+    if path.exists():
+        (run / "policies" / "k100" / "seed0.policy").write_bytes(path.read_bytes())
+    capsys.readouterr()
+    assert cli.main(["evaluate", str(run)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("armrl: error:") and err.count("\n") == 1
