@@ -18,6 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from armrl.errors import ConfigError
 from armrl.learn import td
 from armrl.stats import mean_ci
 from armrl.tasks import force_blocks as fb
@@ -198,14 +199,24 @@ def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:
     ``checkpoints/``; a rerun into the same folder continues from them."""
     from armrl.config import to_toml
     from armrl.report import figures
-    from armrl.runs import save_figure, write_run
+    from armrl.runs import atomic_write_text, save_figure, write_run
 
     seeds = list(range(config.seeds))
     started = time.perf_counter()
     results: dict[str, Any] = {}
     curves: dict[str, np.ndarray] = {}
     out = Path(out)
-    run_id = hashlib.sha256(to_toml(config).encode()).hexdigest()
+    text = to_toml(config)
+    run_id = hashlib.sha256(text.encode()).hexdigest()
+    previous = out / "config.toml"
+    if (out / "checkpoints").is_dir() and previous.is_file() and previous.read_text() != text:
+        raise ConfigError(
+            "--out",
+            str(out),
+            "holds a run with another configuration; choose a new folder, or "
+            "`armrl train --resume` that run",
+        )
+    atomic_write_text(previous, text)
     for stiffness in config.stiffness:
         variants = [("learner", False)] + ([("null_control", True)] if config.null_control else [])
         block: dict[str, Any] = {}
