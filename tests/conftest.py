@@ -43,3 +43,16 @@ def pytest_collection_modifyitems(config, items):
         path = item.path.as_posix()
         if any(f"/{module}" in path or path.endswith(module) for module in PRECISION_MODULES):
             item.add_marker(pytest.mark.precision)
+
+
+def perturbed_actor(actor, seed: int):
+    """A TD actor with its weights moved at random, so that it outputs something (a fresh one
+    outputs zero) and still holds contact for a while."""
+    keys = jax.random.split(jax.random.key(seed + 100), 2 * len(actor))
+    return tuple(
+        (
+            w + 0.3 * jax.random.normal(keys[2 * i], w.shape),
+            b + 0.02 * jax.random.normal(keys[2 * i + 1], b.shape),
+        )
+        for i, (w, b) in enumerate(actor)
+    )

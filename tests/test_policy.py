@@ -7,7 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import X64
+from conftest import X64, perturbed_actor
 
 from armrl import cli, policy
 from armrl import config as cfg
@@ -20,23 +20,10 @@ from armrl.train import blocks as bf
 from armrl.train import evaluate as ev
 
 
-def _random_actor(setup: bf.ForceSetup, seed: int):
-    """A TD actor whose output layer is not zero (a fresh one outputs nothing)."""
-    actor = td.init(setup.learner, jax.random.key(seed)).actor
-    keys = jax.random.split(jax.random.key(seed + 100), 2 * len(actor))
-    return tuple(
-        (
-            w + 0.3 * jax.random.normal(keys[2 * i], w.shape),
-            b + 0.02 * jax.random.normal(keys[2 * i + 1], b.shape),
-        )
-        for i, (w, b) in enumerate(actor)
-    )
-
-
 def _td_policy(tmp_path, preset: str, overrides=(), seed=0):
     config = cfg.load(cfg.BeyondForceConfig, preset, list(overrides))
     setup = ef.force_setup(config, config.stiffness[0])
-    actor = _random_actor(setup, seed)
+    actor = perturbed_actor(td.init(setup.learner, jax.random.key(seed)).actor, seed)
     path = tmp_path / "p.policy"
     policy.save(path, ef.policy_header(config, setup, config.stiffness[0], seed), actor)
     return config, setup, actor, path

@@ -189,7 +189,7 @@ def test_example_loop_runs(tmp_path):
 
     run = tmp_path / "run"
     assert cli.main(["force-tracking", "--seeds", "1", "--trials", "2", "--out", str(run)]) == 0
-    path = Path(__file__).resolve().parents[1] / "examples" / "realtime_loop.py"
+    path = Path(__file__).resolve().parents[2] / "examples" / "realtime_loop.py"
     spec = importlib.util.spec_from_file_location("realtime_loop", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)

@@ -1,0 +1,234 @@
+"""Any saved policy (``armrl.policy``) in a real control loop: one numba call per step.
+
+``RealtimePolicy(policy).act(obs)`` returns the torque [N·m] for this step's measurements, the
+same numbers as the policy's JAX ``step`` (tested), without a JAX call: a jitted JAX call from
+Python costs 11-23 us before any work (docs/realtime.md), a numba call about a microsecond.
+
+The observation is a float64 array of 11 numbers, the fields of ``ForceObservation`` in order:
+q1, q2 [rad], dq1, dq2 [rad/s], F [N], V [m/s], v_n [m/s], n_x, n_y, t_x, t_y [-]
+(``pack_observation`` builds it from a ``ForceObservation``).
+
+The loop's state (step count, the held learner action, ∫eF, the force at the last decision,
+the base controller's integrals) is a float64 array of 7 numbers that ``reset()`` zeroes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from armrl.policy import Policy
+
+#: Hidden and output activations, as codes for the kernel.
+TD, SRV = 0, 1
+N_OBS = 11
+N_STATE = 7
+
+
+def pack_observation(obs) -> np.ndarray:
+    """A ``ForceObservation`` as the kernel's float64 observation vector."""
+    return np.concatenate(
+        [
+            np.asarray(obs.q, np.float64).ravel(),
+            np.asarray(obs.dq, np.float64).ravel(),
+            np.asarray([obs.force, obs.tangential_velocity, obs.normal_velocity], np.float64),
+            np.asarray(obs.normal, np.float64).ravel(),
+            np.asarray(obs.tangent, np.float64).ravel(),
+        ]
+    )
+
+
+@njit(cache=True, fastmath=False)
+def _mlp(weights, sizes, kind, scale, x, acts, out):
+    """The actor's mean: TD mu = a_max tanh(W2 tanh(W1 x + b1) + b2); SRV eqs. 1, 9-11."""
+    n_layers = sizes.shape[0] - 1
+    offset = 0
+    for i in range(sizes[0]):
+        acts[i] = x[i]
+    src = 0
+    width = acts.shape[0] // 2
+    for layer in range(n_layers):
+        n_in, n_out = sizes[layer], sizes[layer + 1]
+        dst = width - src
+        bias = offset + n_in * n_out
+        for j in range(n_out):
+            z = weights[bias + j]
+            for i in range(n_in):
+                z += acts[src + i] * weights[offset + i * n_out + j]
+            if layer < n_layers - 1:
+                if kind == TD:
+                    z = math.tanh(z)
+                else:
+                    z = 1.0 / (1.0 + math.exp(-2.0 * z))
+            acts[dst + j] = z
+        offset = bias + n_out
+        src = dst
+    for j in range(sizes[n_layers]):
+        z = acts[src + j]
+        if kind == TD:
+            out[j] = scale[j] * math.tanh(z)
+        else:
+            out[j] = (1.0 - 2.0 / (1.0 + math.exp(-z))) * scale[j]
+
+
+@njit(cache=True, fastmath=False)
+def step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts):
+    """One physics step of the deterministic controller (``armrl.policy.step``).
+
+    params: period_steps, dt, Fd [N], Vd [cm/s], q0_1, q0_2, force_rate_scale, asinh (0/1),
+    time_feature [s], tip_force (0/1), has_base (0/1), base Fd, Vd [m/s], kp_f, ki_f, kd_n,
+    kp_v, ki_v, base dt, l1, l2. state: k, action 0, action 1, ∫eF, F at the last decision,
+    the base's ∫eF, ∫eV.
+    """
+    fd, vd = params[2], params[3]
+    force, vt = obs[4], obs[5]
+    k = state[0]
+    if kind == SRV:
+        feats[0] = fd - force
+        feats[1] = (vd - 100.0 * vt) / 5.0
+        for i in range(4):
+            feats[2 + i] = obs[i]
+        _mlp(weights, sizes, kind, scale, feats, acts, torque)
+        state[0] = k + 1.0
+        return
+    period, dt = params[0], params[1]
+    integral = state[3]
+    if k > 0:
+        integral += dt * (fd - force)
+    decide = (k % period) == 0
+    if decide:
+        rate = 0.0
+        if k > 0:
+            rate = (force - state[4]) / (period * dt)
+        rate = rate / params[6]
+        if params[7] > 0:
+            rate = math.asinh(rate)
+        feats[0] = fd - force
+        feats[1] = (vd - 100.0 * vt) / 5.0
+        feats[2] = (obs[0] - params[4]) / 0.5
+        feats[3] = (obs[1] - params[5]) / 0.5
+        feats[4] = obs[2] / 0.3
+        feats[5] = obs[3] / 0.3
+        feats[6] = min(max(integral / 0.5, -5.0), 5.0)
+        feats[7] = min(max(rate, -5.0), 5.0)
+        if params[8] > 0:
+            feats[8] = math.exp(-(k * dt) / params[8])
+        _mlp(weights, sizes, kind, scale, feats, acts, state[1:3])
+        state[4] = force
+    state[3] = integral
+    a0, a1 = state[1], state[2]
+    q1, q2 = obs[0], obs[1]
+    l1, l2 = params[19], params[20]
+    # J = [[-l1 s1 - l2 s12, -l2 s12], [l1 c1 + l2 c12, l2 c12]] (eq. 16's Jacobian)
+    s1, c1 = math.sin(q1), math.cos(q1)
+    s12, c12 = math.sin(q1 + q2), math.cos(q1 + q2)
+    j00, j01 = -l1 * s1 - l2 * s12, -l2 * s12
+    j10, j11 = l1 * c1 + l2 * c12, l2 * c12
+    if params[9] > 0:
+        fx = a0 * obs[7] + a1 * obs[9]
+        fy = a0 * obs[8] + a1 * obs[10]
+        torque[0] = j00 * fx + j10 * fy
+        torque[1] = j01 * fx + j11 * fy
+    else:
+        torque[0] = a0
+        torque[1] = a1
+    if params[10] > 0:
+        e_force = params[11] - force
+        e_speed = params[12] - vt
+        bdt = params[18]
+        state[5] += bdt * e_force
+        state[6] += bdt * e_speed
+        f_n = params[11] + params[13] * e_force + params[14] * state[5] - params[15] * obs[6]
+        f_t = params[16] * e_speed + params[17] * state[6]
+        fx = f_n * obs[7] + f_t * obs[9]
+        fy = f_n * obs[8] + f_t * obs[10]
+        torque[0] += j00 * fx + j10 * fy
+        torque[1] += j01 * fx + j11 * fy
+    state[0] = k + 1.0
+
+
+def pack(policy: Policy) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, np.ndarray]:
+    """The policy as the kernel's arguments: weights, layer sizes, kind, scale, params."""
+    spec = policy.spec
+    flat, sizes = [], [int(policy.weights[0][0].shape[0])]
+    for w, b in policy.weights:
+        flat += [np.asarray(w, np.float64).ravel(), np.asarray(b, np.float64).ravel()]
+        sizes.append(int(w.shape[1]))
+    base = spec.base
+    b = [0.0] * 8 if base is None else [float(v) for v in base]
+    params = [
+        spec.period_steps,
+        spec.dt,
+        spec.desired_force,
+        spec.desired_speed,
+        *spec.q0,
+        spec.force_rate_scale,
+        float(spec.force_rate_asinh),
+        spec.time_feature,
+        float(spec.tip_force_action),
+        float(base is not None),
+        *b,
+        spec.l1,
+        spec.l2,
+    ]
+    kind = SRV if spec.kind == "srv-force" else TD
+    return (
+        np.concatenate(flat),
+        np.asarray(sizes, np.int64),
+        kind,
+        np.asarray(spec.action_scale, np.float64),
+        np.asarray(params, np.float64),
+    )
+
+
+class RealtimePolicy:
+    """A loaded policy for a 1 kHz loop: ``act(obs) -> torque`` [N·m], ``reset()`` at the
+    start of each run. Non-finite measurements give zero torque and set ``failed``."""
+
+    def __init__(self, policy: Policy):
+        self.policy = policy
+        self._weights, self._sizes, self._kind, self._scale, self._params = pack(policy)
+        self._state = np.zeros(N_STATE)
+        self._torque = np.zeros(2)
+        self._feats = np.zeros(max(int(self._sizes[0]), 9))
+        self._acts = np.zeros(2 * int(self._sizes.max()))
+        self.failed = False
+
+    @classmethod
+    def load(cls, path) -> RealtimePolicy:
+        from armrl import policy as pol
+
+        return cls(pol.load(path))
+
+    def reset(self) -> None:
+        self._state[:] = 0.0
+        self.failed = False
+
+    def warmup(self) -> None:
+        """Compile the kernel (numba caches it on disk) and leave the state as it was."""
+        saved = self._state.copy()
+        self.act(np.zeros(N_OBS))
+        self._state[:] = saved
+        self.failed = False
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """The torque [N·m] for this step's observation (float64 vector, see module doc)."""
+        if self.failed or not np.isfinite(obs).all():
+            self.failed = True
+            self._torque[:] = 0.0
+            return self._torque
+        step(
+            self._weights,
+            self._sizes,
+            self._kind,
+            self._scale,
+            self._params,
+            self._state,
+            obs,
+            self._torque,
+            self._feats,
+            self._acts,
+        )
+        return self._torque
