@@ -146,7 +146,7 @@ def test_animate_writes_a_gif_and_rejects_bad_runs(tmp_path, capsys):
     assert cli.main(["animate", str(run), "--trial", "middle"]) == 2
     assert capsys.readouterr().err.startswith("armrl: error: --trial:")
     (run / "traces.npz").write_bytes(b"PK\x03\x04 truncated")
-    assert cli.main(["animate", str(run)]) == 2
+    assert cli.main(["animate", str(run), "--trial", "best"]) == 2
     assert "corrupt" in capsys.readouterr().err
     assert cli.main(["animate", str(tmp_path / "nowhere")]) == 2
 
@@ -155,18 +155,25 @@ def test_evaluate_and_plot_commands(tmp_path, capsys):
     run = tmp_path / "run"
     assert cli.main(["force-tracking", "--seeds", "2", "--trials", "5", "--out", str(run)]) == 0
     assert cli.main(["evaluate", str(run)]) == 0
-    first = json.loads((run / "evaluation.json").read_text())
+    first = json.loads((run / "evaluations" / "trained.json").read_text())
     assert cli.main(["evaluate", str(run)]) == 0
-    assert json.loads((run / "evaluation.json").read_text()) == first  # deterministic
-    for row in first["seeds"].values():
+    again = json.loads((run / "evaluations" / "trained.json").read_text())
+    assert again == first  # deterministic
+    seeds = first["groups"]["k100"]["seeds"]
+    assert sorted(seeds) == ["0", "1"]
+    for row in seeds.values():
         assert 0.0 < row["survival_s"] <= 10.0 and 0.0 <= row["contact_fraction"] <= 1.0
     assert cli.main(["evaluate", str(run), "--set", "stiffness=1000"]) == 0
-    other = json.loads((run / "evaluation.json").read_text())
-    assert other["overrides"] == ["stiffness=1000"] and other["seeds"] != first["seeds"]
+    other = json.loads((run / "evaluations" / "stiffness-1000.json").read_text())
+    assert other["overrides"] == ["stiffness=1000"]
+    assert other["groups"]["k100"]["seeds"] != seeds
+    assert other["groups"]["k100"]["task"]["stiffness"] == 1000.0
     (run / "fig4_survival.png").unlink()
     assert cli.main(["plot", str(run)]) == 0
     assert (run / "fig4_survival.png").read_bytes()[:4] == b"\x89PNG"
-    (run / "checkpoint.npz").unlink()
     capsys.readouterr()
+    assert cli.main(["evaluate", str(run), "--set", "stiffness=-1"]) == 2
+    assert capsys.readouterr().err.startswith("armrl: error: stiffness:")
+    (run / "policies" / "k100" / "seed1.policy").write_bytes(b"ARMRL-POLICY\n")
     assert cli.main(["evaluate", str(run)]) == 2
-    assert capsys.readouterr().err.startswith("armrl: error: checkpoint:")
+    assert capsys.readouterr().err.startswith("armrl: error: policy:")

@@ -135,15 +135,27 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument("run", type=Path, help="run folder of `armrl force-tracking`")
     animate = sub.add_parser(
         "animate",
-        help="GIF of the arm on the surface, with the force, from a force-tracking run",
-        description="Animate the best or last trial of an `armrl force-tracking` run folder "
-        "(its config.toml and traces.npz); the tip force is drawn at 5 cm per newton.",
+        help="GIF of the arm on the surface, with the force: a policy's run, or a paper trial",
+        description="For a run with policies/: the deterministic run of one seed's policy on "
+        "its trained task, changed by --set like `armrl evaluate` (RUN/seed<N>_<task>.gif). "
+        "For a paper `force-tracking` run without them: its best or last trial (--trial). The "
+        "tip force is drawn at 5 cm per newton.",
     )
-    animate.add_argument("run", type=Path, help="run folder of `armrl force-tracking`")
-    animate.add_argument("--trial", default="best", help="best (default) or last")
+    animate.add_argument("run", type=Path, help="run folder")
+    animate.add_argument("--seed", type=int, default=0, help="which seed's policy (0)")
+    animate.add_argument("--group", help="policies/ subfolder, e.g. k100 (default: the first)")
+    animate.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="change the task, as for evaluate",
+    )
+    animate.add_argument("--trial", help="paper runs: best (default) or last")
     animate.add_argument("--fps", type=int, default=25, help="frames per second of the GIF")
     animate.add_argument("--seconds", type=float, help="animate at most this much [s]")
-    animate.add_argument("--out", type=Path, help="GIF path (default: RUN/<trial>_trial.gif)")
+    animate.add_argument("--out", type=Path, help="GIF path")
     beyond_force = sub.add_parser(
         "beyond-force",
         help="beyond the paper: the TD learner on force tracking, alone or on a force controller",
@@ -242,11 +254,17 @@ def _run(args: argparse.Namespace) -> int:
             print(f"{kind:>22}: {path}")
         return 0
     if args.command == "animate":
-        from armrl.report.animate import animate_run
+        from armrl.report.animate import animate_policy, animate_run
 
         if not 1 <= args.fps <= 100:
             raise ConfigError("--fps", args.fps, "must be between 1 and 100")
-        print(f"animation: {animate_run(args.run, args.trial, args.out, args.fps, args.seconds)}")
+        if args.trial is not None or not (args.run / "policies").is_dir():
+            gif = animate_run(args.run, args.trial or "best", args.out, args.fps, args.seconds)
+        else:
+            gif = animate_policy(
+                args.run, args.seed, args.overrides, args.out, args.fps, args.seconds, args.group
+            )
+        print(f"animation: {gif}")
         return 0
     if args.command in ("beyond-force", "beyond-tracking"):
         from armrl.experiments.force import run_beyond_force

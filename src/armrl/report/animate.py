@@ -46,6 +46,60 @@ def animate_run(
     )
 
 
+def animate_policy(
+    run: Path,
+    seed: int = 0,
+    overrides: list[str] | tuple[str, ...] = (),
+    out: Path | None = None,
+    fps: int = 25,
+    seconds: float | None = None,
+    group: str | None = None,
+) -> Path:
+    """Animate one seed's policy in its deterministic run on the trained task, changed by
+    ``overrides`` (``armrl evaluate``'s task fields); ``group``: which ``policies/`` folder
+    (default: the first)."""
+    import jax
+
+    from armrl import policy as pol
+    from armrl.train import evaluate as ev
+
+    groups = ev.policy_files(Path(run))
+    name = group or next(iter(groups))
+    if name not in groups:
+        raise ConfigError("--group", name, f"allowed: {', '.join(groups)}")
+    paths = {int(p.stem.removeprefix("seed")): p for p in groups[name]}
+    if seed not in paths:
+        raise ConfigError("--seed", seed, f"the run has seeds {sorted(paths)}")
+    loaded = pol.load(paths[seed])
+    task_cfg = ev.task_config(loaded.header, overrides)
+    task = ev.force_task(loaded.header, task_cfg)
+    changed = loaded.for_task(
+        desired_force=task_cfg.desired_force,
+        desired_speed=task_cfg.desired_speed,
+        q0=tuple(np.radians(task_cfg.q0_deg).tolist()),
+    )
+    dt = float(task.plant.dt)
+    steps = max(1, round(task_cfg.duration / dt))
+    row, (q, force, _, _) = jax.jit(lambda w: ev.force_trial(changed.spec, w, task, steps))(
+        changed.weights
+    )
+    lasted = max(1, int(round(float(row[0]) / dt)))
+    if seconds is not None:
+        lasted = min(lasted, max(1, round(seconds / dt)))
+    frames = range(0, lasted, max(1, round(1.0 / (fps * dt))))
+    suffix = ev.evaluation_name(overrides)
+    return write_gif(
+        task.plant.arm,
+        task.plant.surface,
+        np.asarray(q)[:lasted],
+        np.asarray(force)[:lasted],
+        frames,
+        fps,
+        dt,
+        out or Path(run) / f"seed{seed}_{suffix}.gif",
+    )
+
+
 def write_gif(arm, surface, q, force, frames, fps, dt, path: Path) -> Path:
     """Draw the frames and write the GIF atomically (rendered to a temporary file first)."""
     import matplotlib
