@@ -37,11 +37,21 @@ RELAPSE_WINDOW = 500  #: [trials] the relapse check looks at the last this many 
 CHUNK_BLOCKS = 50_000  #: control blocks per compiled chunk (progress is reported between)
 
 
-def _row(metrics: np.ndarray) -> dict[str, Any]:
+def _row(metrics: np.ndarray, desired_force: float = 1.0) -> dict[str, Any]:
     row = {k: float(metrics[i]) for i, k in enumerate(METRIC_KEYS)}
     row["end_reason"] = TRIAL_END_REASONS[int(_end_codes(metrics[None])[0])]
     row["success"] = bool(bf.passes(jnp.asarray(metrics)))
+    row["mean_abs_force_error_full_trial_N"] = full_trial_force_error(metrics, desired_force)
     return row
+
+
+def full_trial_force_error(metrics: np.ndarray, desired_force: float = 1.0) -> float:
+    """Mean |F - Fd| [N] over the whole 10 s: every step after the trial ended (contact lost,
+    r = 1 or a plant failure) counts as |F - Fd| = Fd. A short trial can then not look better
+    than a long one for its brevity."""
+    lived = min(float(metrics[0]), bf.TRIAL_SECONDS)
+    total = float(metrics[1]) * lived + desired_force * (bf.TRIAL_SECONDS - lived)
+    return total / bf.TRIAL_SECONDS
 
 
 def _end_codes(metrics: np.ndarray) -> np.ndarray:
@@ -347,8 +357,18 @@ def _force_criteria(config, per_seed, base_row, unseen) -> dict[str, Any]:
         crit["base_force_error_N"] = base
         crit["force_error_cut"] = _ci(cuts)
         crit["min_cut"] = float(min(cuts))
+        # The same cut with every row judged on the full 10 s (steps after the end: |eF| = Fd).
+        base_full = full_trial_force_error(base_row)
+        full = [r["final"]["mean_abs_force_error_full_trial_N"] for r in rows]
+        cuts_full = [1.0 - f / base_full for f in full]
+        crit["base_force_error_full_trial_N"] = base_full
+        crit["final_force_error_full_trial_N"] = _ci(full)
+        crit["force_error_cut_full_trial"] = _ci(cuts_full)
+        crit["min_cut_full_trial"] = float(min(cuts_full))
         crit["summary"] = (
             f"base |eF| {base:.4f} N, learned {np.mean(final_force):.4f} N, cut "
-            f"{100 * np.mean(cuts):.0f}% (min {100 * min(cuts):.0f}%)"
+            f"{100 * np.mean(cuts):.0f}% (min {100 * min(cuts):.0f}%); over the full 10 s: "
+            f"base {base_full:.4f} N, cut {100 * np.mean(cuts_full):.0f}% "
+            f"(min {100 * min(cuts_full):.0f}%)"
         )
     return crit
