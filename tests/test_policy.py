@@ -3,6 +3,8 @@ refused, and a loaded policy's deterministic run equal to the training engine's.
 
 from __future__ import annotations
 
+import json
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -140,3 +142,41 @@ def test_damaged_policy_files_are_one_line_errors(tmp_path, damage, capsys):
     assert cli.main(["evaluate", str(run)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("armrl: error:") and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("experiment", [1, 2])
+def test_every_tracking_learner_leaves_policies_that_rerun_its_numbers(tmp_path, experiment):
+    run = tmp_path / f"exp{experiment}"
+    args = ["train", "--config", f"tracking-exp{experiment}", "--seeds", "2"]
+    args += ["--set", "iterations=3"]
+    if experiment == 2:  # the suite stays fast: experiment 1 runs every learner
+        args += ["--set", 'methods=["fel", "fel_ilc", "td"]']
+    assert cli.main([*args, "--out", str(run)]) == 0
+    summary = json.loads((run / "summary.json").read_text())
+    assert cli.main(["evaluate", str(run)]) == 0
+    evaluation = json.loads((run / "evaluations" / "trained.json").read_text())
+    learners = {"ilc", "fel", "fel_ilc", "fel_model", "fel_model_ilc", "adaptive_ff", "td"}
+    if experiment == 2:
+        learners = {"fel", "fel_ilc", "td"}
+    assert set(evaluation["groups"]) == learners
+    for name, block in evaluation["groups"].items():
+        method = summary["methods"][name]
+        expected = method["ratio_per_seed"]
+        if name == "adaptive_ff":  # the file holds the estimate frozen
+            expected = [method["ratio_frozen"]]
+        for i, seed in enumerate(sorted(block["seeds"])):
+            got = block["seeds"][seed]["ratio"]
+            want = expected[min(i, len(expected) - 1)]  # deterministic learners: one row
+            # The tables (regressor, FEL inputs) are computed outside the training's compiled
+            # rollout, so their last float32 bits may differ; errors of 1% of the
+            # controller's (adaptive_ff) amplify them to about 5e-5.
+            np.testing.assert_allclose(got, want, rtol=1e-9 if X64 else 1e-4, err_msg=name)
+        path = run / "policies" / name / "seed0.policy"
+        loaded = policy.load(path)
+        assert policy.to_bytes(loaded.header, loaded.arrays) == path.read_bytes()
+    if experiment == 1:
+        assert cli.main(["evaluate", str(run), "--set", "case=reversed_move"]) == 0
+        other = json.loads((run / "evaluations" / "case-reversed_move.json").read_text())
+        assert "trained trajectory only" in other["groups"]["ilc"]["note"]
+        assert "note" not in other["groups"]["fel"]
+        assert cli.main(["evaluate", str(run), "--set", "case=nowhere"]) == 2

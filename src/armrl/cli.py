@@ -238,6 +238,10 @@ def _run(args: argparse.Namespace) -> int:
 
         result = evaluate_run(args.run, args.overrides, args.name)
         for group, block in result["groups"].items():
+            if block["kind"] == "tracking":
+                ratios = [round(r, 4) for r in block["ratio_mean"]]
+                print(f"{group}: RMS error / controller alone {ratios} on {block['task']['case']}")
+                continue
             for seed, row in block["seeds"].items():
                 print(
                     f"{group} seed {seed}: {'pass' if row['pass'] else 'fail'}, survived "

@@ -24,6 +24,60 @@ from armrl.learn import fel, ilc, rls
 from armrl.train import iterations as bt
 
 
+def tracking_policy_header(
+    compensator: str, exp: int, task, ctrl, seed: int, **extra: Any
+) -> dict[str, Any]:
+    """The ``armrl.policy`` header of one seed's Sec. 5 compensator (kind ``tracking``)."""
+    from armrl import __version__
+    from armrl.policy.tracking import OBSERVATION_FIELDS, TIME_INDEXED, plant_header
+
+    header = {
+        "kind": "tracking",
+        "armrl": __version__,
+        "compensator": compensator,
+        "controller": {"kind": ctrl.kind},
+        "plant": plant_header(task.plant),
+        "physics_dt_s": float(task.plant.dt),
+        "task": {"experiment": exp, "case": "trained"},
+        "trained": {"family": "tracking", "seed": seed},
+        "observation": OBSERVATION_FIELDS,
+        "action": f"[N·m] motor torques ({int(task.theta_d.shape[-1])},)",
+        **extra,
+    }
+    if compensator in TIME_INDEXED:
+        header["valid_for"] = "the trained trajectory only: u_ff(k) is indexed by time"
+    return header
+
+
+def tracking_policy_arrays(task, ctrl, **learned) -> dict[str, np.ndarray]:
+    """The arrays of a tracking policy: the trajectory, the controller, what was learned."""
+    arrays = {
+        "theta_d": task.theta_d,
+        "ka": task.ka,
+        "u_max": task.u_max,
+        "kp": ctrl.kp,
+        "ki": ctrl.ki,
+        "kd": ctrl.kd,
+    }
+    if learned.get("u_ff") is not None:
+        arrays["u_ff"] = learned["u_ff"]
+    if learned.get("fel") is not None:
+        p = learned["fel"]
+        for i, (w, b) in enumerate(p.net):
+            arrays[f"fel/layer{i}/w"], arrays[f"fel/layer{i}/b"] = w, b
+        arrays["fel/skip"] = p.skip
+    if learned.get("w") is not None:
+        arrays["w"] = learned["w"]
+    if learned.get("actor") is not None:
+        for i, (w, b) in enumerate(learned["actor"]):
+            arrays[f"actor/layer{i}/w"], arrays[f"actor/layer{i}/b"] = w, b
+    return {k: np.asarray(v) for k, v in arrays.items()}
+
+
+def _seed(tree, i):
+    return jax.tree.map(lambda x: x[i], tree)
+
+
 def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
     """Every configured method on experiment 1 or 2; ratios to the controller alone."""
     from armrl.report import figures
@@ -70,6 +124,18 @@ def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
         if progress:
             print(f"  {name}: ratio {np.round(ratios.mean(0), 4).tolist()}", file=sys.stderr)
 
+    out = Path(out)
+
+    def keep(name, per_seed, **extra):
+        """One policy per seed, ``policies/<name>/seed<N>.policy``; ``per_seed(i)`` gives
+        the learned arrays of seed position i."""
+        from armrl import policy
+
+        for i, seed in enumerate(seeds):
+            header = tracking_policy_header(name, exp, task, ctrl, seed, **extra)
+            arrays = tracking_policy_arrays(task, ctrl, **per_seed(i))
+            policy.save(out / "policies" / name / f"seed{seed}.policy", header, arrays)
+
     def over_unseen(evaluate, as_list=False):
         """``evaluate(case)`` as a ratio to the controller alone, per unseen case."""
         ratios = {k: bt.ratio(evaluate(c), unseen_base[k]) for k, c in unseen.items()}
@@ -111,6 +177,7 @@ def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
         (u, curve), wall = timed(
             lambda: jax.jit(lambda: bt.learn_ilc(task, ctrl, ilc_params, iters))()
         )
+        keep("ilc", lambda i: {"u_ff": u})
         record(
             "ilc",
             bt.ratio(rms(bt.rollout(task, ctrl, u).e), base),
@@ -128,6 +195,7 @@ def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
                 jax.vmap(lambda k: bt.learn_fel(task, ctrl, fel_cfg, k, iters, with_state))
             )(keys)
         )
+        keep("fel", lambda i: {"fel": _seed(params, i)}, fel_with_state=with_state)
         record(
             "fel",
             bt.ratio(evaluate_fel(params, task), base),
@@ -148,6 +216,11 @@ def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
         final = jax.jit(
             jax.vmap(lambda p, u: bt.evaluate_fel(task, ctrl, fel_cfg, p, with_state, u))
         )(p2, u2)
+        keep(
+            "fel_ilc",
+            lambda i: {"fel": _seed(p2, i), "u_ff": u2[i]},
+            fel_with_state=with_state,
+        )
         record(
             "fel_ilc",
             bt.ratio(final, base),
@@ -168,6 +241,7 @@ def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
         (w, curve), wall = timed(
             lambda: jax.jit(lambda: bt.learn_fel_model(task, ctrl, model_cfg, iters))()
         )
+        keep("fel_model", lambda i: {"w": w})
         record(
             "fel_model",
             bt.ratio(evaluate_model(w, task), base),
@@ -191,6 +265,7 @@ def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
             )()
         )
         final = jax.jit(lambda: bt.evaluate_fel_model(task, ctrl, model_cfg, w2, u2))()
+        keep("fel_model_ilc", lambda i: {"w": w2, "u_ff": u2})
         record(
             "fel_model_ilc",
             bt.ratio(final, base),
@@ -211,6 +286,7 @@ def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
         (w, curve), wall = timed(
             lambda: jax.jit(lambda: bt.learn_adaptive_ff(task, ctrl, rls_cfg, iters))()
         )
+        keep("adaptive_ff", lambda i: {"w": w}, identification="off in the file (frozen)")
         record(
             "adaptive_ff",
             bt.ratio(evaluate_adaptive(w, task, learn=True), base),
@@ -246,6 +322,13 @@ def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
                 )
             )
             extra = {"finite_weights": int(np.sum(np.asarray(jax.vmap(bt.finite_weights)(states))))}
+            if not null:
+                keep(
+                    "td",
+                    lambda i, s=states: {"actor": _seed(s.actor, i)},
+                    period_steps=period,
+                    action_scale=list(cfg.action_scale),
+                )
             if config.stability_iterations and not null:
                 long_states, _ = jax.jit(
                     jax.vmap(
@@ -279,8 +362,9 @@ def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
         },
         "methods": methods,
     }
-    out = Path(out)
     files = write_run(out, config, summary)
+    if (out / "policies").is_dir():
+        files["policies"] = out / "policies"
     for j in range(base.shape[0]):
         fig = figures.learning_curves(
             {k: v[:, :, j] for k, v in curves.items()},

@@ -76,18 +76,24 @@ def n_features(n_joints: int) -> int:
 
 
 def features(task: TrackingTask, state: TrackingBlockState) -> Array:
+    return features_at(task, state.plant.q, state.plant.dq, state.e1, state.k)
+
+
+def features_at(task: TrackingTask, q: Array, dq: Array, e1: Array, step: Array) -> Array:
+    """The features of the module docstring at trajectory step ``step`` from the measured
+    ``q`` [rad], ``dq`` [rad/s] and the previous step's error ``e1`` [deg]."""
     n = task.theta_d.shape[0]
-    k = jnp.minimum(state.k, n - 1)
-    e = task.theta_d[k] - degrees(state.plant.q)
-    de = (e - state.e1) / task.plant.dt
+    k = jnp.minimum(step, n - 1)
+    e = task.theta_d[k] - degrees(q)
+    de = (e - e1) / task.plant.dt
     return jnp.concatenate(
         [
             e / 2.0,
             jnp.clip(de / 50.0, -10.0, 10.0),
             task.theta_d[k] / 90.0,
             _desired_rate(task, k) / 180.0,
-            state.plant.dq / 3.0,
-            jnp.reshape(state.k / n, (1,)).astype(e.dtype),
+            dq / 3.0,
+            jnp.reshape(step / n, (1,)).astype(e.dtype),
             _desired_acceleration(task, k) / 360.0,
         ]
     )

@@ -152,6 +152,57 @@ def _batched_trial(spec: pol.PolicySpec, steps: int):
     return _TRIALS[key]
 
 
+def tracking_case(experiment: int, overrides: list[str] | tuple[str, ...] = ()):
+    """The case a tracking policy is judged on: ``case=trained`` (default) or one of the
+    unseen cases of ``armrl.train.iterations.unseen_cases``; returns (name, task, controller)."""
+    from armrl.train import iterations as it
+
+    fields = dict(o.partition("=")[::2] for o in overrides)
+    unknown = set(fields) - {"case"}
+    if unknown:
+        key = sorted(unknown)[0]
+        raise ConfigError(key, fields[key], "tracking policies take case=NAME only")
+    name = fields.get("case", "trained").strip().strip('"')
+    task, ctrl = it.experiment_task(experiment)
+    if name == "trained":
+        return name, task, ctrl
+    cases = it.unseen_cases(experiment)
+    if name not in cases:
+        raise ConfigError("case", name, f"allowed: trained, {', '.join(cases)}")
+    return name, cases[name], ctrl
+
+
+def evaluate_tracking(policies: list, overrides: list[str] | tuple[str, ...] = ()):
+    """Each seed's tracking policy on a case: RMS error per joint [deg] and its ratio to the
+    controller alone on the same case."""
+    from armrl.experiments.paper_tracking import rms, run_alone
+    from armrl.policy import tracking as trk
+
+    header = policies[0].header
+    name, task, ctrl = tracking_case(int(header["task"]["experiment"]), overrides)
+    base = np.asarray(rms(run_alone(task, ctrl).e))
+    seeds = {}
+    for p in policies:
+        if name != "trained":
+            p = p.with_trajectory(task.theta_d)
+        error = np.asarray(rms(trk.rollout(p, task)))
+        seeds[str(p.header["trained"]["seed"])] = {
+            "rms_error_deg": error.tolist(),
+            "ratio": (error / np.maximum(base, 1e-12)).tolist(),
+        }
+    block = {
+        "task": {"experiment": header["task"]["experiment"], "case": name},
+        "kind": "tracking",
+        "compensator": header["compensator"],
+        "controller_alone_rms_error_deg": base.tolist(),
+        "seeds": seeds,
+        "ratio_mean": np.mean([s["ratio"] for s in seeds.values()], axis=0).tolist(),
+    }
+    if name != "trained" and "valid_for" in header:
+        block["note"] = f"valid for {header['valid_for'].removeprefix('the ')}; replayed here"
+    return block
+
+
 def evaluate_run(
     run: Path, overrides: list[str] | tuple[str, ...] = (), name: str | None = None
 ) -> dict[str, Any]:
@@ -164,6 +215,9 @@ def evaluate_run(
     for group, paths in policy_files(run).items():
         policies = [pol.load(p) for p in paths]
         header = policies[0].header
+        if header["kind"] == "tracking":
+            result["groups"][group] = evaluate_tracking(policies, overrides)
+            continue
         task_cfg = task_config(header, overrides)
         task = force_task(header, task_cfg)
         changed = {

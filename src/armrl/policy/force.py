@@ -1,12 +1,4 @@
-"""A trained controller as a file: ``save`` writes one, ``load(PATH)`` gives it back as a
-deterministic controller that needs nothing else from its run.
-
-File layout (little-endian, no pickle, the same bytes for the same weights):
-``b"ARMRL-POLICY\\n"``, the header's length as 8 bytes, the header as UTF-8 JSON, then the weight
-arrays back to back. The header says what the policy is (``kind``, the learner's constants, the
-feature scaling, the control period, the base controller, the arm and the task it was trained on,
-the armrl version, the seed) and where each array lies; ``sha256`` covers the header and the
-arrays, so a damaged file is refused (``ConfigError``, exit status 2 from the CLI).
+"""Force-tracking policies: the deterministic controller a force run leaves per seed.
 
 Kinds
     ``td-force``: the TD actor-critic's actor (``armrl.learn.td``) on force tracking at a control
@@ -32,12 +24,8 @@ over its control block; the base controller's part is recomputed every step).
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
-import struct
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, NamedTuple
 
 import jax
@@ -46,14 +34,11 @@ import numpy as np
 from jax import Array
 
 from armrl.control import force as force_control
-from armrl.errors import ConfigError
 from armrl.learn import srv, td
 from armrl.learn.networks import MLPParams
 from armrl.sim.dynamics import ArmParams, jacobian
 from armrl.sim.surfaces import ContactReading
 
-MAGIC = b"ARMRL-POLICY\n"
-SCHEMA = 1  #: version of the file layout; another version is refused
 KINDS = ("td-force", "srv-force")
 
 OBSERVATION_FIELDS = {
@@ -214,7 +199,7 @@ def step(
 
 
 @dataclass(frozen=True)
-class Policy:
+class ForcePolicy:
     """A loaded policy: ``act(obs) -> torque`` keeps its own state (``reset()`` starts again);
     ``init_state`` / ``step`` are the same as pure JAX functions (jit, vmap, scan)."""
 
@@ -243,7 +228,7 @@ class Policy:
         torque, self._state[0] = _jitted_step(self.spec)(self.weights, self._state[0], obs)
         return np.asarray(torque)
 
-    def for_task(self, **task: Any) -> Policy:
+    def for_task(self, **task: Any) -> ForcePolicy:
         """The same weights judged on another task: ``desired_force`` [N], ``desired_speed``
         [cm/s] and ``q0`` [rad] change the features (and the base controller's set points)."""
         spec = self.spec._replace(**task)
@@ -253,7 +238,7 @@ class Policy:
                     desired_force=spec.desired_force, desired_speed=spec.desired_speed / 100.0
                 )
             )
-        return Policy(self.header, self.weights, spec)
+        return ForcePolicy(self.header, self.weights, spec)
 
 
 _JITTED: dict[PolicySpec, Any] = {}
@@ -291,84 +276,20 @@ def spec_from_header(header: dict[str, Any]) -> PolicySpec:
     )
 
 
-def _digest(header: dict[str, Any], arrays: list[np.ndarray]) -> str:
-    h = hashlib.sha256(json.dumps(header, sort_keys=True).encode())
-    for a in arrays:
-        h.update(np.ascontiguousarray(a).tobytes())
-    return h.hexdigest()
-
-
-def to_bytes(header: dict[str, Any], weights: MLPParams) -> bytes:
-    """The file's bytes: the same header and weights always give the same bytes."""
-    arrays = [np.asarray(a) for a in jax.tree.leaves(weights)]
-    index, offset = [], 0
-    for a in arrays:
-        a = np.ascontiguousarray(a, dtype=a.dtype.newbyteorder("<"))
-        index.append({"dtype": a.dtype.str, "shape": list(a.shape), "offset": offset})
-        offset += a.nbytes
-    body = {key: value for key, value in header.items() if key != "sha256"}
-    body["format"], body["schema"] = "armrl-policy", SCHEMA
-    body["layers"] = len(weights)
-    body["arrays"] = index
-    body["sha256"] = _digest(body, arrays)
-    text = json.dumps(body, sort_keys=True, allow_nan=False).encode()
-    data = b"".join(np.ascontiguousarray(a).tobytes() for a in arrays)
-    return MAGIC + struct.pack("<Q", len(text)) + text + data
-
-
-def save(path: str | Path, header: dict[str, Any], weights: MLPParams) -> Path:
-    """Write a policy file atomically (``header``: see the module docstring)."""
-    from armrl.runs import atomic_write_bytes
-
-    spec_from_header(header)  # a header that cannot be loaded is never written
-    return atomic_write_bytes(path, to_bytes(header, weights))
-
-
-def load(path: str | Path) -> Policy:
-    """A policy file as a ``Policy``; a missing, truncated or corrupted file raises
-    ``ConfigError`` naming the file."""
-    name = str(path)
-    try:
-        raw = Path(path).read_bytes()
-    except FileNotFoundError:
-        raise ConfigError("policy", name, "file not found") from None
-    except OSError as exc:
-        raise ConfigError("policy", name, f"cannot read: {exc.strerror}") from None
-    if not raw.startswith(MAGIC) or len(raw) < len(MAGIC) + 8:
-        raise ConfigError("policy", name, "not an armrl policy file")
-    (size,) = struct.unpack("<Q", raw[len(MAGIC) : len(MAGIC) + 8])
-    start = len(MAGIC) + 8
-    try:
-        header = json.loads(raw[start : start + size].decode())
-        if header.get("schema") != SCHEMA:
-            raise ConfigError(
-                "policy", name, f"schema {header.get('schema')!r}; this armrl reads {SCHEMA}"
-            )
-        data = raw[start + size :]
-        arrays = []
-        for entry in header["arrays"]:
-            dtype = np.dtype(entry["dtype"])
-            count = math.prod(entry["shape"])
-            lo = entry["offset"]
-            hi = lo + count * dtype.itemsize
-            if hi > len(data):
-                raise ValueError("truncated")
-            arrays.append(np.frombuffer(data[lo:hi], dtype).reshape(entry["shape"]))
-        if _digest({k: v for k, v in header.items() if k != "sha256"}, arrays) != header.get(
-            "sha256"
-        ):
-            raise ConfigError("policy", name, "hash mismatch: the file is corrupted")
-        spec = spec_from_header(header)
-        layers = int(header["layers"])
-        if len(arrays) != 2 * layers:
-            raise ValueError("array count")
-    except ConfigError:
-        raise
-    except (ValueError, KeyError, TypeError, UnicodeDecodeError) as exc:
-        raise ConfigError("policy", name, f"truncated or corrupted ({exc})") from None
+def from_arrays(header: dict[str, Any], arrays: dict[str, np.ndarray]) -> ForcePolicy:
+    """A force policy from its file's header and named arrays (``layer<i>/w``, ``layer<i>/b``)."""
     dtype = jnp.result_type(float)
+    layers = sum(1 for name in arrays if name.endswith("/w"))
     weights = tuple(
-        (jnp.asarray(arrays[2 * i], dtype), jnp.asarray(arrays[2 * i + 1], dtype))
+        (jnp.asarray(arrays[f"layer{i}/w"], dtype), jnp.asarray(arrays[f"layer{i}/b"], dtype))
         for i in range(layers)
     )
-    return Policy(header, weights, spec)
+    return ForcePolicy(header, weights, spec_from_header(header))
+
+
+def named_arrays(weights: MLPParams) -> dict[str, np.ndarray]:
+    return {
+        f"layer{i}/{name}": np.asarray(a)
+        for i, layer in enumerate(weights)
+        for name, a in zip(("w", "b"), layer, strict=True)
+    }
