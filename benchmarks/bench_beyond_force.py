@@ -45,9 +45,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--blocks", type=int, default=20000)
     args = parser.parse_args()
-    period_ms = (
-        1e3 * cfg.load(cfg.BeyondForceConfig, cfg.preset_path("force-td")).control_period
-    )
+    period_ms = 1e3 * cfg.load(cfg.BeyondForceConfig, cfg.preset_path("force-td")).control_period
     print(
         f"jax {jax.__version__}, {args.seeds} seeds, "
         f"{args.blocks} blocks of {period_ms:g} ms per seed"
