@@ -6,6 +6,9 @@ Modules, bottom up: ``dynamics`` (eqs. 13-16), ``integrators``, ``surfaces`` (st
 Importing the package sets armrl's XLA option before JAX's first computation (``armrl.xla``).
 """
 
+from armrl import forksafety as _forksafety
 from armrl import xla as _xla  # noqa: F401
+
+_forksafety.install()
 
 __version__ = "0.1.0"

@@ -11,6 +11,13 @@ id                             task
 ``gymnasium.make(id, **kwargs)`` gives the stateful env, ``gymnasium.make_vec(id, n)`` a
 vmapped vector env, and ``*FuncEnv`` classes the pure functional form (jit/vmap).
 
+Process workers (``AsyncVectorEnv``, SB3's ``SubprocVecEnv``) must start with "spawn" or
+"forkserver": ``AsyncVectorEnv(fns, context="spawn")``, ``make_vec(id, n,
+vectorization_mode="async", vector_kwargs={"context": "spawn"})``. A worker forked after JAX
+started (Linux's default) would deadlock; armrl's envs detect it, print one line naming this fix
+and exit, so the parent fails within a second (``armrl.forksafety``). The vmapped ``make_vec``
+is the fast path and needs no workers.
+
 Without importing this module first, name it in the id: ``gymnasium.make(
 "armrl.envs:armrl/ForceTracking-v0")``. The package also declares a ``gymnasium.envs`` entry
 point, but Gymnasium 1.x no longer loads those.

@@ -21,6 +21,8 @@ from gymnasium.experimental.functional import FuncEnv
 from gymnasium.vector import AutoresetMode, VectorEnv
 from jax import Array
 
+from armrl import forksafety
+
 OBS_BOUND = 10.0  #: observations are clipped to ±OBS_BOUND (finite bounds for the agents)
 REWARDS = ("survival", "cost")
 
@@ -46,6 +48,11 @@ class ArmFuncEnv(FuncEnv):
     episode_blocks: int
     metric_names: tuple[str, ...] = ()
     reward_form: str = "survival"
+
+    def __new__(cls, *args: Any, **kwargs: Any):
+        # Before any JAX call: in a child forked after JAX started, the first one can hang.
+        forksafety.check()
+        return super().__new__(cls)
 
     def __init__(self, options: dict[str, Any] | None = None):
         super().__init__(options)
