@@ -3,7 +3,8 @@
     XLA_FLAGS=--xla_cpu_multi_thread_eigen=false taskset -c 1 \
         python benchmarks/bench_realtime_policy.py --calls 100000
 
-For each kind (TD force alone, TD on the PI and on the PID force controller, the paper's SRV),
+For each kind (TD force alone, TD on the PI and on the PID force controller, the paper's SRV,
+and each Sec. 5 compensator with its PID on experiment 1 and PD on experiment 2),
 prints median, p99, p99.9 and max over ``--calls`` calls of ``RealtimePolicy.act`` (numba), the
 simulator stepping the plant between calls (not timed), and the median of the jitted JAX
 ``Policy.act`` on the same observations as the baseline of the same run.
@@ -106,6 +107,82 @@ def measure(path: Path, calls: int) -> tuple[np.ndarray, float]:
     return times * 1e6, float(np.median(jax_times) * 1e6)
 
 
+def tracking_policies(folder: Path) -> dict[str, Path]:
+    """One policy per Sec. 5 compensator (fresh or zero learned values: the cost does not
+    depend on them)."""
+    from armrl.experiments import tracking as et
+    from armrl.learn import fel
+    from armrl.train import iterations as it
+
+    files = {}
+    for experiment in (1, 2):
+        task, ctrl = it.experiment_task(experiment)
+        with_state = experiment == 2
+        p = fel.init(it.fel_config(task, with_state), jax.random.key(1))
+        u = np.zeros(task.theta_d.shape)
+        w = np.zeros(4)
+        cfg = it.td_config(task)
+        learned = {
+            "ilc": {"u_ff": u},
+            "fel": {"fel": p},
+            "fel_ilc": {"fel": p, "u_ff": u},
+            "fel_model": {"w": w},
+            "fel_model_ilc": {"w": w, "u_ff": u},
+            "td": {"actor": td.init(cfg, jax.random.key(2)).actor},
+        }
+        extra = {
+            "fel": {"fel_with_state": with_state},
+            "fel_ilc": {"fel_with_state": with_state},
+            "td": {"period_steps": 10, "action_scale": list(cfg.action_scale)},
+        }
+        for name, values in learned.items():
+            header = et.tracking_policy_header(
+                name, experiment, task, ctrl, 0, **extra.get(name, {})
+            )
+            arrays = et.tracking_policy_arrays(task, ctrl, **values)
+            files[f"exp{experiment} {name}"] = policy.save(
+                folder / f"exp{experiment}-{name}.policy", header, arrays
+            )
+    return files
+
+
+def measure_tracking(path: Path, calls: int) -> tuple[np.ndarray, float]:
+    from armrl.policy.tracking import TrackingObservation
+    from armrl.realtime.policy import RealtimeTrackingPolicy
+    from armrl.train import iterations as it
+
+    loaded = policy.load(path)
+    fast = RealtimeTrackingPolicy(loaded)
+    fast.warmup()
+    task, _ = it.experiment_task(int(loaded.header["task"]["experiment"]))
+    plant_step = jax.jit(lambda s, a: plants.step(task.plant, s, a))
+    steps = int(task.theta_d.shape[0])
+    state = plants.initial_state(task.plant, task.q0)
+    times = np.empty(calls)
+    jax_times = np.empty(min(calls, 2000))
+    loaded.act(TrackingObservation(state.q, state.dq))
+    loaded.reset()
+    gc.disable()
+    try:
+        for i in range(calls):
+            q, dq = np.asarray(state.q, np.float64), np.asarray(state.dq, np.float64)
+            start = time.perf_counter()
+            torque = fast.act(q, dq)
+            times[i] = time.perf_counter() - start
+            if i < jax_times.size:
+                start = time.perf_counter()
+                loaded.act(TrackingObservation(state.q, state.dq))
+                jax_times[i] = time.perf_counter() - start
+            state = plant_step(state, jnp.asarray(torque))
+            if i % steps == steps - 1:  # the next run of the trajectory
+                state = plants.initial_state(task.plant, task.q0)
+                fast.reset()
+                loaded.reset()
+    finally:
+        gc.enable()
+    return times * 1e6, float(np.median(jax_times) * 1e6)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--calls", type=int, default=100_000)
@@ -115,11 +192,13 @@ def main() -> None:
         f"affinity {sorted(os.sched_getaffinity(0))}, {args.calls} calls per kind"
     )
     with tempfile.TemporaryDirectory() as tmp:
-        for name, path in make_policies(Path(tmp)).items():
-            us, jax_median = measure(path, args.calls)
+        kinds = [(n, p, measure) for n, p in make_policies(Path(tmp)).items()]
+        kinds += [(n, p, measure_tracking) for n, p in tracking_policies(Path(tmp)).items()]
+        for name, path, timer in kinds:
+            us, jax_median = timer(path, args.calls)
             ok = np.median(us) <= 10 and np.percentile(us, 99.9) <= 100
             print(
-                f"{name:<10} numba act {percentiles(us)}  | jax act median {jax_median:6.1f} us"
+                f"{name:<19} numba act {percentiles(us)}  | jax act median {jax_median:6.1f} us"
                 f"  ({jax_median / np.median(us):.0f}x)  goal {'met' if ok else 'MISSED'}"
             )
 

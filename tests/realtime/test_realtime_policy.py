@@ -111,3 +111,74 @@ def test_non_finite_measurements_give_zero_torque_and_latch(tmp_path):
     assert np.all(fast.act(np.zeros(11)) == 0.0)  # latched until reset
     fast.reset()
     assert not fast.failed
+
+
+def _tracking_policies(tmp_path, experiment: int):
+    """One policy per compensator on ``experiment``, with made-up learned values."""
+    from armrl.control.computed_torque import regressor_parameters
+    from armrl.experiments import tracking as et
+    from armrl.learn import fel
+    from armrl.train import iterations as it
+
+    task, ctrl = it.experiment_task(experiment)
+    n = int(task.theta_d.shape[-1])
+    rng = np.random.default_rng(experiment)
+    with_state = experiment == 2
+    p = fel.init(it.fel_config(task, with_state), jax.random.key(1))
+    p = p._replace(net=perturbed_actor(p.net, 3), skip=p.skip + 0.01)
+    u = 0.2 * rng.standard_normal(task.theta_d.shape)
+    w = 0.5 * regressor_parameters(task.plant.arm)
+    cfg = it.td_config(task)
+    actor = perturbed_actor(td.init(cfg, jax.random.key(2)).actor, 4)
+    learned = {
+        "ilc": {"u_ff": u},
+        "fel": {"fel": p},
+        "fel_ilc": {"fel": p, "u_ff": u},
+        "fel_model": {"w": w},
+        "fel_model_ilc": {"w": w, "u_ff": u},
+        "adaptive_ff": {"w": w},
+        "td": {"actor": actor},
+    }
+    extra = {
+        "fel": {"fel_with_state": with_state},
+        "fel_ilc": {"fel_with_state": with_state},
+        "td": {"period_steps": 10, "action_scale": list(cfg.action_scale)},
+    }
+    out = {}
+    for name, values in learned.items():
+        header = et.tracking_policy_header(name, experiment, task, ctrl, 0, **extra.get(name, {}))
+        arrays = et.tracking_policy_arrays(task, ctrl, **values)
+        path = policy.save(tmp_path / f"{name}{experiment}.policy", header, arrays)
+        out[name] = policy.load(path)
+    assert n == experiment
+    return task, out
+
+
+@pytest.mark.precision
+@pytest.mark.parametrize("experiment", [1, 2])
+def test_numba_tracking_step_equals_the_jax_step(tmp_path, experiment):
+    from armrl.policy.tracking import TrackingObservation
+    from armrl.realtime.policy import RealtimeTrackingPolicy
+
+    task, policies = _tracking_policies(tmp_path, experiment)
+    plant_step = jax.jit(lambda s, a: plants.step(task.plant, s, a))
+    for name, loaded in policies.items():
+        fast = RealtimeTrackingPolicy(loaded)
+        step = jax.jit(loaded.step)
+        s = plants.initial_state(task.plant, task.q0)
+        pure = loaded.init_state()
+        moved = 0.0
+        for _ in range(60):  # six TD blocks
+            expected, pure = step(pure, TrackingObservation(s.q, s.dq))
+            torque = fast.act(np.asarray(s.q, np.float64), np.asarray(s.dq, np.float64))
+            # float32: e = theta_d - theta cancels near -90 deg (1e-5 deg), times Ka Kp = 30.
+            np.testing.assert_allclose(
+                torque,
+                np.asarray(expected),
+                rtol=1e-7 if X64 else 3e-5,
+                atol=1e-8 if X64 else 1e-3,
+                err_msg=name,
+            )
+            s = plant_step(s, jnp.asarray(expected))
+            moved = max(moved, float(np.abs(np.asarray(expected)).max()))
+        assert moved > 0.0, name
