@@ -8,7 +8,9 @@ and each Sec. 5 compensator with its PID on experiment 1 and PD on experiment 2)
 prints median, p99, p99.9 and max over ``--calls`` calls of ``RealtimePolicy.act`` (numba), the
 simulator stepping the plant between calls (not timed), and the median of the jitted JAX
 ``Policy.act`` on the same observations as the baseline of the same run.
-Goals (issue "A trained controller is a file"): median <= 10 us, p99.9 <= 100 us.
+Then ``RealtimeTDForce.step``, the TD force learner acting and learning on line.
+Goals: frozen act median <= 10 us, p99.9 <= 100 us; TD act + learn median <= 20 us,
+p99.9 <= 250 us.
 """
 
 from __future__ import annotations
@@ -183,6 +185,51 @@ def measure_tracking(path: Path, calls: int) -> tuple[np.ndarray, float]:
     return times * 1e6, float(np.median(jax_times) * 1e6)
 
 
+def measure_learning(calls: int) -> np.ndarray:
+    """``RealtimeTDForce.step`` (act + learn) per call on force-td's learner (fresh weights),
+    the simulator between calls, a trial closed on failure or after 10 s."""
+    from armrl.realtime.td_force import RealtimeTDForce
+
+    config = cfg.load(cfg.BeyondForceConfig, "force-td")
+    setup = ef.force_setup(config, config.stiffness[0])
+    state0 = td.init(setup.learner, jax.random.key(0))
+    header = ef.policy_header(config, setup, config.stiffness[0], 0)
+    loaded = policy.ForcePolicy(header, state0.actor, policy.spec_from_header(header))
+    learner = RealtimeTDForce(loaded, state0.critic, 0.0, seed=0)
+    learner.warmup()
+    task = ev.force_task(header, ev.task_config(header))
+    plant_step = jax.jit(lambda s, a: ft.step(task, s, a))
+    read = jax.jit(lambda s: plants.observe(task.plant, s.plant).contact)
+    state, _ = ft.reset(task)
+    times = np.empty(calls)
+    n = 0
+    gc.disable()
+    try:
+        for i in range(calls):
+            c = read(state)
+            obs = np.concatenate(
+                [
+                    np.asarray(state.plant.q, np.float64),
+                    np.asarray(state.plant.dq, np.float64),
+                    np.asarray([c.force, c.tangential_velocity, c.normal_velocity], np.float64),
+                    np.asarray(c.normal, np.float64),
+                    np.asarray(c.tangent, np.float64),
+                ]
+            )
+            start = time.perf_counter()
+            torque = learner.step(obs)
+            times[i] = time.perf_counter() - start
+            state, _, _, failed, _ = plant_step(state, jnp.asarray(torque))
+            n += 1
+            if bool(failed) or n == 10_000:
+                learner.end_trial(failed=bool(failed), succeeded=False)
+                state, _ = ft.reset(task)
+                n = 0
+    finally:
+        gc.enable()
+    return times * 1e6
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--calls", type=int, default=100_000)
@@ -191,6 +238,7 @@ def main() -> None:
         f"jax {jax.__version__}, XLA_FLAGS={os.environ.get('XLA_FLAGS', '')!r}, "
         f"affinity {sorted(os.sched_getaffinity(0))}, {args.calls} calls per kind"
     )
+    report_learning(args.calls)
     with tempfile.TemporaryDirectory() as tmp:
         kinds = [(n, p, measure) for n, p in make_policies(Path(tmp)).items()]
         kinds += [(n, p, measure_tracking) for n, p in tracking_policies(Path(tmp)).items()]
@@ -201,6 +249,14 @@ def main() -> None:
                 f"{name:<19} numba act {percentiles(us)}  | jax act median {jax_median:6.1f} us"
                 f"  ({jax_median / np.median(us):.0f}x)  goal {'met' if ok else 'MISSED'}"
             )
+
+
+def report_learning(calls: int) -> None:
+    us = measure_learning(calls)
+    ok = np.median(us) <= 20 and np.percentile(us, 99.9) <= 250
+    print(
+        f"{'td-force learning':<19} act+learn {percentiles(us)}  goal {'met' if ok else 'MISSED'}"
+    )
 
 
 if __name__ == "__main__":

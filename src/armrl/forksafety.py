@@ -13,8 +13,8 @@ EXIT_FORKED = 70  #: the child's exit status (os.EX_SOFTWARE)
 MESSAGE = (
     "armrl: this process was forked after JAX started, and JAX would deadlock here; start "
     "workers with 'spawn' or 'forkserver' (gymnasium: AsyncVectorEnv(fns, context=\"spawn\") or "
-    "make_vec(..., vectorization_mode=\"async\", vector_kwargs={\"context\": \"spawn\"}); "
-    "SB3: SubprocVecEnv(fns, start_method=\"spawn\")), or use the vmapped "
+    'make_vec(..., vectorization_mode="async", vector_kwargs={"context": "spawn"}); '
+    'SB3: SubprocVecEnv(fns, start_method="spawn")), or use the vmapped '
     "gymnasium.make_vec(id, n), the fast path"
 )
 

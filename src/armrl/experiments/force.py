@@ -162,6 +162,7 @@ def policy_header(config, setup: bf.ForceSetup, stiffness: float, seed: int) -> 
         "armrl": __version__,
         "learner": learner,
         "period_steps": setup.period_steps,
+        "noise_hold": setup.noise_hold,
         "physics_dt_s": float(plant.dt),
         "control_period_s": setup.period_steps * float(plant.dt),
         "features": {
@@ -197,10 +198,17 @@ def write_policies(folder: Path, config, setup: bf.ForceSetup, carry, seeds) -> 
     from armrl import policy
 
     stiffness = float(setup.task.task.plant.surface.stiffness)
+    from armrl.policy import force as force_policy
+
     for i, seed in enumerate(seeds):
-        actor = jax.tree.map(lambda w, i=i: w[i], carry.learner.actor)
+        learner = jax.tree.map(lambda w, i=i: w[i], carry.learner)
+        arrays = force_policy.named_arrays(learner.actor)
+        arrays.update(
+            {f"critic/{k}": v for k, v in force_policy.named_arrays(learner.critic).items()}
+        )
+        arrays["success"] = np.ravel(learner.success)[:1]
         header = policy_header(config, setup, stiffness, seed)
-        policy.save(Path(folder) / f"seed{seed}.policy", header, actor)
+        policy.save(Path(folder) / f"seed{seed}.policy", header, arrays)
 
 
 def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:

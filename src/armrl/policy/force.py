@@ -206,6 +206,8 @@ class ForcePolicy:
     header: dict[str, Any]
     weights: MLPParams
     spec: PolicySpec
+    critic: MLPParams | None = None  #: td-force: the critic, for learning on line
+    success: float = 0.0  #: td-force: the success average that anneals the exploration
     _state: list = field(default_factory=list, repr=False, compare=False)
 
     @property
@@ -238,7 +240,7 @@ class ForcePolicy:
                     desired_force=spec.desired_force, desired_speed=spec.desired_speed / 100.0
                 )
             )
-        return ForcePolicy(self.header, self.weights, spec)
+        return ForcePolicy(self.header, self.weights, spec, self.critic, self.success)
 
 
 _JITTED: dict[PolicySpec, Any] = {}
@@ -277,14 +279,23 @@ def spec_from_header(header: dict[str, Any]) -> PolicySpec:
 
 
 def from_arrays(header: dict[str, Any], arrays: dict[str, np.ndarray]) -> ForcePolicy:
-    """A force policy from its file's header and named arrays (``layer<i>/w``, ``layer<i>/b``)."""
+    """A force policy from its file's header and named arrays: the actor ``layer<i>/w``,
+    ``layer<i>/b``, and for td-force runs the critic ``critic/layer<i>/...`` and ``success``."""
     dtype = jnp.result_type(float)
-    layers = sum(1 for name in arrays if name.endswith("/w"))
-    weights = tuple(
-        (jnp.asarray(arrays[f"layer{i}/w"], dtype), jnp.asarray(arrays[f"layer{i}/b"], dtype))
-        for i in range(layers)
-    )
-    return ForcePolicy(header, weights, spec_from_header(header))
+
+    def mlp(prefix: str):
+        layers = sum(1 for n in arrays if n.startswith(f"{prefix}layer") and n.endswith("/w"))
+        return tuple(
+            (
+                jnp.asarray(arrays[f"{prefix}layer{i}/w"], dtype),
+                jnp.asarray(arrays[f"{prefix}layer{i}/b"], dtype),
+            )
+            for i in range(layers)
+        )
+
+    critic = mlp("critic/") or None
+    success = float(np.ravel(arrays["success"])[0]) if "success" in arrays else 0.0
+    return ForcePolicy(header, mlp(""), spec_from_header(header), critic, success)
 
 
 def named_arrays(weights: MLPParams) -> dict[str, np.ndarray]:
