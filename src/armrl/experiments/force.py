@@ -223,6 +223,8 @@ def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:
     started = time.perf_counter()
     results: dict[str, Any] = {}
     curves: dict[str, np.ndarray] = {}
+    for stiffness in config.stiffness:  # a bad option fails here, before anything is written
+        force_setup(config, stiffness)
     out = Path(out)
     text = to_toml(config)
     run_id = hashlib.sha256(text.encode()).hexdigest()
