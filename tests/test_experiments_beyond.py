@@ -51,25 +51,6 @@ def test_force_presets_smoke(tmp_path, preset):
     assert (out / "force_error_per_trial.png").stat().st_size > 0
 
 
-@pytest.mark.parametrize("experiment", [1, 2])
-def test_tracking_presets_smoke(tmp_path, experiment):
-    out = tmp_path / f"exp{experiment}"
-    preset = CONFIGS / f"tracking-exp{experiment}.toml"
-    args = ["beyond-tracking", "--config", str(preset), "--seeds", "2", "--iterations", "4"]
-    if experiment == 2:  # the suite stays fast: experiment 1 runs every method
-        args += ["--set", 'methods=["pid_x2", "fel_ilc", "td", "ct_exact"]']
-    assert cli.main([*args, "--out", str(out)]) == 0
-    summary = json.loads((out / "summary.json").read_text())
-    methods = summary["methods"]
-    if experiment == 1:
-        assert set(cfg.load(cfg.BeyondTrackingConfig, preset).methods) <= set(methods)
-        assert methods["ilc"]["ratio"][0]["mean"] < 1.0  # four ILC runs already help
-    # Doubling the gains beats the controller alone; the exact model nearly removes the error.
-    assert methods["pid_x2"]["ratio"][0]["mean"] < 1.0
-    assert methods["ct_exact"]["ratio"][0]["mean"] < 0.1
-    assert methods["td"]["finite_weights"] == 2
-
-
 def test_force_training_is_deterministic_and_vmap_equals_single_seeds():
     setup = bf.make_setup(learner=td.TDConfig(), max_trials=50)
     keys = jax.vmap(jax.random.key)(jnp.arange(2, dtype=jnp.uint32))

@@ -145,14 +145,26 @@ def test_damaged_policy_files_are_one_line_errors(tmp_path, damage, capsys):
 
 
 @pytest.mark.parametrize("experiment", [1, 2])
-def test_every_tracking_learner_leaves_policies_that_rerun_its_numbers(tmp_path, experiment):
+def test_tracking_presets_leave_policies_that_rerun_their_numbers(tmp_path, experiment):
+    """Smoke run of each tracking preset (tiny settings); every learner's policies rerun its
+    figures."""
     run = tmp_path / f"exp{experiment}"
     args = ["train", "--config", f"tracking-exp{experiment}", "--seeds", "2"]
     args += ["--set", "iterations=3"]
     if experiment == 2:  # the suite stays fast: experiment 1 runs every learner
-        args += ["--set", 'methods=["fel", "fel_ilc", "td"]']
+        args += ["--set", 'methods=["pid_x2", "fel", "fel_ilc", "td", "ct_exact"]']
     assert cli.main([*args, "--out", str(run)]) == 0
     summary = json.loads((run / "summary.json").read_text())
+    methods = summary["methods"]
+    if experiment == 1:  # the preset runs every method
+        preset = cfg.load(cfg.BeyondTrackingConfig, "tracking-exp1")
+        assert set(preset.methods) <= set(methods)
+        assert methods["ilc"]["ratio"][0]["mean"] < 1.0  # three ILC runs already help
+    # Doubling the gains beats the controller alone; the exact model nearly removes the error.
+    assert methods["pid_x2"]["ratio"][0]["mean"] < 1.0
+    assert methods["ct_exact"]["ratio"][0]["mean"] < 0.1
+    assert methods["td"]["finite_weights"] == 2
+    assert (run / "learning_curves_joint1.png").read_bytes()[:4] == b"\x89PNG"
     assert cli.main(["evaluate", str(run)]) == 0
     evaluation = json.loads((run / "evaluations" / "trained.json").read_text())
     learners = {"ilc", "fel", "fel_ilc", "fel_model", "fel_model_ilc", "adaptive_ff", "td"}
@@ -180,3 +192,35 @@ def test_every_tracking_learner_leaves_policies_that_rerun_its_numbers(tmp_path,
         assert "trained trajectory only" in other["groups"]["ilc"]["note"]
         assert "note" not in other["groups"]["fel"]
         assert cli.main(["evaluate", str(run), "--set", "case=nowhere"]) == 2
+
+
+@pytest.mark.parametrize("model", [cfg.OneLinkConfig, cfg.TwoLinkConfig])
+def test_paper_compensator_policies_rerun_the_learned_compensator(tmp_path, model):
+    """The Fig. 8 compensator's policy equals the engine's deterministic run of the learned
+    agent with the controller started from zero (the engine's own runs carry the PID state of
+    the previous run into the next; a deployed controller starts at rest)."""
+    from armrl.experiments import paper_tracking as pt
+
+    config = cfg.load(model, None, ["seeds=2", "iterations=2"])
+    task, _, ctrl, comp = pt.build_section5(config)
+    agent = pt.fig8_agent(ctrl, task, comp)
+    keys = jax.vmap(jax.random.key)(jnp.arange(2, dtype=jnp.uint32))
+    res = jax.jit(jax.vmap(lambda k: pt.learn(task, agent, k, 2)))(keys)
+    fresh = agent.init(jax.random.key(0))
+    pt.write_policies(tmp_path, config, (model is cfg.TwoLinkConfig and 2) or 1, task, ctrl, comp,
+                      {"learner": (res,)})  # fmt: skip
+    block = ev.evaluate_run(tmp_path)["groups"]["srv"]
+    for i in range(2):
+        learned = jax.tree.map(lambda x, i=i: x[i], res.final)
+        start = fresh._replace(learner=learned.learner)
+        _, trace = pt.run_iteration(task, agent, start, jax.random.key(0), False)
+        want = np.asarray(pt.rms(trace.e))
+        got = block["seeds"][str(i)]["rms_error_deg"]
+        np.testing.assert_allclose(got, want, rtol=1e-9 if X64 else 1e-4)
+
+
+def test_paper_runs_write_compensator_policies(tmp_path):
+    run = tmp_path / "one"
+    assert cli.main(["one-link", "--seeds", "1", "--iterations", "1", "--out", str(run)]) == 0
+    loaded = policy.load(run / "policies" / "srv" / "seed0.policy")
+    assert loaded.spec.compensator == "srv" and loaded.header["task"]["config"]["load"] == 3.0

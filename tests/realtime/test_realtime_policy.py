@@ -116,6 +116,7 @@ def test_non_finite_measurements_give_zero_torque_and_latch(tmp_path):
 def _tracking_policies(tmp_path, experiment: int):
     """One policy per compensator on ``experiment``, with made-up learned values."""
     from armrl.control.computed_torque import regressor_parameters
+    from armrl.experiments import paper_tracking as pt
     from armrl.experiments import tracking as et
     from armrl.learn import fel
     from armrl.train import iterations as it
@@ -138,11 +139,13 @@ def _tracking_policies(tmp_path, experiment: int):
         "fel_model_ilc": {"w": w, "u_ff": u},
         "adaptive_ff": {"w": w},
         "td": {"actor": actor},
+        "srv": {"actor": srv.init(pt.compensator_config(n, (3.0,) * n), jax.random.key(5)).actor},
     }
     extra = {
         "fel": {"fel_with_state": with_state},
         "fel_ilc": {"fel_with_state": with_state},
         "td": {"period_steps": 10, "action_scale": list(cfg.action_scale)},
+        "srv": {"action_scale": [3.0] * n},
     }
     out = {}
     for name, values in learned.items():

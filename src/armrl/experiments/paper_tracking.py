@@ -211,6 +211,27 @@ def build_section5(config) -> tuple[TrackingTask, TrackingTask, Controller, srv.
     return task, clean, ctrl, comp_cfg
 
 
+def write_policies(out, config, experiment, task, ctrl, comp_cfg, results) -> Path:
+    """One policy per seed of the learned compensator with its controller (kind ``tracking``,
+    compensator ``srv``), ``out/policies/srv/seed<N>.policy``."""
+    from armrl import policy
+    from armrl.experiments.tracking import tracking_policy_arrays, tracking_policy_header
+
+    res = results["learner"][0]
+    folder = Path(out) / "policies" / "srv"
+    for i, seed in enumerate(range(config.seeds)):
+        actor = jax.tree.map(lambda w, i=i: w[i], res.final.learner.actor)
+        header = tracking_policy_header(
+            "srv", experiment, task, ctrl, seed, action_scale=list(comp_cfg.action_scale)
+        )
+        header["task"]["config"] = config.model_dump(mode="json")
+        header["trained"]["family"] = config.family
+        policy.save(
+            folder / f"seed{seed}.policy", header, tracking_policy_arrays(task, ctrl, actor=actor)
+        )
+    return folder.parent
+
+
 def run_section5(out, config, progress: bool = True) -> dict[str, Path]:
     """`armrl one-link` / `armrl two-link`: learner, null control and baselines over seeds."""
     from armrl.config import OneLinkConfig
@@ -266,6 +287,7 @@ def run_section5(out, config, progress: bool = True) -> dict[str, Path]:
     }
     out = Path(out)
     files = write_run(out, config, summary)
+    files["policies"] = write_policies(out, config, experiment, task, ctrl, base_cfg, results)
     t = np.arange(task.theta_d.shape[0]) * float(task.plant.dt)
     det0 = jax.tree.map(lambda x: np.asarray(x[0]), results["learner"][1])
     base_np = jax.tree.map(np.asarray, base)

@@ -13,7 +13,9 @@ Compensators (``compensator`` in the header), each exactly the torque of its tra
   learned (or identified) parameters; the file holds the estimate, frozen;
 * ``fel_model_ilc``: the same plus Ka u_ff(k);
 * ``td``: tau = Ka U_fb + a, a = mu(x) of the TD actor, chosen every ``period_steps`` steps from
-  the block features of ``armrl.tasks.tracking_blocks`` and held.
+  the block features of ``armrl.tasks.tracking_blocks`` and held;
+* ``srv``: the paper's Fig. 8, tau = Ka U_fb + mu(x), mu the SRV actor's mean (eqs. 1, 9-11) on
+  e(k), e(k-1), e(k-2), U(k-1), theta and dtheta.
 
 Observation (``TrackingObservation``, per 1 ms step): q [rad], dq [rad/s] of the driven joints.
 The desired trajectory theta_d [deg] (one row per step) is part of the policy
@@ -38,7 +40,7 @@ from armrl.sim.dynamics import ArmParams
 from armrl.tasks import tracking_blocks as tb
 from armrl.tasks.trajectory_tracking import TrackingTask, degrees
 
-COMPENSATORS = ("ilc", "fel", "fel_ilc", "fel_model", "fel_model_ilc", "adaptive_ff", "td")
+COMPENSATORS = ("ilc", "fel", "fel_ilc", "fel_model", "fel_model_ilc", "adaptive_ff", "td", "srv")
 TIME_INDEXED = ("ilc", "fel_ilc", "fel_model_ilc")  #: carry a per-step table u_ff(k)
 REGRESSOR = ("fel_model", "fel_model_ilc", "adaptive_ff")
 NETWORK = ("fel", "fel_ilc")
@@ -69,6 +71,8 @@ class TrackingState(NamedTuple):
     controller: Any  #: the PID / PD state
     e1: Array  #: [deg] the previous step's error
     action: Array  #: [N·m] TD: the held compensator torque
+    e2: Array  #: [deg] the error two steps back (SRV features)
+    feedback: Array  #: [N·m] the controller's torque Ka U of the previous step (SRV features)
 
 
 def task_of(plant, arrays: dict[str, Array]) -> TrackingTask:
@@ -93,7 +97,8 @@ def tables(spec: TrackingSpec, plant, arrays: dict[str, Array]) -> dict[str, Arr
 def init_state(spec: TrackingSpec, arrays: dict[str, Array]) -> TrackingState:
     n = arrays["theta_d"].shape[-1]
     ctrl = pid.incremental_init((n,)) if spec.controller == "pid" else pid.pd_init((n,))
-    return TrackingState(jnp.zeros((), jnp.int32), ctrl, jnp.zeros(n), jnp.zeros(n))
+    zeros = jnp.zeros(n)
+    return TrackingState(jnp.zeros((), jnp.int32), ctrl, zeros, zeros, zeros, zeros)
 
 
 def step(
@@ -125,6 +130,12 @@ def step(
         mu = td.policy_mean(config, _mlp(arrays, "actor"), x)
         action = jnp.where(state.k % spec.period_steps == 0, mu, state.action)
         torque = tau_fb + action
+    elif spec.compensator == "srv":
+        from armrl.learn import srv
+
+        x = jnp.concatenate([e, state.e1, state.e2, state.feedback / ka, obs.q, obs.dq])
+        config = srv.SRVConfig(action_scale=spec.action_scale)
+        torque = tau_fb + srv.actor_mean(config, _mlp(arrays, "actor"), x)
     elif spec.compensator in REGRESSOR:
         feed_forward = fel.model_output(arrays["w"], derived["y"][k])
         torque = plants.clip_motor(plant, tau_fb + feed_forward + ka * uff)
@@ -137,7 +148,7 @@ def step(
                 z = jnp.concatenate([z, degrees(obs.q) / 90.0, degrees(obs.dq) / 180.0])
             ff = ff + fel.output(fel.FELParams(_mlp(arrays, "fel"), arrays["fel/skip"]), z)
         torque = ka * (u_fb + ff)
-    return torque, TrackingState(state.k + 1, ctrl, e, action)
+    return torque, TrackingState(state.k + 1, ctrl, e, action, state.e1, tau_fb)
 
 
 def _mlp(arrays: dict[str, Array], prefix: str):

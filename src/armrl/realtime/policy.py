@@ -245,6 +245,7 @@ _COMPENSATOR_CODES = {
     "fel_model_ilc": 4,
     "adaptive_ff": 3,  # frozen: the regressor feed-forward with the identified estimate
     "td": 5,
+    "srv": 6,
 }
 
 
@@ -269,7 +270,7 @@ def tracking_step(
     """One 1 ms step of a tracking policy (``armrl.policy.tracking.step``).
 
     gains: rows kp, ki, kd, Ka, U clamp, torque limit (6, n). state: k, then per joint U(k-1),
-    e(k-1), e(k-2), the held TD action (1 + 4 n numbers).
+    e(k-1), e(k-2), the held TD action, the previous step's Ka U (1 + 5 n numbers).
     """
     n = q.shape[0]
     k = int(state[0])
@@ -306,6 +307,17 @@ def tracking_step(
                 state[1 + 3 * n + j] = scale[j] * math.tanh(out[j])
         for j in range(n):
             torque[j] += state[1 + 3 * n + j]
+    elif code == 6:  # the paper's Fig. 8 SRV compensator on e(k), e(k-1), e(k-2), U(k-1), q, dq
+        for j in range(n):
+            x[j] = err[j]
+            x[n + j] = state[1 + n + j]
+            x[2 * n + j] = state[1 + 2 * n + j]
+            x[3 * n + j] = state[1 + 4 * n + j] / gains[3, j]
+            x[4 * n + j] = q[j]
+            x[5 * n + j] = dq[j]
+        _mlp(actor, actor_sizes, SRV, scale, x, hidden, out)
+        for j in range(n):
+            torque[j] += out[j]
     elif code == 3 or code == 4:  # the regressor feed-forward Y_d(k) w (+ Ka u_ff(k)), saturated
         for j in range(n):
             ff = 0.0
@@ -338,6 +350,7 @@ def tracking_step(
     for j in range(n):
         state[1 + 2 * n + j] = state[1 + n + j]
         state[1 + n + j] = err[j]
+        state[1 + 4 * n + j] = gains[3, j] * state[1 + j]
     state[0] = k + 1.0
 
 
@@ -372,7 +385,7 @@ class RealtimeTrackingPolicy:
 
         self._net, self._net_sizes = mlp("fel")
         self._actor, self._actor_sizes = mlp("actor")
-        widest = int(max(self._net_sizes.max(), self._actor_sizes.max(), 6 * n + 1, 5 * n))
+        widest = 2 * int(max(self._net_sizes.max(), self._actor_sizes.max(), 6 * n + 1))
         self._args = (
             _COMPENSATOR_CODES[spec.compensator],
             spec.controller == "pid",
@@ -393,7 +406,7 @@ class RealtimeTrackingPolicy:
             self._actor_sizes,
             np.asarray(spec.action_scale or (0.0,) * n, np.float64),
         )
-        self._state = np.zeros(1 + 4 * n)
+        self._state = np.zeros(1 + 5 * n)
         self._torque = np.zeros(n)
         self._x = np.zeros(widest)
         self._hidden = np.zeros(widest)

@@ -180,6 +180,12 @@ def evaluate_tracking(policies: list, overrides: list[str] | tuple[str, ...] = (
 
     header = policies[0].header
     name, task, ctrl = tracking_case(int(header["task"]["experiment"]), overrides)
+    if name == "trained" and "config" in header["task"]:  # a paper run: its own task
+        from armrl import config as cfg
+        from armrl.experiments.paper_tracking import build_section5
+
+        data = header["task"]["config"]
+        task, _, ctrl, _ = build_section5(cfg.load_dict(cfg.family_model(data["family"]), data))
     base = np.asarray(rms(run_alone(task, ctrl).e))
     seeds = {}
     for p in policies:
