@@ -112,6 +112,7 @@ def measure(path: Path, calls: int) -> tuple[np.ndarray, float]:
 def tracking_policies(folder: Path) -> dict[str, Path]:
     """One policy per Sec. 5 compensator (fresh or zero learned values: the cost does not
     depend on them)."""
+    from armrl.experiments import paper_tracking as pt
     from armrl.experiments import tracking as et
     from armrl.learn import fel
     from armrl.train import iterations as it
@@ -119,6 +120,7 @@ def tracking_policies(folder: Path) -> dict[str, Path]:
     files = {}
     for experiment in (1, 2):
         task, ctrl = it.experiment_task(experiment)
+        n = experiment
         with_state = experiment == 2
         p = fel.init(it.fel_config(task, with_state), jax.random.key(1))
         u = np.zeros(task.theta_d.shape)
@@ -131,11 +133,15 @@ def tracking_policies(folder: Path) -> dict[str, Path]:
             "fel_model": {"w": w},
             "fel_model_ilc": {"w": w, "u_ff": u},
             "td": {"actor": td.init(cfg, jax.random.key(2)).actor},
+            "srv": {
+                "actor": srv.init(pt.compensator_config(n, (3.0,) * n), jax.random.key(3)).actor
+            },
         }
         extra = {
             "fel": {"fel_with_state": with_state},
             "fel_ilc": {"fel_with_state": with_state},
             "td": {"period_steps": 10, "action_scale": list(cfg.action_scale)},
+            "srv": {"action_scale": [3.0] * n},
         }
         for name, values in learned.items():
             header = et.tracking_policy_header(
