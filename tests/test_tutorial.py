@@ -1,0 +1,39 @@
+"""docs/tutorial.md runs as written: every marked block, with short training budgets."""
+
+from __future__ import annotations
+
+import re
+import shlex
+from pathlib import Path
+
+from armrl import cli
+
+TUTORIAL = Path(__file__).resolve().parents[1] / "docs" / "tutorial.md"
+#: What a test can afford instead of each preset's hours of training.
+SHORT = {
+    "force": ["--seeds", "1", "--set", "simulated_seconds=10", "--set", "null_control=false",
+              "--set", "unseen_stiffness=[]"],
+    "tracking": ["--seeds", "1", "--set", "iterations=2"],
+}  # fmt: skip
+
+
+def test_tutorial_blocks_run_as_written(tmp_path, monkeypatch, capsys):
+    blocks = re.findall(r"<!-- tutorial -->\n```(sh|python)\n(.*?)```", TUTORIAL.read_text(), re.S)
+    assert len(blocks) >= 6
+    monkeypatch.chdir(tmp_path)
+    for kind, body in blocks:
+        if kind == "python":
+            exec(compile(body, str(TUTORIAL), "exec"), {"__name__": "tutorial"})
+            continue
+        for line in filter(None, (line.strip() for line in body.splitlines())):
+            args = shlex.split(line)
+            assert args[0] == "armrl", line
+            if args[1] == "train":
+                preset = args[args.index("--config") + 1]
+                args += SHORT["tracking" if preset.startswith("tracking") else "force"]
+            assert cli.main(args[1:]) == 0, line
+    out = capsys.readouterr().out
+    assert "mean force over" in out and "first torque" in out
+    assert (tmp_path / "runs/disc/evaluations/path-line_stiffness-200.json").is_file()
+    assert (tmp_path / "runs/disc/seed0_path-line_stiffness-200.gif").is_file()
+    assert (tmp_path / "runs/fel/evaluations/case-reversed_move.json").is_file()
