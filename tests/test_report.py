@@ -2,26 +2,41 @@
 
 from __future__ import annotations
 
+import json
+import os
 import re
+import shutil
+import subprocess
+
+import pytest
 
 from armrl import cli, report
 
 
-def test_reproduce_tiny_writes_complete_report(tmp_path, monkeypatch, capsys):
+@pytest.fixture(scope="module")
+def tiny_report(tmp_path_factory):
+    """`armrl reproduce --quick` with tiny settings (the same code, minutes less)."""
     tiny = {
         "seeds": 2,
         "trials": 8,
         "iterations": (2, 2),
         "force_seconds": 4.0,
-        "tracking_overrides": ['methods=["pid_x2", "ilc"]'],  # every method: test_experiments_*
+        "tracking_overrides": ['methods=["pid_x2", "ilc"]'],  # every method: test_policy.py
         "force_overrides": ["unseen_stiffness=[]", "null_control=false"],
     }
-    monkeypatch.setattr(report, "QUICK", tiny)
-    out = tmp_path / "report"
-    assert cli.main(["reproduce", "--quick", "--out", str(out)]) == 0
-    assert str(out / "index.html") in capsys.readouterr().out
+    out = tmp_path_factory.mktemp("report") / "report"
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(report, "QUICK", tiny)
+        assert cli.main(["reproduce", "--quick", "--out", str(out)]) == 0
+    return out
+
+
+def test_reproduce_tiny_writes_complete_report(tiny_report):
+    out = tiny_report
     markdown = (out / "README.md").read_text()
+    assert markdown.index("## What was reproduced") < markdown.index("## Section 4")
     for heading in (
+        "## What was reproduced",
         "## Section 4",
         "## Section 5, experiment 1",
         "## Section 5, experiment 2",
@@ -54,3 +69,91 @@ def test_to_html_renders_tables_and_escapes(tmp_path):
     )
     assert "<h1>T &lt;x&gt;</h1>" in page
     assert "<td><strong>2</strong></td>" in page and "<pre>cmd --x</pre>" in page
+
+
+def _chromium() -> str:
+    """Debian's chromium: found, or installed here when this is a root Debian machine."""
+    for name in ("chromium", "chromium-browser"):
+        if shutil.which(name):
+            return shutil.which(name)
+    if os.geteuid() == 0 and shutil.which("apt-get"):
+        done = subprocess.run(
+            ["apt-get", "install", "-y", "--no-install-recommends", "chromium"],
+            capture_output=True,
+            timeout=600,
+        )
+        if done.returncode == 0 and shutil.which("chromium"):
+            return shutil.which("chromium")
+    pytest.skip("chromium is not installed and cannot be installed here (needs root and apt)")
+
+
+def _headless(chromium: str, tmp_path, *args: str) -> subprocess.CompletedProcess:
+    flags = [
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        f"--user-data-dir={tmp_path / 'profile'}",
+        "--enable-logging=stderr",
+        "--v=0",
+        "--virtual-time-budget=10000",
+    ]
+    return subprocess.run([chromium, *flags, *args], capture_output=True, text=True, timeout=120)
+
+
+CHECK = """<script>
+window.addEventListener("load", () => {
+  const images = [...document.images];
+  const first = document.querySelector("table");
+  const image = document.images[0];
+  document.body.setAttribute("data-check", JSON.stringify({
+    images: images.length,
+    broken: images.filter((i) => !(i.complete && i.naturalWidth > 0)).length,
+    tables: document.querySelectorAll("table").length,
+    headline: first ? first.closest("body").innerText.indexOf("What was reproduced") : -1,
+    table_before_figures: !!(first && image &&
+      (first.compareDocumentPosition(image) & Node.DOCUMENT_POSITION_FOLLOWING)),
+  }));
+});
+</script>"""
+
+
+def _check(chromium: str, tmp_path, page: str) -> tuple[dict, list[str]]:
+    """Load ``page`` in headless Chromium: the in-page checks and the console messages."""
+    probe = tmp_path / "probe.html"
+    probe.write_text(page.replace("</body>", CHECK + "</body>"))
+    done = _headless(chromium, tmp_path, "--dump-dom", probe.as_uri())
+    found = re.search(r'data-check="([^"]*)"', done.stdout)
+    assert found, done.stderr[-2000:]
+    checks = json.loads(found.group(1).replace("&quot;", '"'))
+    console = [line for line in done.stderr.splitlines() if "CONSOLE" in line]
+    return checks, console
+
+
+def test_report_renders_in_a_real_browser(tiny_report, tmp_path):
+    chromium = _chromium()
+    page = (tiny_report / "index.html").read_text()
+    checks, console = _check(chromium, tmp_path, page)
+    assert checks["images"] > 0 and checks["broken"] == 0, checks
+    assert checks["tables"] >= 6, checks
+    assert checks["table_before_figures"], "the first screen's table comes after a figure"
+    assert console == [], console
+    shot = tmp_path / "screen.png"
+    _headless(chromium, tmp_path, f"--screenshot={shot}", "--window-size=1280,900",
+              (tiny_report / "index.html").as_uri())  # fmt: skip
+    assert shot.read_bytes()[:4] == b"\x89PNG" and shot.stat().st_size > 20_000
+
+
+def test_the_browser_check_catches_broken_images_and_console_errors(tmp_path):
+    chromium = _chromium()
+    bad = (
+        "<html><body><table><tr><td>1</td></tr></table>"
+        '<img src="data:image/png;base64,AAAA"><script>console.error("boom")</script></body></html>'
+    )
+    checks, console = _check(chromium, tmp_path, bad)
+    assert checks["broken"] == 1 and checks["tables"] == 1
+    assert any("boom" in line for line in console)

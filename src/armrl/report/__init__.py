@@ -15,6 +15,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
+
 from armrl import config as cfg
 from armrl.runs import atomic_write_text
 from armrl.stats import fmt, section4_rows, section5_rows
@@ -70,6 +72,7 @@ def reproduce(out: Path, quick: bool = False, progress: Callable[[str], None] = 
             )
             s4_rows.append((path, null, section4_rows(summary), summary["wall_clock_s"], command))
     sections.append(_section4(s4_rows, runs))
+    headline: list[str] = [_section4_verdict(s4_rows)]
 
     for number, model, name in ((1, cfg.OneLinkConfig, "exp1"), (2, cfg.TwoLinkConfig, "exp2")):
         progress(f"reproduce: Section 5, experiment {number}")
@@ -82,6 +85,7 @@ def reproduce(out: Path, quick: bool = False, progress: Callable[[str], None] = 
             f"--iterations {iterations} --out {runs / name}"
         )
         sections.append(_section5(number, name, summary, command, runs))
+        headline.append(_section5_verdict(number, name, summary))
 
     sections.append(_beyond(runs, quick, size, progress))
 
@@ -91,6 +95,7 @@ def reproduce(out: Path, quick: bool = False, progress: Callable[[str], None] = 
         f"({'quick' if quick else 'full'} settings: {size['seeds']} seeds, "
         f"{size['trials']} trials, {size['iterations']} iterations).\n"
     )
+    sections.insert(1, _headline(headline, runs))
     markdown = "\n".join(sections)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "README.md", markdown)
@@ -245,6 +250,67 @@ def _section4(rows, runs: Path) -> str:
             "fig7_joints",
         ):
             lines.append(f"![{path}: {fig}](runs/s4-{path}/{fig}.png)")
+    return "\n".join(lines) + "\n"
+
+
+def _separated(better, worse) -> bool:
+    """Whether the mean ± 95% CI of ``better`` lies wholly below that of ``worse`` (every
+    joint)."""
+    (m1, h1), (m2, h2) = better, worse
+    h1, h2 = np.nan_to_num(np.atleast_1d(h1)), np.nan_to_num(np.atleast_1d(h2))
+    return bool(np.all(np.atleast_1d(m1) + h1 < np.atleast_1d(m2) - h2))
+
+
+def _section4_verdict(rows) -> str:
+    by = {(path, null): r for path, null, r, _, _ in rows}
+    srv, null = by[("circle", False)], by[("circle", True)]
+    force, null_force = srv["mean_abs_force_error_N"], null["mean_abs_force_error_N"]
+    ok = float(force[0]) <= 0.1 and _separated(force, null_force)
+    measured = (
+        f"circle, last {srv['last']} trials: SRV mean abs(F - Fd) {fmt(*force)} N, null control "
+        f"{fmt(*null_force)} N; a 10 s trial on {srv['seeds_with_success']}/{srv['n_seeds']} seeds"
+    )
+    return f"| Sec. 4, force tracking (Figs. 4-7) | {measured} | {'yes' if ok else '**no**'} |"
+
+
+def _section5_verdict(number: int, name: str, summary: dict) -> str:
+    r = section5_rows(summary)
+    final, base, null = (
+        r["final_rms_error_deg"],
+        r["baseline_rms_error_deg"],
+        r["null_control_rms_error_deg"],
+    )
+    ok = bool(np.all(np.atleast_1d(final[0]) <= 0.5 * np.atleast_1d(base[0])))
+    ok = ok and _separated(final, null)
+    ctrl = "PID" if number == 1 else "PD"
+    measured = (
+        f"RMS error [deg] after learning {fmt(*final)}, {ctrl} alone {fmt(*base)}, null control "
+        f"{fmt(*null)}"
+    )
+    figs = "Figs. 10-11" if number == 1 else "Fig. 12"
+    return f"| Sec. 5, experiment {number} ({figs}) | {measured} | {'yes' if ok else '**no**'} |"
+
+
+def _headline(rows: list[str], runs: Path) -> str:
+    """The first screen: what was reproduced and what was not, with the headline figures."""
+    lines = [
+        "## What was reproduced\n",
+        "Each claim of the paper against this run (paper mode, mean ± 95% CI over seeds). A "
+        "claim counts as reproduced when the learner does what the paper says and is "
+        "separated from its null control (the same update sizes with random signs): force "
+        "tracking within 0.1 N on average; tracking error at most half the controller's alone.\n",
+        "| claim | measured | reproduced |",
+        "|---|---|---|",
+        *rows,
+    ]
+    force = runs / "force-td" / "summary.json"
+    if force.is_file():
+        block = json.loads(force.read_text())["stiffness"]["100"]["learner"]["criteria"]
+        lines.append(
+            f"| armrl mode: the TD learner on the same force task (`force-td`) | final run "
+            f"passes the 10 s test on {block['final_pass']}/{block['seeds']} seeds, mean "
+            f"abs(F - Fd) {block['final_force_error_N']['mean']:.3f} N | (not a paper claim) |"
+        )
     return "\n".join(lines) + "\n"
 
 
