@@ -31,7 +31,7 @@ from armrl import policy
 from armrl.experiments import force as ef
 from armrl.experiments import paper_force as pf
 from armrl.learn import srv, td
-from armrl.realtime.policy import RealtimePolicy
+from armrl.realtime.policy import RealtimePolicy, pack_observation
 from armrl.sim import plants
 from armrl.tasks import force_tracking as ft
 from armrl.train import evaluate as ev
@@ -82,14 +82,8 @@ def measure(path: Path, calls: int) -> tuple[np.ndarray, float]:
     try:
         for i in range(calls):
             c = read(state)
-            obs = np.concatenate(
-                [
-                    np.asarray(state.plant.q, np.float64),
-                    np.asarray(state.plant.dq, np.float64),
-                    np.asarray([c.force, c.tangential_velocity, c.normal_velocity], np.float64),
-                    np.asarray(c.normal, np.float64),
-                    np.asarray(c.tangent, np.float64),
-                ]
+            obs = pack_observation(
+                policy.ForceObservation.from_reading(state.plant.q, state.plant.dq, c)
             )
             start = time.perf_counter()
             torque = fast.act(obs)
@@ -213,14 +207,8 @@ def measure_learning(calls: int) -> np.ndarray:
     try:
         for i in range(calls):
             c = read(state)
-            obs = np.concatenate(
-                [
-                    np.asarray(state.plant.q, np.float64),
-                    np.asarray(state.plant.dq, np.float64),
-                    np.asarray([c.force, c.tangential_velocity, c.normal_velocity], np.float64),
-                    np.asarray(c.normal, np.float64),
-                    np.asarray(c.tangent, np.float64),
-                ]
+            obs = pack_observation(
+                policy.ForceObservation.from_reading(state.plant.q, state.plant.dq, c)
             )
             start = time.perf_counter()
             torque = learner.step(obs)

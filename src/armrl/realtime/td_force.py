@@ -165,21 +165,13 @@ def update_and_act(s, o, sizes, scale, hyper, cost, x_next, failed, end, sign, e
         for i in range(o[8], o[16]):
             s[i] = 0.0
     if act:
-        _mean(s, o, n_in, n_h, n_out, scale, x_next, h, za, g)
-        v = _value(s, o, n_in, n_h, x_next, h)
-        for k in range(n_out):
-            sigma = scale[k] * hyper[5] * anneal * (hyper[6] + hyper[7] * v)
-            s[o[17] + k] = g[k]
-            s[o[19] + k] = sigma
-            s[o[18] + k] = g[k] + sigma * eps[k]
-        for i in range(n_in):
-            s[o[16] + i] = x_next[i]
+        act_only(s, o, sizes, scale, hyper, x_next, eps, h, g, za)
     return dropped
 
 
 @njit(cache=True)
 def act_only(s, o, sizes, scale, hyper, x, eps, h, g, za):
-    """``td.act`` at ``x`` (the first action of a trial: nothing to learn from yet)."""
+    """``td.act`` at ``x``: a ~ N(mu, sigma) with the draw ``eps``; remembers x, mu, a, sigma."""
     n_in, n_h, n_out = sizes[0], sizes[1], sizes[2]
     _mean(s, o, n_in, n_h, n_out, scale, x, h, za, g)
     v = _value(s, o, n_in, n_h, x, h)
