@@ -192,6 +192,10 @@ def test_tracking_presets_leave_policies_that_rerun_their_numbers(tmp_path, expe
         assert "trained trajectory only" in other["groups"]["ilc"]["note"]
         assert "note" not in other["groups"]["fel"]
         assert cli.main(["evaluate", str(run), "--set", "case=nowhere"]) == 2
+        args = ["animate", str(run), "--group", "fel", "--set", "case=reversed_move"]
+        assert cli.main([*args, "--seconds", "0.2", "--fps", "10"]) == 0
+        gif = run / "fel_seed0_case-reversed_move.gif"
+        assert gif.read_bytes()[:3] == b"GIF"
 
 
 @pytest.mark.parametrize("model", [cfg.OneLinkConfig, cfg.TwoLinkConfig])

@@ -137,7 +137,8 @@ def build_parser() -> argparse.ArgumentParser:
         "animate",
         help="GIF of the arm on the surface, with the force: a policy's run, or a paper trial",
         description="For a run with policies/: the deterministic run of one seed's policy on "
-        "its trained task, changed by --set like `armrl evaluate` (RUN/seed<N>_<task>.gif). "
+        "its trained task, changed by --set like `armrl evaluate` (RUN/seed<N>_<task>.gif; "
+        "tracking policies: the arm and, dashed, its desired pose, --group picks the learner). "
         "For a paper `force-tracking` run without them: its best or last trial (--trial). The "
         "tip force is drawn at 5 cm per newton.",
     )

@@ -71,6 +71,8 @@ def animate_policy(
     if seed not in paths:
         raise ConfigError("--seed", seed, f"the run has seeds {sorted(paths)}")
     loaded = pol.load(paths[seed])
+    if loaded.kind == "tracking":
+        return _animate_tracking(loaded, run, name, seed, overrides, out, fps, seconds)
     task_cfg = ev.task_config(loaded.header, overrides)
     task = ev.force_task(loaded.header, task_cfg)
     changed = loaded.for_task(
@@ -98,6 +100,30 @@ def animate_policy(
         dt,
         out or Path(run) / f"seed{seed}_{suffix}.gif",
     )
+
+
+def _animate_tracking(loaded, run, group, seed, overrides, out, fps, seconds) -> Path:
+    """A tracking policy's deterministic run: the arm and, dashed, where it should be."""
+    from types import SimpleNamespace
+
+    from armrl.envs.render import draw_tracking, save_gif
+    from armrl.policy import tracking as trk
+    from armrl.train import evaluate as ev
+
+    name, task, _ = ev.tracking_case(int(loaded.header["task"]["experiment"]), overrides)
+    if name != "trained":
+        loaded = loaded.with_trajectory(task.theta_d)
+    e = np.asarray(trk.rollout(loaded, task))
+    theta_d = np.asarray(task.theta_d)
+    q = np.radians(theta_d - e)  # e(k) = theta_d(k) - theta(k) [deg]
+    dt = float(task.plant.dt)
+    steps = len(q) if seconds is None else min(len(q), max(1, round(seconds / dt)))
+    frames = [
+        draw_tracking(task, SimpleNamespace(plant=SimpleNamespace(q=q[k], k=k), k=k))
+        for k in range(0, steps, max(1, round(1.0 / (fps * dt))))
+    ]
+    path = out or Path(run) / f"{group}_seed{seed}_{ev.evaluation_name(overrides)}.gif"
+    return save_gif(frames, path, fps)
 
 
 def write_gif(arm, surface, q, force, frames, fps, dt, path: Path) -> Path:
