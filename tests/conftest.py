@@ -2,11 +2,20 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import jax
 import numpy as np
 import pytest
 
 import armrl  # noqa: F401  (sets armrl's XLA option before any test computes)
+
+# Compiled programs are shared between the suite's worker processes and its two passes: many
+# tests compile the same learner steps, and compiling is most of the suite's time.
+jax.config.update(
+    "jax_compilation_cache_dir", str(Path(__file__).resolve().parents[1] / ".pytest_cache" / "jax")
+)
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
 
 X64 = bool(jax.config.jax_enable_x64)
 #: Relative tolerance for comparing against an independent float64 computation.
