@@ -1,4 +1,5 @@
-"""Shared test helpers. The suite runs twice in `make test`: float32, then JAX_ENABLE_X64=1."""
+"""Shared test helpers. `make test` runs the suite in float32, then the precision tests again
+with JAX_ENABLE_X64=1."""
 
 from __future__ import annotations
 
