@@ -148,7 +148,7 @@ class RealtimeSRV(_FailSafe):
         self.refill()
 
     def _kernel_step(self, reward: float, learn: bool, noise: np.ndarray, sign: float) -> int:
-        """``realtime_kernel.step`` on this controller's buffers (observation in ``_obs``)."""
+        """``srv_kernel.step`` on this controller's buffers (observation in ``_obs``)."""
         return self._kernel.step(
             self._s,
             self._layout,
