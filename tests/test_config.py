@@ -109,3 +109,23 @@ def test_presets_load_and_equal_the_defaults():
     assert sorted(paper_mode) == sorted(presets)  # the others: tests/test_experiments_beyond.py
     for name, model in presets.items():
         assert cfg.load(model, root / name) == model()
+
+
+def test_presets_are_found_by_name_by_old_name_and_by_old_path():
+    for name, old in cfg.PRESET_ALIASES.items():
+        assert cfg.config_path(name) == cfg.config_path(old) == cfg.preset_path(old)
+        assert cfg.config_path(f"configs/{name}.toml") == cfg.preset_path(old)
+    assert sorted(cfg.preset_names()) == sorted(set(cfg.PRESET_ALIASES.values()))
+    for name in cfg.preset_names():  # every preset names the job it runs
+        config = cfg.load_any(name)
+        assert config.family in (
+            "paper-force",
+            "paper-one-link",
+            "paper-two-link",
+            "force",
+            "tracking",
+        )
+    with pytest.raises(ConfigError, match="no such preset"):
+        cfg.config_path("force-magic")
+    with pytest.raises(ConfigError, match="family"):
+        cfg.load_any(None, ["family=quantum"])
