@@ -34,6 +34,8 @@ def test_force_presets_smoke(tmp_path, preset):
     out = tmp_path / preset
     args = ["beyond-force", "--config", str(CONFIGS / f"{preset}.toml"), "--seeds", "2"]
     args += ["--set", "simulated_seconds=12", "--set", "stiffness=[100.0]", "--out", str(out)]
+    if preset != "force-td":  # the null control's path is the same code: run it once
+        args += ["--set", "null_control=false"]
     assert cli.main(args) == 0
     summary = json.loads((out / "summary.json").read_text())
     block = summary["stiffness"]["100"]
