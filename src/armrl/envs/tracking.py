@@ -64,7 +64,7 @@ class TrackingFuncEnv(ArmFuncEnv):
         gain_factor: float = 1.0,
         reward: str = "survival",
     ):
-        from armrl.experiments.paper_tracking import controller_agent, paper_pd, paper_pid, scaled
+        from armrl.control.joint import controller_agent, paper_pd, paper_pid, scaled
 
         if experiment not in (1, 2):
             raise ValueError(f"experiment: {experiment} is not one of 1, 2")

@@ -26,34 +26,17 @@ from jax import Array
 
 from armrl import agents
 from armrl.agents import Agent
-from armrl.control import pid
+from armrl.control.joint import (  # noqa: F401  (re-exported: the experiment's vocabulary)
+    Controller,
+    TrackingObs,
+    controller_agent,
+    paper_pd,
+    paper_pid,
+    scaled,
+)
 from armrl.learn import srv
 from armrl.sim import plants
-from armrl.tasks.trajectory_tracking import TrackingTask, degrees, tracking_cost
-
-
-class Controller(NamedTuple):
-    """The conventional controller: incremental PID (eq. 22) or PD (eq. 25), per joint."""
-
-    kind: str  #: "pid" or "pd" (static)
-    kp: Array
-    ki: Array
-    kd: Array
-
-
-def paper_pid() -> Controller:
-    """Sec. 5.1: Kp = 3.0, Ki' = 0.005, Kd' = 1.5."""
-    return Controller("pid", jnp.array([3.0]), jnp.array([0.005]), jnp.array([1.5]))
-
-
-def paper_pd() -> Controller:
-    """Sec. 5.2: Kp = (3, 1), Kd' = (1.5, 0.5)."""
-    return Controller("pd", jnp.array([3.0, 1.0]), jnp.zeros(2), jnp.array([1.5, 0.5]))
-
-
-def scaled(ctrl: Controller, factor: float) -> Controller:
-    """The same controller with every gain multiplied by ``factor``."""
-    return ctrl._replace(kp=ctrl.kp * factor, ki=ctrl.ki * factor, kd=ctrl.kd * factor)
+from armrl.tasks.trajectory_tracking import TrackingTask, degrees, rms, tracking_cost
 
 
 def compensator_config(
@@ -69,33 +52,6 @@ class RunTrace(NamedTuple):
     e: Array  #: [deg] tracking error per step, shape (steps, n_joints)
     theta: Array  #: [deg] joint angles per step
     tau: Array  #: [N·m] commanded motor torque per step (controller + compensator)
-
-
-class TrackingObs(NamedTuple):
-    """What the agents see at period k."""
-
-    e: Array  #: [deg] e(k) = theta_d(k) - theta(k)
-    e1: Array  #: [deg] e(k-1)
-    e2: Array  #: [deg] e(k-2)
-    q: Array  #: [rad] theta(k)
-    dq: Array  #: [rad/s] dtheta(k)
-
-
-def controller_agent(ctrl: Controller, task: TrackingTask) -> Agent:
-    """The PID (eq. 22) or PD (eq. 25) on e(k) [deg] as an agent whose action is Ka · U [N·m]."""
-    n = task.theta_d.shape[-1]
-    if ctrl.kind == "pid":
-        params = pid.IncrementalPID(ctrl.kp, ctrl.ki, ctrl.kd, task.u_max)
-        init, update = (lambda: pid.incremental_init((n,))), pid.incremental_update
-    else:
-        params = pid.PD(ctrl.kp, ctrl.kd, task.u_max)
-        init, update = (lambda: pid.pd_init((n,))), pid.pd_update
-
-    def act(state, obs: TrackingObs):
-        u, state = update(params, state, obs.e)
-        return task.ka * u, state
-
-    return agents.controller(init, act)
 
 
 def fig8_agent(ctrl: Controller, task: TrackingTask, comp_cfg: srv.SRVConfig) -> Agent:
@@ -139,11 +95,6 @@ def run_alone(task: TrackingTask, ctrl: Controller) -> RunTrace:
     agent = controller_agent(ctrl, task)
     key = jax.random.key(0)
     return run_iteration(task, agent, agent.init(key), key, learn=False)[1]
-
-
-def rms(e: Array) -> Array:
-    """RMS over steps, per joint [deg]."""
-    return jnp.sqrt(jnp.mean(e * e, axis=0))
 
 
 class Learning(NamedTuple):

@@ -1,7 +1,7 @@
 """Trajectory tracking of paper Sec. 5 at a control period (armrl mode).
 
 Description
-    The PID (eq. 22) or PD (eq. 25) of ``armrl.experiments.paper_tracking`` runs at every 1 ms
+    The PID (eq. 22) or PD (eq. 25) of ``armrl.control.joint`` runs at every 1 ms
     step on e(k) [deg]; a compensator torque [N·m], chosen once per control block of
     ``period_steps`` steps, is added and held (zero-order hold). One episode is one iteration of
     the trajectory from rest.
@@ -116,7 +116,7 @@ def step(
     task: TrackingTask, controller, state: TrackingBlockState, torque: Array, period_steps: int
 ) -> tuple[TrackingBlockState, Array, Array, TrackingBlockInfo]:
     """One block: ``(state, features, block cost, info)``; ``torque`` [N·m] held."""
-    from armrl.experiments.paper_tracking import TrackingObs
+    from armrl.control.joint import TrackingObs
 
     n = task.theta_d.shape[0]
 

@@ -122,3 +122,8 @@ def two_link_task(
 
 def degrees(q: Array) -> Array:
     return q * (180.0 / math.pi)
+
+
+def rms(e: Array) -> Array:
+    """RMS over steps, per joint [deg]."""
+    return jnp.sqrt(jnp.mean(e * e, axis=0))

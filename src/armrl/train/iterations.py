@@ -39,18 +39,12 @@ from armrl.control.computed_torque import (
     inverse_dynamics,
     regressor,
 )
-from armrl.experiments.paper_tracking import (
-    Controller,
-    TrackingObs,
-    controller_agent,
-    paper_pd,
-    paper_pid,
-    rms,
-)
+from armrl.control.joint import Controller, TrackingObs, controller_agent, paper_pd, paper_pid
 from armrl.learn import fel, ilc, rls, td
 from armrl.sim import plants
 from armrl.tasks import tracking_blocks as tb
 from armrl.tasks import trajectory_tracking as tt
+from armrl.tasks.trajectory_tracking import rms
 
 # ---------------------------------------------------------------- tasks and desired motion
 
