@@ -51,6 +51,12 @@ def test_force_presets_smoke(tmp_path, preset):
         assert set(row["final"]) >= {"survival_s", "mean_abs_force_error_N", "success"}
         assert "summary" in block[name]["criteria"]
     assert (out / "force_error_per_trial.png").stat().st_size > 0
+    if preset == "force-td":  # `armrl plot` redraws the figures from summary.json alone
+        drawn = {p.name: p.read_bytes() for p in out.glob("*.png")}
+        for path in out.glob("*.png"):
+            path.unlink()
+        assert cli.main(["plot", str(out)]) == 0
+        assert {p.name: p.read_bytes() for p in out.glob("*.png")} == drawn
 
 
 def test_force_training_is_deterministic_and_vmap_equals_single_seeds():

@@ -128,11 +128,12 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--name", help="evaluation file name (default: from the --set values)")
     plot = sub.add_parser(
         "plot",
-        help="redraw a force-tracking run's figures from its files",
-        description="Redraw Figs. 4-7 and the force error per trial from RUN/summary.json and "
-        "RUN/traces.npz.",
+        help="redraw a run's figures from its files",
+        description="Paper force runs: Figs. 4-7 and the force error per trial from "
+        "RUN/summary.json and RUN/traces.npz. Force runs (force-td, the hybrids): the force error "
+        "and survival per trial from RUN/summary.json.",
     )
-    plot.add_argument("run", type=Path, help="run folder of `armrl force-tracking`")
+    plot.add_argument("run", type=Path, help="run folder")
     animate = sub.add_parser(
         "animate",
         help="GIF of the arm on the surface, with the force: a policy's run, or a paper trial",
@@ -253,9 +254,7 @@ def _run(args: argparse.Namespace) -> int:
         print(f"evaluation: {result['file']}")
         return 0
     if args.command == "plot":
-        from armrl.experiments.paper_force import plot_run
-
-        for kind, path in plot_run(args.run).items():
+        for kind, path in _plot(args.run).items():
             print(f"{kind:>22}: {path}")
         return 0
     if args.command == "animate":
@@ -298,6 +297,29 @@ def _run(args: argparse.Namespace) -> int:
     for kind, path in files.items():
         print(f"{kind:>8}: {path}")
     return 0
+
+
+def _plot(run: Path) -> dict[str, Path]:
+    import json
+
+    from armrl import config as cfg
+
+    if not (run / "config.toml").is_file():
+        raise ConfigError("RUN", str(run), "has no config.toml (not a run?)")
+    config = cfg.load_any(run / "config.toml", default="paper-force")
+    if config.family == "paper-force":
+        from armrl.experiments.paper_force import plot_run
+
+        return plot_run(run)
+    if config.family != "force":
+        raise ConfigError("RUN", str(run), f"a {config.family} run draws its figures when it runs")
+    from armrl.experiments.force import draw_force_figures
+
+    try:
+        summary = json.loads((run / "summary.json").read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ConfigError("RUN", str(run), f"summary.json missing or unreadable ({exc})") from None
+    return draw_force_figures(run, summary)
 
 
 def _flag_overrides(args: argparse.Namespace, flags: Sequence[str]) -> list[str]:

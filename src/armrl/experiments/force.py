@@ -216,13 +216,11 @@ def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:
     one policy per seed under ``policies/k<stiffness>/``. Each training checkpoints into
     ``checkpoints/``; a rerun into the same folder continues from them."""
     from armrl.config import to_toml
-    from armrl.report import figures
-    from armrl.runs import atomic_write_text, save_figure, write_run
+    from armrl.runs import atomic_write_text, write_run
 
     seeds = list(range(config.seeds))
     started = time.perf_counter()
     results: dict[str, Any] = {}
-    curves: dict[str, np.ndarray] = {}
     for stiffness in config.stiffness:  # a bad option fails here, before anything is written
         force_setup(config, stiffness)
     out = Path(out)
@@ -292,13 +290,6 @@ def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:
             }
             first = [r["first_success_trial"] for r in per_seed.values()]
             block[name]["criteria"] = _force_criteria(config, per_seed, base_row, unseen)
-            n_min = max(1, min(len(r["survival_s"]) for r in per_seed.values()))
-            curves[f"{label}"] = np.stack(
-                [np.asarray(r["mean_abs_force_error_N"][:n_min]) for r in per_seed.values()]
-            )
-            curves[f"{label} survival"] = np.stack(
-                [np.asarray(r["survival_s"][:n_min]) for r in per_seed.values()]
-            )
             if progress:
                 print(
                     f"  {label}: first successes {first}, "
@@ -314,23 +305,41 @@ def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:
     }
     files = write_run(out, config, summary)
     files["policies"] = out / "policies"
-    force_curves = {k: v for k, v in curves.items() if not k.endswith("survival")}
-    survival_curves = {
-        k[: -len(" survival")]: v for k, v in curves.items() if k.endswith("survival")
-    }
-    files["force_error"] = save_figure(
-        figures.learning_curves(
-            force_curves, None, "trial", "mean |F - Fd| [N]", "Force error per trial (online)"
-        ),
-        out / "force_error_per_trial.png",
-    )
-    files["survival"] = save_figure(
-        figures.learning_curves(
-            survival_curves, None, "trial", "time before failure [s]", "Survival per trial"
-        ),
-        out / "survival_per_trial.png",
-    )
+    files.update(draw_force_figures(out, summary))
     return files
+
+
+def draw_force_figures(out: Path, summary: dict) -> dict[str, Path]:
+    """The force error and the survival per trial of every training in a force run's summary,
+    a band over seeds per curve (`armrl plot RUN` redraws them from summary.json)."""
+    from armrl.report import figures
+    from armrl.runs import save_figure
+
+    force_curves, survival_curves = {}, {}
+    for stiffness, block in summary["stiffness"].items():
+        for name, entry in block.items():
+            rows = list(entry["seeds"].values())
+            n_min = max(1, min(len(r["survival_s"]) for r in rows))
+            label = f"k={stiffness} {name}"
+            force_curves[label] = np.stack(
+                [np.asarray(r["mean_abs_force_error_N"][:n_min]) for r in rows]
+            )
+            survival_curves[label] = np.stack([np.asarray(r["survival_s"][:n_min]) for r in rows])
+    out = Path(out)
+    return {
+        "force_error": save_figure(
+            figures.learning_curves(
+                force_curves, None, "trial", "mean |F - Fd| [N]", "Force error per trial (online)"
+            ),
+            out / "force_error_per_trial.png",
+        ),
+        "survival": save_figure(
+            figures.learning_curves(
+                survival_curves, None, "trial", "time before failure [s]", "Survival per trial"
+            ),
+            out / "survival_per_trial.png",
+        ),
+    }
 
 
 def _force_criteria(config, per_seed, base_row, unseen) -> dict[str, Any]:
