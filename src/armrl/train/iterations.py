@@ -185,6 +185,13 @@ def rollout_model(task: tt.TrackingTask, ctrl: Controller, mode: str, model) -> 
 # ---------------------------------------------------------------- learners over iterations
 
 
+def over_iterations(run, state, iterations: int, keys: Array | None = None):
+    """The loop every iterative learner shares: ``run(state, key) -> (state, rms)`` once per
+    run of the trajectory from rest (``key`` None for the deterministic learners); returns the
+    final learner and the online RMS error per iteration [deg], (iterations, n)."""
+    return jax.lax.scan(run, state, keys, length=iterations)
+
+
 def learn_ilc(
     task: tt.TrackingTask, ctrl: Controller, params: ilc.ILCParams, iterations: int, u0=None
 ) -> tuple[Array, Array]:
@@ -195,7 +202,7 @@ def learn_ilc(
         e = rollout(task, ctrl, u).e
         return ilc.update(params, u, e), rms(e)
 
-    return jax.lax.scan(body, u0, None, length=iterations)
+    return over_iterations(body, u0, iterations)
 
 
 def fel_config(task: tt.TrackingTask, with_state: bool, lr: float = 1e-4) -> fel.FELConfig:
@@ -215,7 +222,7 @@ def learn_fel(
         out = rollout(task, ctrl, None, cfg, p, with_state, learn=True)
         return out.fel, rms(out.e)
 
-    return jax.lax.scan(body, fel.init(cfg, key), None, length=iterations)
+    return over_iterations(body, fel.init(cfg, key), iterations)
 
 
 def evaluate_fel(task, ctrl, cfg, params, with_state, u_ff=None) -> Array:
@@ -233,7 +240,7 @@ def learn_fel_ilc(task, ctrl, cfg, key, iterations, with_state, ilc_params, fel_
         e = rollout(task, ctrl, u, cfg, p, with_state).e
         return ilc.update(ilc_params, u, e), rms(e)
 
-    u, curve2 = jax.lax.scan(body, jnp.zeros_like(task.theta_d), None, length=iterations - first)
+    u, curve2 = over_iterations(body, jnp.zeros_like(task.theta_d), iterations - first)
     return p, u, jnp.concatenate([curve1, curve2])
 
 
@@ -311,7 +318,7 @@ def learn_fel_model(
         out = rollout_fel_model(task, ctrl, cfg, w, learn=True)
         return out.w, rms(out.e)
 
-    return jax.lax.scan(body, model_weights(task), None, length=iterations)
+    return over_iterations(body, model_weights(task), iterations)
 
 
 def evaluate_fel_model(task, ctrl, cfg, w, u_ff=None, learn=False) -> Array:
@@ -328,7 +335,7 @@ def learn_fel_model_ilc(task, ctrl, cfg, iterations, ilc_params, share=0.5):
         e = rollout_fel_model(task, ctrl, cfg, w, False, u).e
         return ilc.update(ilc_params, u, e), rms(e)
 
-    u, curve2 = jax.lax.scan(body, jnp.zeros_like(task.theta_d), None, length=iterations - first)
+    u, curve2 = over_iterations(body, jnp.zeros_like(task.theta_d), iterations - first)
     return w, u, jnp.concatenate([curve1, curve2])
 
 
@@ -369,7 +376,7 @@ def learn_adaptive_ff(
         e, theta = rollout_adaptive_ff(task, ctrl, cfg, theta)
         return theta, rms(e)
 
-    return jax.lax.scan(body, model_weights(task), None, length=iterations)
+    return over_iterations(body, model_weights(task), iterations)
 
 
 def evaluate_adaptive_ff(task, ctrl, cfg, theta, learn=False) -> Array:
@@ -430,7 +437,9 @@ def learn_td(task, ctrl, cfg, key, iterations, period_steps=10):
         s, r = td_iteration(task, ctrl, cfg, s, k, period_steps, learn=True)
         return s, r
 
-    return jax.lax.scan(body, td.init(cfg, k_init), jax.random.split(k_run, iterations))
+    return over_iterations(
+        body, td.init(cfg, k_init), iterations, jax.random.split(k_run, iterations)
+    )
 
 
 def finite_weights(state) -> Array:
