@@ -1,12 +1,11 @@
-"""Training blocks/s of the beyond-force TD learner (``armrl.train.blocks``), as a ratio of a
-large per-trial buffer to a small one in the same run.
+"""Training blocks/s of the TD force learner (``armrl.train.blocks``), as a ratio of a large
+per-trial buffer to a small one in the same run.
 
     python benchmarks/bench_beyond_force.py [--seeds 10] [--blocks 20000]
 
 The per-trial buffers (metrics rows, actor snapshots) grow with ``max_trials``; the preset
-``beyond-force-td`` keeps 6,000 trials. A block writes one row of each, so the rate should not
-depend on the buffer size: the ratio should be about 1. Until session 7 each block selected
-the whole buffers, and 6,000 trials ran 4.6x slower than after the change (docs/benchmarks.md).
+``force-td`` keeps 6,000 trials. A block writes one row of each, so the rate should not depend
+on the buffer size: the goal is a ratio of about 1 (docs/benchmarks.md).
 """
 
 from __future__ import annotations

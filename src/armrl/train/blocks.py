@@ -11,11 +11,11 @@ Two options depart from SPEC's one fresh Gaussian action per block:
 
 * ``noise_hold``: consecutive blocks share one standard normal draw eps, a = mu(x) + sigma eps,
   so short blocks decide often while the exploration keeps a longer block's spectrum
-  (``beyond-force-td``: 5 ms blocks, each draw held for two, since session 8).
+  (``force-td``: 5 ms blocks, each draw held for two).
 * ``actor_substeps``: within one block the actor's mean is recomputed from the current features,
-  the block's a - mu held (tried in session 8; not in a preset).
+  the block's a - mu held (no preset uses it).
 
-Success (issue "Beyond the paper"): a 10 s trial with mean |F - Fd| <= 0.1 N and mean
+Success: a 10 s trial with mean |F - Fd| <= 0.1 N and mean
 |V - Vd| <= 0.5 cm/s, contact-loss failure on.
 """
 

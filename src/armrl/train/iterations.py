@@ -389,7 +389,7 @@ def evaluate_adaptive_ff(task, ctrl, cfg, theta, learn=False) -> Array:
 def td_config(task: tt.TrackingTask, null_control: bool = False, **changes) -> td.TDConfig:
     """The TD compensator's constants: by default a_max 3 N·m (6, 3 for two links) and alpha
     1e-3. Too small a range to supply the feed-forward; the presets pass the controller's own
-    peak torque on the move (``td_torque_scale``) with a smaller step (session 4)."""
+    peak torque on the move (``td_torque_scale``) with a smaller step."""
     n = int(task.theta_d.shape[-1])
     scale = (3.0,) if n == 1 else (6.0, 3.0)
     return td.TDConfig(
