@@ -73,25 +73,22 @@ def measure(path: Path, calls: int) -> tuple[np.ndarray, float]:
     fast.warmup()
     task = ev.force_task(loaded.header, ev.task_config(loaded.header))
     plant_step = jax.jit(lambda s, a: ft.step(task, s, a)[0])
-    read = jax.jit(lambda s: plants.observe(task.plant, s.plant).contact)
+    read = jax.jit(lambda s: policy.ForceObservation.of_task(task, s))
     state, _ = ft.reset(task)
     times = np.empty(calls)
     jax_times = np.empty(min(calls, 2000))
-    loaded.act(policy.ForceObservation.from_reading(state.plant.q, state.plant.dq, read(state)))
+    loaded.act(read(state))
     gc.disable()
     try:
         for i in range(calls):
-            c = read(state)
-            obs = pack_observation(
-                policy.ForceObservation.from_reading(state.plant.q, state.plant.dq, c)
-            )
+            reading = read(state)
+            obs = pack_observation(reading)
             start = time.perf_counter()
             torque = fast.act(obs)
             times[i] = time.perf_counter() - start
             if i < jax_times.size:
-                o = policy.ForceObservation.from_reading(state.plant.q, state.plant.dq, c)
                 start = time.perf_counter()
-                loaded.act(o)
+                loaded.act(reading)
                 jax_times[i] = time.perf_counter() - start
             state = plant_step(state, jnp.asarray(torque))
             if i % 10_000 == 9_999:  # a new 10 s run
@@ -199,17 +196,15 @@ def measure_learning(calls: int) -> np.ndarray:
     learner.warmup()
     task = ev.force_task(header, ev.task_config(header))
     plant_step = jax.jit(lambda s, a: ft.step(task, s, a))
-    read = jax.jit(lambda s: plants.observe(task.plant, s.plant).contact)
+    read = jax.jit(lambda s: policy.ForceObservation.of_task(task, s))
     state, _ = ft.reset(task)
     times = np.empty(calls)
     n = 0
     gc.disable()
     try:
         for i in range(calls):
-            c = read(state)
-            obs = pack_observation(
-                policy.ForceObservation.from_reading(state.plant.q, state.plant.dq, c)
-            )
+            reading = read(state)
+            obs = pack_observation(reading)
             start = time.perf_counter()
             torque = learner.step(obs)
             times[i] = time.perf_counter() - start

@@ -19,8 +19,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from armrl.realtime.policy import RealtimePolicy
-from armrl.sim import plants
+from armrl.policy import ForceObservation
+from armrl.realtime.policy import RealtimePolicy, pack_observation
 from armrl.tasks import force_tracking as ft
 from armrl.train import evaluate as ev
 
@@ -33,21 +33,12 @@ def main(path: str, seconds: float = 10.0) -> float:
     header = controller.policy.header
     task = ev.force_task(header, ev.task_config(header))  # the simulated plant: the trained task
     plant_step = jax.jit(lambda s, a: ft.step(task, s, a))
-    contact = jax.jit(lambda s: plants.observe(task.plant, s.plant).contact)
+    sensors = jax.jit(lambda s: ForceObservation.of_task(task, s))  # the simulated readings
     state, _ = ft.reset(task)
     jax.block_until_ready(plant_step(state, jnp.zeros(2)))
 
     def read_sensors() -> np.ndarray:  # hardware: encoders and the force sensor
-        c = contact(state)
-        return np.concatenate(
-            [
-                np.asarray(state.plant.q, np.float64),
-                np.asarray(state.plant.dq, np.float64),
-                np.asarray([c.force, c.tangential_velocity, c.normal_velocity], np.float64),
-                np.asarray(c.normal, np.float64),
-                np.asarray(c.tangent, np.float64),
-            ]
-        )
+        return pack_observation(sensors(state))
 
     errors, late = [], 0
     next_tick = time.perf_counter()

@@ -55,7 +55,6 @@ def test_loaded_policy_runs_the_engines_deterministic_trial(tmp_path, preset, ov
 
 
 def test_act_keeps_the_state_of_the_pure_step(tmp_path):
-    from armrl.sim import plants
 
     *_, path = _td_policy(tmp_path, "force-hybrid-pi")
     loaded = policy.load(path)
@@ -63,8 +62,7 @@ def test_act_keeps_the_state_of_the_pure_step(tmp_path):
     state, _ = ft.reset(task)
     pure = loaded.init_state()
     for _ in range(12):  # two control blocks and a bit: the held action and its refresh
-        contact = plants.observe(task.plant, state.plant).contact
-        obs = policy.ForceObservation.from_reading(state.plant.q, state.plant.dq, contact)
+        obs = policy.ForceObservation.of_task(task, state)
         torque = loaded.act(obs)
         expected, pure = loaded.step(pure, obs)  # eager, not the jitted call act makes
         np.testing.assert_allclose(torque, np.asarray(expected), rtol=1e-9 if X64 else 1e-6)

@@ -58,8 +58,7 @@ def test_numba_step_equals_the_jax_step(tmp_path, preset, overrides):
     pure = loaded.init_state()
     step = jax.jit(loaded.step)
     for _ in range(40):
-        contact = plants.observe(task.plant, state.plant).contact
-        obs = policy.ForceObservation.from_reading(state.plant.q, state.plant.dq, contact)
+        obs = policy.ForceObservation.of_task(task, state)
         expected, pure = step(pure, obs)
         torque = fast.act(pack_observation(obs))
         np.testing.assert_allclose(
@@ -76,21 +75,12 @@ def test_closed_loop_equals_the_engines_deterministic_trial(tmp_path, preset, ov
     engine_row = np.asarray(jax.jit(lambda a: bf.deterministic_trial(setup, a))(actor))
     task = ev.force_task(loaded.header, ev.task_config(loaded.header))
     plant_step = jax.jit(lambda s, a: ft.step(task, s, a))
-    read = jax.jit(lambda s: plants.observe(task.plant, s.plant).contact)
+    read = jax.jit(lambda s: policy.ForceObservation.of_task(task, s))
     fast = RealtimePolicy(loaded)
     state, _ = ft.reset(task)
     n, e_force = 0, 0.0
     for _ in range(10_000):
-        c = read(state)
-        obs = np.concatenate(
-            [
-                np.asarray(state.plant.q),
-                np.asarray(state.plant.dq),
-                np.asarray([c.force, c.tangential_velocity, c.normal_velocity]),
-                np.asarray(c.normal),
-                np.asarray(c.tangent),
-            ]
-        ).astype(np.float64)
+        obs = pack_observation(read(state))
         torque = fast.act(obs)
         state, _, _, failed, info = plant_step(state, jnp.asarray(torque))
         n += 1

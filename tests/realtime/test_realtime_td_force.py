@@ -74,8 +74,8 @@ def test_update_and_act_equal_td_update_then_act(failed, end, null):
 
 
 def test_a_trained_policy_keeps_learning_in_the_loop(tmp_path):
-    from armrl import cli
-    from armrl.sim import plants
+    from armrl import cli, policy
+    from armrl.realtime.policy import pack_observation
     from armrl.tasks import force_tracking as ft
     from armrl.train import evaluate as ev
 
@@ -88,13 +88,10 @@ def test_a_trained_policy_keeps_learning_in_the_loop(tmp_path):
     header = learner.policy.header
     task = ev.force_task(header, ev.task_config(header))
     step = jax.jit(lambda s, a: ft.step(task, s, a))
-    read = jax.jit(lambda s: plants.observe(task.plant, s.plant).contact)
+    read = jax.jit(lambda s: policy.ForceObservation.of_task(task, s))
     state, _ = ft.reset(task)
     for _ in range(400):
-        c = read(state)
-        parts = [state.plant.q, state.plant.dq, [c.force, c.tangential_velocity],
-                 [c.normal_velocity], c.normal, c.tangent]  # fmt: skip
-        obs = np.concatenate([np.asarray(p, np.float64).ravel() for p in parts])
+        obs = pack_observation(read(state))
         torque = learner.step(obs)
         assert np.all(np.isfinite(torque))
         state, _, _, failed, _ = step(state, jnp.asarray(torque))

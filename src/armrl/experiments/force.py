@@ -149,9 +149,9 @@ def policy_header(config, setup: bf.ForceSetup, stiffness: float, seed: int) -> 
     """The ``armrl.policy`` header of one seed's TD force policy."""
     from armrl import __version__
     from armrl.policy import OBSERVATION_FIELDS
+    from armrl.policy.header import arm_to_json
 
     plant = setup.task.task.plant
-    arm = {k: (None if v == float("inf") else float(v)) for k, v in plant.arm._asdict().items()}
     base = setup.task.base
     learner = {
         k: list(v) if isinstance(v, tuple) else v for k, v in setup.learner._asdict().items()
@@ -173,7 +173,7 @@ def policy_header(config, setup: bf.ForceSetup, stiffness: float, seed: int) -> 
         },
         "base": None if base is None else base._asdict(),
         "base_name": config.base,
-        "arm": arm,
+        "arm": arm_to_json(plant.arm),
         "plant": {"integrator": plant.integrator, "substeps": plant.substeps},
         "task": {
             "path": config.path,

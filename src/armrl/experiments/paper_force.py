@@ -534,6 +534,7 @@ def policy_header(config, learner: srv.SRVConfig, seed: int) -> dict[str, object
     """The ``armrl.policy`` header of one seed's SRV actor (kind ``srv-force``)."""
     from armrl import __version__
     from armrl.policy import OBSERVATION_FIELDS
+    from armrl.policy.header import arm_to_json
 
     return {
         "kind": "srv-force",
@@ -545,7 +546,7 @@ def policy_header(config, learner: srv.SRVConfig, seed: int) -> dict[str, object
         "physics_dt_s": config.dt,
         "control_period_s": config.dt,
         "base": None,
-        "arm": {k: None if v == math.inf else v for k, v in TwoLinkPlant().arm._asdict().items()},
+        "arm": arm_to_json(TwoLinkPlant().arm),
         "plant": {"integrator": "semi_implicit_euler", "substeps": 1},
         "task": {
             "path": config.path,

@@ -75,6 +75,15 @@ class ForceObservation(NamedTuple):
             reading.tangent,
         )
 
+    @classmethod
+    def of_task(cls, task, state) -> ForceObservation:
+        """What the sensors read on a simulated force task (``armrl.tasks.force_tracking``'s
+        params and state)."""
+        from armrl.sim import plants
+
+        contact = plants.observe(task.plant, state.plant).contact
+        return cls.from_reading(state.plant.q, state.plant.dq, contact)
+
     def reading(self) -> ContactReading:
         return ContactReading(
             self.force,

@@ -24,7 +24,6 @@ The desired trajectory theta_d [deg] (one row per step) is part of the policy
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
@@ -35,8 +34,8 @@ from jax import Array
 
 from armrl.control import pid
 from armrl.learn import fel, td
+from armrl.policy.header import arm_from_json, arm_to_json
 from armrl.sim import plants
-from armrl.sim.dynamics import ArmParams
 from armrl.tasks import tracking_blocks as tb
 from armrl.tasks.trajectory_tracking import TrackingTask, degrees
 
@@ -160,7 +159,7 @@ def _mlp(arrays: dict[str, Array], prefix: str):
 
 def plant_from_header(header: dict[str, Any]):
     p = header["plant"]
-    arm = ArmParams(**{k: (math.inf if v is None else v) for k, v in p["arm"].items()})
+    arm = arm_from_json(p["arm"])
     if p["type"] == "one_link":
         return plants.OneLinkPlant(arm=arm, dt=float(p["dt"]))
     return plants.TwoLinkPlant(arm=arm, dt=float(p["dt"]))
@@ -168,7 +167,7 @@ def plant_from_header(header: dict[str, Any]):
 
 def plant_header(plant) -> dict[str, Any]:
     """The plant fields a tracking policy needs (its type, arm and step), for the header."""
-    arm = {k: (None if v == math.inf else float(v)) for k, v in plant.arm._asdict().items()}
+    arm = arm_to_json(plant.arm)
     kind = "one_link" if isinstance(plant, plants.OneLinkPlant) else "two_link"
     return {"type": kind, "arm": arm, "dt": float(plant.dt)}
 

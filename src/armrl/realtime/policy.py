@@ -119,6 +119,10 @@ def step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts):
         state[4] = force
     state[3] = integral
     a0, a1 = state[1], state[2]
+    torque[0], torque[1] = a0, a1
+    if params[9] <= 0 and params[10] <= 0:  # joint torques alone: no Jacobian needed
+        state[0] = k + 1.0
+        return
     q1, q2 = obs[0], obs[1]
     l1, l2 = params[19], params[20]
     # J = [[-l1 s1 - l2 s12, -l2 s12], [l1 c1 + l2 c12, l2 c12]] (eq. 16's Jacobian)
@@ -131,9 +135,6 @@ def step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts):
         fy = a0 * obs[8] + a1 * obs[10]
         torque[0] = j00 * fx + j10 * fy
         torque[1] = j01 * fx + j11 * fy
-    else:
-        torque[0] = a0
-        torque[1] = a1
     if params[10] > 0:
         e_force = params[11] - force
         e_speed = params[12] - vt

@@ -111,8 +111,7 @@ def update_and_act(s, o, sizes, scale, hyper, cost, x_next, failed, end, sign, e
     d = cost + (gamma * v_next - v) / (1.0 - gamma)
     d = min(max(d, -td_clip), td_clip)
     decay = gamma * lam
-    _hidden(s, o[4], o[5], n_in, n_h, x, h)
-    for j in range(n_h):
+    for j in range(n_h):  # h: the critic's hidden units at x, from _value above
         back = dz * s[o[6] + j] * (1.0 - h[j] * h[j])
         for i in range(n_in):
             k = i * n_h + j

@@ -24,8 +24,7 @@ from jax import Array
 
 from armrl import policy as pol
 from armrl.errors import ConfigError
-from armrl.sim import plants
-from armrl.sim.dynamics import ArmParams
+from armrl.policy.header import arm_from_json
 from armrl.sim.plants import TwoLinkPlant
 from armrl.tasks import force_tracking as ft
 
@@ -35,10 +34,9 @@ SPEED_OK_CM_S = 0.5  #: [cm/s] pass threshold on the run's mean |V - Vd|
 
 def force_task(header: dict[str, Any], task) -> ft.ForceTrackingParams:
     """The ``ForceTrackingParams`` of a ``config.ForceTaskConfig`` on the policy's arm."""
-    arm = {k: (math.inf if v is None else v) for k, v in header.get("arm", {}).items()}
     plant_cfg = header.get("plant", {})
     plant = TwoLinkPlant(
-        arm=ArmParams(**arm),
+        arm=arm_from_json(header.get("arm", {})),
         dt=float(header["physics_dt_s"]),
         integrator=plant_cfg.get("integrator", "semi_implicit_euler"),
         substeps=int(plant_cfg.get("substeps", 1)),
@@ -74,8 +72,7 @@ def force_trial(
 
     def body(carry, _):
         state, pstate, reason, sums = carry
-        contact = plants.observe(task.plant, state.plant).contact
-        obs = pol.ForceObservation.from_reading(state.plant.q, state.plant.dq, contact)
+        obs = pol.ForceObservation.of_task(task, state)
         torque, new_pstate = pol.step(spec, weights, pstate, obs)
         new, _, _, _, info = ft.step(task, state, torque)
         live = reason == ft.TrialEnd.NONE
@@ -123,8 +120,7 @@ def policy_files(run: Path) -> dict[str, list[Path]]:
     folder = run / "policies"
     groups: dict[str, list[Path]] = {}
     for path in sorted(folder.glob("**/seed*.policy")):
-        group = path.parent.relative_to(folder).as_posix()
-        groups.setdefault("." if group == "." else group, []).append(path)
+        groups.setdefault(path.parent.relative_to(folder).as_posix(), []).append(path)
     if not groups:
         raise ConfigError("RUN", str(run), "has no policies/ (train it with `armrl train`)")
     for paths in groups.values():
