@@ -46,7 +46,3 @@ def check() -> None:
         sys.stderr.write(MESSAGE + "\n")
         sys.stderr.flush()
         os._exit(EXIT_FORKED)
-
-
-def forked_after_jax() -> bool:
-    return _forked_with_jax

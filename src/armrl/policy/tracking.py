@@ -186,10 +186,6 @@ class TrackingPolicy:
 
     kind = "tracking"
 
-    @property
-    def time_indexed(self) -> bool:
-        return self.spec.compensator in TIME_INDEXED
-
     def init_state(self) -> TrackingState:
         return init_state(self.spec, self.arrays)
 
