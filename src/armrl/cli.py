@@ -210,6 +210,39 @@ def build_parser() -> argparse.ArgumentParser:
         help="env keyword, e.g. --env-arg stiffness=300 or --env-arg base=pi (repeatable)",
     )
     baseline.add_argument("--out", type=Path, default=Path("runs/baseline"), help="output folder")
+    sweep = sub.add_parser(
+        "sweep",
+        help="search a config's fields with Optuna; SQLite by default, PostgreSQL to share",
+        description="Run trials of an Optuna study (TPE), each an ordinary `armrl train` run "
+        "of --config with the trial's values of the fields in --space (folders "
+        "DIR/trials/NNNN), until the study has --trials finished trials (complete or pruned) "
+        "in all; several workers may run the same command at once. Writes DIR/best.toml "
+        "(ready for `armrl train --config`) and DIR/report/ (history, importances, "
+        "parallel coordinates, top trials with their commands). A worker killed mid-trial "
+        "loses nothing: its trial is run again from its checkpoints by the next worker.",
+    )
+    sweep.add_argument("--space", required=True, type=Path, help="SPACE.toml: objective, params")
+    sweep.add_argument("--trials", required=True, type=int, help="finished trials in the study")
+    sweep.add_argument("--study", help="study name (default: CONFIG-SPACE)")
+    sweep.add_argument(
+        "--storage",
+        help="SQLAlchemy URL, e.g. postgresql://user@host:5432/db (default: sqlite DIR/study.db)",
+    )
+    sweep.add_argument(
+        "--pruner",
+        default="median",
+        help="median (default: stop a trial sure to end worse than the median) or none",
+    )
+    sweep.add_argument("--seed", type=int, default=0, help="the sampler's seed (0)")
+    sweep.add_argument(
+        "--heartbeat",
+        type=int,
+        default=10,
+        metavar="SECONDS",
+        help="a running trial's heartbeat; after 3 missed, its trial is run again (10)",
+    )
+    sweep.add_argument("--quiet", action="store_true", help="no per-trial progress")
+    _add_config_options(sweep, "runs/sweep")
     reproduce = sub.add_parser(
         "reproduce",
         help="run every paper experiment (paper mode) and write report/ (index.html, README.md)",
@@ -284,6 +317,8 @@ def _run(args: argparse.Namespace) -> int:
         return 0
     if args.command == "baseline":
         return _baseline(args)
+    if args.command == "sweep":
+        return _sweep(args)
     if args.command == "reproduce":
         from armrl.report import reproduce
 
@@ -372,8 +407,9 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
-def run_config(config, out: Path) -> dict[str, Path]:
-    """Run the job a config's ``family`` names, into ``out``."""
+def run_config(config, out: Path, observe=None, progress: bool = True) -> dict[str, Path]:
+    """Run the job a config's ``family`` names, into ``out``. ``observe(index, carry, done,
+    total)`` is called after every training chunk of a force run (``armrl sweep``'s pruning)."""
     if config.family == "paper-force":
         from armrl.experiments.paper_force import run_paper_section4
 
@@ -385,7 +421,7 @@ def run_config(config, out: Path) -> dict[str, Path]:
     if config.family == "force":
         from armrl.experiments.force import run_beyond_force
 
-        return run_beyond_force(out, config)
+        return run_beyond_force(out, config, progress=progress, observe=observe)
     if config.family == "tracking":
         from armrl.experiments.tracking import run_beyond_tracking
 
@@ -424,6 +460,31 @@ def _baseline(args: argparse.Namespace) -> int:
         raise ConfigError("--env-arg", kwargs, str(exc).splitlines()[0]) from exc
     for kind, path in files.items():
         print(f"{kind:>10}: {path}")
+    return 0
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from armrl.tune.sweep import run_sweep
+
+    if args.config is None:
+        raise ConfigError("--config", None, "a sweep needs the config it searches around")
+    stats = run_sweep(
+        args.config,
+        args.space,
+        args.trials,
+        args.study,
+        args.storage,
+        args.out,
+        args.overrides,
+        args.pruner,
+        args.seed,
+        progress=not args.quiet,
+        heartbeat=args.heartbeat,
+    )
+    print(f"study {stats['study']} ({stats['storage']}): this worker ran trials "
+          f"{stats['trials_run_here']} in {stats['wall_clock_s']:.1f} s")
+    for kind, path in stats["files"].items():
+        print(f"{kind:>14}: {path}")
     return 0
 
 

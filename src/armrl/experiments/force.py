@@ -74,10 +74,11 @@ def train_force(
     checkpoint: Path | None = None,
     run_id: str = "",
     chunk_blocks: int = CHUNK_BLOCKS,
+    observe=None,
 ):
     """Learn on every seed for ``seconds`` of simulated time through the engine (chunks of
-    ``chunk_blocks`` blocks, checkpointed after each where ``checkpoint`` is given); returns
-    the final carry (batched)."""
+    ``chunk_blocks`` blocks, checkpointed after each where ``checkpoint`` is given; then
+    ``observe(carry, done, blocks)`` where given); returns the final carry (batched)."""
     from armrl.progress import Progress
 
     blocks = max(1, round(seconds / (setup.period_steps * float(setup.task.task.plant.dt))))
@@ -92,6 +93,8 @@ def train_force(
         if bar is not None:
             trials = np.asarray(carry.trial)
             bar(done, f"trials {int(trials.min())}-{int(trials.max())}")
+        if observe is not None:
+            observe(carry, done, blocks)
 
     carry, _, _ = engine.run(
         carry,
@@ -211,10 +214,12 @@ def write_policies(folder: Path, config, setup: bf.ForceSetup, carry, seeds) -> 
         policy.save(Path(folder) / f"seed{seed}.policy", header, arrays)
 
 
-def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:
+def run_beyond_force(out, config, progress: bool = True, observe=None) -> dict[str, Path]:
     """Train the TD learner (and its null control) at each stiffness; judge; write the run,
     one policy per seed under ``policies/k<stiffness>/``. Each training checkpoints into
-    ``checkpoints/``; a rerun into the same folder continues from them."""
+    ``checkpoints/``; a rerun into the same folder continues from them. ``observe(index,
+    carry, done, blocks)`` sees the learner's carry after every chunk at the index-th
+    stiffness."""
     from armrl.config import to_toml
     from armrl.runs import atomic_write_text, write_run
 
@@ -235,7 +240,7 @@ def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:
             "`armrl train --resume` that run",
         )
     atomic_write_text(previous, text)
-    for stiffness in config.stiffness:
+    for index, stiffness in enumerate(config.stiffness):
         variants = [("learner", False)] + ([("null_control", True)] if config.null_control else [])
         block: dict[str, Any] = {}
         for name, null in variants:
@@ -252,6 +257,9 @@ def run_beyond_force(out, config, progress: bool = True) -> dict[str, Path]:
                 checkpoint=out / "checkpoints" / f"k{stiffness:g}-{name}.ckpt",
                 run_id=f"{run_id}/{label}",
                 chunk_blocks=config.chunk_blocks,
+                observe=None
+                if observe is None or null
+                else lambda carry, done, blocks, i=index: observe(i, carry, done, blocks),
             )
             if not null:
                 write_policies(out / "policies" / f"k{stiffness:g}", config, setup, carry, seeds)

@@ -1,0 +1,123 @@
+"""SPACE.toml: every bad field exits 2 naming it, before any trial runs."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from armrl.errors import ConfigError
+from armrl.tune.space import check_against, override, parse_space
+
+GOOD = {
+    "objective": {"metric": "median_trials_to_first_success", "direction": "minimize"},
+    "params": {
+        "learner.alpha": {"low": 1e-3, "high": 4e-3, "log": True},
+        "noise_hold": {"choices": [1, 2, 3]},
+        "learner.hidden": {"low": 16, "high": 48, "step": 16},
+    },
+}
+
+
+def with_param(name, spec):
+    return {**GOOD, "params": {**GOOD["params"], name: spec}}
+
+
+def test_a_good_space_parses_and_its_kinds_follow_the_numbers():
+    space = parse_space(GOOD)
+    kinds = {p.name: (p.is_int, p.choices) for p in space.params}
+    assert kinds["learner.alpha"] == (False, None)
+    assert kinds["learner.hidden"] == (True, None)
+    assert kinds["noise_hold"][1] == (1, 2, 3)
+    assert space.directions == ("minimize",) and not space.multi_objective
+    assert check_against(space, "force-td", []).family == "force"
+
+
+@pytest.mark.parametrize(
+    ("data", "field"),
+    [
+        (with_param("learner.alpha", {"low": 4e-3, "high": 1e-3}), "params.learner.alpha.low"),
+        (with_param("noise_hold", {"choices": []}), "params.noise_hold.choices"),
+        (with_param("x", {"low": 1, "high": 2, "spread": 3}), "params.x.spread"),
+        (with_param("x", {"low": -1.0, "high": 2.0, "log": True}), "params.x.low"),
+        (with_param("x", {"low": 1.0}), "params.x"),
+        (with_param("x", {"low": 1.0, "high": float("nan")}), "params.x.high"),
+        ({**GOOD, "objective": {"metric": "m", "direction": "up"}}, "objective.direction"),
+        (
+            {**GOOD, "objective": {"metric": ["a", "b"], "direction": ["minimize"]}},
+            "objective.direction",
+        ),
+        ({"params": GOOD["params"]}, "objective"),
+        ({**GOOD, "params": {}}, "params"),
+    ],
+)
+def test_bad_spaces_name_the_field(data, field):
+    with pytest.raises(ConfigError) as err:
+        parse_space(data)
+    assert err.value.field == field
+
+
+@pytest.mark.parametrize(
+    ("data", "field"),
+    [
+        (with_param("learner.nope", {"low": 1.0, "high": 2.0}), "params.learner.nope"),
+        (with_param("noise_hold", {"low": 0, "high": 3}), "params.noise_hold"),  # ge=1
+        (with_param("seeds", {"low": 1, "high": 3}), "params.seeds"),
+        ({**GOOD, "objective": {"metric": "force_error_cut"}}, "objective.metric"),
+    ],
+)
+def test_fields_the_config_refuses_are_named(data, field):
+    with pytest.raises(ConfigError) as err:
+        check_against(parse_space(data), "force-td", [])
+    assert err.value.field == field
+
+
+def test_override_text_round_trips_through_the_config_loader():
+    from armrl.config import load_any
+
+    config = load_any(
+        "force-td",
+        [
+            override("learner.alpha", 0.0025),
+            override("noise_hold", 3),
+            override("stiffness", [50.0, 300.0]),
+        ],
+    )
+    assert config.learner.alpha == 0.0025 and config.noise_hold == 3
+    assert config.stiffness == [50.0, 300.0]
+
+
+@pytest.mark.parametrize(
+    ("text", "names"),
+    [
+        (
+            '[objective]\nmetric = "median_trials_to_first_success"\n[params]\n'
+            '"learner.nope" = { low = 1.0, high = 2.0 }\n',
+            "params.learner.nope",
+        ),
+        (
+            '[objective]\nmetric = "median_trials_to_first_success"\n[params]\n'
+            '"learner.alpha" = { low = 4e-3, high = 1e-3 }\n',
+            "params.learner.alpha.low",
+        ),
+        (
+            '[objective]\nmetric = "median_trials_to_first_success"\n[params]\n'
+            '"noise_hold" = { choices = [] }\n',
+            "params.noise_hold.choices",
+        ),
+        ("[objective\n", "--space"),
+    ],
+)
+def test_the_command_exits_2_with_one_line(tmp_path, text, names):
+    space = tmp_path / "space.toml"
+    space.write_text(text)
+    result = subprocess.run(
+        [sys.executable, "-m", "armrl.cli", "sweep", "--config", "force-td", "--space",
+         str(space), "--trials", "2", "--out", str(tmp_path / "out")],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and names in lines[0], result.stderr
+    assert not (tmp_path / "out" / "trials").exists()

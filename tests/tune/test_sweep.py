@@ -1,0 +1,205 @@
+"""``armrl sweep``: trials as ordinary runs, the study's budget, best.toml and the report, on
+SQLite in-process and on a real PostgreSQL server shared by worker processes."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from armrl.tune.sweep import BoundPruner, objective_value, run_sweep
+
+optuna = pytest.importorskip("optuna")
+
+#: A tiny force-td run: a few seconds per trial, most of it compiling.
+TINY = [
+    "--set", "simulated_seconds=30",
+    "--set", "seeds=2",
+    "--set", "null_control=false",
+    "--set", "unseen_stiffness=[]",
+    "--set", "max_trials=100",
+    "--set", "chunk_blocks=1000",
+]  # fmt: skip
+
+SPACE = """
+[objective]
+metric = "median_trials_to_first_success"
+direction = "minimize"
+[params]
+"learner.alpha" = { low = 1e-3, high = 4e-3, log = true }
+"noise_hold" = { choices = [1, 2] }
+"""
+
+
+def overrides():
+    return [v for i, v in enumerate(TINY) if i % 2]
+
+
+def test_censored_median_and_worst_stiffness():
+    """A seed without a success counts as its trials plus one; the worst stiffness is kept."""
+
+    def block(firsts, trials):
+        seeds = {
+            str(i): {"first_success_trial": f, "trials": n}
+            for i, (f, n) in enumerate(zip(firsts, trials, strict=True))
+        }
+        return {"learner": {"seeds": seeds, "criteria": {"final_force_error_N": {"mean": 0.02}}}}
+
+    summary = {
+        "stiffness": {
+            "50": block([10, None, 30], [400, 500, 600]),
+            "100": block([5, 7, 9], [100, 100, 100]),
+        }
+    }
+    # k=50: median(10, 501, 30) = 30; k=100: 7; minimize keeps the worse, 30.
+    assert objective_value(summary, "median_trials_to_first_success", "minimize") == 30.0
+    assert objective_value(summary, "median_trials_to_first_success", "maximize") == 7.0
+    assert objective_value(summary, "final_force_error_N", "minimize") == 0.02
+    assert objective_value(summary, "stiffness.100.learner.seeds.1.trials", "minimize") == 100.0
+
+
+class _Trial:
+    def __init__(self, value=None, bound=None):
+        self.value, self.last_step = value, None if bound is None else 1
+        self.intermediate_values = {} if bound is None else {1: bound}
+
+
+class _Study:
+    def __init__(self, values, direction):
+        self.values = values
+        self.direction = direction
+
+    def get_trials(self, deepcopy, states):
+        return [_Trial(v) for v in self.values]
+
+
+def test_bound_pruner_stops_only_trials_sure_to_end_above_the_median():
+    from optuna.study import StudyDirection
+
+    study = _Study([300.0, 400.0, 500.0, 600.0, 700.0], StudyDirection.MINIMIZE)
+    pruner = BoundPruner(n_startup_trials=5)
+    assert pruner.prune(study, _Trial(bound=501.0))  # median 500
+    assert not pruner.prune(study, _Trial(bound=499.0))
+    assert not BoundPruner(n_startup_trials=6).prune(study, _Trial(bound=10_000.0))
+    up = _Study([0.1, 0.2, 0.3, 0.4, 0.5], StudyDirection.MAXIMIZE)
+    assert pruner.prune(up, _Trial(bound=0.29)) and not pruner.prune(up, _Trial(bound=0.31))
+
+
+def test_sqlite_sweep_writes_runs_best_and_report_then_continues(tmp_path):
+    from armrl.config import load_any
+
+    space = tmp_path / "space.toml"
+    space.write_text(SPACE)
+    out = tmp_path / "sweep"
+    stats = run_sweep("force-td", space, 3, "tiny", None, out, overrides(), progress=False)
+    assert stats["trials_run_here"] == [0, 1, 2]
+    study = optuna.load_study(study_name="tiny", storage=f"sqlite:///{out / 'study.db'}")
+    complete = study.get_trials(states=(optuna.trial.TrialState.COMPLETE,))
+    assert len(complete) == 3
+    for trial in complete:  # each trial is an ordinary run in its own folder
+        folder = Path(trial.user_attrs["folder"])
+        assert (folder / "summary.json").is_file()
+        assert sorted(p.name for p in (folder / "policies" / "k100").iterdir()) == [
+            "seed0.policy", "seed1.policy"]  # fmt: skip
+        assert f"--out {folder}" in trial.user_attrs["command"]
+    best = load_any(out / "best.toml")
+    assert best.learner.alpha == pytest.approx(study.best_params["learner.alpha"], rel=1e-12)
+    assert best.noise_hold == study.best_params["noise_hold"] and best.seeds == 2
+    report = (out / "report" / "README.md").read_text()
+    for png in ("history.png", "parallel.png"):
+        assert f"({png})" in report and (out / "report" / png).stat().st_size > 1000
+    assert report.count("armrl train --config force-td") == 3
+    # Rerun with a larger budget: the study continues where it stopped.
+    again = run_sweep("force-td", space, 4, "tiny", None, out, overrides(), progress=False)
+    assert again["trials_run_here"] == [3]
+    # The same study with another space is refused, not mixed in.
+    space.write_text(SPACE.replace("4e-3", "5e-3"))
+    from armrl.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="another config"):
+        run_sweep("force-td", space, 5, "tiny", None, out, overrides(), progress=False)
+
+
+def test_unreachable_storage_fails_fast_naming_it(tmp_path):
+    space = tmp_path / "space.toml"
+    space.write_text(SPACE)
+    started = time.monotonic()
+    result = subprocess.run(
+        [sys.executable, "-m", "armrl.cli", "sweep", "--config", "force-td", "--space",
+         str(space), "--trials", "1", "--out", str(tmp_path / "o"), "--storage",
+         "postgresql://nobody@127.0.0.1:9/none"],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert result.returncode == 2, result.stderr
+    assert "--storage" in result.stderr and "cannot open it" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert time.monotonic() - started < 30
+
+
+def _worker(url: str, space: Path, out: Path, trials: int, study: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "armrl.cli", "sweep", "--config", "force-td", "--space",
+         str(space), "--trials", str(trials), "--study", study, "--storage", url, "--out",
+         str(out), "--heartbeat", "1", "--quiet", *TINY],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        env={**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=1"},
+    )  # fmt: skip
+
+
+def _finish(procs, timeout=300):
+    outputs = []
+    for p in procs:
+        out, _ = p.communicate(timeout=timeout)
+        outputs.append(out)
+        assert p.returncode == 0, out
+    return outputs
+
+
+def _complete(url: str, study: str):
+    s = optuna.load_study(study_name=study, storage=url)
+    return s, s.get_trials(states=(optuna.trial.TrialState.COMPLETE,))
+
+
+def test_two_workers_on_postgresql_share_one_budget(postgres_url, tmp_path):
+    space = tmp_path / "space.toml"
+    space.write_text(SPACE)
+    out = tmp_path / "shared"
+    _finish([_worker(postgres_url, space, out, 4, "two-workers") for _ in range(2)])
+    _, complete = _complete(postgres_url, "two-workers")
+    assert len(complete) == 4
+    folders = [t.user_attrs["folder"] for t in complete]
+    assert len(set(folders)) == 4  # none run twice
+    assert {t.user_attrs["worker"] for t in complete}.__len__() == 2  # both worked
+    for folder in folders:
+        assert (Path(folder) / "summary.json").is_file()
+
+
+def test_a_worker_killed_mid_trial_loses_no_trial(postgres_url, tmp_path):
+    space = tmp_path / "space.toml"
+    space.write_text(SPACE)
+    out = tmp_path / "killed"
+    victim = _worker(postgres_url, space, out, 3, "killed")
+    deadline = time.monotonic() + 180
+    while not list(out.glob("trials/*/checkpoints/*.ckpt")):  # mid-trial: a chunk is done
+        assert victim.poll() is None and time.monotonic() < deadline
+        time.sleep(0.2)
+    victim.send_signal(signal.SIGKILL)
+    victim.wait(timeout=30)
+    killed_folder = next(out.glob("trials/*/checkpoints")).parent
+    assert not (killed_folder / "summary.json").exists()
+    _finish([_worker(postgres_url, space, out, 3, "killed")])
+    study, complete = _complete(postgres_url, "killed")
+    assert len(complete) == 3
+    failed = study.get_trials(states=(optuna.trial.TrialState.FAIL,))
+    assert len(failed) == 1  # the killed one, retried with its parameters in its own folder
+    retried = [t for t in complete if t.user_attrs["folder"] == str(killed_folder)]
+    assert len(retried) == 1 and retried[0].params == failed[0].params
+    assert (killed_folder / "summary.json").is_file()
+    assert len({t.user_attrs["folder"] for t in complete}) == 3
+    np.testing.assert_equal(sorted(t.number for t in complete)[-1] > failed[0].number, True)
