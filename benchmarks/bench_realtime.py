@@ -1,4 +1,4 @@
-"""Per-call latency of the real-time learner from Python (issue 7).
+"""Per-call latency of the real-time learner from Python.
 
     XLA_FLAGS=--xla_cpu_multi_thread_eigen=false taskset -c 1 python benchmarks/bench_realtime.py
 

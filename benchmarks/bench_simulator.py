@@ -2,7 +2,7 @@
 
 Prints steps/s of one arm in a scanned loop, arm-steps/s of 1024 vmapped arms, and the ratio of
 each against a straightforward NumPy per-step loop of the same model measured in the same run.
-Goals (issue 2): scanned single arm >= 100x the NumPy loop; 1024 arms >= 50M arm-steps/s.
+Goals: scanned single arm >= 100x the NumPy loop; 1024 arms >= 50M arm-steps/s.
 
     python benchmarks/bench_simulator.py [--arms 1024] [--seconds 10]
 

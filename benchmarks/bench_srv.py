@@ -1,4 +1,4 @@
-"""Paper-mode SRV training throughput, compile time, float64 cost and peak memory (issue 3).
+"""Paper-mode SRV training throughput, compile time, float64 cost and peak memory.
 
 One step = plant (two-link arm on the 8 cm bore, 1 ms semi-implicit Euler) + actor and critic
 forward + both updates. Prints steps/s of one seed and of vmapped seeds (in training's groups
@@ -11,7 +11,7 @@ float64/float32 cost ratio, and peak RSS of a 10-seed run at 1,000 and at 10,000
 armrl's XLA option (``armrl.xla``: each scan compiled as one function) is set on import; the
 same rates without it are printed as the baseline of the same run.
 
-Goals (issue 3): one seed >= 500k steps/s on one core; >= 2.5M steps/s over seeds on 2 cores;
+Goals: one seed >= 500k steps/s on one core; >= 2.5M steps/s over seeds on 2 cores;
 compile <= 2 s; no recompilation across seeds or hyperparameters (tests check that); float64
 <= 1.5x float32; peak RSS of 10 seeds < 1 GiB and flat in the trial count.
 """

@@ -1,4 +1,4 @@
-"""Where the paper-mode training step's time goes (issue 3): the parts of one period, each in
+"""Where the paper-mode training step's time goes: the parts of one period, each in
 its own ``lax.scan``, and the XLA kernels left in the loop body.
 
     XLA_FLAGS=--xla_cpu_multi_thread_eigen=false taskset -c 0 python benchmarks/srv_step_anatomy.py

@@ -3,11 +3,13 @@
 # SB3 baselines on the same env. Run from the repository root; results land in runs/beyond/.
 set -e
 A=${ARMRL:-.venv/bin/armrl}
-$A beyond-tracking --config configs/beyond-tracking-exp1.toml --set stability_iterations=5000 --out runs/beyond/tracking-exp1
-$A beyond-tracking --config configs/beyond-tracking-exp2.toml --set stability_iterations=5000 --out runs/beyond/tracking-exp2
-$A beyond-force --config configs/beyond-force-td.toml --out runs/beyond/force-td
-$A beyond-force --config configs/beyond-force-td.toml --set 'stiffness=[50.0, 300.0]' --set null_control=false --set 'unseen_stiffness=[]' --out runs/beyond/force-td-at-50-300
-$A beyond-force --config configs/beyond-force-td.toml --set 'stiffness=[1000.0]' --set null_control=false --set 'unseen_stiffness=[]' --out runs/beyond/force-td-at-1000
-$A beyond-force --config configs/beyond-force-td-randomized.toml --out runs/beyond/force-td-randomized
-$A beyond-force --config configs/beyond-force-hybrid-pi.toml --out runs/beyond/force-hybrid-pi
-$A beyond-force --config configs/beyond-force-hybrid-pid.toml --out runs/beyond/force-hybrid-pid
+$A train --config tracking-exp1 --set stability_iterations=5000 --out runs/beyond/tracking-exp1
+$A train --config tracking-exp2 --set stability_iterations=5000 --out runs/beyond/tracking-exp2
+$A train --config force-td --out runs/beyond/force-td
+$A train --config force-td --set 'stiffness=[50.0, 300.0]' --set null_control=false --set 'unseen_stiffness=[]' --out runs/beyond/force-td-at-50-300
+$A train --config force-td --set 'stiffness=[1000.0]' --set null_control=false --set 'unseen_stiffness=[]' --out runs/beyond/force-td-at-1000
+$A train --config force-td-randomized --out runs/beyond/force-td-randomized
+$A train --config force-hybrid-pi --out runs/beyond/force-hybrid-pi
+$A train --config force-hybrid-pid --out runs/beyond/force-hybrid-pid
+$A baseline sac --seeds 5 --minutes 8 --steps 1000000 --out runs/baseline-sac
+$A baseline ppo --seeds 5 --minutes 5 --steps 1000000 --out runs/baseline-ppo

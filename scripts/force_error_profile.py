@@ -3,7 +3,7 @@ per second, for the base controller alone and for the learned policy of each see
 
     python scripts/force_error_profile.py CONFIG [--set key=value ...]
 
-Trains as ``armrl beyond-force --config CONFIG`` does (the first stiffness of the config, its
+Trains as ``armrl train --config CONFIG`` does (the first stiffness of the config, its
 seeds and budget, no null control), then replays the deterministic trial block by block.
 """
 

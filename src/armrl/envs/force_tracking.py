@@ -28,7 +28,7 @@ Observation Space
 
 Rewards
     c = the block mean of eq. (17)'s r = min(1, ½(|Fd - F| + |(Vd - V)/5|)). ``reward="survival"``
-    (default): 1 - c; ``reward="cost"``: -c. Measured (issue 6): -c with termination on failure
+    (default): 1 - c; ``reward="cost"``: -c. Measured: -c with termination on failure
     pays an agent to fail early, so survival is the default for RL agents.
 
 Starting State

@@ -300,7 +300,7 @@ def replay_trial(
 
 
 def summarise(metrics: TrialMetrics, n_trials: int, dt: float) -> dict[str, object]:
-    """Per-seed lists over trials (the summary.json schema of issue 3)."""
+    """Per-seed lists over trials (the summary.json schema)."""
     m = jax.tree.map(lambda x: np.asarray(x)[:n_trials], metrics)
     steps = np.maximum(m.steps, 1.0)
     success = np.flatnonzero(m.reason == ft.TrialEnd.TIMEOUT)

@@ -20,8 +20,7 @@ Features (normalised, per joint, then the time fraction; shape (6 n + 1,))
     ===========  ===============================  ===========
 
 The desired acceleration lets a compensator express the load's torque, J ddtheta_d, which no
-other feature carries (measured: the TD compensator's ratio in experiment 1 went from 0.63 to
-0.52 with it; docs/results/beyond-the-paper.md).
+other feature carries.
 
 Cost of a block
     The mean of eq. (20) over the block's steps.
