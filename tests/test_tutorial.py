@@ -31,9 +31,14 @@ def test_tutorial_blocks_run_as_written(tmp_path, monkeypatch, capsys):
             if args[1] == "train":
                 preset = args[args.index("--config") + 1]
                 args += SHORT["tracking" if preset.startswith("tracking") else "force"]
+            if args[1] == "sweep":
+                args[args.index("--trials") + 1] = "2"
+                args += ["--set", "seeds=1", *SHORT["force"][2:]]
             assert cli.main(args[1:]) == 0, line
     out = capsys.readouterr().out
     assert "mean force over" in out and "first torque" in out
     assert (tmp_path / "runs/disc/evaluations/path-line_stiffness-200.json").is_file()
     assert (tmp_path / "runs/disc/seed0_path-line_stiffness-200.gif").is_file()
     assert (tmp_path / "runs/fel/evaluations/case-reversed_move.json").is_file()
+    assert (tmp_path / "runs/sweep/report/README.md").is_file()
+    assert list((tmp_path / "runs/best/policies/k300").glob("seed*.policy"))

@@ -298,11 +298,10 @@ def run_sweep(
     )
     alive = (TrialState.COMPLETE, TrialState.PRUNED, TrialState.RUNNING, TrialState.WAITING)
     ran: list[int] = []
-    busy_s = 0.0
+    run_s = 0.0
 
     def objective(trial):
-        nonlocal busy_s
-        started = time.perf_counter()
+        nonlocal run_s
         everyone = trial.study.get_trials(deepcopy=False)
         before = [t for t in everyone if t.state in alive and t.number < trial.number]
         if len(before) >= n_trials:
@@ -324,10 +323,11 @@ def run_sweep(
         )
         if progress:
             print(f"trial {trial.number}: {' '.join(sets) or '(base config)'}", file=sys.stderr)
+        started = time.perf_counter()
         try:
             run_config(trial_config, folder, observe=observe, progress=progress)
         finally:
-            busy_s += time.perf_counter() - started
+            run_s += time.perf_counter() - started
         summary = json.loads((folder / "summary.json").read_text())
         result = [
             objective_value(summary, m, d)
@@ -370,8 +370,8 @@ def run_sweep(
         "storage": url,
         "trials_run_here": ran,
         "wall_clock_s": wall,
-        "trials_s": busy_s,
-        "optuna_overhead_s": wall - busy_s,
+        "runs_s": run_s,
+        "overhead_s": wall - run_s,
         "files": {k: str(v) for k, v in files.items()},
     }
     worker = out / "workers" / f"{socket.gethostname()}-{os.getpid()}.json"
