@@ -481,8 +481,10 @@ def _sweep(args: argparse.Namespace) -> int:
         progress=not args.quiet,
         heartbeat=args.heartbeat,
     )
-    print(f"study {stats['study']} ({stats['storage']}): this worker ran trials "
-          f"{stats['trials_run_here']} in {stats['wall_clock_s']:.1f} s")
+    print(
+        f"study {stats['study']} ({stats['storage']}): this worker ran trials "
+        f"{stats['trials_run_here']} in {stats['wall_clock_s']:.1f} s"
+    )
     for kind, path in stats["files"].items():
         print(f"{kind:>14}: {path}")
     return 0
