@@ -45,6 +45,7 @@ PRECISION_MODULES = (
     "tests/test_disturbances.py",
     "tests/learners/",
     "tests/controllers/",
+    "tests/mujoco/test_mujoco_model.py",
 )
 
 

@@ -1,0 +1,127 @@
+"""A MuJoCo plant behind armrl's sensor interface: ``MujocoArm(plant).reset(q0)``, then
+``step(torque)`` every physics period and ``reading()`` for what the tip's force sensor and the
+encoders say (``armrl.sim.surfaces.ContactReading``)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from armrl.errors import ConfigError
+from armrl.mujoco.model import SurfaceModel, mjcf
+from armrl.sim.plants import TwoLinkPlant
+from armrl.sim.surfaces import Bore, ContactReading, Disc, Line
+
+
+def contact_frame(surface, p: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """``armrl.sim.surfaces.contact_frame`` in NumPy for one tip position (the loop's sensor
+    model: penetration [m], push direction n, travel tangent t)."""
+    if isinstance(surface, Line):
+        n = np.asarray(surface.normal, float)
+        depth = float((p - np.asarray(surface.point, float)) @ n)
+        return depth, n, -float(surface.direction) * np.array([-n[1], n[0]])
+    offset = p - np.asarray(surface.center, float)
+    dist = float(np.sqrt(offset @ offset + 1e-12))
+    radial = offset / dist
+    ccw = float(surface.direction) * np.array([-radial[1], radial[0]])
+    if isinstance(surface, Bore):
+        return dist - float(surface.radius), radial, ccw
+    if isinstance(surface, Disc):
+        return float(surface.radius) - dist, -radial, ccw
+    raise ConfigError("surface", type(surface).__name__, "allowed: Line, Bore, Disc")
+
+
+def _mujoco():
+    try:
+        import mujoco
+    except ImportError:
+        raise ConfigError(
+            "--plant", "mujoco", "needs MuJoCo: pip install 'armrl[mujoco]'"
+        ) from None
+    return mujoco
+
+
+ENGAGE = 1e-8  #: [m] the start's overlap of tip and surface, so that their contact is on at t = 0
+
+
+class MujocoArm:
+    """The two-link arm of a ``TwoLinkPlant`` (its arm, surface, step and integrator) in MuJoCo."""
+
+    def __init__(self, plant: TwoLinkPlant, model: SurfaceModel = SurfaceModel()) -> None:  # noqa: B008
+        if plant.substeps != 1:
+            raise ConfigError("plant.substeps", plant.substeps, "MuJoCo runs one step per period")
+        mujoco = _mujoco()
+        self.plant, self.surface_model = plant, model
+        self.xml = mjcf(plant.arm, plant.surface, float(plant.dt), plant.integrator, model)
+        self.model = mujoco.MjModel.from_xml_string(self.xml)
+        self.data = mujoco.MjData(self.model)
+        self._mujoco = mujoco
+        self._tip = self.model.site("tip").id
+        self._jac = np.zeros((3, self.model.nv))
+        self.surface = plant.surface
+        self.reset(np.zeros(2))
+
+    # -- state ---------------------------------------------------------------------------
+
+    def reset(self, q0, dq0=None) -> None:
+        """The arm at ``q0`` [rad] (moving at ``dq0`` [rad/s]), the surface at rest where the
+        tip presses it: displaced by the penetration, so that the start is in equilibrium."""
+        mujoco = self._mujoco
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:2] = np.asarray(q0, float)
+        self.data.qvel[:2] = 0.0 if dq0 is None else np.asarray(dq0, float)
+        if self.surface is not None:
+            mujoco.mj_kinematics(self.model, self.data)
+            depth, n, _ = contact_frame(self.surface, self.tip())
+            # Pressed by the penetration less ENGAGE: the constraint is active from the start.
+            push = max(depth - ENGAGE, 0.0)
+            if isinstance(self.surface, Line):
+                self.data.qpos[2] = push
+            else:
+                self.data.qpos[2:4] = push * n
+        mujoco.mj_forward(self.model, self.data)
+
+    @property
+    def q(self) -> np.ndarray:
+        return self.data.qpos[:2].copy()
+
+    @property
+    def dq(self) -> np.ndarray:
+        return self.data.qvel[:2].copy()
+
+    def step(self, torque) -> None:
+        """One period with the motor torques [N·m] held (MuJoCo clips them at the limits)."""
+        self.data.ctrl[:] = np.asarray(torque, float)
+        self._mujoco.mj_step(self.model, self.data)
+        # mj_step leaves the derived quantities at the start of the step: recompute them at
+        # the new state, so that the readings are of the state the arm is in.
+        self._mujoco.mj_forward(self.model, self.data)
+
+    # -- sensors -------------------------------------------------------------------------
+
+    def tip(self) -> np.ndarray:
+        """Tip position [m] from MuJoCo's kinematics."""
+        return self.data.site_xpos[self._tip, :2].copy()
+
+    def tip_jacobian(self) -> np.ndarray:
+        self._mujoco.mj_jacSite(self.model, self.data, self._jac, None, self._tip)
+        return self._jac[:2, :2].copy()
+
+    def tip_force(self) -> np.ndarray:
+        """The force of the surface on the tip [N], from the constraint force on the arm's
+        joints: f = J^-T qfrc_constraint."""
+        tau = self.data.qfrc_constraint[:2]
+        return np.linalg.solve(self.tip_jacobian().T, tau)
+
+    def reading(self) -> ContactReading:
+        """The force sensor (normal force, from ``tip_force``) and the surface frame at the tip
+        (from the surface's known geometry, as on a real cell)."""
+        if self.surface is None:
+            raise ConfigError("surface", None, "the plant has no surface to read")
+        p = self.tip()
+        v = self.tip_jacobian() @ self.dq
+        depth, n, t = contact_frame(self.surface, p)
+        force = max(0.0, -float(self.tip_force() @ n))
+        return ContactReading(force, depth, float(v @ t), float(v @ n), n, t)
+
+
+__all__ = ["Bore", "Disc", "Line", "MujocoArm", "SurfaceModel"]

@@ -1,0 +1,99 @@
+"""armrl's arm against MuJoCo, an independent simulator: the inertia matrix, the bias torques,
+10 s of free motion under random torques, and the surfaces' static force law F = k d."""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from armrl.sim.dynamics import ArmParams, bias_torques, mass_matrix
+from armrl.sim.plants import TwoLinkPlant, initial_state, simulate
+from armrl.tasks import force_tracking as ft
+
+mujoco = pytest.importorskip("mujoco")
+
+from armrl.mujoco.plant import MujocoArm  # noqa: E402
+
+from conftest import X64  # noqa: E402
+
+ARM = ArmParams(m_load=3.0, b1=2.0, b2=1.0)
+
+
+def test_inertia_and_bias_match_mujoco(rng):
+    """M(q) from mj_fullM and qfrc_bias against eqs. (14)-(15), at random states."""
+    arm = MujocoArm(TwoLinkPlant(arm=ARM))
+    for _ in range(20):
+        q, dq = rng.uniform(-np.pi, np.pi, 2), rng.uniform(-3.0, 3.0, 2)
+        arm.reset(q, dq)
+        full = np.zeros((2, 2))
+        mujoco.mj_fullM(arm.model, arm.data, full)
+        np.testing.assert_allclose(full, mass_matrix(ARM, jnp.asarray(q)), rtol=1e-6)
+        np.testing.assert_allclose(
+            arm.data.qfrc_bias, bias_torques(ARM, jnp.asarray(q), jnp.asarray(dq)),
+            rtol=1e-6, atol=1e-9,
+        )  # fmt: skip
+
+
+def test_free_motion_under_random_torques_matches_mujoco_rk4(rng):
+    """10 s (float64; 1 s in float32) at 1 ms with RK4: the joint angles agree within 1e-6 rad
+    (float32: 1e-3 rad). Torques are drawn every 100 ms and held."""
+    plant = TwoLinkPlant(arm=ARM, integrator="rk4")
+    steps, tol = (10_000, 1e-6) if X64 else (1_000, 1e-3)
+    tau = np.repeat(rng.uniform(-5.0, 5.0, (steps // 100, 2)), 100, axis=0)
+    q0 = np.radians([45.0, -45.0])
+    _, traj = simulate(plant, initial_state(plant, jnp.asarray(q0)), jnp.asarray(tau))
+    arm = MujocoArm(plant)
+    arm.reset(q0)
+    angles = np.empty((steps, 2))
+    for i in range(steps):
+        arm.step(tau[i])
+        angles[i] = arm.q
+    assert np.ptp(angles, axis=0).min() > (0.5 if X64 else 0.05)  # the arm really moved
+    np.testing.assert_allclose(angles, np.asarray(traj.q), atol=tol, rtol=0)
+
+
+def test_mujoco_euler_is_semi_implicit_euler_without_damping(rng):
+    """MuJoCo's Euler is semi-implicit with the joint damping implicit: equal to armrl's at
+    b = 0 (float64: 1e-6 rad over 2 s)."""
+    arm_params = ARM._replace(b1=0.0, b2=0.0)
+    plant = TwoLinkPlant(arm=arm_params, integrator="semi_implicit_euler")
+    steps = 2_000 if X64 else 500
+    tau = np.repeat(rng.uniform(-5.0, 5.0, (steps // 100, 2)), 100, axis=0)
+    q0 = np.radians([45.0, -45.0])
+    _, traj = simulate(plant, initial_state(plant, jnp.asarray(q0)), jnp.asarray(tau))
+    arm = MujocoArm(plant)
+    arm.reset(q0)
+    angles = np.empty((steps, 2))
+    for i in range(steps):
+        arm.step(tau[i])
+        angles[i] = arm.q
+    np.testing.assert_allclose(angles, np.asarray(traj.q), atol=1e-6 if X64 else 1e-3, rtol=0)
+
+
+@pytest.mark.parametrize("path", ["circle", "line", "disc"])
+@pytest.mark.parametrize("stiffness", [30.0, 100.0, 1000.0])
+def test_static_contact_force_is_k_times_penetration(path, stiffness):
+    """The arm pushes with 2 N along the push direction until it stands still; the force the
+    tip reads is k times its penetration within 1% (the constraint's own compliance)."""
+    plant = TwoLinkPlant(arm=ArmParams(b1=60.0, b2=60.0), integrator="rk4")
+    task = ft.make_params(path, stiffness=stiffness, plant=plant)
+    arm = MujocoArm(task.plant)
+    arm.reset(np.asarray(task.q0))
+    for _ in range(8_000):
+        reading = arm.reading()
+        arm.step(arm.tip_jacobian().T @ (2.0 * reading.normal))
+    reading = arm.reading()
+    assert np.abs(arm.dq).max() < 5e-3
+    assert reading.force > 1.0
+    assert abs(reading.force - stiffness * reading.penetration) <= 0.01 * reading.force
+
+
+def test_the_start_is_in_contact_at_the_desired_force():
+    """Reset presses the surface by the start penetration: the sensor reads Fd = 1 N at t = 0,
+    as on armrl's surface."""
+    for path in ("circle", "line", "disc"):
+        task = ft.make_params(path, stiffness=100.0, plant=TwoLinkPlant(integrator="rk4"))
+        arm = MujocoArm(task.plant)
+        arm.reset(np.asarray(task.q0))
+        assert arm.reading().force == pytest.approx(1.0, rel=2e-2), path
