@@ -13,9 +13,9 @@ from armrl.tasks import force_tracking as ft
 
 mujoco = pytest.importorskip("mujoco")
 
-from armrl.mujoco.plant import MujocoArm  # noqa: E402
-
 from conftest import X64  # noqa: E402
+
+from armrl.mujoco.plant import MujocoArm  # noqa: E402
 
 ARM = ArmParams(m_load=3.0, b1=2.0, b2=1.0)
 

@@ -87,7 +87,7 @@ def mjcf(
     surface: Surface | None = None,
     dt: float = 1e-3,
     integrator: str = "rk4",
-    model: SurfaceModel = SurfaceModel(),  # noqa: B008  (frozen, shared default)
+    model: SurfaceModel = SurfaceModel(),
 ) -> str:
     """The MJCF text of the arm (and surface) as documented in the module docstring."""
     for name in ("l1", "l2", "m1", "m2"):
