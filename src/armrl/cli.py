@@ -126,6 +126,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="change the task for the evaluation",
     )
     evaluate.add_argument("--name", help="evaluation file name (default: from the --set values)")
+    evaluate.add_argument(
+        "--plant",
+        default="armrl",
+        help="armrl (default) or mujoco: the same arm and surface in MuJoCo, an independent "
+        "simulator (force policies; --set mujoco.friction=0.2 etc. change its surface model)",
+    )
     plot = sub.add_parser(
         "plot",
         help="redraw a run's figures from its files",
@@ -271,7 +277,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.command == "evaluate":
         from armrl.train.evaluate import evaluate_run
 
-        result = evaluate_run(args.run, args.overrides, args.name)
+        result = evaluate_run(args.run, args.overrides, args.name, args.plant)
         for group, block in result["groups"].items():
             if block["kind"] == "tracking":
                 ratios = [round(r, 4) for r in block["ratio_mean"]]

@@ -6,6 +6,7 @@ id                             task
 ``armrl/ForceTracking-v0``     force/velocity tracking on a surface (paper Sec. 4)
 ``armrl/OneLinkTracking-v0``   compensator around the PID, one link (Sec. 5.1)
 ``armrl/TwoLinkTracking-v0``   compensator around the PD, two links (Sec. 5.2)
+``armrl/MujocoForceTracking-v0``  ForceTracking-v0 simulated by MuJoCo (``armrl[mujoco]``)
 =============================  ===================================================
 
 ``gymnasium.make(id, **kwargs)`` gives the stateful env, ``gymnasium.make_vec(id, n)`` a
@@ -41,6 +42,7 @@ __all__ = [
 ]
 
 ENV_IDS = ("armrl/ForceTracking-v0", "armrl/OneLinkTracking-v0", "armrl/TwoLinkTracking-v0")
+MUJOCO_ENV_ID = "armrl/MujocoForceTracking-v0"
 
 _SPECS = {
     "armrl/ForceTracking-v0": ("force_tracking:ForceTrackingEnv", "ForceTrackingVectorEnv", 500),
@@ -60,6 +62,12 @@ def register_envs() -> None:
             entry_point=f"armrl.envs.{entry}",
             vector_entry_point=f"armrl.envs.{module}:{vector}",
             max_episode_steps=steps,
+        )
+    if MUJOCO_ENV_ID not in gymnasium.registry:
+        gymnasium.register(
+            id=MUJOCO_ENV_ID,
+            entry_point="armrl.envs.mujoco_force:MujocoForceTrackingEnv",
+            max_episode_steps=500,
         )
 
 

@@ -206,18 +206,37 @@ def evaluate_tracking(policies: list, overrides: list[str] | tuple[str, ...] = (
 
 
 def evaluate_run(
-    run: Path, overrides: list[str] | tuple[str, ...] = (), name: str | None = None
+    run: Path,
+    overrides: list[str] | tuple[str, ...] = (),
+    name: str | None = None,
+    plant: str = "armrl",
 ) -> dict[str, Any]:
-    """Every seed's policy of a run on its trained task changed by ``overrides``; written to
-    ``RUN/evaluations/<name>.json`` (default name from the overrides)."""
+    """Every seed's policy of a run on its trained task changed by ``overrides``, on armrl's
+    simulator or (``plant="mujoco"``, ``armrl.mujoco.evaluate``; ``mujoco.*`` overrides set
+    its surface model) on MuJoCo; written to ``RUN/evaluations/<name>.json`` (default name from
+    the overrides, with ``-mujoco`` for MuJoCo)."""
     from armrl.runs import write_json
 
+    if plant not in ("armrl", "mujoco"):
+        raise ConfigError("--plant", plant, "allowed: armrl, mujoco")
     run = Path(run)
-    result: dict[str, Any] = {"run": str(run), "overrides": list(overrides), "groups": {}}
+    given = list(overrides)
+    surface = None
+    if plant == "mujoco":
+        from armrl.mujoco.evaluate import surface_model
+
+        surface, overrides = surface_model(given)
+    result: dict[str, Any] = {"run": str(run), "overrides": given, "plant": plant, "groups": {}}
     for group, paths in policy_files(run).items():
         policies = [pol.load(p) for p in paths]
         header = policies[0].header
         if header["kind"] == "tracking":
+            if plant == "mujoco":
+                raise ConfigError(
+                    "--plant",
+                    plant,
+                    f"judges force policies only (this run's {group} is a tracking policy)",
+                )
             result["groups"][group] = evaluate_tracking(policies, overrides)
             continue
         task_cfg = task_config(header, overrides)
@@ -227,10 +246,15 @@ def evaluate_run(
             "desired_speed": task_cfg.desired_speed,
             "q0": tuple(math.radians(a) for a in task_cfg.q0_deg),
         }
-        spec = policies[0].for_task(**changed).spec
-        weights = jax.tree.map(lambda *ws: jnp.stack(ws), *[p.weights for p in policies])
         steps = max(1, round(task_cfg.duration / float(task.plant.dt)))
-        rows, _ = _batched_trial(spec, steps)(weights, task)
+        if plant == "mujoco":
+            from armrl.mujoco.evaluate import force_trial as mujoco_trial
+
+            rows = [mujoco_trial(p.for_task(**changed), task, steps, surface) for p in policies]
+        else:
+            spec = policies[0].for_task(**changed).spec
+            weights = jax.tree.map(lambda *ws: jnp.stack(ws), *[p.weights for p in policies])
+            rows, _ = _batched_trial(spec, steps)(weights, task)
         seeds = {
             str(p.header["trained"]["seed"]): row_dict(r, task_cfg.duration)
             for p, r in zip(policies, np.asarray(rows), strict=True)
@@ -244,7 +268,8 @@ def evaluate_run(
                 np.mean([s["mean_abs_force_error_N"] for s in seeds.values()])
             ),
         }
-    path = run / "evaluations" / f"{name or evaluation_name(overrides)}.json"
+    suffix = "-mujoco" if plant == "mujoco" else ""
+    path = run / "evaluations" / f"{name or evaluation_name(given) + suffix}.json"
     write_json(path, result)
     result["file"] = str(path)
     return result

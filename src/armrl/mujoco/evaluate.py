@@ -1,0 +1,92 @@
+"""Saved force policies judged in MuJoCo: ``armrl evaluate RUN --plant mujoco``.
+
+The loop is a real controller's: every 1 ms the policy (``armrl.realtime.policy``, the same
+numbers as ``armrl.policy``) reads the encoders and the tip's force sensor of the MuJoCo arm,
+returns a torque, and MuJoCo steps. The task's rules are armrl's (eq. 17's r = 1, contact loss,
+non-finite state, joint and workspace limits), and the metrics row is that of
+``armrl.train.evaluate.force_trial``: survival [s], mean |F - Fd| [N], mean |V - Vd| [cm/s],
+contact fraction, end code.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from armrl.errors import ConfigError
+from armrl.mujoco.model import SurfaceModel
+from armrl.mujoco.plant import MujocoArm
+from armrl.tasks import force_tracking as ft
+
+#: ``--set mujoco.KEY=VALUE``: the fields of ``SurfaceModel`` an evaluation can change.
+MODEL_FIELDS = ("mass", "damping", "friction", "timeconst", "impedance")
+
+
+def surface_model(overrides: list[str]) -> tuple[SurfaceModel, list[str]]:
+    """The ``mujoco.*`` overrides as a ``SurfaceModel``, and the other overrides."""
+    from armrl.config import _parse_value
+
+    fields, rest = {}, []
+    for item in overrides:
+        key, _, text = item.partition("=")
+        if not key.strip().startswith("mujoco."):
+            rest.append(item)
+            continue
+        name = key.strip().removeprefix("mujoco.")
+        if name not in MODEL_FIELDS:
+            raise ConfigError(
+                key.strip(), text, f"allowed: mujoco.{', mujoco.'.join(MODEL_FIELDS)}"
+            )
+        value = _parse_value(text.strip())
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(key.strip(), value, "must be a number")
+        fields[name] = float(value)
+    return SurfaceModel(**fields), rest
+
+
+def _end_code(plant, arm: MujocoArm) -> int:
+    q, dq = arm.q, arm.dq
+    if not (np.isfinite(q).all() and np.isfinite(dq).all()):
+        return int(ft.TrialEnd.NON_FINITE)
+    if np.any(q < np.asarray(plant.q_lower)) or np.any(q > np.asarray(plant.q_upper)):
+        return int(ft.TrialEnd.JOINT_LIMIT)
+    reach = float(np.linalg.norm(arm.tip()))
+    if not plant.reach_min <= reach <= plant.reach_max:
+        return int(ft.TrialEnd.WORKSPACE)
+    return int(ft.TrialEnd.NONE)
+
+
+def force_trial(policy, task: ft.ForceTrackingParams, steps: int, model=SurfaceModel()):  # noqa: B008
+    """One deterministic run of ``policy`` (an ``armrl.policy`` force policy) on ``task``'s
+    arm and surface in MuJoCo; returns the metrics row (see the module docstring)."""
+    from armrl.policy import ForceObservation
+    from armrl.realtime.policy import RealtimePolicy, pack_observation
+
+    plant = task.plant
+    controller = RealtimePolicy(policy)
+    controller.reset()
+    arm = MujocoArm(plant, model)
+    arm.reset(np.asarray(task.q0, float))
+    dt = float(plant.dt)
+    fd, vd = float(task.desired_force), float(task.desired_speed)
+    threshold, grace = float(task.contact_loss_threshold), float(task.contact_loss_grace)
+    reading = arm.reading()
+    sums = np.zeros(4)
+    out_of_contact, reason = 0.0, int(ft.TrialEnd.NONE)
+    for _ in range(steps):
+        obs = ForceObservation.from_reading(arm.q, arm.dq, reading)
+        arm.step(controller.act(pack_observation(obs)))
+        reading = arm.reading()
+        force, speed = reading.force, 100.0 * reading.tangential_velocity
+        error_f, error_v = abs(fd - force), abs(vd - speed)
+        sums += (1.0, error_f, error_v, float(force >= threshold))
+        out_of_contact = out_of_contact + dt if force < threshold else 0.0
+        reason = _end_code(plant, arm)
+        if reason == ft.TrialEnd.NONE and out_of_contact > grace:
+            reason = int(ft.TrialEnd.CONTACT_LOSS)
+        if reason == ft.TrialEnd.NONE and min(1.0, 0.5 * (error_f + error_v / 5.0)) >= 1.0:
+            reason = int(ft.TrialEnd.REINFORCEMENT)
+        if reason != ft.TrialEnd.NONE:
+            break
+    n = max(sums[0], 1.0)
+    survival = sums[0] * dt
+    return np.array([survival, sums[1] / n, sums[2] / n, sums[3] / n, float(reason)])

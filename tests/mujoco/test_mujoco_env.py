@@ -1,0 +1,79 @@
+"""``armrl/MujocoForceTracking-v0`` and ``armrl evaluate --plant mujoco``: the same task and
+readings as armrl's, on MuJoCo's physics."""
+
+from __future__ import annotations
+
+import json
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import armrl.envs  # noqa: F401  (registers the ids)
+from armrl import cli
+
+pytest.importorskip("mujoco")
+
+
+def test_check_env_and_the_spaces_of_force_tracking():
+    env = gymnasium.make("armrl/MujocoForceTracking-v0", render_mode="rgb_array")
+    check_env(env.unwrapped)
+    ref = gymnasium.make("armrl/ForceTracking-v0")
+    assert env.observation_space == ref.observation_space
+    assert env.action_space == ref.action_space
+    env.reset(seed=0)
+    image = env.render()
+    assert image.ndim == 3 and image.shape[2] == 3 and image.dtype == np.uint8
+    assert env.unwrapped.rendered_by in ("mujoco", "armrl")
+
+
+@pytest.mark.parametrize("base", ["none", "pid"])
+def test_same_actions_give_nearly_the_same_blocks_as_armrl(base):
+    """Ten blocks of the same actions: rewards within 0.02 and observations within 0.1 of
+    armrl's (the surface's mass, damping and soft constraint are the difference)."""
+    env = gymnasium.make("armrl/MujocoForceTracking-v0", base=base)
+    ref = gymnasium.make("armrl/ForceTracking-v0", base=base)
+    o1, _ = env.reset(seed=0)
+    o2, _ = ref.reset(seed=0)
+    np.testing.assert_allclose(o1, o2, atol=0.03)
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        action = rng.uniform(-0.2, 0.2, 2).astype(np.float32)
+        o1, r1, t1, _, _ = env.step(action)
+        o2, r2, t2, _, _ = ref.step(action)
+        assert abs(r1 - r2) < 0.02 and t1 == t2
+        np.testing.assert_allclose(o1, o2, atol=0.1)
+
+
+def test_evaluate_on_mujoco_agrees_with_armrl_and_writes_its_file(tmp_path):
+    run = tmp_path / "run"
+    args = [
+        "train",
+        "--config",
+        "force-td",
+        "--seeds",
+        "2",
+        "--set",
+        "simulated_seconds=600",
+        "--set",
+        "null_control=false",
+        "--set",
+        "unseen_stiffness=[]",
+        "--out",
+        str(run),
+    ]
+    assert cli.main(args) == 0  # fmt: skip
+    assert cli.main(["evaluate", str(run)]) == 0
+    assert cli.main(["evaluate", str(run), "--plant", "mujoco"]) == 0
+    armrl_eval = json.loads((run / "evaluations" / "trained.json").read_text())
+    mujoco_eval = json.loads((run / "evaluations" / "trained-mujoco.json").read_text())
+    assert mujoco_eval["plant"] == "mujoco"
+    for seed, row in armrl_eval["groups"]["k100"]["seeds"].items():
+        other = mujoco_eval["groups"]["k100"]["seeds"][seed]
+        assert abs(other["survival_s"] - row["survival_s"]) <= 0.1 * row["survival_s"] + 0.05
+        assert abs(other["mean_abs_force_error_N"] - row["mean_abs_force_error_N"]) < 0.03
+    # A surface model change is validated and named.
+    assert cli.main(["evaluate", str(run), "--plant", "mujoco", "--set", "mujoco.mass=-1"]) == 2
+    assert cli.main(["evaluate", str(run), "--plant", "mujoco", "--set", "mujoco.nope=1"]) == 2
+    assert cli.main(["evaluate", str(run), "--plant", "gazebo"]) == 2
