@@ -77,3 +77,22 @@ def test_evaluate_on_mujoco_agrees_with_armrl_and_writes_its_file(tmp_path):
     assert cli.main(["evaluate", str(run), "--plant", "mujoco", "--set", "mujoco.mass=-1"]) == 2
     assert cli.main(["evaluate", str(run), "--plant", "mujoco", "--set", "mujoco.nope=1"]) == 2
     assert cli.main(["evaluate", str(run), "--plant", "gazebo"]) == 2
+
+
+def test_tracking_policies_on_mujoco_track_as_on_armrl(tmp_path):
+    """Sec. 5.1 (one link, link 1 held): MuJoCo's ratios of the compensators to the PID alone,
+    both run in MuJoCo, within 1.5x of armrl's, on the trained move and a reversed one."""
+    run = tmp_path / "run"
+    args = ["train", "--config", "tracking-exp1", "--seeds", "1", "--set", "iterations=10",
+            "--set", 'methods=["fel_model", "fel"]', "--out", str(run)]  # fmt: skip
+    assert cli.main(args) == 0
+    for case in ("trained", "reversed_move"):
+        sets = [] if case == "trained" else ["--set", f"case={case}"]
+        assert cli.main(["evaluate", str(run), *sets]) == 0
+        assert cli.main(["evaluate", str(run), "--plant", "mujoco", *sets]) == 0
+        name = "trained" if case == "trained" else f"case-{case}"
+        ours = json.loads((run / "evaluations" / f"{name}.json").read_text())["groups"]
+        theirs = json.loads((run / "evaluations" / f"{name}-mujoco.json").read_text())["groups"]
+        for group in ("fel_model", "fel"):
+            a, b = ours[group]["ratio_mean"][0], theirs[group]["ratio_mean"][0]
+            assert b <= 1.5 * a and a <= 1.5 * b, (case, group, a, b)

@@ -90,3 +90,50 @@ def force_trial(policy, task: ft.ForceTrackingParams, steps: int, model=SurfaceM
     n = max(sums[0], 1.0)
     survival = sums[0] * dt
     return np.array([survival, sums[1] / n, sums[2] / n, sums[3] / n, float(reason)])
+
+
+def tracking_errors(policy, task, compensate: bool = True) -> np.ndarray:
+    """One deterministic run of a tracking policy (``armrl.policy.tracking``) on ``task``'s
+    plant in MuJoCo: e(k) = theta_d(k) - theta(k) [deg] per step, recorded before each step as
+    ``armrl.policy.tracking.rollout`` does. ``compensate=False``: the controller alone."""
+    from armrl.realtime.policy import RealtimeTrackingPolicy
+
+    controller = RealtimeTrackingPolicy(policy, compensate=compensate)
+    controller.reset()
+    arm = MujocoArm(task.plant)
+    arm.reset(np.asarray(task.q0, float))
+    theta_d = np.asarray(task.theta_d, float)
+    errors = np.empty_like(theta_d)
+    for k in range(theta_d.shape[0]):
+        q = arm.q
+        errors[k] = theta_d[k] - np.degrees(q)
+        arm.step(controller.act(q, arm.dq))
+    return errors
+
+
+def evaluate_tracking(policies: list, overrides) -> dict:
+    """``armrl.train.evaluate.evaluate_tracking`` on MuJoCo: each seed's RMS error per joint
+    [deg] and its ratio to the controller alone, both run in MuJoCo."""
+    from armrl.train.evaluate import tracking_case
+
+    header = policies[0].header
+    name, task, _ = tracking_case(int(header["task"]["experiment"]), overrides)
+    first = policies[0] if name == "trained" else policies[0].with_trajectory(task.theta_d)
+    base = np.sqrt(np.mean(tracking_errors(first, task, compensate=False) ** 2, axis=0))
+    seeds = {}
+    for p in policies:
+        if name != "trained":
+            p = p.with_trajectory(task.theta_d)
+        error = np.sqrt(np.mean(tracking_errors(p, task) ** 2, axis=0))
+        seeds[str(p.header["trained"]["seed"])] = {
+            "rms_error_deg": error.tolist(),
+            "ratio": (error / np.maximum(base, 1e-12)).tolist(),
+        }
+    return {
+        "task": {"experiment": header["task"]["experiment"], "case": name},
+        "kind": "tracking",
+        "compensator": header["compensator"],
+        "controller_alone_rms_error_deg": base.tolist(),
+        "seeds": seeds,
+        "ratio_mean": np.mean([s["ratio"] for s in seeds.values()], axis=0).tolist(),
+    }

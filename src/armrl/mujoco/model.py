@@ -88,8 +88,12 @@ def mjcf(
     dt: float = 1e-3,
     integrator: str = "rk4",
     model: SurfaceModel = SurfaceModel(),
+    joints: int = 2,
 ) -> str:
-    """The MJCF text of the arm (and surface) as documented in the module docstring."""
+    """The MJCF text of the arm (and surface) as documented in the module docstring;
+    ``joints=1``: link 1 held fixed (paper Sec. 5.1), link 2 alone driven."""
+    if joints not in (1, 2):
+        raise ConfigError("joints", joints, "allowed: 1, 2")
     for name in ("l1", "l2", "m1", "m2"):
         if not float(getattr(arm, name)) > 0:
             raise ConfigError(f"arm.{name}", getattr(arm, name), "must be > 0")
@@ -108,6 +112,10 @@ def mjcf(
         f'friction="{model.friction} 0 0" solref={solref} solimp={solimp}/>'
     )
     world, tendon = _surface_xml(surface, model, solref, solimp)
+    joint1 = motor1 = ""
+    if joints == 2:
+        joint1 = f'<joint name="j1" type="hinge" axis="0 0 1" damping="{float(arm.b1):.17g}"/>'
+        motor1 = f'<motor name="m1" joint="j1" {_limit(float(arm.tau_max1))}/>'
     return f"""<mujoco model="armrl-scara">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{dt:.17g}" integrator="{integrators[integrator]}" gravity="0 0 0"
@@ -118,7 +126,7 @@ def mjcf(
             '<inertial pos="0 0 0"', f'<inertial pos="{l1:.17g} 0 0"'
         )
     }
-      <joint name="j1" type="hinge" axis="0 0 1" damping="{float(arm.b1):.17g}"/>
+      {joint1}
       {
         _body("link2", (l1, 0.0, 0.0), float(arm.m2)).replace(
             '<inertial pos="0 0 0"', f'<inertial pos="{l2:.17g} 0 0"'
@@ -136,7 +144,7 @@ def mjcf(
   </worldbody>
   {tendon}
   <actuator>
-    <motor name="m1" joint="j1" {_limit(float(arm.tau_max1))}/>
+    {motor1}
     <motor name="m2" joint="j2" {_limit(float(arm.tau_max2))}/>
   </actuator>
 </mujoco>

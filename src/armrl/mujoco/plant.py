@@ -8,7 +8,7 @@ import numpy as np
 
 from armrl.errors import ConfigError
 from armrl.mujoco.model import SurfaceModel, mjcf
-from armrl.sim.plants import TwoLinkPlant
+from armrl.sim.plants import OneLinkPlant, TwoLinkPlant
 from armrl.sim.surfaces import Bore, ContactReading, Disc, Line
 
 
@@ -44,21 +44,35 @@ ENGAGE = 1e-8  #: [m] the start's overlap of tip and surface, so that their cont
 
 
 class MujocoArm:
-    """The two-link arm of a ``TwoLinkPlant`` (its arm, surface, step and integrator) in MuJoCo."""
+    """The arm of a ``TwoLinkPlant`` (its arm, surface, disturbance, step and integrator) or of a
+    ``OneLinkPlant`` (link 1 held) in MuJoCo. The disturbance torque is armrl's window law at the
+    start of each step, applied as a joint force beside the (clipped) motors."""
 
-    def __init__(self, plant: TwoLinkPlant, model: SurfaceModel = SurfaceModel()) -> None:  # noqa: B008
+    def __init__(
+        self,
+        plant: TwoLinkPlant | OneLinkPlant,
+        model: SurfaceModel = SurfaceModel(),  # noqa: B008
+    ) -> None:
         if plant.substeps != 1:
             raise ConfigError("plant.substeps", plant.substeps, "MuJoCo runs one step per period")
         mujoco = _mujoco()
         self.plant, self.surface_model = plant, model
-        self.xml = mjcf(plant.arm, plant.surface, float(plant.dt), plant.integrator, model)
+        self.n = 1 if isinstance(plant, OneLinkPlant) else 2
+        surface = None if self.n == 1 else plant.surface
+        self.xml = mjcf(plant.arm, surface, float(plant.dt), plant.integrator, model, self.n)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
         self._mujoco = mujoco
         self._tip = self.model.site("tip").id
         self._jac = np.zeros((3, self.model.nv))
-        self.surface = plant.surface
-        self.reset(np.zeros(2))
+        self.surface = surface
+        dist = plant.disturbance
+        self._window = (
+            None
+            if dist is None
+            else tuple(np.asarray(a, float) for a in (dist.lower, dist.upper, dist.torque))
+        )
+        self.reset(np.zeros(self.n))
 
     # -- state ---------------------------------------------------------------------------
 
@@ -67,8 +81,9 @@ class MujocoArm:
         tip presses it: displaced by the penetration, so that the start is in equilibrium."""
         mujoco = self._mujoco
         mujoco.mj_resetData(self.model, self.data)
-        self.data.qpos[:2] = np.asarray(q0, float)
-        self.data.qvel[:2] = 0.0 if dq0 is None else np.asarray(dq0, float)
+        n = self.n
+        self.data.qpos[:n] = np.asarray(q0, float)
+        self.data.qvel[:n] = 0.0 if dq0 is None else np.asarray(dq0, float)
         if self.surface is not None:
             mujoco.mj_kinematics(self.model, self.data)
             depth, n, _ = contact_frame(self.surface, self.tip())
@@ -82,15 +97,19 @@ class MujocoArm:
 
     @property
     def q(self) -> np.ndarray:
-        return self.data.qpos[:2].copy()
+        return self.data.qpos[: self.n].copy()
 
     @property
     def dq(self) -> np.ndarray:
-        return self.data.qvel[:2].copy()
+        return self.data.qvel[: self.n].copy()
 
     def step(self, torque) -> None:
         """One period with the motor torques [N·m] held (MuJoCo clips them at the limits)."""
         self.data.ctrl[:] = np.asarray(torque, float)
+        if self._window is not None:
+            lower, upper, window_torque = self._window
+            q = self.data.qpos[: self.n]
+            self.data.qfrc_applied[: self.n] = np.where((q > lower) & (q < upper), window_torque, 0)
         self._mujoco.mj_step(self.model, self.data)
         # mj_step leaves the derived quantities at the start of the step: recompute them at
         # the new state, so that the readings are of the state the arm is in.

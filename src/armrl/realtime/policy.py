@@ -357,9 +357,10 @@ def tracking_step(
 
 class RealtimeTrackingPolicy:
     """A loaded tracking policy (``armrl.policy.tracking``) for a 1 kHz loop: ``act(q, dq)``
-    returns the motor torques [N·m] (float64 arrays of the driven joints)."""
+    returns the motor torques [N·m] (float64 arrays of the driven joints). With
+    ``compensate=False``, the policy's controller alone (its PID / PD on the same trajectory)."""
 
-    def __init__(self, policy):
+    def __init__(self, policy, compensate: bool = True):
         spec, arrays = policy.spec, {k: np.asarray(v, np.float64) for k, v in policy.arrays.items()}
         derived = {k: np.asarray(v, np.float64) for k, v in policy.derived.items()}
         theta_d = arrays["theta_d"]
@@ -388,14 +389,14 @@ class RealtimeTrackingPolicy:
         self._actor, self._actor_sizes = mlp("actor")
         widest = 2 * int(max(self._net_sizes.max(), self._actor_sizes.max(), 6 * n + 1))
         self._args = (
-            _COMPENSATOR_CODES[spec.compensator],
+            _COMPENSATOR_CODES[spec.compensator] if compensate else _COMPENSATOR_CODES["ilc"],
             spec.controller == "pid",
             spec.fel_with_state,
             steps,
             spec.period_steps,
             float(policy.plant.dt),
             theta_d,
-            arrays.get("u_ff", np.zeros((1, n))),
+            arrays.get("u_ff", np.zeros((1, n))) if compensate else np.zeros((steps, n)),
             self._gains,
             derived.get("z", np.zeros((1, 1))),
             derived.get("y", np.zeros((1, n, 1))),

@@ -232,12 +232,11 @@ def evaluate_run(
         header = policies[0].header
         if header["kind"] == "tracking":
             if plant == "mujoco":
-                raise ConfigError(
-                    "--plant",
-                    plant,
-                    f"judges force policies only (this run's {group} is a tracking policy)",
-                )
-            result["groups"][group] = evaluate_tracking(policies, overrides)
+                from armrl.mujoco.evaluate import evaluate_tracking as on_mujoco
+
+                result["groups"][group] = on_mujoco(policies, overrides)
+            else:
+                result["groups"][group] = evaluate_tracking(policies, overrides)
             continue
         task_cfg = task_config(header, overrides)
         task = force_task(header, task_cfg)
