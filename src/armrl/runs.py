@@ -218,6 +218,8 @@ def environment() -> dict[str, object]:
         "x64": bool(jax.config.read("jax_enable_x64")),
         "xla_loops_as_one_function": xla.active(),
         "cpu_devices": len(jax.devices("cpu")),  #: training's groups run on these at once
+        "backend": jax.default_backend(),
+        "devices": [str(d) for d in jax.devices()],
     }
 
 

@@ -86,8 +86,13 @@ def train_force(
     carry = jax.jit(jax.vmap(lambda k: bf.init_carry(setup, k)))(keys)
     bar = Progress(blocks, "blocks", label) if progress else None
 
+    groups = engine.device_groups(len(seeds))  # several accelerators: seeds shard over them
+
     def chunk_of(n: int):
-        return jax.jit(jax.vmap(lambda c: bf.train_chunk(setup, c, n)))
+        compiled = jax.jit(jax.vmap(lambda c: bf.train_chunk(setup, c, n)))
+        if groups is None:
+            return compiled
+        return lambda carry: engine.run_grouped(compiled, carry, groups)
 
     def report(carry, host, done):
         if bar is not None:

@@ -38,7 +38,7 @@ from armrl.learn.networks import MLPParams
 from armrl.sim.plants import TwoLinkPlant
 from armrl.tasks import force_tracking as ft
 from armrl.train import engine
-from armrl.train.engine import SEEDS_PER_GROUP, run_grouped, seed_groups
+from armrl.train.engine import SEEDS_PER_GROUP, device_groups, run_grouped, seed_groups
 
 
 class TrialMetrics(NamedTuple):
@@ -340,7 +340,10 @@ def train(
     keys = jax.vmap(jax.random.key)(jnp.asarray(seeds, dtype=jnp.uint32))
     carry = jax.vmap(lambda k: init_carry(task, config, k))(keys)
     chunk = make_chunk(config, chunk_steps)
-    index = seed_groups(len(seeds), group_size)
+    # On the CPU narrow groups run fastest; on accelerators one wide group per device.
+    index = device_groups(len(seeds))
+    if index is None:
+        index = seed_groups(len(seeds), group_size)
     hyper = traced_values(config)
 
     def advance(carry, done):

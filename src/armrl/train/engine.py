@@ -11,7 +11,9 @@ counter-based or carried in the carry, a resumed run gives exactly the numbers o
 uninterrupted one, whatever moment it was killed at.
 
 ``seed_groups`` / ``run_grouped`` cut a wide batch of seeds into groups of one size and run them
-concurrently on JAX's devices (``armrl.xla`` gives the CPU one device per core).
+concurrently on JAX's devices (``armrl.xla`` gives the CPU one device per core). Nothing here
+assumes a CPU: on an accelerator (GPU, TPU) ``device_groups`` gives one wide group per device,
+since a GPU runs a wide vmapped batch at the cost of a narrow one.
 """
 
 from __future__ import annotations
@@ -94,6 +96,20 @@ def seed_groups(n_seeds: int, group_size: int = SEEDS_PER_GROUP) -> np.ndarray:
     groups = math.ceil(n_seeds / group_size)
     size = math.ceil(n_seeds / groups)
     return np.minimum(np.arange(groups * size), n_seeds - 1).reshape(groups, size)
+
+
+def on_accelerator() -> bool:
+    """Whether JAX's default backend is an accelerator (not the CPU)."""
+    return jax.default_backend() != "cpu"
+
+
+def device_groups(n_seeds: int, devices=None) -> np.ndarray | None:
+    """On an accelerator, ``n_seeds`` cut into one group per device (``seed_groups`` layout; one
+    device: one group of all seeds); on the CPU None, the caller keeps its CPU layout."""
+    devices = jax.devices() if devices is None else devices
+    if not on_accelerator():
+        return None
+    return seed_groups(n_seeds, math.ceil(n_seeds / len(devices)))
 
 
 @functools.partial(jax.jit, static_argnums=1)
