@@ -129,3 +129,13 @@ def test_presets_are_found_by_name_by_old_name_and_by_old_path():
         cfg.config_path("force-magic")
     with pytest.raises(ConfigError, match="family"):
         cfg.load_any(None, ["family=quantum"])
+
+
+def test_an_inverted_training_stiffness_range_is_refused():
+    """`train_stiffness_range = [1500, 30]` names the field instead of training on nothing."""
+    from armrl.errors import ConfigError
+
+    with pytest.raises(ConfigError) as err:
+        cfg.load_any("force-td-randomized", ["train_stiffness_range=[1500.0, 30.0]"])
+    assert err.value.field == "train_stiffness_range"
+    assert cfg.load_any("force-td-randomized").train_stiffness_range == [30.0, 1500.0]

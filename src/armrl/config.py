@@ -11,7 +11,7 @@ import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal, get_args
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from armrl.errors import ConfigError
 from armrl.sim.dynamics import ArmParams
@@ -302,6 +302,13 @@ class BeyondForceConfig(_Model):
         "chunks (the numbers do not depend on it)",
     )
     learner: TDLearnerConfig = TDLearnerConfig()
+
+    @field_validator("train_stiffness_range")
+    @classmethod
+    def _increasing(cls, value: list[float] | None) -> list[float] | None:
+        if value is not None and not value[0] < value[1]:
+            raise ValueError(f"must be [low, high] with low < high, got {value}")
+        return value
 
 
 #: Methods of `armrl beyond-tracking` (armrl.train.iterations); the default runs them all.
