@@ -21,8 +21,8 @@ What differs from armrl's surface, F = k max(d, 0) along n, by construction:
       the surface rings after the tip leaves it (armrl: massless, undamped);
     * the tip-surface constraint is MuJoCo's soft constraint (solref, solimp below), not a
       closed-form law, solved by MuJoCo's constraint solver every step;
-    * friction along the surface: off by default (as armrl), ``SurfaceModel.friction`` turns
-      on MuJoCo's Coulomb friction (condim 3) to see what a real surface's friction does.
+    * friction along the surface: off by default (as armrl); on the line ``SurfaceModel.friction``
+      turns on MuJoCo's Coulomb friction (condim 3). The bore and disc, a tendon limit, have none.
 
 The force a tip sensor reads is the constraint force on the arm, f_tip = J^-T qfrc_constraint
 (its component along the push direction), not the spring's.
@@ -49,7 +49,7 @@ class SurfaceModel:
 
     mass: float = 0.02  #: [kg] the surface body on its springs
     damping: float = 0.1  #: [N·s/m] damping of its slide joints
-    friction: float = 0.0  #: [-] Coulomb friction along the surface (0: frictionless, as armrl)
+    friction: float = 0.0  #: [-] Coulomb friction along the line (0: frictionless, as armrl)
     timeconst: float = 0.002  #: [s] solref time constant of the tip-surface constraint
     impedance: float = 0.99  #: [-] solimp d of the tip-surface constraint (0.99: stiff)
 

@@ -59,6 +59,13 @@ class MujocoArm:
         self.plant, self.surface_model = plant, model
         self.n = 1 if isinstance(plant, OneLinkPlant) else 2
         surface = None if self.n == 1 else plant.surface
+        if isinstance(surface, (Bore, Disc)) and model.friction > 0:
+            raise ConfigError(
+                "mujoco.friction",
+                model.friction,
+                "the bore and the disc are a tendon limit here, frictionless; friction needs a "
+                "line (path=line)",
+            )
         self.xml = mjcf(plant.arm, surface, float(plant.dt), plant.integrator, model, self.n)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
