@@ -121,3 +121,24 @@ def test_the_command_exits_2_with_one_line(tmp_path, text, names):
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and names in lines[0], result.stderr
     assert not (tmp_path / "out" / "trials").exists()
+
+
+def test_every_space_file_in_configs_checks_against_its_config():
+    """configs/sweeps/*.toml: each parses and every parameter end is a value its config (named
+    in its command comment) accepts."""
+    import shlex
+    from pathlib import Path
+
+    from armrl.tune.space import load_space
+
+    files = sorted((Path(__file__).resolve().parents[2] / "configs" / "sweeps").glob("*.toml"))
+    assert len(files) >= 4
+    for path in files:
+        comment = [ln[1:].strip().rstrip("\\") for ln in path.read_text().splitlines()
+                   if ln.startswith("#")]  # fmt: skip
+        words = shlex.split(
+            " ".join(comment[comment.index(next(c for c in comment if "armrl sweep" in c)) :])
+        )
+        config = words[words.index("--config") + 1]
+        sets = [words[i + 1] for i, w in enumerate(words) if w == "--set"]
+        assert check_against(load_space(path), config, sets).family in ("force", "tracking")
