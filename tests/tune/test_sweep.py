@@ -20,21 +20,23 @@ optuna = pytest.importorskip("optuna")
 #: A tiny force-td run: a few seconds per trial, most of it compiling.
 TINY = [
     "--set", "simulated_seconds=30",
+    "--set", "chunk_blocks=500",
     "--set", "seeds=2",
     "--set", "null_control=false",
     "--set", "unseen_stiffness=[]",
     "--set", "max_trials=100",
-    "--set", "chunk_blocks=1000",
 ]  # fmt: skip
 
+#: The trials differ in their budget only, so they share one compiled chunk (the suite's
+#: compilation cache serves the worker processes too): a trial costs a few seconds.
 SPACE = """
 [objective]
 metric = "median_trials_to_first_success"
 direction = "minimize"
 [params]
-"learner.alpha" = { low = 1e-3, high = 4e-3, log = true }
-"noise_hold" = { choices = [1, 2] }
+"simulated_seconds" = { choices = [20.0, 25.0, 30.0] }
 """
+CACHE = Path(__file__).resolve().parents[2] / ".pytest_cache" / "jax"
 
 
 def overrides():
@@ -109,8 +111,8 @@ def test_sqlite_sweep_writes_runs_best_and_report_then_continues(tmp_path):
             "seed0.policy", "seed1.policy"]  # fmt: skip
         assert f"--out {folder}" in trial.user_attrs["command"]
     best = load_any(out / "best.toml")
-    assert best.learner.alpha == pytest.approx(study.best_params["learner.alpha"], rel=1e-12)
-    assert best.noise_hold == study.best_params["noise_hold"] and best.seeds == 2
+    assert best.simulated_seconds == study.best_params["simulated_seconds"] and best.seeds == 2
+    assert study.best_value == min(t.value for t in complete)
     report = (out / "report" / "README.md").read_text()
     for png in ("history.png", "parallel.png"):
         assert f"({png})" in report and (out / "report" / png).stat().st_size > 1000
@@ -119,7 +121,7 @@ def test_sqlite_sweep_writes_runs_best_and_report_then_continues(tmp_path):
     again = run_sweep("force-td", space, 4, "tiny", None, out, overrides(), progress=False)
     assert again["trials_run_here"] == [3]
     # The same study with another space is refused, not mixed in.
-    space.write_text(SPACE.replace("4e-3", "5e-3"))
+    space.write_text(SPACE.replace("30.0", "35.0"))
     from armrl.errors import ConfigError
 
     with pytest.raises(ConfigError, match="another config"):
@@ -148,7 +150,12 @@ def _worker(url: str, space: Path, out: Path, trials: int, study: str) -> subpro
          str(space), "--trials", str(trials), "--study", study, "--storage", url, "--out",
          str(out), "--heartbeat", "1", "--quiet", *TINY],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-        env={**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=1"},
+        env={
+            **os.environ,
+            "XLA_FLAGS": "--xla_force_host_platform_device_count=1",
+            "JAX_COMPILATION_CACHE_DIR": str(CACHE),
+            "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0.2",
+        },
     )  # fmt: skip
 
 
@@ -184,22 +191,26 @@ def test_a_worker_killed_mid_trial_loses_no_trial(postgres_url, tmp_path):
     space = tmp_path / "space.toml"
     space.write_text(SPACE)
     out = tmp_path / "killed"
-    victim = _worker(postgres_url, space, out, 3, "killed")
+    victim = _worker(postgres_url, space, out, 2, "killed")
     deadline = time.monotonic() + 180
-    while not list(out.glob("trials/*/checkpoints/*.ckpt")):  # mid-trial: a chunk is done
+
+    def running():  # a trial with a chunk done and no summary yet: mid-trial
+        return [c.parent.parent for c in out.glob("trials/*/checkpoints/*.ckpt")
+                if not (c.parent.parent / "summary.json").exists()]  # fmt: skip
+
+    while not running():
         assert victim.poll() is None and time.monotonic() < deadline
-        time.sleep(0.2)
+        time.sleep(0.02)
     victim.send_signal(signal.SIGKILL)
     victim.wait(timeout=30)
-    killed_folder = next(out.glob("trials/*/checkpoints")).parent
-    assert not (killed_folder / "summary.json").exists()
-    _finish([_worker(postgres_url, space, out, 3, "killed")])
+    killed_folder = running()[0]
+    _finish([_worker(postgres_url, space, out, 2, "killed")])
     study, complete = _complete(postgres_url, "killed")
-    assert len(complete) == 3
+    assert len(complete) == 2
     failed = study.get_trials(states=(optuna.trial.TrialState.FAIL,))
     assert len(failed) == 1  # the killed one, retried with its parameters in its own folder
     retried = [t for t in complete if t.user_attrs["folder"] == str(killed_folder)]
     assert len(retried) == 1 and retried[0].params == failed[0].params
     assert (killed_folder / "summary.json").is_file()
-    assert len({t.user_attrs["folder"] for t in complete}) == 3
+    assert len({t.user_attrs["folder"] for t in complete}) == 2
     np.testing.assert_equal(sorted(t.number for t in complete)[-1] > failed[0].number, True)
