@@ -23,3 +23,12 @@ for plant in armrl mujoco; do
   $A evaluate $R/tracking-exp2 --plant $plant --set case=wave_60deg_0.75Hz
 done
 ${PYTHON:-.venv/bin/python} scripts/mujoco_tables.py $R
+# The surface's own dynamics, which armrl's massless spring does not have.
+for m in 0.1 0.2 0.5; do
+  $A evaluate $R/force-td --plant mujoco --set mujoco.mass=$m
+  $A evaluate $R/force-td-randomized --plant mujoco --set mujoco.mass=$m --set stiffness=100
+done
+for c in 2.0 10.0; do
+  $A evaluate $R/force-td --plant mujoco --set mujoco.damping=$c
+  $A evaluate $R/force-td-randomized --plant mujoco --set mujoco.damping=$c --set stiffness=100
+done
