@@ -4,10 +4,11 @@
 
 Two learners, each one compiled chunk vmapped over the seeds (the seeds sharded over JAX's
 devices on an accelerator, ``armrl.train.engine.device_groups``):
-* the paper's SRV learner (``armrl.experiments.paper_force``): ``--steps`` 1 ms learning steps
-  per seed (plant, actor and critic, both updates, trial bookkeeping);
+* the paper's SRV learner (``armrl.experiments.paper_force``): at least ``--steps`` 1 ms
+  learning steps per seed (plant, actor and critic, both updates, trial bookkeeping), more for
+  few seeds so that a call's fixed cost does not set the rate;
 * the TD force learner (``armrl.train.blocks``, the ``force-td`` preset at 100 N/m with a
-  100-trial buffer): ``--blocks`` 5 ms blocks per seed.
+  100-trial buffer): at least ``--blocks`` 5 ms blocks per seed, likewise.
 For 1, 16, 256, ... seeds up to ``--max-seeds``, prints steps (blocks) per second summed over the
 seeds, the compile time, and the memory: the device's peak bytes in use where JAX reports it
 (GPU), else the process's peak resident set (CPU). Goals on one H100-class GPU
@@ -94,8 +95,9 @@ def main() -> None:
           f"{'compile':>8s} {'memory':>10s}")  # fmt: skip
     seeds = 1
     while seeds <= args.max_seeds:
-        s_rate, s_compile = srv_rate(seeds, args.steps)
-        t_rate, t_compile = td_rate(seeds, args.blocks)
+        # Long enough chunks that a call's fixed cost does not set the rate of few seeds.
+        s_rate, s_compile = srv_rate(seeds, max(args.steps, min(20_000, 2_000_000 // seeds)))
+        t_rate, t_compile = td_rate(seeds, max(args.blocks, min(4_000, 400_000 // seeds)))
         print(f"{seeds:7d} {s_rate:13.3e} {s_compile:7.2f}s {t_rate:13.3e} {t_compile:7.2f}s "
               f"{memory_mib():8.0f} MiB", flush=True)  # fmt: skip
         seeds *= 16 if seeds < 4096 else 4

@@ -32,6 +32,7 @@ direction = "minimize"
 
 def workers(cores: list[int], trials: int, seconds: float, folder: Path) -> tuple[float, list]:
     """Wall clock [s] until every worker (one per core, pinned) is done, and their reports."""
+    folder.mkdir(parents=True, exist_ok=True)
     space = folder / "space.toml"
     space.write_text(SPACE)
     out = folder / "sweep"
