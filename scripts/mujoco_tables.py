@@ -17,21 +17,22 @@ def _load(run: Path, name: str) -> dict:
     return json.loads((run / "evaluations" / f"{name}.json").read_text())["groups"]
 
 
+def _cell(seeds: dict) -> tuple[str, str]:
+    """Passes over seeds, and the mean (range) of mean |F - Fd| [N]."""
+    errors = [s["mean_abs_force_error_N"] for s in seeds.values()]
+    passed = sum(s["pass"] for s in seeds.values())
+    spread = f"{np.mean(errors):.3f} ({min(errors):.3f}-{max(errors):.3f})"
+    return f"{passed}/{len(seeds)}", spread
+
+
 def force_rows(run: Path, label: str, names: list[tuple[str, str]]) -> list[str]:
     rows = []
     for title, name in names:
         ours, theirs = _load(run, name), _load(run, f"{name}-mujoco")
         for group, block in ours.items():
             a, b = block["seeds"], theirs[group]["seeds"]
-            n = len(a)
-
-            def cell(seeds):
-                errors = [s["mean_abs_force_error_N"] for s in seeds.values()]
-                passed = sum(s["pass"] for s in seeds.values())
-                return f"{passed}/{n}", f"{np.mean(errors):.3f} ({min(errors):.3f}-{max(errors):.3f})"
-
-            pa, ea = cell(a)
-            pb, eb = cell(b)
+            pa, ea = _cell(a)
+            pb, eb = _cell(b)
             rows.append(f"| {label} | {group} | {title} | {pa} | {ea} | {pb} | {eb} |")
     return rows
 
