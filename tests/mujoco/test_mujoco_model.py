@@ -35,6 +35,17 @@ def test_inertia_and_bias_match_mujoco(rng):
         )  # fmt: skip
 
 
+def mujoco_angles(plant, q0, torques) -> np.ndarray:
+    """MuJoCo's joint angles after each step of ``torques`` from rest at ``q0``."""
+    arm = MujocoArm(plant)
+    arm.reset(q0)
+    angles = np.empty((len(torques), 2))
+    for i, tau in enumerate(torques):
+        arm.step(tau)
+        angles[i] = arm.q
+    return angles
+
+
 def test_free_motion_under_random_torques_matches_mujoco_rk4(rng):
     """10 s (float64; 1 s in float32) at 1 ms with RK4: the joint angles agree within 1e-6 rad
     (float32: 1e-3 rad). Torques are drawn every 100 ms and held."""
@@ -43,12 +54,7 @@ def test_free_motion_under_random_torques_matches_mujoco_rk4(rng):
     tau = np.repeat(rng.uniform(-5.0, 5.0, (steps // 100, 2)), 100, axis=0)
     q0 = np.radians([45.0, -45.0])
     _, traj = simulate(plant, initial_state(plant, jnp.asarray(q0)), jnp.asarray(tau))
-    arm = MujocoArm(plant)
-    arm.reset(q0)
-    angles = np.empty((steps, 2))
-    for i in range(steps):
-        arm.step(tau[i])
-        angles[i] = arm.q
+    angles = mujoco_angles(plant, q0, tau)
     assert np.ptp(angles, axis=0).min() > (0.5 if X64 else 0.05)  # the arm really moved
     np.testing.assert_allclose(angles, np.asarray(traj.q), atol=tol, rtol=0)
 
@@ -62,12 +68,7 @@ def test_mujoco_euler_is_semi_implicit_euler_without_damping(rng):
     tau = np.repeat(rng.uniform(-5.0, 5.0, (steps // 100, 2)), 100, axis=0)
     q0 = np.radians([45.0, -45.0])
     _, traj = simulate(plant, initial_state(plant, jnp.asarray(q0)), jnp.asarray(tau))
-    arm = MujocoArm(plant)
-    arm.reset(q0)
-    angles = np.empty((steps, 2))
-    for i in range(steps):
-        arm.step(tau[i])
-        angles[i] = arm.q
+    angles = mujoco_angles(plant, q0, tau)
     np.testing.assert_allclose(angles, np.asarray(traj.q), atol=1e-6 if X64 else 1e-3, rtol=0)
 
 

@@ -114,26 +114,12 @@ def tracking_errors(policy, task, compensate: bool = True) -> np.ndarray:
 def evaluate_tracking(policies: list, overrides) -> dict:
     """``armrl.train.evaluate.evaluate_tracking`` on MuJoCo: each seed's RMS error per joint
     [deg] and its ratio to the controller alone, both run in MuJoCo."""
-    from armrl.train.evaluate import tracking_case
+    from armrl.train.evaluate import tracking_block, tracking_policy_case
 
-    header = policies[0].header
-    name, task, _ = tracking_case(int(header["task"]["experiment"]), overrides)
+    def rms(errors: np.ndarray) -> np.ndarray:
+        return np.sqrt(np.mean(errors**2, axis=0))
+
+    name, task, _ = tracking_policy_case(policies[0].header, overrides)
     first = policies[0] if name == "trained" else policies[0].with_trajectory(task.theta_d)
-    base = np.sqrt(np.mean(tracking_errors(first, task, compensate=False) ** 2, axis=0))
-    seeds = {}
-    for p in policies:
-        if name != "trained":
-            p = p.with_trajectory(task.theta_d)
-        error = np.sqrt(np.mean(tracking_errors(p, task) ** 2, axis=0))
-        seeds[str(p.header["trained"]["seed"])] = {
-            "rms_error_deg": error.tolist(),
-            "ratio": (error / np.maximum(base, 1e-12)).tolist(),
-        }
-    return {
-        "task": {"experiment": header["task"]["experiment"], "case": name},
-        "kind": "tracking",
-        "compensator": header["compensator"],
-        "controller_alone_rms_error_deg": base.tolist(),
-        "seeds": seeds,
-        "ratio_mean": np.mean([s["ratio"] for s in seeds.values()], axis=0).tolist(),
-    }
+    base = rms(tracking_errors(first, task, compensate=False))
+    return tracking_block(policies, name, task, base, lambda p, t: rms(tracking_errors(p, t)))

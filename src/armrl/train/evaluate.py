@@ -168,13 +168,9 @@ def tracking_case(experiment: int, overrides: list[str] | tuple[str, ...] = ()):
     return name, cases[name], ctrl
 
 
-def evaluate_tracking(policies: list, overrides: list[str] | tuple[str, ...] = ()):
-    """Each seed's tracking policy on a case: RMS error per joint [deg] and its ratio to the
-    controller alone on the same case."""
-    from armrl.experiments.paper_tracking import rms, run_alone
-    from armrl.policy import tracking as trk
-
-    header = policies[0].header
+def tracking_policy_case(header: dict[str, Any], overrides: list[str] | tuple[str, ...] = ()):
+    """The case a tracking policy is judged on (``tracking_case``; a paper run's trained case
+    is its own config's task): (name, task, controller)."""
     name, task, ctrl = tracking_case(int(header["task"]["experiment"]), overrides)
     if name == "trained" and "config" in header["task"]:  # a paper run: its own task
         from armrl import config as cfg
@@ -182,12 +178,19 @@ def evaluate_tracking(policies: list, overrides: list[str] | tuple[str, ...] = (
 
         data = header["task"]["config"]
         task, _, ctrl, _ = build_section5(cfg.load_dict(cfg.family_model(data["family"]), data))
-    base = np.asarray(rms(run_alone(task, ctrl).e))
+    return name, task, ctrl
+
+
+def tracking_block(policies: list, name: str, task, base, rms_error) -> dict[str, Any]:
+    """The evaluation of tracking policies on a case: per seed ``rms_error(policy, task)`` [deg]
+    per joint and its ratio to the controller alone's ``base``."""
+    header = policies[0].header
+    base = np.asarray(base, float)
     seeds = {}
     for p in policies:
         if name != "trained":
             p = p.with_trajectory(task.theta_d)
-        error = np.asarray(rms(trk.rollout(p, task)))
+        error = np.asarray(rms_error(p, task), float)
         seeds[str(p.header["trained"]["seed"])] = {
             "rms_error_deg": error.tolist(),
             "ratio": (error / np.maximum(base, 1e-12)).tolist(),
@@ -203,6 +206,17 @@ def evaluate_tracking(policies: list, overrides: list[str] | tuple[str, ...] = (
     if name != "trained" and "valid_for" in header:
         block["note"] = f"valid for {header['valid_for'].removeprefix('the ')}; replayed here"
     return block
+
+
+def evaluate_tracking(policies: list, overrides: list[str] | tuple[str, ...] = ()):
+    """Each seed's tracking policy on a case: RMS error per joint [deg] and its ratio to the
+    controller alone on the same case."""
+    from armrl.experiments.paper_tracking import rms, run_alone
+    from armrl.policy import tracking as trk
+
+    name, task, ctrl = tracking_policy_case(policies[0].header, overrides)
+    base = rms(run_alone(task, ctrl).e)
+    return tracking_block(policies, name, task, base, lambda p, t: rms(trk.rollout(p, t)))
 
 
 def evaluate_run(
