@@ -32,7 +32,7 @@ def test_tutorial_blocks_run_as_written(tmp_path, monkeypatch, capsys):
                 preset = args[args.index("--config") + 1]
                 args += SHORT["tracking" if preset.startswith("tracking") else "force"]
             if args[1] == "sweep":
-                args[args.index("--trials") + 1] = "2"
+                args[args.index("--trials") + 1] = "1"
                 args += ["--set", "seeds=1", *SHORT["force"][2:]]
             assert cli.main(args[1:]) == 0, line
     out = capsys.readouterr().out

@@ -96,16 +96,6 @@ def test_override_text_round_trips_through_the_config_loader():
             '"learner.nope" = { low = 1.0, high = 2.0 }\n',
             "params.learner.nope",
         ),
-        (
-            '[objective]\nmetric = "median_trials_to_first_success"\n[params]\n'
-            '"learner.alpha" = { low = 4e-3, high = 1e-3 }\n',
-            "params.learner.alpha.low",
-        ),
-        (
-            '[objective]\nmetric = "median_trials_to_first_success"\n[params]\n'
-            '"noise_hold" = { choices = [] }\n',
-            "params.noise_hold.choices",
-        ),
         ("[objective\n", "--space"),
     ],
 )

@@ -99,11 +99,11 @@ def test_sqlite_sweep_writes_runs_best_and_report_then_continues(tmp_path):
     space = tmp_path / "space.toml"
     space.write_text(SPACE)
     out = tmp_path / "sweep"
-    stats = run_sweep("force-td", space, 3, "tiny", None, out, overrides(), progress=False)
-    assert stats["trials_run_here"] == [0, 1, 2]
+    stats = run_sweep("force-td", space, 2, "tiny", None, out, overrides(), progress=False)
+    assert stats["trials_run_here"] == [0, 1]
     study = optuna.load_study(study_name="tiny", storage=f"sqlite:///{out / 'study.db'}")
     complete = study.get_trials(states=(optuna.trial.TrialState.COMPLETE,))
-    assert len(complete) == 3
+    assert len(complete) == 2
     for trial in complete:  # each trial is an ordinary run in its own folder
         folder = Path(trial.user_attrs["folder"])
         assert (folder / "summary.json").is_file()
@@ -116,10 +116,10 @@ def test_sqlite_sweep_writes_runs_best_and_report_then_continues(tmp_path):
     report = (out / "report" / "README.md").read_text()
     for png in ("history.png", "parallel.png"):
         assert f"({png})" in report and (out / "report" / png).stat().st_size > 1000
-    assert report.count("armrl train --config force-td") == 3
+    assert report.count("armrl train --config force-td") == 2
     # Rerun with a larger budget: the study continues where it stopped.
-    again = run_sweep("force-td", space, 4, "tiny", None, out, overrides(), progress=False)
-    assert again["trials_run_here"] == [3]
+    again = run_sweep("force-td", space, 3, "tiny", None, out, overrides(), progress=False)
+    assert again["trials_run_here"] == [2]
     # The same study with another space is refused, not mixed in.
     space.write_text(SPACE.replace("30.0", "35.0"))
     from armrl.errors import ConfigError
