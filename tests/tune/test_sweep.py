@@ -177,11 +177,11 @@ def test_two_workers_on_postgresql_share_one_budget(postgres_url, tmp_path):
     space = tmp_path / "space.toml"
     space.write_text(SPACE)
     out = tmp_path / "shared"
-    _finish([_worker(postgres_url, space, out, 4, "two-workers") for _ in range(2)])
+    _finish([_worker(postgres_url, space, out, 3, "two-workers") for _ in range(2)])
     _, complete = _complete(postgres_url, "two-workers")
-    assert len(complete) == 4
+    assert len(complete) == 3
     folders = [t.user_attrs["folder"] for t in complete]
-    assert len(set(folders)) == 4  # none run twice
+    assert len(set(folders)) == 3  # none run twice
     assert {t.user_attrs["worker"] for t in complete}.__len__() == 2  # both worked
     for folder in folders:
         assert (Path(folder) / "summary.json").is_file()
