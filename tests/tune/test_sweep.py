@@ -10,7 +10,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from armrl.tune.sweep import BoundPruner, objective_value, run_sweep
@@ -173,25 +172,17 @@ def _complete(url: str, study: str):
     return s, s.get_trials(states=(optuna.trial.TrialState.COMPLETE,))
 
 
-def test_two_workers_on_postgresql_share_one_budget(postgres_url, tmp_path):
+def test_two_workers_share_one_postgresql_study_and_a_killed_one_loses_no_trial(
+    postgres_url, tmp_path
+):
+    """Two worker processes on one PostgreSQL study of 4 trials; the one running a trial with a
+    chunk done and no summary yet is SIGKILLed. The survivor ends the study with 4 complete
+    trials, none run twice; the killed trial is failed and run again with its parameters, in
+    its own folder, from its checkpoints."""
     space = tmp_path / "space.toml"
     space.write_text(SPACE)
     out = tmp_path / "shared"
-    _finish([_worker(postgres_url, space, out, 3, "two-workers") for _ in range(2)])
-    _, complete = _complete(postgres_url, "two-workers")
-    assert len(complete) == 3
-    folders = [t.user_attrs["folder"] for t in complete]
-    assert len(set(folders)) == 3  # none run twice
-    assert {t.user_attrs["worker"] for t in complete}.__len__() == 2  # both worked
-    for folder in folders:
-        assert (Path(folder) / "summary.json").is_file()
-
-
-def test_a_worker_killed_mid_trial_loses_no_trial(postgres_url, tmp_path):
-    space = tmp_path / "space.toml"
-    space.write_text(SPACE)
-    out = tmp_path / "killed"
-    victim = _worker(postgres_url, space, out, 2, "killed")
+    workers = [_worker(postgres_url, space, out, 4, "shared") for _ in range(2)]
     deadline = time.monotonic() + 180
 
     def running():  # a trial with a chunk done and no summary yet: mid-trial
@@ -199,18 +190,27 @@ def test_a_worker_killed_mid_trial_loses_no_trial(postgres_url, tmp_path):
                 if not (c.parent.parent / "summary.json").exists()]  # fmt: skip
 
     while not running():
-        assert victim.poll() is None and time.monotonic() < deadline
+        assert all(w.poll() is None for w in workers) and time.monotonic() < deadline
         time.sleep(0.02)
+    killed_folder = running()[0]
+    study = optuna.load_study(study_name="shared", storage=postgres_url)
+    owner = next(
+        t.user_attrs["worker"] for t in study.get_trials()
+        if t.user_attrs.get("folder") == str(killed_folder)
+    )  # fmt: skip
+    victim = next(w for w in workers if owner.endswith(f":{w.pid}"))
     victim.send_signal(signal.SIGKILL)
     victim.wait(timeout=30)
-    killed_folder = running()[0]
-    _finish([_worker(postgres_url, space, out, 2, "killed")])
-    study, complete = _complete(postgres_url, "killed")
-    assert len(complete) == 2
+    assert not (killed_folder / "summary.json").exists()
+    _finish([w for w in workers if w is not victim])
+    study, complete = _complete(postgres_url, "shared")
+    assert len(complete) == 4
+    folders = [t.user_attrs["folder"] for t in complete]
+    assert len(set(folders)) == 4  # none run twice
+    for folder in folders:
+        assert (Path(folder) / "summary.json").is_file()
     failed = study.get_trials(states=(optuna.trial.TrialState.FAIL,))
-    assert len(failed) == 1  # the killed one, retried with its parameters in its own folder
+    assert len(failed) == 1 and failed[0].user_attrs["worker"] == owner
     retried = [t for t in complete if t.user_attrs["folder"] == str(killed_folder)]
     assert len(retried) == 1 and retried[0].params == failed[0].params
-    assert (killed_folder / "summary.json").is_file()
-    assert len({t.user_attrs["folder"] for t in complete}) == 2
-    np.testing.assert_equal(sorted(t.number for t in complete)[-1] > failed[0].number, True)
+    assert retried[0].user_attrs["worker"] != owner
