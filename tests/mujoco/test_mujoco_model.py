@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -12,11 +13,11 @@ from armrl.sim.plants import TwoLinkPlant, initial_state, simulate
 
 mujoco = pytest.importorskip("mujoco")
 
-from conftest import X64  # noqa: E402
 
 from armrl.mujoco.plant import MujocoArm  # noqa: E402
 
 ARM = ArmParams(m_load=3.0, b1=2.0, b2=1.0)
+X64 = bool(jax.config.jax_enable_x64)
 
 
 def test_inertia_and_bias_match_mujoco(rng):
