@@ -76,6 +76,14 @@ def base_controller(base: str) -> force_control.ForceControlParams | None:
     raise ValueError(f"base: {base!r} is not one of {', '.join(BASES)}")
 
 
+def check_task_kwargs(stiffness: float, control_period: float) -> None:
+    """The env keywords every force-tracking env checks: ``ValueError`` naming the bad one."""
+    if not (stiffness > 0 and math.isfinite(stiffness)):
+        raise ValueError(f"stiffness: {stiffness} must be a finite number > 0 [N/m]")
+    if not (control_period >= 1e-3 and math.isfinite(control_period)):
+        raise ValueError(f"control_period: {control_period} must be >= 0.001 s")
+
+
 class ForceTrackingFuncEnv(ArmFuncEnv):
     """The functional form (see the module docstring); ``params`` is a ``BlockTask``."""
 
@@ -94,10 +102,7 @@ class ForceTrackingFuncEnv(ArmFuncEnv):
         base: str = "none",
         reward: str = "survival",
     ):
-        if not (stiffness > 0 and math.isfinite(stiffness)):
-            raise ValueError(f"stiffness: {stiffness} must be a finite number > 0 [N/m]")
-        if not (control_period >= 1e-3 and math.isfinite(control_period)):
-            raise ValueError(f"control_period: {control_period} must be >= 0.001 s")
+        check_task_kwargs(stiffness, control_period)
         self.path, self.direction, self.stiffness = path, direction, stiffness
         self.contact_loss_grace = math.inf if contact_loss_grace is None else contact_loss_grace
         self.period_steps = max(1, round(control_period / 1e-3))

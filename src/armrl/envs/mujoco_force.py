@@ -30,7 +30,7 @@ import numpy as np
 from gymnasium import spaces
 
 from armrl.envs.base import OBS_BOUND, _check_reward
-from armrl.envs.force_tracking import TRIAL_SECONDS, base_controller
+from armrl.envs.force_tracking import TRIAL_SECONDS, base_controller, check_task_kwargs
 from armrl.tasks import force_blocks as fb
 from armrl.tasks import force_tracking as ft
 
@@ -56,10 +56,7 @@ class MujocoForceTrackingEnv(gymnasium.Env):
         from armrl.mujoco.plant import MujocoArm
         from armrl.sim.plants import TwoLinkPlant
 
-        if not (stiffness > 0 and math.isfinite(stiffness)):
-            raise ValueError(f"stiffness: {stiffness} must be a finite number > 0 [N/m]")
-        if not (control_period >= 1e-3 and math.isfinite(control_period)):
-            raise ValueError(f"control_period: {control_period} must be >= 0.001 s")
+        check_task_kwargs(stiffness, control_period)
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode: {render_mode!r} is not one of None, 'rgb_array'")
         grace = math.inf if contact_loss_grace is None else contact_loss_grace
@@ -122,19 +119,10 @@ class MujocoForceTrackingEnv(gymnasium.Env):
             tau = tau + np.asarray(extra, float)
         self.arm.step(tau)
         self.reading = r = self.arm.reading()
-        speed = 100.0 * r.tangential_velocity
-        e_force, e_speed = abs(p.desired_force - r.force), abs(p.desired_speed - speed)
-        cost = min(1.0, 0.5 * (e_force + e_speed / 5.0))
-        dt = float(p.plant.dt)
-        self.out_of_contact = self.out_of_contact + dt if r.force < 0.1 else 0.0
-        self.force_error_integral += dt * (p.desired_force - r.force)
-        from armrl.mujoco.evaluate import _end_code
+        self.force_error_integral += float(p.plant.dt) * (p.desired_force - r.force)
+        from armrl.mujoco.evaluate import judge_step
 
-        reason = _end_code(p.plant, self.arm)
-        if reason == 0 and self.out_of_contact > p.contact_loss_grace:
-            reason = int(ft.TrialEnd.CONTACT_LOSS)
-        if reason == 0 and cost >= 1.0:
-            reason = int(ft.TrialEnd.REINFORCEMENT)
+        cost, self.out_of_contact, reason = judge_step(p, self.arm, r, self.out_of_contact)
         return (cost if math.isfinite(cost) else 1.0), reason
 
     def step(self, action):

@@ -55,6 +55,23 @@ def _end_code(plant, arm: MujocoArm) -> int:
     return int(ft.TrialEnd.NONE)
 
 
+def judge_step(task: ft.ForceTrackingParams, arm: MujocoArm, reading, out_of_contact: float):
+    """armrl's rules after one MuJoCo step (``armrl.tasks.force_tracking.step``): eq. 17's cost
+    r, the time out of contact [s], and the ``TrialEnd`` code (a plant failure, then contact
+    loss, then r = 1)."""
+    speed = 100.0 * reading.tangential_velocity
+    error = abs(task.desired_force - reading.force) + abs(task.desired_speed - speed) / 5.0
+    cost = min(1.0, 0.5 * error)
+    below = reading.force < task.contact_loss_threshold
+    out_of_contact = out_of_contact + float(task.plant.dt) if below else 0.0
+    reason = _end_code(task.plant, arm)
+    if reason == ft.TrialEnd.NONE and out_of_contact > task.contact_loss_grace:
+        reason = int(ft.TrialEnd.CONTACT_LOSS)
+    if reason == ft.TrialEnd.NONE and cost >= 1.0:
+        reason = int(ft.TrialEnd.REINFORCEMENT)
+    return cost, out_of_contact, reason
+
+
 def force_trial(policy, task: ft.ForceTrackingParams, steps: int, model=SurfaceModel()):  # noqa: B008
     """One deterministic run of ``policy`` (an ``armrl.policy`` force policy) on ``task``'s
     arm and surface in MuJoCo; returns the metrics row (see the module docstring)."""
@@ -68,7 +85,6 @@ def force_trial(policy, task: ft.ForceTrackingParams, steps: int, model=SurfaceM
     arm.reset(np.asarray(task.q0, float))
     dt = float(plant.dt)
     fd, vd = float(task.desired_force), float(task.desired_speed)
-    threshold, grace = float(task.contact_loss_threshold), float(task.contact_loss_grace)
     reading = arm.reading()
     sums = np.zeros(4)
     out_of_contact, reason = 0.0, int(ft.TrialEnd.NONE)
@@ -76,15 +92,9 @@ def force_trial(policy, task: ft.ForceTrackingParams, steps: int, model=SurfaceM
         obs = ForceObservation.from_reading(arm.q, arm.dq, reading)
         arm.step(controller.act(pack_observation(obs)))
         reading = arm.reading()
+        _, out_of_contact, reason = judge_step(task, arm, reading, out_of_contact)
         force, speed = reading.force, 100.0 * reading.tangential_velocity
-        error_f, error_v = abs(fd - force), abs(vd - speed)
-        sums += (1.0, error_f, error_v, float(force >= threshold))
-        out_of_contact = out_of_contact + dt if force < threshold else 0.0
-        reason = _end_code(plant, arm)
-        if reason == ft.TrialEnd.NONE and out_of_contact > grace:
-            reason = int(ft.TrialEnd.CONTACT_LOSS)
-        if reason == ft.TrialEnd.NONE and min(1.0, 0.5 * (error_f + error_v / 5.0)) >= 1.0:
-            reason = int(ft.TrialEnd.REINFORCEMENT)
+        sums += (1.0, abs(fd - force), abs(vd - speed), float(force >= task.contact_loss_threshold))
         if reason != ft.TrialEnd.NONE:
             break
     n = max(sums[0], 1.0)
