@@ -191,9 +191,8 @@ class _FirstSuccessBound:
     """The running bound of ``median_trials_to_first_success`` (``BoundPruner``), reported to
     the trial after every chunk of training."""
 
-    def __init__(self, trial, n_stiffness: int, seconds: float) -> None:
+    def __init__(self, trial, seconds: float) -> None:
         self.trial, self.finished, self.seconds = trial, [], seconds
-        self.n_stiffness = n_stiffness
 
     def __call__(self, index: int, carry, done: int, blocks: int) -> None:
         import optuna
@@ -317,9 +316,7 @@ def run_sweep(
         trial.set_user_attr("command", trial_command(str(config), sets, folder))
         trial.set_user_attr("worker", f"{socket.gethostname()}:{os.getpid()}")
         observe = (
-            _FirstSuccessBound(trial, len(trial_config.stiffness), trial_config.simulated_seconds)
-            if bound_metric
-            else None
+            _FirstSuccessBound(trial, trial_config.simulated_seconds) if bound_metric else None
         )
         if progress:
             print(f"trial {trial.number}: {' '.join(sets) or '(base config)'}", file=sys.stderr)
