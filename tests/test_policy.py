@@ -36,6 +36,21 @@ CASES = [
     ("force-hybrid-pi", ()),
     ("force-hybrid-pid", ()),
     ("force-td", ("tip_force_action=true", "time_feature=2.0", "force_rate_asinh=true")),
+    (
+        "force-td",
+        (
+            'desired_force={kind="steps", times=[0.0, 0.2, 0.4], values=[1.0, 1.3, 0.8]}',
+            'desired_speed={kind="ramp", times=[0.0, 1.0], values=[5.0, 3.0]}',
+            "set_point_lookahead=0.2",
+        ),
+    ),
+    (
+        "force-hybrid-pi",
+        (
+            'desired_force={kind="sine", offset=1.0, amplitude=0.3, frequency=2.0}',
+            "set_point_lookahead=0.1",
+        ),
+    ),
 ]
 
 

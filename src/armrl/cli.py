@@ -283,12 +283,20 @@ def _run(args: argparse.Namespace) -> int:
                 ratios = [round(r, 4) for r in block["ratio_mean"]]
                 print(f"{group}: RMS error / controller alone {ratios} on {block['task']['case']}")
                 continue
-            for seed, row in block["seeds"].items():
+            rows = list(block["seeds"].items())
+            if "conventional_controller" in block:
+                rows.append(("(conventional controller alone)", block["conventional_controller"]))
+            for seed, row in rows:
+                settle = ""
+                if "settling_s" in row:
+                    times = ", ".join("-" if s is None else f"{s:.2f}" for s in row["settling_s"])
+                    settle = f", settling [{times}] s"
+                label = seed if seed.startswith("(") else f"seed {seed}"
                 print(
-                    f"{group} seed {seed}: {'pass' if row['pass'] else 'fail'}, survived "
+                    f"{group} {label}: {'pass' if row['pass'] else 'fail'}, survived "
                     f"{row['survival_s']:.2f} s ({row['end_reason']}), |F - Fd| "
                     f"{row['mean_abs_force_error_N']:.3f} N, |V - Vd| "
-                    f"{row['mean_abs_velocity_error_cm_s']:.2f} cm/s"
+                    f"{row['mean_abs_velocity_error_cm_s']:.2f} cm/s{settle}"
                 )
         print(f"evaluation: {result['file']}")
         return 0

@@ -11,7 +11,14 @@ import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal, get_args
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from armrl.errors import ConfigError
 from armrl.sim.dynamics import ArmParams
@@ -19,6 +26,134 @@ from armrl.sim.dynamics import ArmParams
 
 class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+
+
+class _Breakpoints(_Model):
+    times: list[float] = Field(min_length=1, description="[s] breakpoints, increasing, from 0")
+    values: list[float] = Field(min_length=1, description="the value from each breakpoint on")
+
+    @model_validator(mode="after")
+    def _check_breakpoints(self):
+        if len(self.times) != len(self.values):
+            raise ValueError(
+                f"times and values differ in length ({len(self.times)} and {len(self.values)})"
+            )
+        if self.times[0] < 0:
+            raise ValueError(f"times must start at >= 0 s, got {self.times[0]}")
+        for a, b in zip(self.times, self.times[1:], strict=False):
+            if not b > a:
+                raise ValueError(f"times must be strictly increasing, got {a} then {b}")
+        return self
+
+
+class StepsProfile(_Breakpoints):
+    """Held levels: ``values[i]`` from ``times[i]`` to the next breakpoint."""
+
+    kind: Literal["steps"] = "steps"
+
+
+class RampProfile(_Breakpoints):
+    """Linear between breakpoints, held beyond the ends."""
+
+    kind: Literal["ramp"] = "ramp"
+    times: list[float] = Field(min_length=2, description="[s] breakpoints, increasing, from 0")
+    values: list[float] = Field(min_length=2, description="the value at each breakpoint")
+
+
+class SineProfile(_Model):
+    """offset + amplitude sin(2 pi frequency t + phase)."""
+
+    kind: Literal["sine"] = "sine"
+    offset: float = Field(description="the mean value")
+    amplitude: float = Field(ge=0, description="the sine's amplitude")
+    frequency: float = Field(ge=0, le=500, description="[Hz] (at most half the 1 kHz rate)")
+    phase: float = Field(0.0, description="[rad]")
+
+
+class CsvProfile(_Breakpoints):
+    """``t, value`` rows of a file (a header line is allowed), linearly interpolated. The file
+    is read once, when the config loads; the run's saved config holds its rows."""
+
+    kind: Literal["csv"] = "csv"
+    file: str = Field(description="a csv of t [s], value rows (relative to the working folder)")
+    times: list[float] = Field(min_length=2, description="[s] read from the file")
+    values: list[float] = Field(min_length=2, description="read from the file")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _read_file(cls, data: Any) -> Any:
+        if isinstance(data, dict) and "file" in data and "times" not in data:
+            times, values = read_profile_csv(str(data["file"]))
+            data = {**data, "times": times, "values": values}
+        return data
+
+
+ProfileConfig = Annotated[
+    StepsProfile | RampProfile | SineProfile | CsvProfile, Field(discriminator="kind")
+]
+ProfileField = float | ProfileConfig  #: a set point: a number, or a profile over time
+
+
+def read_profile_csv(file: str) -> tuple[list[float], list[float]]:
+    """The ``t, value`` rows of ``file``: at least two, finite, times strictly increasing."""
+    import csv
+
+    try:
+        with open(file, newline="") as handle:
+            rows = [r for r in csv.reader(handle) if r and any(c.strip() for c in r)]
+    except OSError as exc:
+        raise ValueError(f"cannot read {file!r}: {exc.strerror}") from None
+    if rows and not _numeric(rows[0][0]):
+        rows = rows[1:]  # a header line
+    times, values = [], []
+    for number, row in enumerate(rows, start=1):
+        if len(row) < 2 or not (_numeric(row[0]) and _numeric(row[1])):
+            raise ValueError(f"{file!r} row {number}: expected 't, value' numbers, got {row}")
+        t, v = float(row[0]), float(row[1])
+        if not (math.isfinite(t) and math.isfinite(v)):
+            raise ValueError(f"{file!r} row {number}: non-finite value in {row}")
+        times.append(t)
+        values.append(v)
+    if len(times) < 2:
+        raise ValueError(f"{file!r} has {len(times)} data rows; at least 2 are needed")
+    return times, values
+
+
+def _numeric(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def profile_range(spec: float | BaseModel) -> tuple[float, float]:
+    """The lowest and highest value a set point takes."""
+    if isinstance(spec, (int, float)):
+        return float(spec), float(spec)
+    if isinstance(spec, SineProfile):
+        return spec.offset - spec.amplitude, spec.offset + spec.amplitude
+    return min(spec.values), max(spec.values)
+
+
+def profile_of(spec: float | BaseModel):
+    """The ``armrl.tasks.profile.Profile`` of a set point."""
+    from armrl.tasks import profile
+
+    if isinstance(spec, (int, float)):
+        return profile.constant(spec)
+    if isinstance(spec, SineProfile):
+        return profile.sine(spec.offset, spec.amplitude, spec.frequency, spec.phase)
+    if isinstance(spec, StepsProfile):
+        return profile.steps(spec.times, spec.values)
+    return profile.ramp(spec.times, spec.values)
+
+
+def _positive_force(value: float | BaseModel) -> float | BaseModel:
+    low, _ = profile_range(value)
+    if not low > 0:
+        raise ValueError(f"the desired force must stay > 0 N; its lowest value is {low}")
+    return value
 
 
 class ArmConfig(_Model):
@@ -92,8 +227,8 @@ class ForceTaskConfig(_Model):
     stiffness: float = Field(100.0, gt=0, description="[N/m] surface stiffness k")
     radius: float = Field(0.08, gt=0, le=0.3, description="[m] radius of the bore or disc")
     direction: Literal["ccw", "cw"] = Field("ccw", description="travel direction")
-    desired_force: float = Field(1.0, gt=0, description="[N] Fd")
-    desired_speed: float = Field(5.0, description="[cm/s] Vd")
+    desired_force: ProfileField = Field(1.0, description="[N] Fd: a number or a profile")
+    desired_speed: ProfileField = Field(5.0, description="[cm/s] Vd: a number or a profile")
     contact_loss_grace: float | None = Field(
         0.1, ge=0, description="[s] fail after F < 0.1 N this long; none: off"
     )
@@ -102,6 +237,8 @@ class ForceTaskConfig(_Model):
     train_stiffness_range: list[float] | None = Field(
         None, description="[N/m] the range the policy was trained over (information only)"
     )
+
+    _desired_force_positive = field_validator("desired_force")(_positive_force)
 
 
 class CompensatorConfig(_Model):
@@ -232,6 +369,22 @@ class TDLearnerConfig(_Model):
         )
 
 
+class RandomStepsConfig(_Model):
+    """Per training trial, a stepped Fd: ``segments`` levels uniform in [low, high], switching
+    at times uniform in [min_hold, 10 s - min_hold] (``armrl.tasks.profile.random_steps``)."""
+
+    low: float = Field(gt=0, description="[N] lowest level")
+    high: float = Field(gt=0, description="[N] highest level")
+    segments: int = Field(3, ge=1, le=50, description="[-] levels per trial")
+    min_hold: float = Field(1.0, ge=0, lt=5, description="[s] no switch closer to either end")
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        if not self.low < self.high:
+            raise ValueError(f"low must be < high, got low {self.low} and high {self.high}")
+        return self
+
+
 class BeyondForceConfig(_Model):
     """Beyond the paper, force tracking: the TD learner alone (``base = "none"``) or as the
     compensator of a conventional force controller (``"pi"``, ``"pid"``), contact loss on."""
@@ -245,6 +398,22 @@ class BeyondForceConfig(_Model):
     )
     unseen_stiffness: list[Positive] = Field(
         [50.0, 300.0, 1000.0], description="[N/m] judge the learned policy here, untrained"
+    )
+    desired_force: ProfileField = Field(
+        1.0,
+        description="[N] Fd of the judged task (and of training, unless drawn): a number "
+        "or a profile",
+    )
+    desired_speed: ProfileField = Field(5.0, description="[cm/s] Vd: a number or a profile")
+    train_desired_force: RandomStepsConfig | None = Field(
+        None, description="draw each training trial's Fd as random steps (none: desired_force)"
+    )
+    set_point_lookahead: float = Field(
+        0.0,
+        ge=0,
+        le=10,
+        description="[s] > 0: the learner also sees Fd and Vd and their change over the next "
+        "this many seconds (a step is anticipated)",
     )
     seeds: int = Field(10, ge=1, le=1000, description="[-] seeds 0..N-1")
     simulated_seconds: float = Field(
@@ -309,6 +478,8 @@ class BeyondForceConfig(_Model):
         if value is not None and not value[0] < value[1]:
             raise ValueError(f"must be [low, high] with low < high, got {value}")
         return value
+
+    _desired_force_positive = field_validator("desired_force")(_positive_force)
 
 
 #: Methods of `armrl beyond-tracking` (armrl.train.iterations); the default runs them all.
@@ -434,9 +605,19 @@ def load_any(path: str | Path | None, overrides: list[str] | None = None, defaul
 
 
 def _format_error(err: ValidationError) -> ConfigError:
-    first = err.errors()[0]
-    field = ".".join(str(part) for part in first["loc"]) or "config"
-    return ConfigError(field, first.get("input"), first["msg"].lower())
+    errors = err.errors()
+    # A table given for a "number or profile" field: the profile's error, not the number's.
+    first = next(
+        (e for e in errors if not (e["loc"][-1:] == ("float",) and isinstance(e["input"], dict))),
+        errors[0],
+    )
+    parts = [str(p) for p in first["loc"]]
+    if parts and parts[-1] == "float":
+        parts = parts[:-1]
+    parts = [p for p in parts if not p.startswith("tagged-union[")]
+    field = ".".join(parts) or "config"
+    message = first["msg"]
+    return ConfigError(field, first.get("input"), message[:1].lower() + message[1:])
 
 
 def _parse_value(text: str) -> Any:
@@ -509,6 +690,9 @@ def to_toml(config: BaseModel) -> str:
             return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
         if isinstance(value, (list, tuple)):
             return "[" + ", ".join(scalar(v) for v in value) + "]"
+        if isinstance(value, dict):
+            items = (f"{k} = {scalar(v)}" for k, v in value.items() if v is not None)
+            return "{" + ", ".join(items) + "}"
         return repr(value)
 
     for key, value in config.model_dump().items():

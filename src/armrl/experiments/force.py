@@ -133,13 +133,19 @@ def _relapse(setup: bf.ForceSetup, carry, seed_index: int) -> dict[str, Any]:
 
 def force_setup(config, stiffness: float, null_control: bool = False) -> bf.ForceSetup:
     """The run of a ``BeyondForceConfig`` at one stiffness (its learner sized to the inputs)."""
+    from armrl.config import profile_of
+
     k_range = config.train_stiffness_range
+    draw = config.train_desired_force
     return bf.make_setup(
         config.base,
         stiffness,
         config.path,
         config.contact_loss_grace,
-        config.learner.td_config(fb.n_features(config.time_feature), null_control=null_control),
+        config.learner.td_config(
+            fb.n_features(config.time_feature, config.set_point_lookahead),
+            null_control=null_control,
+        ),
         config.control_period,
         config.max_trials,
         config.force_rate_scale,
@@ -150,7 +156,16 @@ def force_setup(config, stiffness: float, null_control: bool = False) -> bf.Forc
         config.time_feature,
         config.actor_substeps,
         config.noise_hold,
+        profile_of(config.desired_force),
+        profile_of(config.desired_speed),
+        config.set_point_lookahead,
+        None if draw is None else (draw.low, draw.high, draw.segments, draw.min_hold),
     )
+
+
+def set_point_json(spec) -> float | dict[str, Any]:
+    """A set point as the policy header holds it: a number, or the profile's table."""
+    return float(spec) if isinstance(spec, (int, float)) else spec.model_dump()
 
 
 def policy_header(config, setup: bf.ForceSetup, stiffness: float, seed: int) -> dict[str, Any]:
@@ -178,6 +193,7 @@ def policy_header(config, setup: bf.ForceSetup, stiffness: float, seed: int) -> 
             "force_rate_asinh": setup.task.force_rate_asinh,
             "time_feature": setup.task.time_feature,
             "tip_force_action": setup.task.tip_force_action,
+            "set_point_lookahead": setup.task.set_point_lookahead,
         },
         "base": None if base is None else base._asdict(),
         "base_name": config.base,
@@ -188,14 +204,20 @@ def policy_header(config, setup: bf.ForceSetup, stiffness: float, seed: int) -> 
             "stiffness": float(stiffness),
             "radius": 0.08,
             "direction": "ccw",
-            "desired_force": float(setup.task.task.desired_force),
-            "desired_speed": float(setup.task.task.desired_speed),
+            "desired_force": set_point_json(config.desired_force),
+            "desired_speed": set_point_json(config.desired_speed),
             "contact_loss_grace": config.contact_loss_grace,
             "q0_deg": [45.0, -45.0],
             "duration": bf.TRIAL_SECONDS,
             "train_stiffness_range": None if k_range is None else list(k_range),
         },
-        "trained": {"family": config.family, "seed": seed},
+        "trained": {
+            "family": config.family,
+            "seed": seed,
+            "desired_force_draw": None
+            if config.train_desired_force is None
+            else config.train_desired_force.model_dump(),
+        },
         "observation": OBSERVATION_FIELDS,
         "action": "[N·m] joint torques (2,)",
     }

@@ -38,6 +38,7 @@ from armrl.learn import srv, td
 from armrl.learn.networks import MLPParams
 from armrl.sim.dynamics import ArmParams, jacobian
 from armrl.sim.surfaces import ContactReading
+from armrl.tasks import profile
 
 KINDS = ("td-force", "srv-force")
 
@@ -112,6 +113,20 @@ class PolicySpec(NamedTuple):
     base: force_control.ForceControlParams | None = None
     l1: float = 0.4  #: [m]
     l2: float = 0.3  #: [m]
+    force_profile: profile.Profile | None = None  #: [N] Fd over time (none: desired_force)
+    speed_profile: profile.Profile | None = None  #: [cm/s] Vd over time (none: desired_speed)
+    set_point_lookahead: float = 0.0  #: [s] > 0: the set-point features and their horizon
+
+
+def set_points(spec: PolicySpec, t: Array) -> tuple[Array, Array]:
+    """(Fd [N], Vd [cm/s]) at ``t`` [s] since the start."""
+    fd = spec.desired_force if spec.force_profile is None else None
+    vd = spec.desired_speed if spec.speed_profile is None else None
+    if fd is None:
+        fd = profile.value(spec.force_profile, t)
+    if vd is None:
+        vd = profile.value(spec.speed_profile, t)
+    return jnp.asarray(fd, float), jnp.asarray(vd, float)
 
 
 class PolicyState(NamedTuple):
@@ -143,19 +158,19 @@ def _td_features(spec: PolicySpec, state: PolicyState, obs: ForceObservation, in
     rate = rate / spec.force_rate_scale
     if spec.force_rate_asinh:
         rate = jnp.arcsinh(rate)
+    t = state.k * spec.dt
+    fd, vd = set_points(spec, t)
     parts = [
-        jnp.stack(
-            [
-                spec.desired_force - obs.force,
-                (spec.desired_speed - 100.0 * obs.tangential_velocity) / 5.0,
-            ]
-        ),
+        jnp.stack([fd - obs.force, (vd - 100.0 * obs.tangential_velocity) / 5.0]),
         (obs.q - jnp.asarray(spec.q0)) / 0.5,
         obs.dq / 0.3,
         jnp.clip(jnp.stack([integral / 0.5, rate]), -5, 5),
     ]
     if spec.time_feature > 0:
-        parts.append(jnp.exp(-(state.k * spec.dt) / spec.time_feature)[None])
+        parts.append(jnp.exp(-t / spec.time_feature)[None])
+    if spec.set_point_lookahead > 0:
+        fd_ahead, vd_ahead = set_points(spec, t + spec.set_point_lookahead)
+        parts.append(jnp.stack([fd - 1.0, fd_ahead - fd, (vd - 5.0) / 5.0, (vd_ahead - vd) / 5.0]))
     return jnp.concatenate(parts)
 
 
@@ -179,9 +194,8 @@ def step(
         config = srv.SRVConfig(action_scale=spec.action_scale)
         torque = srv.actor_mean(config, weights, x)
         return torque, state._replace(k=state.k + 1, action=torque)
-    integral = state.force_error_integral + jnp.where(
-        state.k > 0, spec.dt * (spec.desired_force - obs.force), 0.0
-    )
+    fd, vd = set_points(spec, state.k * spec.dt)
+    integral = state.force_error_integral + jnp.where(state.k > 0, spec.dt * (fd - obs.force), 0.0)
     decide = state.k % spec.period_steps == 0
     config = td.TDConfig(action_scale=spec.action_scale)
     mu = td.policy_mean(config, weights, _td_features(spec, state, obs, integral))
@@ -196,7 +210,10 @@ def step(
         torque = action
     base = state.base
     if spec.base is not None:
-        extra, base = force_control.update(spec.base, state.base, obs.reading(), jac)
+        controller = spec.base
+        if spec.force_profile is not None or spec.speed_profile is not None:
+            controller = controller._replace(desired_force=fd, desired_speed=vd / 100.0)
+        extra, base = force_control.update(controller, state.base, obs.reading(), jac)
         torque = torque + extra
     return torque, PolicyState(
         state.k + 1,
@@ -241,7 +258,12 @@ class ForcePolicy:
 
     def for_task(self, **task: Any) -> ForcePolicy:
         """The same weights judged on another task: ``desired_force`` [N], ``desired_speed``
-        [cm/s] and ``q0`` [rad] change the features (and the base controller's set points)."""
+        [cm/s] (each a number, a ``Profile`` or a profile config) and ``q0`` [rad] change the
+        features (and the base controller's set points)."""
+        pairs = (("desired_force", "force_profile"), ("desired_speed", "speed_profile"))
+        for name, profile_name in pairs:
+            if name in task:
+                task[name], task[profile_name] = set_point(task[name])
         spec = self.spec._replace(**task)
         if spec.base is not None:
             spec = spec._replace(
@@ -250,6 +272,23 @@ class ForcePolicy:
                 )
             )
         return ForcePolicy(self.header, self.weights, spec, self.critic, self.success)
+
+
+def set_point(value: Any) -> tuple[float, profile.Profile | None]:
+    """(the value at t = 0, the profile or none) of a set point: a number, a ``Profile``, a
+    profile config or its table (a policy header's)."""
+    if isinstance(value, profile.Profile):
+        return float(profile.start_value(value)), value
+    if isinstance(value, (int, float)):
+        return float(value), None
+    from pydantic import TypeAdapter
+
+    from armrl import config as cfg
+
+    if isinstance(value, dict):
+        value = TypeAdapter(cfg.ProfileConfig).validate_python(value)
+    found = cfg.profile_of(value)
+    return float(profile.start_value(found)), found
 
 
 _JITTED: dict[PolicySpec, Any] = {}
@@ -269,12 +308,17 @@ def spec_from_header(header: dict[str, Any]) -> PolicySpec:
     base = header.get("base")
     task = header["task"]
     arm = header.get("arm", {})
+    fd, force_profile = set_point(task["desired_force"])
+    vd, speed_profile = set_point(task["desired_speed"])
     return PolicySpec(
         kind=kind,
         period_steps=int(header["period_steps"]),
         dt=float(header["physics_dt_s"]),
-        desired_force=float(task["desired_force"]),
-        desired_speed=float(task["desired_speed"]),
+        desired_force=fd,
+        desired_speed=vd,
+        force_profile=force_profile,
+        speed_profile=speed_profile,
+        set_point_lookahead=float(feats.get("set_point_lookahead", 0.0)),
         q0=tuple(math.radians(float(a)) for a in task["q0_deg"]),
         action_scale=tuple(float(a) for a in header["learner"]["action_scale"]),
         force_rate_scale=float(feats.get("force_rate_scale", 20.0)),

@@ -19,6 +19,7 @@ import math
 import numpy as np
 from numba import njit
 
+from armrl.errors import ConfigError
 from armrl.policy import Policy
 
 #: Hidden and output activations, as codes for the kernel.
@@ -153,6 +154,13 @@ def step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts):
 def pack(policy: Policy) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, np.ndarray]:
     """The policy as the kernel's arguments: weights, layer sizes, kind, scale, params."""
     spec = policy.spec
+    if spec.force_profile is not None or spec.speed_profile is not None or spec.set_point_lookahead:
+        raise ConfigError(
+            "policy",
+            spec.kind,
+            "the 1 kHz kernel takes constant set points; this policy follows a profile "
+            "(run it with armrl.policy's step, or evaluate it with `armrl evaluate`)",
+        )
     flat, sizes = [], [int(policy.weights[0][0].shape[0])]
     for w, b in policy.weights:
         flat += [np.asarray(w, np.float64).ravel(), np.asarray(b, np.float64).ravel()]

@@ -11,7 +11,8 @@ Description
 Action
     Joint torque [N·m], shape (2,), held for the block; the caller scales it (``torque_scale``).
 
-Features (normalised, shape (8,) or (9,); SPEC.md's inputs plus dF/dt, ∫eF, optionally time)
+Features (normalised, shape (8,) to (13,); SPEC.md's inputs plus dF/dt, ∫eF, optionally time
+and the set points)
     ====  ===================================  =========================
     idx   quantity                             scaling
     ====  ===================================  =========================
@@ -24,7 +25,14 @@ Features (normalised, shape (8,) or (9,); SPEC.md's inputs plus dF/dt, ∫eF, op
                                                (or asinh of that, ``force_rate_asinh``)
     8     only with ``time_feature`` > 0:      exp(-t / time_feature), t [s]
           the time since the trial's start
+    +4    only with ``set_point_lookahead``    Fd - 1, Fd(t + h) - Fd(t) [N],
+          h > 0: the set points and their      (Vd - 5) / 5, (Vd(t + h) - Vd(t)) / 5
+          change over the next h seconds       [cm/s]
     ====  ===================================  =========================
+
+Set points
+    Fd and Vd are constants or ``armrl.tasks.profile`` profiles of the time in the trial; every
+    error above, the cost and the conventional controller use their values at each 1 ms step.
 
 Cost of a block
     The mean of eq. (17)'s r over the block's steps, a step after a failure counting r = 1.
@@ -51,9 +59,10 @@ from armrl.tasks import force_tracking as ft
 N_FEATURES = 8
 
 
-def n_features(time_feature: float = 0.0) -> int:
-    """The learner's input size: 8, or 9 with the time-in-trial input."""
-    return N_FEATURES + (time_feature > 0)
+def n_features(time_feature: float = 0.0, set_point_lookahead: float = 0.0) -> int:
+    """The learner's input size: 8, plus 1 with the time-in-trial input, plus 4 with the set
+    points."""
+    return N_FEATURES + (time_feature > 0) + 4 * (set_point_lookahead > 0)
 
 
 class BlockTask(NamedTuple):
@@ -63,6 +72,7 @@ class BlockTask(NamedTuple):
     tip_force_action: bool = False  #: the action is a tip force [N] (along n, t) through J^T
     force_rate_asinh: bool = False  #: dF/dt feature asinh(dF/dt / scale): fine near 0, log beyond
     time_feature: float = 0.0  #: [s] > 0: a 9th input exp(-t / this), t the time in the trial
+    set_point_lookahead: float = 0.0  #: [s] > 0: Fd, Vd and their change over this horizon
 
 
 class BlockState(NamedTuple):
@@ -104,7 +114,8 @@ def reset(bt: BlockTask) -> tuple[BlockState, Array]:
 
 def features(bt: BlockTask, state: BlockState, block_seconds: float) -> Array:
     """The normalised learner inputs of the module docstring."""
-    p = bt.task
+    t = plants.elapsed(bt.task.plant, state.task.plant)
+    p = ft.at_time(bt.task, t)
     r = state.reading
     e_force = p.desired_force - r.force
     e_speed = (p.desired_speed - 100.0 * r.tangential_velocity) / 5.0
@@ -119,13 +130,24 @@ def features(bt: BlockTask, state: BlockState, block_seconds: float) -> Array:
         jnp.clip(jnp.stack([state.force_error_integral / 0.5, rate]), -5, 5),
     ]
     if bt.time_feature > 0:
-        t = plants.elapsed(p.plant, state.task.plant)
         parts.append(jnp.exp(-t / bt.time_feature)[None])
+    if bt.set_point_lookahead > 0:
+        ahead = ft.at_time(bt.task, t + bt.set_point_lookahead)
+        parts.append(set_point_features(p, ahead))
     return jnp.concatenate(parts)
+
+
+def set_point_features(now: ft.ForceTrackingParams, ahead: ft.ForceTrackingParams) -> Array:
+    """Fd - 1 N, Fd(t + h) - Fd(t) [N], (Vd - 5) / 5 and (Vd(t + h) - Vd(t)) / 5 [cm/s]."""
+    fd, vd = now.desired_force, now.desired_speed
+    return jnp.stack(
+        [fd - 1.0, ahead.desired_force - fd, (vd - 5.0) / 5.0, (ahead.desired_speed - vd) / 5.0]
+    )
 
 
 def _physics_step(bt: BlockTask, state: BlockState, torque: Array):
     p = bt.task
+    profiled = p.force_profile is not None or p.speed_profile is not None
     base = state.base
     jac = None
     if bt.tip_force_action or bt.base is not None:
@@ -137,9 +159,17 @@ def _physics_step(bt: BlockTask, state: BlockState, torque: Array):
     else:
         tau = torque
     if bt.base is not None:
-        extra, base = force_control.update(bt.base, state.base, state.reading, jac)
+        set_points = bt.base
+        if profiled:
+            before = ft.at_time(p, plants.elapsed(p.plant, state.task.plant))
+            set_points = bt.base._replace(
+                desired_force=before.desired_force, desired_speed=before.desired_speed / 100.0
+            )
+        extra, base = force_control.update(set_points, state.base, state.reading, jac)
         tau = tau + extra
     plant_state = plants.step(p.plant, state.task.plant, tau)
+    if profiled:
+        p = ft.at_time(p, plants.elapsed(p.plant, plant_state))
     obs = plants.observe(p.plant, plant_state)
     reading = obs.contact
     speed = 100.0 * reading.tangential_velocity
@@ -156,7 +186,7 @@ def _physics_step(bt: BlockTask, state: BlockState, torque: Array):
         state.force_error_integral + p.plant.dt * (p.desired_force - reading.force),
         state.block_start_force,
     )
-    return new, cost, reason, reading.force, speed
+    return new, cost, reason, reading.force, speed, p.desired_force, p.desired_speed
 
 
 def step(
@@ -172,11 +202,11 @@ def step(
 
     def body(carry, _):
         s, reason, sums = carry
-        new, cost, new_reason, force, speed = _physics_step(bt, s, torque)
+        new, cost, new_reason, force, speed, fd, vd = _physics_step(bt, s, torque)
         live = reason == ft.TrialEnd.NONE
         s = jax.tree.map(lambda a, b: jnp.where(live, a, b), new, s)
-        e_force = jnp.abs(p.desired_force - force)
-        e_speed = jnp.abs(p.desired_speed - speed)
+        e_force = jnp.abs(fd - force)
+        e_speed = jnp.abs(vd - speed)
         in_contact = (force >= p.contact_loss_threshold).astype(e_force.dtype)
         add = jnp.stack([cost, e_force, e_speed, in_contact, jnp.ones_like(cost)])
         sums = sums + jnp.where(live, add, jnp.array([1.0, 0.0, 0.0, 0.0, 0.0]))

@@ -49,6 +49,8 @@ from jax import Array
 from armrl.sim import plants
 from armrl.sim.plants import PlantState, TwoLinkPlant
 from armrl.sim.surfaces import place_surface, start_tip
+from armrl.tasks import profile
+from armrl.tasks.profile import Profile
 
 
 class TrialEnd(enum.IntEnum):
@@ -73,6 +75,18 @@ class ForceTrackingParams(NamedTuple):
     desired_speed: float = 5.0  #: [cm/s] Vd
     contact_loss_threshold: float = 0.1  #: [N] F below this counts as out of contact
     contact_loss_grace: float = math.inf  #: [s] allowed time out of contact (inf: rule off)
+    force_profile: Profile | None = None  #: [N] Fd over time (none: the constant above)
+    speed_profile: Profile | None = None  #: [cm/s] Vd over time (none: the constant above)
+
+
+def at_time(params: ForceTrackingParams, t: Array) -> ForceTrackingParams:
+    """The task with ``desired_force`` / ``desired_speed`` set to their profiles' values at
+    ``t`` [s] (unchanged where a set point has no profile)."""
+    if params.force_profile is not None:
+        params = params._replace(desired_force=profile.value(params.force_profile, t))
+    if params.speed_profile is not None:
+        params = params._replace(desired_speed=profile.value(params.speed_profile, t))
+    return params
 
 
 class TaskState(NamedTuple):
@@ -84,6 +98,8 @@ class StepInfo(NamedTuple):
     force: Array  #: [N] normal force F
     speed: Array  #: [cm/s] tangential tip velocity V
     reason: Array  #: int32 ``TrialEnd`` code (NONE while running)
+    desired_force: Array | float = 1.0  #: [N] Fd at this step
+    desired_speed: Array | float = 5.0  #: [cm/s] Vd at this step
 
 
 def make_params(
@@ -92,13 +108,22 @@ def make_params(
     direction: float = 1.0,
     plant: TwoLinkPlant | None = None,
     q0_deg: tuple[float, float] = (45.0, -45.0),
-    desired_force: float = 1.0,
+    desired_force: float | Profile = 1.0,
     contact_loss_grace: float = math.inf,
     radius: float = 0.08,
+    desired_speed: float | Profile = 5.0,
 ) -> ForceTrackingParams:
     """Task parameters with the surface placed at the start tip (SPEC.md placement);
-    ``radius`` [m] of the bore or disc."""
+    ``radius`` [m] of the bore or disc. A set point that is a ``Profile`` varies over the trial;
+    the surface is placed for Fd(0)."""
     plant = TwoLinkPlant() if plant is None else plant
+    force_profile = speed_profile = None
+    if isinstance(desired_force, Profile):
+        force_profile = desired_force
+        desired_force = float(profile.start_value(desired_force))
+    if isinstance(desired_speed, Profile):
+        speed_profile = desired_speed
+        desired_speed = float(profile.start_value(desired_speed))
     q0 = jnp.radians(jnp.asarray(q0_deg, dtype=float))
     surface = place_surface(
         path,
@@ -112,7 +137,10 @@ def make_params(
         plant=plant.replace(surface=surface),
         q0=q0,
         desired_force=desired_force,
+        desired_speed=desired_speed,
         contact_loss_grace=contact_loss_grace,
+        force_profile=force_profile,
+        speed_profile=speed_profile,
     )
 
 
@@ -131,6 +159,7 @@ def _readings(params: ForceTrackingParams, state: PlantState) -> tuple[Array, Ar
 def observation(params: ForceTrackingParams, state: TaskState) -> Array:
     """The paper's six learner inputs (see the module docstring)."""
     force, speed, _ = _readings(params, state.plant)
+    params = at_time(params, plants.elapsed(params.plant, state.plant))
     return jnp.concatenate(
         [
             jnp.stack([params.desired_force - force, (params.desired_speed - speed) / 5.0], -1),
@@ -168,7 +197,8 @@ def step(
     """One control period: ``(state, obs, cost r, failed, info)``."""
     plant_state = plants.step(params.plant, state.plant, action)
     force, speed, plant_failure = _readings(params, plant_state)
-    cost = reinforcement(params, force, speed)
+    now = at_time(params, plants.elapsed(params.plant, plant_state))
+    cost = reinforcement(now, force, speed)
     out = jnp.where(
         force < params.contact_loss_threshold, state.out_of_contact + params.plant.dt, 0.0
     )
@@ -180,5 +210,5 @@ def step(
         observation(params, new),
         cost,
         reason != TrialEnd.NONE,
-        StepInfo(force, speed, reason),
+        StepInfo(force, speed, reason, now.desired_force, now.desired_speed),
     )

@@ -33,6 +33,7 @@ from armrl.learn import td
 from armrl.sim.surfaces import Bore, Line, place_bore, place_disc, place_line, start_tip
 from armrl.tasks import force_blocks as fb
 from armrl.tasks import force_tracking as ft
+from armrl.tasks import profile
 
 FORCE_OK_N = 0.1  #: [N] success threshold on the trial's mean |F - Fd|
 SPEED_OK_CM_S = 0.5  #: [cm/s] success threshold on the trial's mean |V - Vd|
@@ -52,6 +53,8 @@ class ForceSetup(NamedTuple):
     anneal_force_error: float = FORCE_OK_N  #: [N] a 10 s trial this precise counts for annealing
     actor_substeps: int = 1  #: actor means per block, the block's exploration noise held
     noise_hold: int = 1  #: blocks that share one exploration draw (from each trial's start)
+    force_draw: tuple[float, float, int, float] | None = None  #: per-trial stepped Fd: [N] low,
+    #: high, levels, [s] min hold (``profile.random_steps``); none: the task's Fd
 
     @property
     def trial_blocks(self) -> int:
@@ -69,6 +72,7 @@ class RunCarry(NamedTuple):
     snapshots: td.MLPParams  #: actor copies, leading axis max_trials // snapshot_every + 1
     key: Array
     stiffness: Array  #: [N/m] this trial's surface stiffness (randomised runs)
+    profile: profile.Profile | None = None  #: this trial's drawn Fd profile (``force_draw``)
 
 
 def make_setup(
@@ -87,17 +91,33 @@ def make_setup(
     time_feature: float = 0.0,
     actor_substeps: int = 1,
     noise_hold: int = 1,
+    desired_force: float | profile.Profile = 1.0,
+    desired_speed: float | profile.Profile = 5.0,
+    set_point_lookahead: float = 0.0,
+    force_draw: tuple[float, float, int, float] | None = None,
 ) -> ForceSetup:
     from armrl.envs.force_tracking import base_controller
 
-    task = ft.make_params(path, stiffness, contact_loss_grace=contact_loss_grace)
+    task = ft.make_params(
+        path,
+        stiffness,
+        contact_loss_grace=contact_loss_grace,
+        desired_force=desired_force,
+        desired_speed=desired_speed,
+    )
+    controller = base_controller(base)
+    if controller is not None:
+        controller = controller._replace(
+            desired_force=task.desired_force, desired_speed=task.desired_speed / 100.0
+        )
     bt = fb.BlockTask(
         task,
-        base_controller(base),
+        controller,
         force_rate_scale,
         tip_force_action,
         force_rate_asinh,
         time_feature,
+        set_point_lookahead,
     )
     steps = max(1, round(period / float(task.plant.dt)))
     if noise_hold < 1:
@@ -115,6 +135,7 @@ def make_setup(
         anneal_force_error=anneal_force_error,
         actor_substeps=actor_substeps,
         noise_hold=noise_hold,
+        force_draw=force_draw,
     )
 
 
@@ -139,17 +160,34 @@ def _sample_stiffness(setup: ForceSetup, key: Array) -> Array:
     return jnp.exp(jax.random.uniform(key, (), minval=lo, maxval=hi))
 
 
-def _task(setup: ForceSetup, stiffness: Array) -> fb.BlockTask:
+def _sample_profile(setup: ForceSetup, key: Array) -> profile.Profile | None:
+    if setup.force_draw is None:
+        return None
+    low, high, levels, min_hold = setup.force_draw
+    return profile.random_steps(key, low, high, levels, TRIAL_SECONDS, min_hold)
+
+
+def _task(
+    setup: ForceSetup, stiffness: Array, drawn: profile.Profile | None = None
+) -> fb.BlockTask:
+    """The trial's task: its stiffness where drawn, and its drawn Fd profile (the surface then
+    re-placed so the tip starts Fd(0)/k inside)."""
+    bt = setup.task
+    if drawn is not None:
+        start = profile.start_value(drawn)
+        task = bt.task._replace(force_profile=drawn, desired_force=start)
+        return with_stiffness(bt._replace(task=task), stiffness)
     if setup.stiffness_range is None:
-        return setup.task
-    return with_stiffness(setup.task, stiffness)
+        return bt
+    return with_stiffness(bt, stiffness)
 
 
 def init_carry(setup: ForceSetup, key: Array) -> RunCarry:
     k_learner, k_run = jax.random.split(key)
     learner = td.init(setup.learner, k_learner)
     stiffness = _sample_stiffness(setup, jax.random.fold_in(k_run, 1 << 20))
-    block, feats = fb.reset(_task(setup, stiffness))
+    drawn = _sample_profile(setup, jax.random.fold_in(k_run, 1 << 21))
+    block, feats = fb.reset(_task(setup, stiffness, drawn))
     n_snap = setup.max_trials // setup.snapshot_every + 1
     snapshots = jax.tree.map(lambda w: jnp.zeros((n_snap, *w.shape), w.dtype), learner.actor)
     snapshots = jax.tree.map(lambda s, w: s.at[0].set(w), snapshots, learner.actor)
@@ -164,6 +202,7 @@ def init_carry(setup: ForceSetup, key: Array) -> RunCarry:
         snapshots,
         k_run,
         stiffness,
+        drawn,
     )
 
 
@@ -179,7 +218,7 @@ def _block(setup: ForceSetup, carry: RunCarry, learn: bool = True) -> RunCarry:
     action, learner = td.act(cfg, carry.learner, carry.feats, k_act, eps)
     if not learn:
         action = td.act_deterministic(cfg, carry.learner, carry.feats)
-    task = _task(setup, carry.stiffness)
+    task = _task(setup, carry.stiffness, carry.profile)
     if setup.actor_substeps == 1:
         block, feats, cost, failed, info = fb.step(task, carry.block, action, setup.period_steps)
         score = None
@@ -222,7 +261,11 @@ def _block(setup: ForceSetup, carry: RunCarry, learn: bool = True) -> RunCarry:
     next_stiffness = jnp.where(
         end, _sample_stiffness(setup, jax.random.fold_in(k_learn, 7)), carry.stiffness
     )
-    fresh, fresh_feats = fb.reset(_task(setup, next_stiffness))
+    next_profile = carry.profile
+    if carry.profile is not None:
+        drawn = _sample_profile(setup, jax.random.fold_in(k_learn, 11))
+        next_profile = _select(end, drawn, carry.profile)
+    fresh, fresh_feats = fb.reset(_task(setup, next_stiffness, next_profile))
     block = _select(end, fresh, block)
     feats = jnp.where(end, fresh_feats, feats)
     return RunCarry(
@@ -236,6 +279,7 @@ def _block(setup: ForceSetup, carry: RunCarry, learn: bool = True) -> RunCarry:
         snapshots,
         key,
         next_stiffness,
+        next_profile,
     )
 
 
@@ -317,7 +361,7 @@ def deterministic_trial(
     """One 10 s trial with the mean action, no learning: the ``N_METRICS`` row (ended or not)."""
     s = setup._replace(task=task) if task is not None else setup
     # Judged on the given surface only; one trial, so buffers of one row suffice.
-    s = s._replace(stiffness_range=None, max_trials=1)
+    s = s._replace(stiffness_range=None, max_trials=1, force_draw=None)
     learner = td.init(s.learner, jax.random.key(0))._replace(actor=actor)
     carry = init_carry(s, jax.random.key(0))._replace(learner=learner)
 

@@ -41,6 +41,8 @@ def force_task(header: dict[str, Any], task) -> ft.ForceTrackingParams:
         integrator=plant_cfg.get("integrator", "semi_implicit_euler"),
         substeps=int(plant_cfg.get("substeps", 1)),
     )
+    from armrl.config import profile_of
+
     grace = math.inf if task.contact_loss_grace is None else task.contact_loss_grace
     return ft.make_params(
         task.path,
@@ -48,10 +50,17 @@ def force_task(header: dict[str, Any], task) -> ft.ForceTrackingParams:
         direction=1.0 if task.direction == "ccw" else -1.0,
         plant=plant,
         q0_deg=tuple(task.q0_deg),
-        desired_force=task.desired_force,
+        desired_force=_set_point(task.desired_force, profile_of),
         contact_loss_grace=grace,
         radius=task.radius,
-    )._replace(desired_speed=task.desired_speed)
+        desired_speed=_set_point(task.desired_speed, profile_of),
+    )
+
+
+def _set_point(spec, profile_of):
+    """A number stays a number (the constant task compiles as before); a profile config
+    becomes its ``Profile``."""
+    return float(spec) if isinstance(spec, (int, float)) else profile_of(spec)
 
 
 def task_config(header: dict[str, Any], overrides: list[str] | tuple[str, ...] = ()):
@@ -79,8 +88,8 @@ def force_trial(
         add = jnp.stack(
             [
                 jnp.ones_like(info.force),
-                jnp.abs(task.desired_force - info.force),
-                jnp.abs(task.desired_speed - info.speed),
+                jnp.abs(info.desired_force - info.force),
+                jnp.abs(info.desired_speed - info.speed),
                 (info.force >= task.contact_loss_threshold).astype(info.force.dtype),
             ]
         )
@@ -112,6 +121,46 @@ def row_dict(row, duration: float) -> dict[str, Any]:
         "contact_fraction": float(row[3]),
         "end_reason": ft.TRIAL_END_REASONS[code],
     }
+
+
+SETTLING_BAND_N = 0.05  #: [N] a step has settled once |F - Fd| stays within this
+
+
+def stepped_profile(task: ft.ForceTrackingParams):
+    """The task's Fd profile where it is held steps with more than one level, else None."""
+    prof = task.force_profile
+    if prof is None or prof.linear or prof.amplitude or len(prof.times) < 2:
+        return None
+    return prof
+
+
+def settling(prof, force, task: ft.ForceTrackingParams, duration: float) -> list[float | None]:
+    """Per step of ``prof``, the settling time [s] of the force trace (``force[k]`` is F after
+    step k + 1) to within ``SETTLING_BAND_N``; None where it does not settle."""
+    from armrl.tasks import profile
+
+    dt = float(task.plant.dt)
+    t = dt * np.arange(1, len(force) + 1)
+    return profile.settling_times(prof, t, force, SETTLING_BAND_N, duration)
+
+
+def conventional_alone(spec: pol.PolicySpec, weights, task, steps: int, duration: float):
+    """The conventional force controller (``armrl.control.force``'s damped design, SPEC.md) on
+    the same task with no learner: its metrics row and, for stepped Fd, its settling times."""
+    from armrl.control import force as force_control
+
+    base = force_control.ForceControlParams(
+        desired_force=spec.desired_force, desired_speed=spec.desired_speed / 100.0
+    )
+    alone = spec._replace(
+        base=base, tip_force_action=False, action_scale=(0.0,) * len(spec.action_scale)
+    )
+    row, (_, force, _, _) = jax.jit(lambda w: force_trial(alone, w, task, steps))(weights)
+    out = row_dict(row, duration)
+    prof = stepped_profile(task)
+    if prof is not None:
+        out["settling_s"] = settling(prof, np.asarray(force), task, duration)
+    return out
 
 
 def policy_files(run: Path) -> dict[str, list[Path]]:
@@ -264,15 +313,16 @@ def evaluate_run(
             from armrl.mujoco.evaluate import force_trial as mujoco_trial
 
             rows = [mujoco_trial(p.for_task(**changed), task, steps, surface) for p in policies]
+            forces = None
         else:
             spec = policies[0].for_task(**changed).spec
             weights = jax.tree.map(lambda *ws: jnp.stack(ws), *[p.weights for p in policies])
-            rows, _ = _batched_trial(spec, steps)(weights, task)
+            rows, (_, forces, _, _) = _batched_trial(spec, steps)(weights, task)
         seeds = {
             str(p.header["trained"]["seed"]): row_dict(r, task_cfg.duration)
             for p, r in zip(policies, np.asarray(rows), strict=True)
         }
-        result["groups"][group] = {
+        block = {
             "task": task_cfg.model_dump(),
             "kind": header["kind"],
             "seeds": seeds,
@@ -281,6 +331,15 @@ def evaluate_run(
                 np.mean([s["mean_abs_force_error_N"] for s in seeds.values()])
             ),
         }
+        steps_profile = stepped_profile(task)
+        if forces is not None and steps_profile is not None:
+            for seed, force in zip(seeds.values(), np.asarray(forces), strict=True):
+                seed["settling_s"] = settling(steps_profile, force, task, task_cfg.duration)
+        if forces is not None and header["kind"] == "td-force":
+            block["conventional_controller"] = conventional_alone(
+                spec, policies[0].weights, task, steps, task_cfg.duration
+            )
+        result["groups"][group] = block
     suffix = "-mujoco" if plant == "mujoco" else ""
     path = run / "evaluations" / f"{name or evaluation_name(given) + suffix}.json"
     write_json(path, result)
