@@ -115,7 +115,7 @@ def test_presets_are_found_by_name_by_old_name_and_by_old_path():
     for name, old in cfg.PRESET_ALIASES.items():
         assert cfg.config_path(name) == cfg.config_path(old) == cfg.preset_path(old)
         assert cfg.config_path(f"configs/{name}.toml") == cfg.preset_path(old)
-    assert sorted(cfg.preset_names()) == sorted(set(cfg.PRESET_ALIASES.values()))
+    assert set(cfg.PRESET_ALIASES.values()) <= set(cfg.preset_names())
     for name in cfg.preset_names():  # every preset names the job it runs
         config = cfg.load_any(name)
         assert config.family in (

@@ -28,6 +28,7 @@ CONFIGS = Path(__file__).resolve().parents[1] / "configs"
         "force-td-randomized",
         "force-hybrid-pi",
         "force-hybrid-pid",
+        "force-td-profile",
     ],
 )
 def test_force_presets_smoke(tmp_path, preset):

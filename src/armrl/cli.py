@@ -289,8 +289,9 @@ def _run(args: argparse.Namespace) -> int:
             for seed, row in rows:
                 settle = ""
                 if "settling_s" in row:
-                    times = ", ".join("-" if s is None else f"{s:.2f}" for s in row["settling_s"])
-                    settle = f", settling [{times}] s"
+                    for key, word in (("reach_s", "reach"), ("settling_s", "settle")):
+                        times = ", ".join("-" if s is None else f"{s:.2f}" for s in row[key])
+                        settle += f", {word} [{times}] s"
                 label = seed if seed.startswith("(") else f"seed {seed}"
                 print(
                     f"{group} {label}: {'pass' if row['pass'] else 'fail'}, survived "

@@ -194,6 +194,16 @@ def test_settling_times_of_a_first_order_response():
     jumps = [0.5, abs(1.5 - force[t < 3.0][-1]), abs(1.0 - force[t < 6.0][-1])]
     expected = [tau * math.log(j / band) for j in jumps]
     np.testing.assert_allclose(got, expected, atol=2 * dt)
+    # a monotone approach first enters the band when it settles
+    reached = profile.settling_times(prof, t, force, band, 10.0, reach=True)
+    np.testing.assert_allclose(reached, expected, atol=2 * dt)
+    overshoot = force + np.where(t > 7.0, 0.2, 0.0)  # leaves the band again after 7 s
+    assert profile.settling_times(prof, t, overshoot, band, 10.0)[2] is None
+    np.testing.assert_allclose(
+        profile.settling_times(prof, t, overshoot, band, 10.0, reach=True)[2],
+        expected[2],
+        atol=2 * dt,
+    )
     assert np.all(np.abs(force - level)[t > 9.0] < band)
     never = profile.settling_times(prof, t, force + 0.2, band, 10.0)
     assert never == [None, None, None]

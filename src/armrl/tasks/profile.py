@@ -88,11 +88,12 @@ def random_steps(
 
 
 def settling_times(
-    profile: Profile, t: Array, signal: Array, band: float, duration: float
+    profile: Profile, t: Array, signal: Array, band: float, duration: float, reach: bool = False
 ) -> list[float | None]:
     """Per step of a held profile, the time [s] from the step until ``|signal - value|`` stays
-    within ``band`` up to the next step (or ``duration``); None where it never settles.
-    ``t`` [s] and ``signal`` are the sampled run (numpy-compatible, same length)."""
+    within ``band`` up to the next step (or ``duration``); None where it never settles. With
+    ``reach``, the time until it first comes within ``band`` instead. ``t`` [s] and ``signal``
+    are the sampled run (numpy-compatible, same length)."""
     import numpy as np
 
     t = np.asarray(t, float)
@@ -100,15 +101,13 @@ def settling_times(
     times = [float(x) for x in profile.times] + [float(duration)]
     out: list[float | None] = []
     for start, end in itertools.pairwise(times):
-        window = (t >= start) & (t < end)
-        if not window.any():
-            out.append(None)
-            continue
-        outside = np.flatnonzero(window & (error > band))
-        if outside.size == 0:
-            out.append(0.0)
-        elif outside[-1] == np.flatnonzero(window)[-1]:
+        window = np.flatnonzero((t >= start) & (t < end))
+        inside = window[error[window] <= band]
+        outside = window[error[window] > band]
+        if reach:
+            out.append(float(t[inside[0]] - start) if inside.size else None)
+        elif window.size == 0 or (outside.size and outside[-1] == window[-1]):
             out.append(None)
         else:
-            out.append(float(t[outside[-1] + 1] - start))
+            out.append(0.0 if outside.size == 0 else float(t[outside[-1] + 1] - start))
     return out

@@ -134,14 +134,18 @@ def stepped_profile(task: ft.ForceTrackingParams):
     return prof
 
 
-def settling(prof, force, task: ft.ForceTrackingParams, duration: float) -> list[float | None]:
-    """Per step of ``prof``, the settling time [s] of the force trace (``force[k]`` is F after
-    step k + 1) to within ``SETTLING_BAND_N``; None where it does not settle."""
+def settling(prof, force, task: ft.ForceTrackingParams, duration: float) -> dict[str, list]:
+    """Per step of ``prof``, of the force trace (``force[k]`` is F after step k + 1): the time
+    [s] until |F - Fd| first comes within ``SETTLING_BAND_N`` (``reach_s``) and until it stays
+    there up to the next step (``settling_s``); None where it does not."""
     from armrl.tasks import profile
 
     dt = float(task.plant.dt)
     t = dt * np.arange(1, len(force) + 1)
-    return profile.settling_times(prof, t, force, SETTLING_BAND_N, duration)
+    return {
+        "reach_s": profile.settling_times(prof, t, force, SETTLING_BAND_N, duration, reach=True),
+        "settling_s": profile.settling_times(prof, t, force, SETTLING_BAND_N, duration),
+    }
 
 
 def conventional_alone(spec: pol.PolicySpec, weights, task, steps: int, duration: float):
@@ -159,7 +163,7 @@ def conventional_alone(spec: pol.PolicySpec, weights, task, steps: int, duration
     out = row_dict(row, duration)
     prof = stepped_profile(task)
     if prof is not None:
-        out["settling_s"] = settling(prof, np.asarray(force), task, duration)
+        out.update(settling(prof, np.asarray(force), task, duration))
     return out
 
 
@@ -334,7 +338,7 @@ def evaluate_run(
         steps_profile = stepped_profile(task)
         if forces is not None and steps_profile is not None:
             for seed, force in zip(seeds.values(), np.asarray(forces), strict=True):
-                seed["settling_s"] = settling(steps_profile, force, task, task_cfg.duration)
+                seed.update(settling(steps_profile, force, task, task_cfg.duration))
         if forces is not None and header["kind"] == "td-force":
             block["conventional_controller"] = conventional_alone(
                 spec, policies[0].weights, task, steps, task_cfg.duration
