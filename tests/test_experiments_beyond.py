@@ -60,6 +60,28 @@ def test_force_presets_smoke(tmp_path, preset):
         assert {p.name: p.read_bytes() for p in out.glob("*.png")} == drawn
 
 
+def test_the_arm_surface_and_start_of_a_force_config_reach_the_plant():
+    from armrl.experiments import force as ef
+    from armrl.sim.dynamics import tip_position
+    from armrl.sim.surfaces import Bore
+
+    config = cfg.load(
+        cfg.BeyondForceConfig,
+        "force-td",
+        ["arm.m_load=0.5", "arm.l2=0.25", "radius=0.05", "direction=cw", "q0_deg=[50.0, -60.0]"],
+    )
+    task = ef.force_setup(config, 300.0).task.task
+    assert task.plant.arm.m_load == 0.5 and task.plant.arm.l2 == 0.25
+    surface = task.plant.surface
+    assert isinstance(surface, Bore) and float(surface.radius) == 0.05
+    assert float(surface.direction) == -1.0 and float(surface.stiffness) == 300.0
+    # the tip starts Fd / k = 1/300 m inside the bore's wall (SPEC placement)
+    tip = tip_position(task.plant.arm, task.q0)
+    depth = float(jnp.linalg.norm(tip - surface.center)) - 0.05
+    np.testing.assert_allclose(depth, 1.0 / 300.0, rtol=1e-4)
+    np.testing.assert_allclose(np.degrees(np.asarray(task.q0)), [50.0, -60.0], rtol=1e-6)
+
+
 def test_force_training_is_deterministic_and_vmap_equals_single_seeds():
     setup = bf.make_setup(learner=td.TDConfig(), max_trials=50)
     keys = jax.vmap(jax.random.key)(jnp.arange(2, dtype=jnp.uint32))

@@ -45,6 +45,10 @@ CASES = [
         ),
     ),
     (
+        "force-td",
+        ("arm.m_load=0.5", "arm.b2=0.2", "radius=0.05", "q0_deg=[50.0, -45.0]"),
+    ),
+    (
         "force-hybrid-pi",
         (
             'desired_force={kind="sine", offset=1.0, amplitude=0.3, frequency=2.0}',
@@ -61,6 +65,15 @@ def test_loaded_policy_runs_the_engines_deterministic_trial(tmp_path, preset, ov
     engine_row = np.asarray(jax.jit(lambda a: bf.deterministic_trial(setup, a))(actor))
     loaded = policy.load(path)
     task = ev.force_task(loaded.header, ev.task_config(loaded.header))
+    # the header carries the whole task: the evaluated plant is the trained one
+    assert task.plant.arm == setup.task.task.plant.arm
+    np.testing.assert_allclose(task.q0, setup.task.task.q0)
+    for a, b in zip(
+        jax.tree.leaves(task.plant.surface),
+        jax.tree.leaves(setup.task.task.plant.surface),
+        strict=True,
+    ):
+        np.testing.assert_allclose(a, b, rtol=1e-6)
     row, _ = jax.jit(lambda w: ev.force_trial(loaded.spec, w, task, 10_000))(loaded.weights)
     row = np.asarray(row)
     assert engine_row[0] > 0.5, "a trial this short tests little"

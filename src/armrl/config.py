@@ -405,6 +405,10 @@ class BeyondForceConfig(_Model):
         "or a profile",
     )
     desired_speed: ProfileField = Field(5.0, description="[cm/s] Vd: a number or a profile")
+    radius: float = Field(0.08, gt=0, le=0.3, description="[m] radius of the bore or disc")
+    direction: Literal["ccw", "cw"] = Field("ccw", description="travel direction")
+    q0_deg: tuple[float, float] = Field((45.0, -45.0), description="[deg] start angles")
+    arm: ArmConfig = Field(ArmConfig(), description="the arm (default: the paper's)")
     train_desired_force: RandomStepsConfig | None = Field(
         None, description="draw each training trial's Fd as random steps (none: desired_force)"
     )

@@ -160,6 +160,10 @@ def force_setup(config, stiffness: float, null_control: bool = False) -> bf.Forc
         profile_of(config.desired_speed),
         config.set_point_lookahead,
         None if draw is None else (draw.low, draw.high, draw.segments, draw.min_hold),
+        config.arm.params(),
+        config.radius,
+        1.0 if config.direction == "ccw" else -1.0,
+        tuple(config.q0_deg),
     )
 
 
@@ -202,12 +206,12 @@ def policy_header(config, setup: bf.ForceSetup, stiffness: float, seed: int) -> 
         "task": {
             "path": config.path,
             "stiffness": float(stiffness),
-            "radius": 0.08,
-            "direction": "ccw",
+            "radius": config.radius,
+            "direction": config.direction,
             "desired_force": set_point_json(config.desired_force),
             "desired_speed": set_point_json(config.desired_speed),
             "contact_loss_grace": config.contact_loss_grace,
-            "q0_deg": [45.0, -45.0],
+            "q0_deg": list(config.q0_deg),
             "duration": bf.TRIAL_SECONDS,
             "train_stiffness_range": None if k_range is None else list(k_range),
         },

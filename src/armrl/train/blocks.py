@@ -30,6 +30,8 @@ from jax import Array
 
 from armrl.errors import ConfigError
 from armrl.learn import td
+from armrl.sim.dynamics import ArmParams
+from armrl.sim.plants import TwoLinkPlant
 from armrl.sim.surfaces import Bore, Line, place_bore, place_disc, place_line, start_tip
 from armrl.tasks import force_blocks as fb
 from armrl.tasks import force_tracking as ft
@@ -95,15 +97,25 @@ def make_setup(
     desired_speed: float | profile.Profile = 5.0,
     set_point_lookahead: float = 0.0,
     force_draw: tuple[float, float, int, float] | None = None,
+    arm: ArmParams | None = None,
+    radius: float = 0.08,
+    direction: float = 1.0,
+    q0_deg: tuple[float, float] = (45.0, -45.0),
 ) -> ForceSetup:
+    """The run of one stiffness; ``arm`` (default: the paper's), ``radius`` [m] of the bore or
+    disc, ``direction`` (+1 ccw, -1 cw) and ``q0_deg`` [deg] place the task."""
     from armrl.envs.force_tracking import base_controller
 
     task = ft.make_params(
         path,
         stiffness,
+        direction=direction,
+        plant=None if arm is None else TwoLinkPlant(arm=arm),
+        q0_deg=q0_deg,
         contact_loss_grace=contact_loss_grace,
         desired_force=desired_force,
         desired_speed=desired_speed,
+        radius=radius,
     )
     controller = base_controller(base)
     if controller is not None:
