@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import re
 import shlex
 from pathlib import Path
@@ -38,6 +39,9 @@ def test_tutorial_blocks_run_as_written(tmp_path, monkeypatch, capsys):
     out = capsys.readouterr().out
     assert "mean force over" in out and "first torque" in out
     assert (tmp_path / "runs/disc/evaluations/path-line_stiffness-200.json").is_file()
+    stepped = next((tmp_path / "runs/disc/evaluations").glob("desired_force-kind-steps*.json"))
+    group = json.loads(stepped.read_text())["groups"]["k300"]
+    assert len(next(iter(group["seeds"].values()))["reach_s"]) == 2  # one per level
     assert (tmp_path / "runs/disc/seed0_path-line_stiffness-200.gif").is_file()
     assert (tmp_path / "runs/fel/evaluations/case-reversed_move.json").is_file()
     assert (tmp_path / "runs/sweep/report/README.md").is_file()
