@@ -6,6 +6,7 @@ a one-line message naming the field (dotted path), the value and what is allowed
 
 from __future__ import annotations
 
+import itertools
 import math
 import tomllib
 from pathlib import Path
@@ -22,6 +23,14 @@ from pydantic import (
 
 from armrl.errors import ConfigError
 from armrl.sim.dynamics import ArmParams
+
+
+class FieldError(ValueError):
+    """A model-level check's failure that names its own field (dotted, below the model)."""
+
+    def __init__(self, field: str, value: object, allowed: str) -> None:
+        self.field, self.value, self.allowed = field, value, allowed
+        super().__init__(f"{field}: {allowed}")
 
 
 class _Model(BaseModel):
@@ -96,6 +105,15 @@ ProfileField = float | ProfileConfig  #: a set point: a number, or a profile ove
 
 def read_profile_csv(file: str) -> tuple[list[float], list[float]]:
     """The ``t, value`` rows of ``file``: at least two, finite, times strictly increasing."""
+    times, rows = read_csv_rows(file, min_rows=2, columns=1)
+    return times, [r[0] for r in rows]
+
+
+def read_csv_rows(
+    file: str, min_rows: int, columns: int | None = None
+) -> tuple[list[float], list[list[float]]]:
+    """The ``t, v1[, v2 ...]`` rows of ``file`` (a header line is allowed): at least
+    ``min_rows``, every value finite, times strictly increasing, the same number of columns."""
     import csv
 
     try:
@@ -105,17 +123,27 @@ def read_profile_csv(file: str) -> tuple[list[float], list[float]]:
         raise ValueError(f"cannot read {file!r}: {exc.strerror}") from None
     if rows and not _numeric(rows[0][0]):
         rows = rows[1:]  # a header line
+    width = (columns or len(rows[0]) - 1) if rows else 1
     times, values = [], []
     for number, row in enumerate(rows, start=1):
-        if len(row) < 2 or not (_numeric(row[0]) and _numeric(row[1])):
-            raise ValueError(f"{file!r} row {number}: expected 't, value' numbers, got {row}")
-        t, v = float(row[0]), float(row[1])
-        if not (math.isfinite(t) and math.isfinite(v)):
+        cells = [c for c in row if c.strip()]
+        if len(cells) != width + 1 or not all(_numeric(c) for c in cells):
+            raise ValueError(
+                f"{file!r} row {number}: expected {width + 1} numbers (t and {width} values), "
+                f"got {row}"
+            )
+        numbers = [float(c) for c in cells]
+        if not all(math.isfinite(x) for x in numbers):
             raise ValueError(f"{file!r} row {number}: non-finite value in {row}")
-        times.append(t)
-        values.append(v)
-    if len(times) < 2:
-        raise ValueError(f"{file!r} has {len(times)} data rows; at least 2 are needed")
+        if times and not numbers[0] > times[-1]:
+            raise ValueError(
+                f"{file!r} row {number}: times must be strictly increasing, got {times[-1]} "
+                f"then {numbers[0]}"
+            )
+        times.append(numbers[0])
+        values.append(numbers[1:])
+    if len(times) < min_rows:
+        raise ValueError(f"{file!r} has {len(times)} data rows; at least {min_rows} are needed")
     return times, values
 
 
@@ -503,6 +531,105 @@ TrackingMethod = Literal[
 ]
 
 
+class MoveTrajectory(_Model):
+    """Eqs. 18-19's move: the rate ramped up over a third of ``duration``, held, ramped down."""
+
+    kind: Literal["move"] = "move"
+    angle: list[float] = Field(min_length=1, max_length=2, description="[deg] per joint")
+    duration: float = Field(gt=0, le=60, description="[s] of the move (then held)")
+
+
+class MinJerkTrajectory(_Model):
+    """Rest-to-rest minimum-jerk (quintic) segments through waypoints."""
+
+    kind: Literal["min_jerk"] = "min_jerk"
+    waypoints: list[list[float]] = Field(
+        min_length=2, description="[deg] one row per waypoint, one value per joint"
+    )
+    times: list[float] = Field(min_length=2, description="[s] of each waypoint, increasing")
+
+    @model_validator(mode="after")
+    def _check(self):
+        if len(self.times) != len(self.waypoints):
+            raise ValueError(
+                f"{len(self.waypoints)} waypoints but {len(self.times)} times: one time each"
+            )
+        if len({len(row) for row in self.waypoints}) != 1:
+            raise ValueError("every waypoint needs the same number of joint angles")
+        if self.times[0] < 0 or any(not b > a for a, b in itertools.pairwise(self.times)):
+            raise ValueError(f"times must be >= 0 and strictly increasing, got {self.times}")
+        return self
+
+
+class WavesTrajectory(_Model):
+    """theta_j = offset_j + amplitude_j cos(2 pi frequency_j t + phase_j) (eq. 23's form)."""
+
+    kind: Literal["waves"] = "waves"
+    amplitudes: list[float] = Field(min_length=1, max_length=2, description="[deg] per joint")
+    frequencies: list[Annotated[float, Field(ge=0, le=50)]] = Field(
+        min_length=1, max_length=2, description="[Hz] per joint"
+    )
+    offsets: list[float] = Field(min_length=1, max_length=2, description="[deg] per joint")
+    phases: list[float] | None = Field(None, description="[rad] per joint (none: zeros)")
+
+    @model_validator(mode="after")
+    def _check(self):
+        sizes = {len(self.amplitudes), len(self.frequencies), len(self.offsets)}
+        if self.phases is not None:
+            sizes.add(len(self.phases))
+        if len(sizes) != 1:
+            raise ValueError("amplitudes, frequencies, offsets and phases need one value per joint")
+        return self
+
+
+class CsvTrajectory(_Model):
+    """``t, theta_1[, theta_2]`` rows [s, deg] through a smoothing spline; the file is read when
+    the config loads and the run's saved config holds its rows."""
+
+    kind: Literal["csv"] = "csv"
+    file: str = Field(description="a csv of t [s], angle [deg] per joint (a header is allowed)")
+    times: list[float] = Field(min_length=5, description="[s] read from the file")
+    rows: list[list[float]] = Field(min_length=5, description="[deg] read from the file")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _read_file(cls, data: Any) -> Any:
+        if isinstance(data, dict) and "file" in data and "times" not in data:
+            times, rows = read_csv_rows(str(data["file"]), min_rows=5)
+            data = {**data, "times": times, "rows": rows}
+        return data
+
+
+TrajectoryConfig = Annotated[
+    MoveTrajectory | MinJerkTrajectory | WavesTrajectory | CsvTrajectory,
+    Field(discriminator="kind"),
+]
+
+
+def trajectory_joints(spec) -> int | None:
+    """How many joints a trajectory drives (None: the experiment's own)."""
+    if spec == "paper":
+        return None
+    if isinstance(spec, MoveTrajectory):
+        return len(spec.angle)
+    if isinstance(spec, MinJerkTrajectory):
+        return len(spec.waypoints[0])
+    if isinstance(spec, WavesTrajectory):
+        return len(spec.amplitudes)
+    return len(spec.rows[0])
+
+
+class TrackingCaseConfig(_Model):
+    """A case the learned compensators are judged on, untrained: another trajectory and/or
+    another load."""
+
+    name: str = Field(min_length=1, max_length=80, description="the case's name in the results")
+    trajectory: Literal["trained"] | Literal["paper"] | TrajectoryConfig = Field(
+        "trained", description="trained: the training trajectory; paper; or a trajectory table"
+    )
+    load: float | None = Field(None, ge=0, le=50, description="[kg] tip load (none: trained)")
+
+
 class BeyondTrackingConfig(_Model):
     """Beyond the paper, Sec. 5: compensators and peers on experiment 1 or 2."""
 
@@ -538,6 +665,36 @@ class BeyondTrackingConfig(_Model):
     stability_iterations: int = Field(
         0, ge=0, le=100_000, description="[-] extra TD run checking for non-finite weights"
     )
+    trajectory: Literal["paper"] | TrajectoryConfig = Field(
+        "paper", description="the trained trajectory: the experiment's own or a table"
+    )
+    duration: float | None = Field(
+        None, gt=0, le=60, description="[s] of each run (none: 2.5 s in experiment 1, 2 s in 2)"
+    )
+    load: float | None = Field(
+        None, ge=0, le=50, description="[kg] tip load (none: 3 kg in experiment 1, 0 in 2)"
+    )
+    friction: float = Field(2.0, ge=0, le=100, description="[N·m·s/rad] viscous friction")
+    unseen: list[TrackingCaseConfig] | None = Field(
+        None, description="the cases judged untrained (none: the experiment's standard ones)"
+    )
+
+    @model_validator(mode="after")
+    def _joints_match(self):
+        specs = [("trajectory", self.trajectory)]
+        specs += [(f"unseen.{i}.trajectory", c.trajectory) for i, c in enumerate(self.unseen or [])]
+        for field, spec in specs:
+            n = None if spec == "trained" else trajectory_joints(spec)
+            if n is not None and n != self.experiment:
+                raise FieldError(
+                    field,
+                    spec.kind,
+                    f"drives {n} joint(s); experiment {self.experiment} has {self.experiment}",
+                )
+        names = [c.name for c in self.unseen or []]
+        if len(set(names)) != len(names):
+            raise FieldError("unseen", names, "case names must differ")
+        return self
 
 
 PRESETS = Path(__file__).parent / "presets"  #: the named presets (configs/ links to them)
@@ -610,15 +767,26 @@ def load_any(path: str | Path | None, overrides: list[str] | None = None, defaul
 
 def _format_error(err: ValidationError) -> ConfigError:
     errors = err.errors()
-    # A table given for a "number or profile" field: the profile's error, not the number's.
+
+    def scalar_branch(part) -> bool:  # a union's number or literal alternative
+        return str(part) in ("float", "int", "str") or str(part).startswith("literal[")
+
+    # A table given for a "number or table" field: the table's error, not the number's.
     first = next(
-        (e for e in errors if not (e["loc"][-1:] == ("float",) and isinstance(e["input"], dict))),
+        (
+            e
+            for e in errors
+            if not (e["loc"] and scalar_branch(e["loc"][-1]) and isinstance(e["input"], dict))
+        ),
         errors[0],
     )
     parts = [str(p) for p in first["loc"]]
-    if parts and parts[-1] == "float":
+    if parts and scalar_branch(parts[-1]):
         parts = parts[:-1]
     parts = [p for p in parts if not p.startswith("tagged-union[")]
+    cause = first.get("ctx", {}).get("error")
+    if isinstance(cause, FieldError):
+        return ConfigError(".".join([*parts, cause.field]), cause.value, cause.allowed)
     field = ".".join(parts) or "config"
     message = first["msg"]
     return ConfigError(field, first.get("input"), message[:1].lower() + message[1:])

@@ -49,6 +49,17 @@ def tracking_policy_header(
     return header
 
 
+def task_setup(config) -> dict[str, Any]:
+    """What a policy header keeps of a ``BeyondTrackingConfig`` to rebuild its trained task and
+    unseen cases (``armrl evaluate RUN --set case=NAME``)."""
+    from armrl.train import iterations as it
+
+    data = config.model_dump(include={"trajectory", "duration", "load", "friction", "unseen"})
+    if config.unseen is None:
+        data["unseen"] = [c.model_dump() for c in it.standard_cases(config.experiment)]
+    return data
+
+
 def tracking_policy_arrays(task, ctrl, **learned) -> dict[str, np.ndarray]:
     """The arrays of a tracking policy: the trajectory, the controller, what was learned."""
     arrays = {
@@ -59,6 +70,8 @@ def tracking_policy_arrays(task, ctrl, **learned) -> dict[str, np.ndarray]:
         "ki": ctrl.ki,
         "kd": ctrl.kd,
     }
+    if task.rate_d is not None:
+        arrays["rate_d"], arrays["accel_d"] = task.rate_d, task.accel_d
     if learned.get("u_ff") is not None:
         arrays["u_ff"] = learned["u_ff"]
     if learned.get("fel") is not None:
@@ -87,9 +100,9 @@ def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
     scale = config.td_torque_scale
     if scale is not None and len(scale) != exp:  # experiment 1: one joint; 2: two
         raise ConfigError("td_torque_scale", scale, f"needs one value per joint ({exp})")
-    task, ctrl = bt.experiment_task(exp)
+    task, ctrl = bt.config_task(config)
     base = rms(run_alone(task, ctrl).e)
-    unseen = bt.unseen_cases(exp)
+    unseen = bt.config_cases(config)
     unseen_base = {name: rms(run_alone(c, ctrl).e) for name, c in unseen.items()}
     seeds = list(range(config.seeds))
     keys = jax.vmap(jax.random.key)(jnp.asarray(seeds, dtype=jnp.uint32))
@@ -133,6 +146,7 @@ def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
 
         for i, seed in enumerate(seeds):
             header = tracking_policy_header(name, exp, task, ctrl, seed, **extra)
+            header["task"]["setup"] = task_setup(config)
             arrays = tracking_policy_arrays(task, ctrl, **per_seed(i))
             policy.save(out / "policies" / name / f"seed{seed}.policy", header, arrays)
 

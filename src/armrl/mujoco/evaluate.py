@@ -130,6 +130,10 @@ def evaluate_tracking(policies: list, overrides) -> dict:
         return np.sqrt(np.mean(errors**2, axis=0))
 
     name, task, _ = tracking_policy_case(policies[0].header, overrides)
-    first = policies[0] if name == "trained" else policies[0].with_trajectory(task.theta_d)
+    first = (
+        policies[0]
+        if name == "trained"
+        else policies[0].with_trajectory(task.theta_d, task.rate_d, task.accel_d)
+    )
     base = rms(tracking_errors(first, task, compensate=False))
     return tracking_block(policies, name, task, base, lambda p, t: rms(tracking_errors(p, t)))

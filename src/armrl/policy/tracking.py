@@ -77,7 +77,15 @@ class TrackingState(NamedTuple):
 def task_of(plant, arrays: dict[str, Array]) -> TrackingTask:
     """The tracking task the tables are computed on (plant, trajectory, Ka, U clamp)."""
     theta_d = arrays["theta_d"]
-    return TrackingTask(plant, jnp.radians(theta_d[0]), theta_d, arrays["ka"], arrays["u_max"])
+    return TrackingTask(
+        plant,
+        jnp.radians(theta_d[0]),
+        theta_d,
+        arrays["ka"],
+        arrays["u_max"],
+        rate_d=arrays.get("rate_d"),
+        accel_d=arrays.get("accel_d"),
+    )
 
 
 def tables(spec: TrackingSpec, plant, arrays: dict[str, Array]) -> dict[str, Array]:
@@ -203,13 +211,20 @@ class TrackingPolicy:
         )
         return np.asarray(torque)
 
-    def with_trajectory(self, theta_d: Array) -> TrackingPolicy:
-        """The same controller on another desired trajectory [deg], (steps, n). A time-indexed
-        feed-forward (ILC) keeps its table, truncated or padded with its last row: it was
-        learned for the trained trajectory only."""
-        arrays = dict(self.arrays)
-        theta_d = jnp.asarray(theta_d, arrays["theta_d"].dtype)
+    def with_trajectory(
+        self, theta_d: Array, rate_d: Array | None = None, accel_d: Array | None = None
+    ) -> TrackingPolicy:
+        """The same controller on another desired trajectory [deg], (steps, n), with its rate
+        and acceleration where it has them. A time-indexed feed-forward (ILC) keeps its
+        table, truncated or padded with its last row: it was learned for the trained
+        trajectory only."""
+        arrays = {k: v for k, v in self.arrays.items() if k not in ("rate_d", "accel_d")}
+        dtype = arrays["theta_d"].dtype
+        theta_d = jnp.asarray(theta_d, dtype)
         arrays["theta_d"] = theta_d
+        if rate_d is not None:
+            arrays["rate_d"] = jnp.asarray(rate_d, dtype)
+            arrays["accel_d"] = jnp.asarray(accel_d, dtype)
         if "u_ff" in arrays:
             u = arrays["u_ff"]
             steps = theta_d.shape[0]

@@ -112,7 +112,7 @@ def _animate_tracking(loaded, run, group, seed, overrides, out, fps, seconds) ->
 
     name, task, _ = ev.tracking_case(int(loaded.header["task"]["experiment"]), overrides)
     if name != "trained":
-        loaded = loaded.with_trajectory(task.theta_d)
+        loaded = loaded.with_trajectory(task.theta_d, task.rate_d, task.accel_d)
     e = np.asarray(trk.rollout(loaded, task))
     theta_d = np.asarray(task.theta_d)
     q = np.radians(theta_d - e)  # e(k) = theta_d(k) - theta(k) [deg]

@@ -57,13 +57,18 @@ class TrackingBlockInfo(NamedTuple):
 
 
 def _desired_rate(task: TrackingTask, k: Array) -> Array:
+    if task.rate_d is not None:
+        return task.rate_d[k]
     n = task.theta_d.shape[0]
     k1 = jnp.minimum(k + 1, n - 1)
     return (task.theta_d[k1] - task.theta_d[k]) / task.plant.dt
 
 
 def _desired_acceleration(task: TrackingTask, k: Array) -> Array:
-    """Central second difference of theta_d at step k [deg/s²] (one-sided at the ends)."""
+    """The trajectory's acceleration at step k [deg/s²]; where it has none, the central second
+    difference of theta_d (one-sided at the ends)."""
+    if task.accel_d is not None:
+        return task.accel_d[k]
     n = task.theta_d.shape[0]
     before, after = jnp.maximum(k - 1, 0), jnp.minimum(k + 1, n - 1)
     dt = task.plant.dt

@@ -68,6 +68,8 @@ class TrackingTask(NamedTuple):
     ka: Array  #: [N·m/U] torque gain per joint
     u_max: Array  #: [U] clamp of the controller output (torque limit / Ka)
     critic_scale: float = 1.5  #: [deg] eq. (20)
+    rate_d: Array | None = None  #: [deg/s] the trajectory's own rate (none: forward difference)
+    accel_d: Array | None = None  #: [deg/s²] its acceleration (none: from differences)
 
 
 def one_link_task(

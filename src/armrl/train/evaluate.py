@@ -201,9 +201,13 @@ def _batched_trial(spec: pol.PolicySpec, steps: int):
     return _TRIALS[key]
 
 
-def tracking_case(experiment: int, overrides: list[str] | tuple[str, ...] = ()):
+def tracking_case(
+    experiment: int, overrides: list[str] | tuple[str, ...] = (), setup: dict | None = None
+):
     """The case a tracking policy is judged on: ``case=trained`` (default) or one of the
-    unseen cases of ``armrl.train.iterations.unseen_cases``; returns (name, task, controller)."""
+    unseen cases of its run (``setup``: the header's trajectory, load, friction, duration and
+    unseen cases; none: experiment's standard ones); returns (name, task, controller)."""
+    from armrl import config as cfg
     from armrl.train import iterations as it
 
     fields = dict(o.partition("=")[::2] for o in overrides)
@@ -212,10 +216,11 @@ def tracking_case(experiment: int, overrides: list[str] | tuple[str, ...] = ()):
         key = sorted(unknown)[0]
         raise ConfigError(key, fields[key], "tracking policies take case=NAME only")
     name = fields.get("case", "trained").strip().strip('"')
-    task, ctrl = it.experiment_task(experiment)
+    config = cfg.load_dict(cfg.BeyondTrackingConfig, {"experiment": experiment, **(setup or {})})
+    task, ctrl = it.config_task(config)
     if name == "trained":
         return name, task, ctrl
-    cases = it.unseen_cases(experiment)
+    cases = it.config_cases(config)
     if name not in cases:
         raise ConfigError("case", name, f"allowed: trained, {', '.join(cases)}")
     return name, cases[name], ctrl
@@ -224,7 +229,10 @@ def tracking_case(experiment: int, overrides: list[str] | tuple[str, ...] = ()):
 def tracking_policy_case(header: dict[str, Any], overrides: list[str] | tuple[str, ...] = ()):
     """The case a tracking policy is judged on (``tracking_case``; a paper run's trained case
     is its own config's task): (name, task, controller)."""
-    name, task, ctrl = tracking_case(int(header["task"]["experiment"]), overrides)
+    task_header = header["task"]
+    name, task, ctrl = tracking_case(
+        int(task_header["experiment"]), overrides, task_header.get("setup")
+    )
     if name == "trained" and "config" in header["task"]:  # a paper run: its own task
         from armrl import config as cfg
         from armrl.experiments.paper_tracking import build_section5
@@ -242,7 +250,7 @@ def tracking_block(policies: list, name: str, task, base, rms_error) -> dict[str
     seeds = {}
     for p in policies:
         if name != "trained":
-            p = p.with_trajectory(task.theta_d)
+            p = p.with_trajectory(task.theta_d, task.rate_d, task.accel_d)
         error = np.asarray(rms_error(p, task), float)
         seeds[str(p.header["trained"]["seed"])] = {
             "rms_error_deg": error.tolist(),

@@ -43,6 +43,7 @@ from armrl.control.joint import Controller, TrackingObs, controller_agent, paper
 from armrl.learn import fel, ilc, rls, td
 from armrl.sim import plants
 from armrl.tasks import tracking_blocks as tb
+from armrl.tasks import trajectory
 from armrl.tasks import trajectory_tracking as tt
 from armrl.tasks.trajectory_tracking import rms
 
@@ -51,44 +52,100 @@ from armrl.tasks.trajectory_tracking import rms
 
 def move_trajectory(angle_deg: float, duration: float, steps: int, dt: float = 1e-3) -> np.ndarray:
     """Eqs. (18)-(19)'s profile for any move: ramp up over a third, hold, ramp down [deg]."""
-    t = np.arange(steps) * dt
-    ramp = duration / 3.0
-    peak = angle_deg / (duration - ramp)
-    rate = np.select(
-        [t < ramp, t < 2 * ramp, t < duration],
-        [peak * t / ramp, np.full_like(t, peak), peak - peak * (t - 2 * ramp) / ramp],
-        0.0,
+    return trajectory.move(angle_deg, duration, steps, dt)
+
+
+def with_trajectory(task: tt.TrackingTask, theta_d) -> tt.TrackingTask:
+    """The same plant and controller limits on another desired trajectory [deg] (an array, or
+    a ``trajectory.Trajectory`` with its rate and acceleration), starting on it at rest."""
+    if not isinstance(theta_d, trajectory.Trajectory):
+        theta_d = trajectory.Trajectory(np.asarray(theta_d))
+    as_array = lambda a: None if a is None else jnp.asarray(a)  # noqa: E731
+    theta = jnp.asarray(theta_d.theta)
+    return task._replace(
+        theta_d=theta,
+        q0=jnp.radians(theta[0]),
+        rate_d=as_array(theta_d.rate),
+        accel_d=as_array(theta_d.accel),
     )
-    return (np.cumsum(rate * dt) - rate[0] * dt)[:, None]
-
-
-def with_trajectory(task: tt.TrackingTask, theta_d: np.ndarray) -> tt.TrackingTask:
-    """The same plant and controller limits on another desired trajectory (starting on it)."""
-    theta_d = jnp.asarray(theta_d)
-    return task._replace(theta_d=theta_d, q0=jnp.radians(theta_d[0]))
 
 
 def experiment_task(experiment: int) -> tuple[tt.TrackingTask, Controller]:
+    """The paper's task of experiment 1 or 2 and its controller."""
+    return config_task(_standard(experiment))
+
+
+def _standard(experiment: int):
+    from armrl import config as cfg
+
+    return cfg.BeyondTrackingConfig(experiment=experiment)
+
+
+def config_task(config, load: float | None = None) -> tuple[tt.TrackingTask, Controller]:
+    """The trained task of a ``BeyondTrackingConfig`` (experiment, duration, load, friction,
+    trajectory) and the paper's controller; ``load`` [kg] replaces the config's."""
+    exp = config.experiment
+    load = config.load if load is None else load
+    default_steps = 2500 if exp == 1 else 2000
+    steps = default_steps if config.duration is None else max(2, round(config.duration / 1e-3))
+    if exp == 1:
+        task = tt.one_link_task(3.0 if load is None else load, config.friction, steps=steps)
+        ctrl = paper_pid()
+    else:
+        task = tt.two_link_task(True, config.friction, steps=steps)
+        if load is not None:
+            task = task._replace(plant=task.plant.replace(arm=task.plant.arm._replace(m_load=load)))
+        ctrl = paper_pd()
+    if config.trajectory != "paper":
+        dt = float(task.plant.dt)
+        task = with_trajectory(task, trajectory.sample(config.trajectory, task.theta_d, dt))
+    return task, ctrl
+
+
+def standard_cases(experiment: int) -> list:
+    """The cases no method trains on, as config tables: experiment 1, a 120° move in 1.2 s,
+    the reversed move and loads 0-5 kg; experiment 2, theta_d = -60° cos(270° t)."""
+    from armrl import config as cfg
+
     if experiment == 1:
-        return tt.one_link_task(), paper_pid()
-    return tt.two_link_task(True), paper_pd()
+        cases = [
+            {
+                "name": "move_120deg_1.2s",
+                "trajectory": {"kind": "move", "angle": [120.0], "duration": 1.2},
+            },
+            {
+                "name": "reversed_move",
+                "trajectory": {"kind": "move", "angle": [-180.0], "duration": 1.5},
+            },
+        ]
+        cases += [{"name": f"load_{m:g}kg", "load": m} for m in (0.0, 1.0, 2.0, 4.0, 5.0)]
+    else:
+        wave = {"kind": "waves", "amplitudes": [-60.0, -60.0], "frequencies": [0.75, 0.75]}
+        cases = [{"name": "wave_60deg_0.75Hz", "trajectory": {**wave, "offsets": [0.0, 0.0]}}]
+    return [cfg.TrackingCaseConfig.model_validate(c) for c in cases]
+
+
+def config_cases(config) -> dict[str, tt.TrackingTask]:
+    """The unseen cases of a ``BeyondTrackingConfig`` (its ``unseen`` list, or the standard
+    ones), each on the config's plant: another trajectory and/or load."""
+    trained, _ = config_task(config)
+    out = {}
+    for case in config.unseen if config.unseen is not None else standard_cases(config.experiment):
+        task, _ = config_task(config, case.load) if case.load is not None else (trained, None)
+        spec = case.trajectory
+        if spec == "paper":
+            paper, _ = config_task(config.model_copy(update={"trajectory": "paper"}), case.load)
+            task = task._replace(theta_d=paper.theta_d, q0=paper.q0, rate_d=None, accel_d=None)
+        elif spec != "trained":
+            dt = float(task.plant.dt)
+            task = with_trajectory(task, trajectory.sample(spec, trained.theta_d, dt))
+        out[case.name] = task
+    return out
 
 
 def unseen_cases(experiment: int) -> dict[str, tt.TrackingTask]:
-    """The cases no method trained on (see the module docstring)."""
-    task, _ = experiment_task(experiment)
-    steps = int(task.theta_d.shape[0])
-    if experiment == 1:
-        cases = {
-            "move_120deg_1.2s": with_trajectory(task, move_trajectory(120.0, 1.2, steps)),
-            "reversed_move": with_trajectory(task, -np.asarray(task.theta_d)),
-        }
-        for load in (0.0, 1.0, 2.0, 4.0, 5.0):
-            cases[f"load_{load:g}kg"] = tt.one_link_task(load)
-        return cases
-    t = np.arange(steps) * 1e-3
-    wave = -60.0 * np.cos(np.radians(270.0 * t))
-    return {"wave_60deg_0.75Hz": with_trajectory(task, np.stack([wave, wave], 1))}
+    """The standard cases no method trained on (see the module docstring)."""
+    return config_cases(_standard(experiment))
 
 
 class Desired(NamedTuple):
@@ -98,7 +155,11 @@ class Desired(NamedTuple):
 
 
 def desired(task: tt.TrackingTask) -> Desired:
+    """theta_d with its rate and acceleration: the trajectory's own where it carries them
+    (``armrl.tasks.trajectory``), else forward differences (eq. 19's rate samples)."""
     th = task.theta_d
+    if task.rate_d is not None:
+        return Desired(th, task.rate_d, task.accel_d)
     dt = task.plant.dt
     rate = jnp.concatenate([(th[1:] - th[:-1]) / dt, jnp.zeros_like(th[:1])], axis=0)
     accel = jnp.concatenate([(rate[1:] - rate[:-1]) / dt, jnp.zeros_like(th[:1])], axis=0)
