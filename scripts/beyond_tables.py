@@ -92,7 +92,7 @@ def baseline_table(summaries: dict[str, dict]) -> str:
 
 def main() -> None:
     root = Path(sys.argv[1] if len(sys.argv) > 1 else "runs/beyond")
-    for name in ("tracking-exp1", "tracking-exp2"):
+    for name in ("tracking-exp1", "tracking-exp2", "tracking-min-jerk", "tracking-recorded"):
         path = root / name / "summary.json"
         if path.is_file():
             summary = json.loads(path.read_text())

@@ -5,6 +5,8 @@ set -e
 A=${ARMRL:-.venv/bin/armrl}
 $A train --config tracking-exp1 --set stability_iterations=5000 --out runs/beyond/tracking-exp1
 $A train --config tracking-exp2 --set stability_iterations=5000 --out runs/beyond/tracking-exp2
+$A train --config examples/tasks/tracking-min-jerk.toml --out runs/beyond/tracking-min-jerk
+$A train --config examples/tasks/tracking-recorded.toml --out runs/beyond/tracking-recorded
 $A train --config force-td --out runs/beyond/force-td
 $A train --config force-td --set 'stiffness=[50.0, 300.0]' --set null_control=false --set 'unseen_stiffness=[]' --out runs/beyond/force-td-at-50-300
 $A train --config force-td --set 'stiffness=[1000.0]' --set null_control=false --set 'unseen_stiffness=[]' --out runs/beyond/force-td-at-1000

@@ -588,6 +588,12 @@ class CsvTrajectory(_Model):
 
     kind: Literal["csv"] = "csv"
     file: str = Field(description="a csv of t [s], angle [deg] per joint (a header is allowed)")
+    smoothing: float | None = Field(
+        None,
+        gt=0,
+        description="[-] the spline's penalty lambda (none: generalised cross-validation per "
+        "joint, which fits the angles but can leave noise in the acceleration)",
+    )
     times: list[float] = Field(min_length=5, description="[s] read from the file")
     rows: list[list[float]] = Field(min_length=5, description="[deg] read from the file")
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -175,6 +176,20 @@ def test_random_trajectory_tables_load_or_fail_with_one_config_error(experiment,
     task, _ = it.config_task(config)
     assert task.theta_d.shape == (2500 if experiment == 1 else 2000, experiment)
     assert np.isfinite(np.asarray(task.theta_d)).all()
+
+
+@pytest.mark.parametrize("name", ["tracking-min-jerk", "tracking-recorded"])
+def test_the_example_tasks_load_with_smooth_derivatives(name, monkeypatch):
+    root = Path(__file__).resolve().parents[2]
+    monkeypatch.chdir(root)  # the csv path is relative to the working folder
+    config = cfg.load_any(root / "examples" / "tasks" / f"{name}.toml")
+    task, _ = it.config_task(config)
+    rate, accel = np.asarray(task.rate_d), np.asarray(task.accel_d)
+    # the derivatives are the trajectory's: their running integral gives theta back
+    theta = np.asarray(task.theta_d)
+    np.testing.assert_allclose(theta[0] + np.cumsum(rate, 0) * DT, theta, atol=0.5)
+    np.testing.assert_allclose(rate[0] + np.cumsum(accel, 0) * DT, rate, atol=3.0)
+    assert set(it.config_cases(config)) == {c.name for c in config.unseen}
 
 
 def test_every_method_runs_on_a_min_jerk_trajectory_and_judges_a_csv_case(tmp_path):

@@ -79,9 +79,11 @@ def waves(amplitudes, frequencies, offsets, phases, t: np.ndarray) -> Trajectory
     return Trajectory(c + a * np.cos(arg), -a * w * np.sin(arg), -a * w * w * np.cos(arg))
 
 
-def spline(times, rows, t: np.ndarray) -> Trajectory:
-    """A smoothing spline through ``rows`` [deg] (one column per joint) at ``times`` [s],
-    held at its end values beyond the last time (rate and acceleration zero there)."""
+def spline(times, rows, t: np.ndarray, smoothing: float | None = None) -> Trajectory:
+    """A cubic smoothing spline through ``rows`` [deg] (one column per joint) at ``times`` [s]
+    with penalty ``smoothing`` (none: chosen by generalised cross-validation), held at its end
+    values beyond the last time (rate and acceleration zero there). Its second derivative is
+    zero at both ends (a natural spline)."""
     from scipy.interpolate import make_smoothing_spline
 
     x = np.asarray(times, float)
@@ -90,7 +92,7 @@ def spline(times, rows, t: np.ndarray) -> Trajectory:
     held = ((t < x[0]) | (t > x[-1]))[:, None]
     theta, rate, accel = [], [], []
     for j in range(y.shape[1]):
-        curve = make_smoothing_spline(x, y[:, j])
+        curve = make_smoothing_spline(x, y[:, j], lam=smoothing)
         theta.append(curve(inside))
         rate.append(curve.derivative(1)(inside))
         accel.append(curve.derivative(2)(inside))
@@ -115,4 +117,4 @@ def sample(spec, paper: np.ndarray, dt: float) -> Trajectory:
     if kind == "waves":
         phases = spec.phases if spec.phases is not None else [0.0] * len(spec.amplitudes)
         return waves(spec.amplitudes, spec.frequencies, spec.offsets, phases, t)
-    return spline(spec.times, spec.rows, t)
+    return spline(spec.times, spec.rows, t, spec.smoothing)
