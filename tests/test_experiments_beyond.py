@@ -68,9 +68,11 @@ def test_the_arm_surface_and_start_of_a_force_config_reach_the_plant():
     config = cfg.load(
         cfg.BeyondForceConfig,
         "force-td",
-        ["arm.m_load=0.5", "arm.l2=0.25", "radius=0.05", "direction=cw", "q0_deg=[50.0, -60.0]"],
-    )
+        ["arm.m_load=0.5", "arm.l2=0.25", "radius=0.05", "direction=cw", "q0_deg=[50.0, -60.0]",
+         "failure_cost=0.8"],
+    )  # fmt: skip
     task = ef.force_setup(config, 300.0).task.task
+    assert task.failure_cost == 0.8
     assert task.plant.arm.m_load == 0.5 and task.plant.arm.l2 == 0.25
     surface = task.plant.surface
     assert isinstance(surface, Bore) and float(surface.radius) == 0.05

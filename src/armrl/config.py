@@ -164,6 +164,12 @@ def profile_range(spec: float | BaseModel) -> tuple[float, float]:
     return min(spec.values), max(spec.values)
 
 
+def set_point(spec: float | BaseModel):
+    """What a task takes for a set point: a number stays a number (the constant task, compiled
+    without a profile lookup); a profile config becomes its ``Profile``."""
+    return float(spec) if isinstance(spec, (int, float)) else profile_of(spec)
+
+
 def profile_of(spec: float | BaseModel):
     """The ``armrl.tasks.profile.Profile`` of a set point."""
     from armrl.tasks import profile
@@ -259,6 +265,9 @@ class ForceTaskConfig(_Model):
     desired_speed: ProfileField = Field(5.0, description="[cm/s] Vd: a number or a profile")
     contact_loss_grace: float | None = Field(
         0.1, ge=0, description="[s] fail after F < 0.1 N this long; none: off"
+    )
+    failure_cost: float = Field(
+        1.0, gt=0, le=1, description="[-] eq. 17's r at which a run fails (paper: 1)"
     )
     q0_deg: tuple[float, float] = Field((45.0, -45.0), description="[deg] start angles")
     duration: float = Field(10.0, gt=0, le=600, description="[s] length of the run")
@@ -453,6 +462,9 @@ class BeyondForceConfig(_Model):
     )
     control_period: float = Field(0.02, ge=1e-3, le=0.2, description="[s] block length")
     contact_loss_grace: float = Field(0.1, ge=0, description="[s] fail after F < 0.1 N this long")
+    failure_cost: float = Field(
+        1.0, gt=0, le=1, description="[-] eq. 17's r at which a trial fails (paper: 1)"
+    )
     max_trials: int = Field(4000, ge=1, le=1_000_000, description="[-] trials recorded per seed")
     force_rate_scale: float = Field(20.0, gt=0, description="[N/s] dF/dt feature scaling")
     force_rate_asinh: bool = Field(

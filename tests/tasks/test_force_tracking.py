@@ -87,3 +87,13 @@ def test_vmap_over_stiffness_equals_single():
     for i, k in enumerate(stiffness):
         single = _rollout(ft.make_params(stiffness=k), jnp.array([0.1, 0.05]), 200)[1][0]
         np.testing.assert_allclose(batched[i], single, rtol=1e-5, atol=1e-6)
+
+
+def test_the_failure_cost_is_a_field():
+    # eq. 17 fails a trial at r = 1 (the paper); a stricter task fails earlier
+    params = ft.make_params("circle", 100.0)
+    zero, none = jnp.zeros(()), jnp.zeros((), jnp.int32)
+    assert int(ft.end_reason(params, jnp.asarray(0.6), zero, none)) == ft.TrialEnd.NONE
+    strict = ft.make_params("circle", 100.0, failure_cost=0.5)
+    assert int(ft.end_reason(strict, jnp.asarray(0.6), zero, none)) == ft.TrialEnd.REINFORCEMENT
+    assert int(ft.end_reason(strict, jnp.asarray(0.4), zero, none)) == ft.TrialEnd.NONE

@@ -249,3 +249,30 @@ def test_the_conventional_controller_follows_a_stepped_fd():
     for end, level in ((3.0, 1.0), (6.0, 1.4), (9.0, 0.8)):
         window = (t > end - 1.0) & (t <= end)
         assert abs(np.mean(force[window]) - level) < 0.05, (end, level, np.mean(force[window]))
+
+
+def test_a_one_level_profile_runs_the_constant_task_exactly():
+    # The profile path (Fd looked up every step) against the constant path of every preset:
+    # the same deterministic trial, so the presets' numbers do not depend on it.
+    from conftest import perturbed_actor
+
+    from armrl.experiments import force as ef
+    from armrl.learn import td
+    from armrl.train import blocks as bf
+
+    for preset in ("force-td", "force-hybrid-pi"):
+        flat_config = cfg.load(cfg.BeyondForceConfig, preset)
+        held = cfg.load(
+            cfg.BeyondForceConfig,
+            preset,
+            ['desired_force={kind="steps", times=[0.0], values=[1.0]}'],
+        )
+        flat, stepped = ef.force_setup(flat_config, 100.0), ef.force_setup(held, 100.0)
+        assert stepped.task.task.force_profile is not None and flat.task.task.force_profile is None
+        actor = perturbed_actor(td.init(flat.learner, jax.random.key(0)).actor, 0)
+        rows = [
+            jax.jit(lambda a, s=s: bf.deterministic_trial(s, a))(actor) for s in (flat, stepped)
+        ]
+        assert float(rows[0][0]) > 0.3, "a trial this short tests little"
+        # the same steps, compiled apart: float32 rounding apart (test_policy.py has the same)
+        np.testing.assert_allclose(rows[1], rows[0], rtol=1e-5, atol=1e-6)

@@ -133,7 +133,7 @@ def _relapse(setup: bf.ForceSetup, carry, seed_index: int) -> dict[str, Any]:
 
 def force_setup(config, stiffness: float, null_control: bool = False) -> bf.ForceSetup:
     """The run of a ``BeyondForceConfig`` at one stiffness (its learner sized to the inputs)."""
-    from armrl.config import profile_of
+    from armrl.config import set_point
 
     k_range = config.train_stiffness_range
     draw = config.train_desired_force
@@ -156,14 +156,15 @@ def force_setup(config, stiffness: float, null_control: bool = False) -> bf.Forc
         config.time_feature,
         config.actor_substeps,
         config.noise_hold,
-        profile_of(config.desired_force),
-        profile_of(config.desired_speed),
+        set_point(config.desired_force),
+        set_point(config.desired_speed),
         config.set_point_lookahead,
         None if draw is None else (draw.low, draw.high, draw.segments, draw.min_hold),
         config.arm.params(),
         config.radius,
         1.0 if config.direction == "ccw" else -1.0,
         tuple(config.q0_deg),
+        config.failure_cost,
     )
 
 
@@ -211,6 +212,7 @@ def policy_header(config, setup: bf.ForceSetup, stiffness: float, seed: int) -> 
             "desired_force": set_point_json(config.desired_force),
             "desired_speed": set_point_json(config.desired_speed),
             "contact_loss_grace": config.contact_loss_grace,
+            "failure_cost": config.failure_cost,
             "q0_deg": list(config.q0_deg),
             "duration": bf.TRIAL_SECONDS,
             "train_stiffness_range": None if k_range is None else list(k_range),

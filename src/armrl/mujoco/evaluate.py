@@ -67,7 +67,7 @@ def judge_step(task: ft.ForceTrackingParams, arm: MujocoArm, reading, out_of_con
     reason = _end_code(task.plant, arm)
     if reason == ft.TrialEnd.NONE and out_of_contact > task.contact_loss_grace:
         reason = int(ft.TrialEnd.CONTACT_LOSS)
-    if reason == ft.TrialEnd.NONE and cost >= 1.0:
+    if reason == ft.TrialEnd.NONE and cost >= task.failure_cost:
         reason = int(ft.TrialEnd.REINFORCEMENT)
     return cost, out_of_contact, reason
 

@@ -75,6 +75,7 @@ class ForceTrackingParams(NamedTuple):
     desired_speed: float = 5.0  #: [cm/s] Vd
     contact_loss_threshold: float = 0.1  #: [N] F below this counts as out of contact
     contact_loss_grace: float = math.inf  #: [s] allowed time out of contact (inf: rule off)
+    failure_cost: float = 1.0  #: [-] eq. 17's r at which a trial fails (paper: 1)
     force_profile: Profile | None = None  #: [N] Fd over time (none: the constant above)
     speed_profile: Profile | None = None  #: [cm/s] Vd over time (none: the constant above)
 
@@ -112,6 +113,7 @@ def make_params(
     contact_loss_grace: float = math.inf,
     radius: float = 0.08,
     desired_speed: float | Profile = 5.0,
+    failure_cost: float = 1.0,
 ) -> ForceTrackingParams:
     """Task parameters with the surface placed at the start tip (SPEC.md placement);
     ``radius`` [m] of the bore or disc. A set point that is a ``Profile`` varies over the trial;
@@ -139,6 +141,7 @@ def make_params(
         desired_force=desired_force,
         desired_speed=desired_speed,
         contact_loss_grace=contact_loss_grace,
+        failure_cost=failure_cost,
         force_profile=force_profile,
         speed_profile=speed_profile,
     )
@@ -186,7 +189,7 @@ def end_reason(
     params: ForceTrackingParams, cost: Array, out_of_contact: Array, plant_failure: Array
 ) -> Array:
     """The ``TrialEnd`` code of a step: plant failure, then contact loss, then r = 1."""
-    reason = jnp.where(cost >= 1.0, TrialEnd.REINFORCEMENT, TrialEnd.NONE)
+    reason = jnp.where(cost >= params.failure_cost, TrialEnd.REINFORCEMENT, TrialEnd.NONE)
     reason = jnp.where(out_of_contact > params.contact_loss_grace, TrialEnd.CONTACT_LOSS, reason)
     return jnp.where(plant_failure != 0, _PLANT_TO_END[plant_failure], reason).astype(jnp.int32)
 

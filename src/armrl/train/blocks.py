@@ -101,6 +101,7 @@ def make_setup(
     radius: float = 0.08,
     direction: float = 1.0,
     q0_deg: tuple[float, float] = (45.0, -45.0),
+    failure_cost: float = 1.0,
 ) -> ForceSetup:
     """The run of one stiffness; ``arm`` (default: the paper's), ``radius`` [m] of the bore or
     disc, ``direction`` (+1 ccw, -1 cw) and ``q0_deg`` [deg] place the task."""
@@ -116,6 +117,7 @@ def make_setup(
         desired_force=desired_force,
         desired_speed=desired_speed,
         radius=radius,
+        failure_cost=failure_cost,
     )
     controller = base_controller(base)
     if controller is not None:

@@ -41,7 +41,7 @@ def force_task(header: dict[str, Any], task) -> ft.ForceTrackingParams:
         integrator=plant_cfg.get("integrator", "semi_implicit_euler"),
         substeps=int(plant_cfg.get("substeps", 1)),
     )
-    from armrl.config import profile_of
+    from armrl.config import set_point
 
     grace = math.inf if task.contact_loss_grace is None else task.contact_loss_grace
     return ft.make_params(
@@ -50,17 +50,12 @@ def force_task(header: dict[str, Any], task) -> ft.ForceTrackingParams:
         direction=1.0 if task.direction == "ccw" else -1.0,
         plant=plant,
         q0_deg=tuple(task.q0_deg),
-        desired_force=_set_point(task.desired_force, profile_of),
+        desired_force=set_point(task.desired_force),
         contact_loss_grace=grace,
         radius=task.radius,
-        desired_speed=_set_point(task.desired_speed, profile_of),
+        desired_speed=set_point(task.desired_speed),
+        failure_cost=task.failure_cost,
     )
-
-
-def _set_point(spec, profile_of):
-    """A number stays a number (the constant task compiles as before); a profile config
-    becomes its ``Profile``."""
-    return float(spec) if isinstance(spec, (int, float)) else profile_of(spec)
 
 
 def task_config(header: dict[str, Any], overrides: list[str] | tuple[str, ...] = ()):
