@@ -43,6 +43,22 @@ CASES = [
     ("force-td", ()),
     ("force-hybrid-pid", ()),
     ("force-td", ("tip_force_action=true", "time_feature=2.0", "force_rate_asinh=true")),
+    (
+        "force-hybrid-pid",
+        (
+            'desired_force={kind="steps", times=[0.0, 0.012, 0.025], values=[1.0, 1.3, 0.8]}',
+            'desired_speed={kind="sine", offset=5.0, amplitude=1.0, frequency=8.0}',
+            "set_point_lookahead=0.01",
+            "time_feature=0.5",
+        ),
+    ),
+    (
+        "force-td",
+        (
+            'desired_force={kind="ramp", times=[0.0, 0.03], values=[1.0, 1.4]}',
+            "set_point_lookahead=0.02",
+        ),
+    ),
 ]
 
 
@@ -84,7 +100,7 @@ def test_closed_loop_equals_the_engines_deterministic_trial(tmp_path, preset, ov
         torque = fast.act(obs)
         state, _, _, failed, info = plant_step(state, jnp.asarray(torque))
         n += 1
-        e_force += abs(float(task.desired_force) - float(info.force))
+        e_force += abs(float(info.desired_force) - float(info.force))
         if bool(failed):
             break
     assert engine_row[0] > 0.5

@@ -21,6 +21,7 @@ from numba import njit
 
 from armrl.errors import ConfigError
 from armrl.policy import Policy
+from armrl.tasks import profile
 
 #: Hidden and output activations, as codes for the kernel.
 TD, SRV = 0, 1
@@ -74,18 +75,58 @@ def _mlp(weights, sizes, kind, scale, x, acts, out):
             out[j] = (1.0 - 2.0 / (1.0 + math.exp(-z))) * scale[j]
 
 
+N_PARAMS = 23  #: the fixed part of the kernel's params; the set-point profiles follow
+
+
+@njit(cache=True, fastmath=False)
+def _profile(params, at, t):
+    """``armrl.tasks.profile.value`` of the profile packed at ``params[at:]`` (n, times[n],
+    values[n], linear, amplitude, frequency, phase) at ``t`` [s]; returns (value, next index)."""
+    n = int(params[at])
+    times, values = at + 1, at + 1 + n
+    tail = at + 1 + 2 * n
+    i = 0
+    while i + 1 < n and params[times + i + 1] <= t:
+        i += 1
+    value = params[values + i]
+    if params[tail] > 0 and n > 1:  # linear between breakpoints, held beyond the ends
+        if t <= params[times]:
+            value = params[values]
+        elif t >= params[times + n - 1]:
+            value = params[values + n - 1]
+        else:
+            t0, t1 = params[times + i], params[times + i + 1]
+            v0, v1 = params[values + i], params[values + i + 1]
+            value = v0 + (v1 - v0) * (t - t0) / (t1 - t0)
+    amplitude = params[tail + 1]
+    if amplitude != 0.0:
+        value += amplitude * math.sin(2.0 * math.pi * params[tail + 2] * t + params[tail + 3])
+    return value, tail + 4
+
+
+@njit(cache=True, fastmath=False)
+def _set_points(params, t):
+    """(Fd [N], Vd [cm/s]) at ``t`` [s]: the constants, or the packed profiles."""
+    if params[21] <= 0:
+        return params[2], params[3]
+    fd, at = _profile(params, N_PARAMS, t)
+    vd, _ = _profile(params, at, t)
+    return fd, vd
+
+
 @njit(cache=True, fastmath=False)
 def step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts):
     """One physics step of the deterministic controller (``armrl.policy.step``).
 
     params: period_steps, dt, Fd [N], Vd [cm/s], q0_1, q0_2, force_rate_scale, asinh (0/1),
     time_feature [s], tip_force (0/1), has_base (0/1), base Fd, Vd [m/s], kp_f, ki_f, kd_n,
-    kp_v, ki_v, base dt, l1, l2. state: k, action 0, action 1, ∫eF, F at the last decision,
-    the base's ∫eF, ∫eV.
+    kp_v, ki_v, base dt, l1, l2, profiled (0/1), set-point look-ahead [s] (0: no set-point
+    features), then with profiles the Fd and Vd profiles (``_profile``). state: k, action 0,
+    action 1, ∫eF, F at the last decision, the base's ∫eF, ∫eV.
     """
-    fd, vd = params[2], params[3]
-    force, vt = obs[4], obs[5]
     k = state[0]
+    fd, vd = _set_points(params, k * params[1])
+    force, vt = obs[4], obs[5]
     if kind == SRV:
         feats[0] = fd - force
         feats[1] = (vd - 100.0 * vt) / 5.0
@@ -114,8 +155,16 @@ def step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts):
         feats[5] = obs[3] / 0.3
         feats[6] = min(max(integral / 0.5, -5.0), 5.0)
         feats[7] = min(max(rate, -5.0), 5.0)
+        n = 8
         if params[8] > 0:
             feats[8] = math.exp(-(k * dt) / params[8])
+            n = 9
+        if params[22] > 0:
+            fd_ahead, vd_ahead = _set_points(params, k * dt + params[22])
+            feats[n] = fd - 1.0
+            feats[n + 1] = fd_ahead - fd
+            feats[n + 2] = (vd - 5.0) / 5.0
+            feats[n + 3] = (vd_ahead - vd) / 5.0
         _mlp(weights, sizes, kind, scale, feats, acts, state[1:3])
         state[4] = force
     state[3] = integral
@@ -137,12 +186,15 @@ def step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts):
         torque[0] = j00 * fx + j10 * fy
         torque[1] = j01 * fx + j11 * fy
     if params[10] > 0:
-        e_force = params[11] - force
-        e_speed = params[12] - vt
+        base_fd, base_vd = params[11], params[12]
+        if params[21] > 0:  # the base follows the profiles too
+            base_fd, base_vd = fd, vd / 100.0
+        e_force = base_fd - force
+        e_speed = base_vd - vt
         bdt = params[18]
         state[5] += bdt * e_force
         state[6] += bdt * e_speed
-        f_n = params[11] + params[13] * e_force + params[14] * state[5] - params[15] * obs[6]
+        f_n = base_fd + params[13] * e_force + params[14] * state[5] - params[15] * obs[6]
         f_t = params[16] * e_speed + params[17] * state[6]
         fx = f_n * obs[7] + f_t * obs[9]
         fy = f_n * obs[8] + f_t * obs[10]
@@ -154,13 +206,9 @@ def step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts):
 def pack(policy: Policy) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, np.ndarray]:
     """The policy as the kernel's arguments: weights, layer sizes, kind, scale, params."""
     spec = policy.spec
-    if spec.force_profile is not None or spec.speed_profile is not None or spec.set_point_lookahead:
-        raise ConfigError(
-            "policy",
-            spec.kind,
-            "the 1 kHz kernel takes constant set points; this policy follows a profile "
-            "(run it with armrl.policy's step, or evaluate it with `armrl evaluate`)",
-        )
+    profiled = spec.force_profile is not None or spec.speed_profile is not None
+    if spec.kind == "srv-force" and (profiled or spec.set_point_lookahead):
+        raise ConfigError("policy", spec.kind, "the paper's SRV policy takes constant set points")
     flat, sizes = [], [int(policy.weights[0][0].shape[0])]
     for w, b in policy.weights:
         flat += [np.asarray(w, np.float64).ravel(), np.asarray(b, np.float64).ravel()]
@@ -181,7 +229,19 @@ def pack(policy: Policy) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, np.nd
         *b,
         spec.l1,
         spec.l2,
+        float(profiled),
+        spec.set_point_lookahead,
     ]
+    if profiled:
+        for constant, prof in (
+            (spec.desired_force, spec.force_profile),
+            (spec.desired_speed, spec.speed_profile),
+        ):
+            prof = profile.constant(constant) if prof is None else prof
+            times = [float(x) for x in np.ravel(prof.times)]
+            params += [len(times), *times, *(float(x) for x in np.ravel(prof.values))]
+            params += [float(prof.linear), float(prof.amplitude), float(prof.frequency)]
+            params += [float(prof.phase)]
     kind = SRV if spec.kind == "srv-force" else TD
     return (
         np.concatenate(flat),
@@ -201,7 +261,7 @@ class RealtimePolicy:
         self._weights, self._sizes, self._kind, self._scale, self._params = pack(policy)
         self._state = np.zeros(N_STATE)
         self._torque = np.zeros(2)
-        self._feats = np.zeros(max(int(self._sizes[0]), 9))
+        self._feats = np.zeros(max(int(self._sizes[0]), 13))
         self._acts = np.zeros(2 * int(self._sizes.max()))
         self.failed = False
 

@@ -21,7 +21,7 @@ import math
 import numpy as np
 from numba import njit
 
-from armrl.realtime.policy import RealtimePolicy
+from armrl.realtime.policy import RealtimePolicy, _set_points
 
 #: ``hyper``: alpha, beta, gamma, lam, td_clip, noise, noise_floor, noise_slope, anneal_depth,
 #: anneal_rate, anneal_alpha (0/1), weight_clip, null_control (0/1).
@@ -263,8 +263,9 @@ class RealtimeTDForce(RealtimePolicy):
         self._cost_sum, self._blocks = 0.0, 0
 
     def _cost(self, obs) -> float:
-        """Eq. (17) from the measurements: min(1, (|Fd - F| + |(Vd - V) / 5|) / 2), V in cm/s."""
-        fd, vd = self._params[2], self._params[3]
+        """Eq. (17) from the measurements: min(1, (|Fd - F| + |(Vd - V) / 5|) / 2), V in cm/s,
+        Fd and Vd at this step's time (their profiles where the policy has them)."""
+        fd, vd = _set_points(self._params, self._state[0] * self._params[1])
         return min(1.0, 0.5 * (abs(fd - obs[4]) + abs((vd - 100.0 * obs[5]) / 5.0)))
 
     def _draw(self) -> None:
