@@ -5,17 +5,22 @@ BIN := $(VENV)/bin
 
 .PHONY: demo test lint bench clean
 
+# --no-compile: Python compiles what it imports, not every module of every package (torch's
+# thousands), which is most of an install's time.
+PIP := $(BIN)/python -m pip install -q --no-compile
+
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install -q --upgrade pip
+	$(PIP) --upgrade pip
 
 $(VENV)/.installed: $(BIN)/python pyproject.toml
-	$(BIN)/python -m pip install -q -e .
+	$(PIP) -e .
 	touch $@
 
-$(VENV)/.installed-test: $(VENV)/.installed
-	$(BIN)/python -m pip install -q -e '.[test,baselines]'
-	touch $@
+# One resolve for the package and its test extras (the demo's install is a part of it).
+$(VENV)/.installed-test: $(BIN)/python pyproject.toml
+	$(PIP) -e '.[test,baselines]'
+	touch $(VENV)/.installed $@
 
 demo: $(VENV)/.installed
 	$(BIN)/armrl demo --out runs/demo
