@@ -28,8 +28,8 @@ demo: $(VENV)/.installed
 
 test: $(VENV)/.installed-test
 	$(BIN)/ruff check src tests benchmarks scripts examples
-	$(BIN)/python -m pytest -q -n 3 --dist worksteal
-	JAX_ENABLE_X64=1 $(BIN)/python -m pytest -q -n 3 --dist worksteal -m 'precision and not slow'
+	$(BIN)/python -m pytest -q -n auto --dist worksteal
+	JAX_ENABLE_X64=1 $(BIN)/python -m pytest -q -n auto --dist worksteal -m 'precision and not slow'
 
 lint: $(VENV)/.installed-test
 	$(BIN)/ruff check src tests benchmarks scripts examples
