@@ -112,8 +112,26 @@ def train_force(
     return carry
 
 
+_JUDGES: dict[int, Any] = {}
+
+
 def _deterministic(setup: bf.ForceSetup, actors, task: fb.BlockTask | None = None) -> np.ndarray:
-    return np.asarray(jax.jit(jax.vmap(lambda a: bf.deterministic_trial(setup, a, task)))(actors))
+    """Deterministic trials of a batch of actors on ``task`` (default: the setup's), which may
+    differ from it in its surface only. The surface is an argument of one compiled function
+    per setup, so the final runs and every unseen stiffness share it instead of compiling
+    each."""
+    key = id(setup)
+    if key not in _JUDGES or _JUDGES[key][0] is not setup:
+
+        def trial(actor, surface):
+            p = setup.task.task
+            on = setup.task._replace(task=p._replace(plant=p.plant.replace(surface=surface)))
+            return bf.deterministic_trial(setup, actor, on)
+
+        _JUDGES.clear()
+        _JUDGES[key] = (setup, jax.jit(jax.vmap(trial, in_axes=(0, None))))
+    task = setup.task if task is None else task
+    return np.asarray(_JUDGES[key][1](actors, task.task.plant.surface))
 
 
 def _relapse(setup: bf.ForceSetup, carry, seed_index: int) -> dict[str, Any]:
@@ -126,8 +144,10 @@ def _relapse(setup: bf.ForceSetup, carry, seed_index: int) -> dict[str, Any]:
     slots = list(range(first, last + 1))
     if not slots:
         return {"runs": 0, "pass_rate": None}
-    actors = jax.tree.map(lambda s: s[seed_index, jnp.asarray(slots)], carry.snapshots)
-    rows = _deterministic(setup, actors)
+    # Padded to the window's slot count with the last slot: one compiled batch for every seed.
+    padded = slots + [slots[-1]] * (RELAPSE_WINDOW // every + 1 - len(slots))
+    actors = jax.tree.map(lambda s: s[seed_index, jnp.asarray(padded)], carry.snapshots)
+    rows = _deterministic(setup, actors)[: len(slots)]
     return {"runs": len(slots), "pass_rate": float(np.mean(np.asarray(bf.passes(rows))))}
 
 
