@@ -30,6 +30,12 @@ Termination
     ``contact_loss_grace`` seconds (off in paper mode). A trial lasting 10 s is a truncation,
     handled by the caller.
 
+Set points
+    Fd and Vd are constants (the paper's) or ``armrl.tasks.profile`` profiles of the time in
+    the trial (``force_profile``, ``speed_profile``): eq. 17, the observation and the end rules
+    use their values at each step (``at_time``); the surface is placed for Fd(0). The failure
+    level of eq. 17 is ``failure_cost`` (paper: r = 1).
+
 Measured fact (SPEC.md): eq. 17 reaches 1 only when |eF| + |eV|/5 >= 2, so an arm that leaves
 the surface (F = 0) and glides at about 5 cm/s has r = 0.5 and never fails.
 
