@@ -6,6 +6,7 @@ A=${ARMRL:-.venv/bin/armrl}
 R=runs/mujoco
 $A train --config force-td --out $R/force-td
 $A train --config force-td-randomized --out $R/force-td-randomized
+$A train --config force-td-profile --out $R/force-td-profile
 $A train --config force-hybrid-pi --set null_control=false --out $R/force-hybrid-pi
 $A train --config force-hybrid-pid --set null_control=false --out $R/force-hybrid-pid
 $A train --config tracking-exp1 --out $R/tracking-exp1
@@ -14,6 +15,7 @@ for plant in armrl mujoco; do
   $A evaluate $R/force-td --plant $plant
   for k in 50 300 1000; do $A evaluate $R/force-td --plant $plant --set stiffness=$k; done
   for k in 50 100 300 1000; do $A evaluate $R/force-td-randomized --plant $plant --set stiffness=$k; done
+  $A evaluate $R/force-td-profile --plant $plant
   $A evaluate $R/force-hybrid-pi --plant $plant
   $A evaluate $R/force-hybrid-pid --plant $plant
   $A evaluate $R/tracking-exp1 --plant $plant

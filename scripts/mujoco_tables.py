@@ -60,6 +60,8 @@ def main() -> None:
     rand = [(f"{k} N/m", f"stiffness-{k}") for k in (50, 100, 300, 1000)]
     for line in force_rows(root / "force-td-randomized", "force-td-randomized", rand):
         print(line)
+    for line in force_rows(root / "force-td-profile", "force-td-profile", [("trained", "trained")]):
+        print(line)
     for base in ("pi", "pid"):
         for line in force_rows(root / f"force-hybrid-{base}", f"force-hybrid-{base}",
                                [("trained", "trained")]):  # fmt: skip

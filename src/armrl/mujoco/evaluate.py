@@ -55,12 +55,16 @@ def _end_code(plant, arm: MujocoArm) -> int:
     return int(ft.TrialEnd.NONE)
 
 
-def judge_step(task: ft.ForceTrackingParams, arm: MujocoArm, reading, out_of_contact: float):
+def judge_step(
+    task: ft.ForceTrackingParams, arm: MujocoArm, reading, out_of_contact: float, set_points=None
+):
     """armrl's rules after one MuJoCo step (``armrl.tasks.force_tracking.step``): eq. 17's cost
     r, the time out of contact [s], and the ``TrialEnd`` code (a plant failure, then contact
-    loss, then r = 1)."""
+    loss, then r = 1). ``set_points``: (Fd [N], Vd [cm/s]) at this step (none: the task's
+    constants)."""
+    fd, vd = (task.desired_force, task.desired_speed) if set_points is None else set_points
     speed = 100.0 * reading.tangential_velocity
-    error = abs(task.desired_force - reading.force) + abs(task.desired_speed - speed) / 5.0
+    error = abs(fd - reading.force) + abs(vd - speed) / 5.0
     cost = min(1.0, 0.5 * error)
     below = reading.force < task.contact_loss_threshold
     out_of_contact = out_of_contact + float(task.plant.dt) if below else 0.0
@@ -84,15 +88,19 @@ def force_trial(policy, task: ft.ForceTrackingParams, steps: int, model=SurfaceM
     arm = MujocoArm(plant, model)
     arm.reset(np.asarray(task.q0, float))
     dt = float(plant.dt)
-    fd, vd = float(task.desired_force), float(task.desired_speed)
     reading = arm.reading()
     sums = np.zeros(4)
     out_of_contact, reason = 0.0, int(ft.TrialEnd.NONE)
-    for _ in range(steps):
+    # Fd(t) and Vd(t) after each step, computed once (the task's profiles where it has them)
+    now = ft.at_time(task, dt * np.arange(1, steps + 1))
+    fds = np.broadcast_to(np.asarray(now.desired_force, float), (steps,))
+    vds = np.broadcast_to(np.asarray(now.desired_speed, float), (steps,))
+    for k in range(steps):
         obs = ForceObservation.from_reading(arm.q, arm.dq, reading)
         arm.step(controller.act(pack_observation(obs)))
         reading = arm.reading()
-        _, out_of_contact, reason = judge_step(task, arm, reading, out_of_contact)
+        fd, vd = float(fds[k]), float(vds[k])
+        _, out_of_contact, reason = judge_step(task, arm, reading, out_of_contact, (fd, vd))
         force, speed = reading.force, 100.0 * reading.tangential_velocity
         sums += (1.0, abs(fd - force), abs(vd - speed), float(force >= task.contact_loss_threshold))
         if reason != ft.TrialEnd.NONE:
