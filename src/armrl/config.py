@@ -37,6 +37,15 @@ class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
 
 
+def _check_times(times: list[float]) -> None:
+    """Breakpoint times: from >= 0 s, strictly increasing (``ValueError`` naming the pair)."""
+    if times[0] < 0:
+        raise ValueError(f"times must start at >= 0 s, got {times[0]}")
+    for a, b in itertools.pairwise(times):
+        if not b > a:
+            raise ValueError(f"times must be strictly increasing, got {a} then {b}")
+
+
 class _Breakpoints(_Model):
     times: list[float] = Field(min_length=1, description="[s] breakpoints, increasing, from 0")
     values: list[float] = Field(min_length=1, description="the value from each breakpoint on")
@@ -47,11 +56,7 @@ class _Breakpoints(_Model):
             raise ValueError(
                 f"times and values differ in length ({len(self.times)} and {len(self.values)})"
             )
-        if self.times[0] < 0:
-            raise ValueError(f"times must start at >= 0 s, got {self.times[0]}")
-        for a, b in zip(self.times, self.times[1:], strict=False):
-            if not b > a:
-                raise ValueError(f"times must be strictly increasing, got {a} then {b}")
+        _check_times(self.times)
         return self
 
 
@@ -568,8 +573,7 @@ class MinJerkTrajectory(_Model):
             )
         if len({len(row) for row in self.waypoints}) != 1:
             raise ValueError("every waypoint needs the same number of joint angles")
-        if self.times[0] < 0 or any(not b > a for a, b in itertools.pairwise(self.times)):
-            raise ValueError(f"times must be >= 0 and strictly increasing, got {self.times}")
+        _check_times(self.times)
         return self
 
 

@@ -39,6 +39,7 @@ from armrl.learn.networks import MLPParams
 from armrl.sim.dynamics import ArmParams, jacobian
 from armrl.sim.surfaces import ContactReading
 from armrl.tasks import profile
+from armrl.tasks.force_blocks import set_point_features
 
 KINDS = ("td-force", "srv-force")
 
@@ -170,7 +171,7 @@ def _td_features(spec: PolicySpec, state: PolicyState, obs: ForceObservation, in
         parts.append(jnp.exp(-t / spec.time_feature)[None])
     if spec.set_point_lookahead > 0:
         fd_ahead, vd_ahead = set_points(spec, t + spec.set_point_lookahead)
-        parts.append(jnp.stack([fd - 1.0, fd_ahead - fd, (vd - 5.0) / 5.0, (vd_ahead - vd) / 5.0]))
+        parts.append(set_point_features(fd, fd_ahead, vd, vd_ahead))
     return jnp.concatenate(parts)
 
 

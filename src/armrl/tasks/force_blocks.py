@@ -133,16 +133,18 @@ def features(bt: BlockTask, state: BlockState, block_seconds: float) -> Array:
         parts.append(jnp.exp(-t / bt.time_feature)[None])
     if bt.set_point_lookahead > 0:
         ahead = ft.at_time(bt.task, t + bt.set_point_lookahead)
-        parts.append(set_point_features(p, ahead))
+        parts.append(
+            set_point_features(
+                p.desired_force, ahead.desired_force, p.desired_speed, ahead.desired_speed
+            )
+        )
     return jnp.concatenate(parts)
 
 
-def set_point_features(now: ft.ForceTrackingParams, ahead: ft.ForceTrackingParams) -> Array:
-    """Fd - 1 N, Fd(t + h) - Fd(t) [N], (Vd - 5) / 5 and (Vd(t + h) - Vd(t)) / 5 [cm/s]."""
-    fd, vd = now.desired_force, now.desired_speed
-    return jnp.stack(
-        [fd - 1.0, ahead.desired_force - fd, (vd - 5.0) / 5.0, (ahead.desired_speed - vd) / 5.0]
-    )
+def set_point_features(fd, fd_ahead, vd, vd_ahead) -> Array:
+    """Fd - 1 N, Fd(t + h) - Fd(t) [N], (Vd - 5) / 5 and (Vd(t + h) - Vd(t)) / 5 [cm/s], from
+    Fd [N] and Vd [cm/s] now and h seconds ahead (the engine's and the policy's inputs)."""
+    return jnp.stack([fd - 1.0, fd_ahead - fd, (vd - 5.0) / 5.0, (vd_ahead - vd) / 5.0])
 
 
 def _physics_step(bt: BlockTask, state: BlockState, torque: Array):

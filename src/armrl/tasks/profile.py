@@ -68,11 +68,6 @@ def start_value(profile: Profile) -> float | Array:
     return value(profile, 0.0)
 
 
-def is_constant(profile: Profile) -> bool:
-    """Whether a concrete profile never changes (its breakpoints equal, no sine term)."""
-    return len(set(profile.values)) == 1 and float(profile.amplitude) == 0.0
-
-
 def random_steps(
     key: Array, low: float, high: float, segments: int, duration: float, min_hold: float
 ) -> Profile:
