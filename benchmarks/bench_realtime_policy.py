@@ -49,14 +49,14 @@ def make_policies(folder: Path) -> dict[str, Path]:
     files = {}
     for name, preset in (("td-force", "force-td"), ("td + PI", "force-hybrid-pi")):
         config = cfg.load(cfg.BeyondForceConfig, preset)
-        setup = ef.force_setup(config, config.stiffness[0])
+        setup = ef.force_setup(config, config.task.stiffness[0])
         actor = td.init(setup.learner, jax.random.key(0)).actor
-        header = ef.policy_header(config, setup, config.stiffness[0], 0)
+        header = ef.policy_header(config, setup, config.task.stiffness[0], 0)
         files[name] = policy.save(folder / f"{preset}.policy", header, actor)
     config = cfg.load(cfg.BeyondForceConfig, "force-hybrid-pid")
-    setup = ef.force_setup(config, config.stiffness[0])
+    setup = ef.force_setup(config, config.task.stiffness[0])
     actor = td.init(setup.learner, jax.random.key(0)).actor
-    header = ef.policy_header(config, setup, config.stiffness[0], 0)
+    header = ef.policy_header(config, setup, config.task.stiffness[0], 0)
     files["td + PID"] = policy.save(folder / "pid.policy", header, actor)
     config = cfg.load(cfg.ForceTrackingConfig, "paper-force")
     _, learner, _ = pf.build_section4(config)
@@ -188,9 +188,9 @@ def measure_learning(calls: int) -> np.ndarray:
     from armrl.realtime.td_force import RealtimeTDForce
 
     config = cfg.load(cfg.BeyondForceConfig, "force-td")
-    setup = ef.force_setup(config, config.stiffness[0])
+    setup = ef.force_setup(config, config.task.stiffness[0])
     state0 = td.init(setup.learner, jax.random.key(0))
-    header = ef.policy_header(config, setup, config.stiffness[0], 0)
+    header = ef.policy_header(config, setup, config.task.stiffness[0], 0)
     loaded = policy.ForcePolicy(header, state0.actor, policy.spec_from_header(header))
     learner = RealtimeTDForce(loaded, state0.critic, 0.0, seed=0)
     learner.warmup()

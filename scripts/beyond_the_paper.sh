@@ -8,14 +8,14 @@ $A train --config tracking-exp2 --set stability_iterations=5000 --out runs/beyon
 $A train --config examples/tasks/tracking-min-jerk.toml --out runs/beyond/tracking-min-jerk
 $A train --config examples/tasks/tracking-recorded.toml --out runs/beyond/tracking-recorded
 $A train --config force-td --out runs/beyond/force-td
-$A train --config force-td --set 'stiffness=[50.0, 300.0]' --set null_control=false --set 'unseen_stiffness=[]' --out runs/beyond/force-td-at-50-300
-$A train --config force-td --set 'stiffness=[1000.0]' --set null_control=false --set 'unseen_stiffness=[]' --out runs/beyond/force-td-at-1000
+$A train --config force-td --set 'task.stiffness=[50.0, 300.0]' --set null_control=false --set 'unseen_stiffness=[]' --out runs/beyond/force-td-at-50-300
+$A train --config force-td --set 'task.stiffness=[1000.0]' --set null_control=false --set 'unseen_stiffness=[]' --out runs/beyond/force-td-at-1000
 $A train --config force-td-randomized --out runs/beyond/force-td-randomized
 $A train --config force-td-profile --out runs/beyond/force-td-profile
 $A evaluate runs/beyond/force-td-profile
-$A evaluate runs/beyond/force-td-profile --set 'desired_force={kind="sine", offset=1.0, amplitude=0.3, frequency=0.5}'
-$A evaluate runs/beyond/force-td-profile --set desired_force=1.0
-$A evaluate runs/beyond/force-td-profile --set stiffness=100
+$A evaluate runs/beyond/force-td-profile --set 'task.desired_force={kind="sine", offset=1.0, amplitude=0.3, frequency=0.5}'
+$A evaluate runs/beyond/force-td-profile --set task.desired_force=1.0
+$A evaluate runs/beyond/force-td-profile --set task.stiffness=100
 $A train --config force-hybrid-pi --out runs/beyond/force-hybrid-pi
 $A train --config force-hybrid-pid --out runs/beyond/force-hybrid-pid
 $A baseline sac --seeds 5 --minutes 8 --steps 1000000 --out runs/baseline-sac

@@ -44,7 +44,7 @@ def main() -> None:
     parser.add_argument("--set", action="append", default=[], dest="overrides")
     args = parser.parse_args()
     config = cfg.load(cfg.BeyondForceConfig, args.config, args.overrides)
-    setup = eb.force_setup(config, config.stiffness[0])
+    setup = eb.force_setup(config, config.task.stiffness[0])
     carry = eb.train_force(setup, list(range(config.seeds)), config.simulated_seconds, "", False)
     profile = jax.jit(lambda a: per_second_error(setup, a))
     untrained = td.init(setup.learner, jax.random.key(0)).actor  # outputs zero: the base alone
@@ -53,7 +53,7 @@ def main() -> None:
         (f"seed {i}", profile(jax.tree.map(lambda w, i=i: w[i], carry.learner.actor)))
         for i in range(config.seeds)
     ]
-    print(f"base {config.base}, k = {config.stiffness[0]:g} N/m; mean |F - Fd| [N] per second")
+    print(f"base {config.base}, k = {config.task.stiffness[0]:g} N/m; mean |F - Fd| [N] per second")
     print("(nan: the trial failed by then; with no base, the policy 'alone' is zero torque)")
     print("policy   trial   0-1 s   1-10 s  " + " ".join(f"{s:>5d}" for s in range(10)))
     for name, e in rows:

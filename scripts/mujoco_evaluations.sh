@@ -13,8 +13,8 @@ $A train --config tracking-exp1 --out $R/tracking-exp1
 $A train --config tracking-exp2 --out $R/tracking-exp2
 for plant in armrl mujoco; do
   $A evaluate $R/force-td --plant $plant
-  for k in 50 300 1000; do $A evaluate $R/force-td --plant $plant --set stiffness=$k; done
-  for k in 50 100 300 1000; do $A evaluate $R/force-td-randomized --plant $plant --set stiffness=$k; done
+  for k in 50 300 1000; do $A evaluate $R/force-td --plant $plant --set task.stiffness=$k; done
+  for k in 50 100 300 1000; do $A evaluate $R/force-td-randomized --plant $plant --set task.stiffness=$k; done
   $A evaluate $R/force-td-profile --plant $plant
   $A evaluate $R/force-hybrid-pi --plant $plant
   $A evaluate $R/force-hybrid-pid --plant $plant
@@ -28,9 +28,9 @@ ${PYTHON:-.venv/bin/python} scripts/mujoco_tables.py $R
 # The surface's own dynamics, which armrl's massless spring does not have.
 for m in 0.1 0.2 0.5; do
   $A evaluate $R/force-td --plant mujoco --set mujoco.mass=$m
-  $A evaluate $R/force-td-randomized --plant mujoco --set mujoco.mass=$m --set stiffness=100
+  $A evaluate $R/force-td-randomized --plant mujoco --set mujoco.mass=$m --set task.stiffness=100
 done
 for c in 2.0 10.0; do
   $A evaluate $R/force-td --plant mujoco --set mujoco.damping=$c
-  $A evaluate $R/force-td-randomized --plant mujoco --set mujoco.damping=$c --set stiffness=100
+  $A evaluate $R/force-td-randomized --plant mujoco --set mujoco.damping=$c --set task.stiffness=100
 done

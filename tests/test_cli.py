@@ -14,7 +14,7 @@ from armrl.runs import atomic_write_bytes
 
 def test_simulate_smoke_writes_files(tmp_path, capsys):
     out = tmp_path / "run"
-    code = cli.main(["simulate", "--out", str(out), "--set", "duration=0.5"])
+    code = cli.main(["simulate", "--out", str(out), "--set", "task.duration=0.5"])
     assert code == 0
     printed = capsys.readouterr().out
     for name in ("trace.csv", "contact.png", "summary.json", "config.toml"):
@@ -32,7 +32,7 @@ def test_simulate_smoke_writes_files(tmp_path, capsys):
 @pytest.mark.parametrize("path", ["line", "disc"])
 def test_force_controller_tracks_on_other_paths(tmp_path, path):
     out = tmp_path / path
-    assert cli.main(["simulate", "--out", str(out), "--set", f"surface.path={path}"]) == 0
+    assert cli.main(["simulate", "--out", str(out), "--set", f"task.surface={path}"]) == 0
     summary = json.loads((out / "summary.json").read_text())
     # SPEC.md: this controller holds |eF| near 0.04 N; settled means over the last 2/3 of 10 s.
     assert summary["mean_abs_force_error_N"] < 0.05
@@ -42,8 +42,8 @@ def test_force_controller_tracks_on_other_paths(tmp_path, path):
 @pytest.mark.parametrize(
     "args, field",
     [
-        (["--set", "arm.m1=-1"], "arm.m1"),
-        (["--set", "surface.path=square"], "surface.path"),
+        (["--set", "task.arm.m1=-1"], "task.arm.m1"),
+        (["--set", "task.surface=square"], "task.surface"),
         (["--set", "plant.dt=nan"], "plant.dt"),
         (["--config", "missing.toml"], "--config"),
     ],

@@ -15,42 +15,48 @@ from armrl.sim.dynamics import ArmParams
 
 def test_defaults_are_paper_values():
     config = cfg.SimulateConfig()
-    assert config.arm.params() == ArmParams()
-    assert config.surface.path == "circle" and config.surface.stiffness == 100.0
+    assert config.task.arm.params() == ArmParams()
+    assert config.task.surface == "circle" and config.task.stiffness == 100.0
     assert config.plant.dt == 1e-3
-    assert config.q0_deg == (45.0, -45.0)
+    assert config.task.q0_deg == (45.0, -45.0)
 
 
 def test_overrides_and_file(tmp_path):
     path = tmp_path / "c.toml"
-    path.write_text('[surface]\npath = "line"\nstiffness = 300.0\n[arm]\nm_load = 3.0\n')
-    config = cfg.load(cfg.SimulateConfig, path, ["surface.stiffness=1000", "duration=2.5"])
-    assert config.surface.path == "line"
-    assert config.surface.stiffness == 1000.0
-    assert config.arm.m_load == 3.0
-    assert config.duration == 2.5
+    path.write_text('[task]\nsurface = "line"\nstiffness = 300.0\n[task.arm]\nm_load = 3.0\n')
+    config = cfg.load(cfg.SimulateConfig, path, ["task.stiffness=1000", "task.duration=2.5"])
+    assert config.task.surface == "line"
+    assert config.task.stiffness == 1000.0
+    assert config.task.arm.m_load == 3.0
+    assert config.task.duration == 2.5
 
 
 def test_round_trip(tmp_path):
-    config = cfg.load(cfg.SimulateConfig, None, ["arm.tau_max1=150", "surface.direction=cw"])
+    overrides = [
+        "task.arm.tau_max1=150",
+        "task.direction=cw",
+        'task.desired_force={kind="steps", times=[0.0, 2.0], values=[0.5, 1.5]}',
+    ]
+    config = cfg.load(cfg.SimulateConfig, None, overrides)
     path = tmp_path / "resolved.toml"
     path.write_text(cfg.to_toml(config))
     assert cfg.load(cfg.SimulateConfig, path) == config
-    assert config.arm.params().tau_max1 == 150.0
-    assert config.arm.params().tau_max2 == math.inf
+    assert config.task.arm.params().tau_max1 == 150.0
+    assert config.task.arm.params().tau_max2 == math.inf
 
 
 @pytest.mark.parametrize(
     "override, field",
     [
-        ("arm.m1=-15", "arm.m1"),
-        ("arm.l1=0", "arm.l1"),
-        ("surface.path=square", "surface.path"),
-        ("surface.stiffness=nan", "surface.stiffness"),
+        ("task.arm.m1=-15", "task.arm.m1"),
+        ("task.arm.l1=0", "task.arm.l1"),
+        ("task.surface=square", "task.surface"),
+        ("task.stiffness=nan", "task.stiffness"),
+        ("task.radius=-1", "task.radius"),
         ("plant.dt=0", "plant.dt"),
         ("plant.dt=0.5", "plant.dt"),
-        ("arm.colour=3", "arm.colour"),
-        ("duration=inf", "duration"),
+        ("task.arm.colour=3", "task.arm.colour"),
+        ("task.duration=inf", "task.duration"),
         ("nonsense", "--set"),
     ],
 )
@@ -78,7 +84,7 @@ _scalars = st.one_of(
     st.booleans(),
 )
 _keys = st.sampled_from(
-    ["arm", "plant", "surface", "controller", "duration", "q0_deg", "m1", "dt", "path", "zz"]
+    ["task", "arm", "plant", "surface", "controller", "duration", "q0_deg", "m1", "dt", "zz"]
 )
 _configs = st.recursive(
     _scalars, lambda inner: st.dictionaries(_keys, inner, max_size=4), max_leaves=12

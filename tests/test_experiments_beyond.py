@@ -14,6 +14,7 @@ from conftest import RTOL, X64
 from armrl import cli
 from armrl import config as cfg
 from armrl.learn import td
+from armrl.tasks import force_tracking as ft
 from armrl.tasks import trajectory_tracking as tt
 from armrl.train import blocks as bf
 from armrl.train import iterations as bt
@@ -34,7 +35,7 @@ CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 def test_force_presets_smoke(tmp_path, preset):
     out = tmp_path / preset
     args = ["beyond-force", "--config", str(CONFIGS / f"{preset}.toml"), "--seeds", "2"]
-    args += ["--set", "simulated_seconds=12", "--set", "stiffness=[100.0]", "--out", str(out)]
+    args += ["--set", "simulated_seconds=12", "--set", "task.stiffness=[100.0]", "--out", str(out)]
     if preset != "force-td":  # the null control's path is the same code: run it once
         args += ["--set", "null_control=false"]
     assert cli.main(args) == 0
@@ -68,8 +69,8 @@ def test_the_arm_surface_and_start_of_a_force_config_reach_the_plant():
     config = cfg.load(
         cfg.BeyondForceConfig,
         "force-td",
-        ["arm.m_load=0.5", "arm.l2=0.25", "radius=0.05", "direction=cw", "q0_deg=[50.0, -60.0]",
-         "failure_cost=0.8"],
+        ["task.arm.m_load=0.5", "task.arm.l2=0.25", "task.radius=0.05", "task.direction=cw",
+         "task.q0_deg=[50.0, -60.0]", "task.failure_cost=0.8"],
     )  # fmt: skip
     task = ef.force_setup(config, 300.0).task.task
     assert task.failure_cost == 0.8
@@ -153,7 +154,7 @@ def test_every_preset_loads():
     "args, field",
     [
         (["beyond-force", "--set", "base=lqr"], "base"),
-        (["beyond-force", "--set", "stiffness=[-5.0]"], "stiffness"),
+        (["beyond-force", "--set", "task.stiffness=[-5.0]"], "task.stiffness"),
         (["beyond-force", "--set", "noise_hold=0"], "noise_hold"),
         (["beyond-force", "--set", "actor_substeps=3"], "actor_substeps"),  # 20 ms: 20 steps
         (["beyond-tracking", "--set", 'methods=["magic"]'], "methods"),
@@ -179,7 +180,7 @@ def test_with_stiffness_replaces_the_surface_so_the_start_force_is_fd(path):
     """SPEC placement: the tip starts Fd/k inside the surface, so F(0) = k · Fd/k = Fd."""
     from armrl.tasks import force_blocks as fb
 
-    setup = bf.make_setup(path=path)
+    setup = bf.make_setup(task=ft.make_params(path, contact_loss_grace=0.1))
     for k in (30.0, 700.0):
         task = bf.with_stiffness(setup.task, jnp.asarray(k))
         state, obs = fb.reset(task)
@@ -298,7 +299,7 @@ def test_the_time_feature_decays_from_one_at_the_trial_start():
 def test_the_options_reach_the_run_through_the_cli(tmp_path):
     out = tmp_path / "options"
     args = ["beyond-force", "--config", str(CONFIGS / "force-hybrid-pi.toml")]
-    args += ["--seeds", "1", "--set", "simulated_seconds=12", "--set", "stiffness=[100.0]"]
+    args += ["--seeds", "1", "--set", "simulated_seconds=12", "--set", "task.stiffness=[100.0]"]
     args += ["--set", "null_control=false", "--set", "time_feature=0.25"]
     args += ["--set", "force_rate_asinh=true", "--set", "tip_force_action=true"]
     assert cli.main([*args, "--set", "anneal_force_error=0.03", "--out", str(out)]) == 0

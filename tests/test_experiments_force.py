@@ -48,9 +48,9 @@ def test_force_tracking_command_smoke(tmp_path):
 @pytest.mark.parametrize(
     "args, field",
     [
-        (["--path", "square"], "path"),
+        (["--path", "square"], "--path"),
         (["--seeds", "0"], "seeds"),
-        (["--contact-loss-grace", "nan"], "contact_loss_grace"),
+        (["--contact-loss-grace", "nan"], "--contact-loss-grace"),
         (["--set", "learner.alpha=-1"], "learner.alpha"),
     ],
 )
@@ -121,12 +121,12 @@ def test_config_fields_reach_the_task_and_learner():
         cfg.ForceTrackingConfig,
         None,
         [
-            "path=line",
-            "stiffness=300",
-            "trial_duration=2",
+            "task.surface=line",
+            "task.stiffness=300",
+            "task.duration=2",
             "learner.alpha=0.002",
-            "contact_loss_grace=0.5",
-            "direction=cw",
+            "task.contact_loss_grace=0.5",
+            "task.direction=cw",
         ],
     )
     task, learner, trial_steps = build_section4(config)

@@ -24,10 +24,10 @@ from armrl.train import evaluate as ev
 
 def _td_policy(tmp_path, preset: str, overrides=(), seed=0):
     config = cfg.load(cfg.BeyondForceConfig, preset, list(overrides))
-    setup = ef.force_setup(config, config.stiffness[0])
+    setup = ef.force_setup(config, config.task.stiffness[0])
     actor = perturbed_actor(td.init(setup.learner, jax.random.key(seed)).actor, seed)
     path = tmp_path / "p.policy"
-    policy.save(path, ef.policy_header(config, setup, config.stiffness[0], seed), actor)
+    policy.save(path, ef.policy_header(config, setup, config.task.stiffness[0], seed), actor)
     return config, setup, actor, path
 
 
@@ -39,19 +39,19 @@ CASES = [
     (
         "force-td",
         (
-            'desired_force={kind="steps", times=[0.0, 0.2, 0.4], values=[1.0, 1.3, 0.8]}',
-            'desired_speed={kind="ramp", times=[0.0, 1.0], values=[5.0, 3.0]}',
+            'task.desired_force={kind="steps", times=[0.0, 0.2, 0.4], values=[1.0, 1.3, 0.8]}',
+            'task.desired_speed={kind="ramp", times=[0.0, 1.0], values=[5.0, 3.0]}',
             "set_point_lookahead=0.2",
         ),
     ),
     (
         "force-td",
-        ("arm.m_load=0.5", "arm.b2=0.2", "radius=0.05", "q0_deg=[50.0, -45.0]"),
+        ("task.arm.m_load=0.5", "task.arm.b2=0.2", "task.radius=0.05", "task.q0_deg=[50.0, -45.0]"),
     ),
     (
         "force-hybrid-pi",
         (
-            'desired_force={kind="sine", offset=1.0, amplitude=0.3, frequency=2.0}',
+            'task.desired_force={kind="sine", offset=1.0, amplitude=0.3, frequency=2.0}',
             "set_point_lookahead=0.1",
         ),
     ),
@@ -103,7 +103,7 @@ def test_act_keeps_the_state_of_the_pure_step(tmp_path):
 def test_the_same_weights_give_the_same_bytes_and_round_trip(tmp_path):
     config, setup, actor, path = _td_policy(tmp_path, "force-td")
     again = tmp_path / "again.policy"
-    policy.save(again, ef.policy_header(config, setup, config.stiffness[0], 0), actor)
+    policy.save(again, ef.policy_header(config, setup, config.task.stiffness[0], 0), actor)
     assert path.read_bytes() == again.read_bytes()
     loaded = policy.load(path)
     jax.tree.map(np.testing.assert_array_equal, loaded.weights, actor)

@@ -52,5 +52,5 @@ def test_readme_walkthrough_runs_as_written(tmp_path, monkeypatch, capsys):
         "seed0.policy",
         "seed1.policy",
     ]
-    assert (run / "evaluations" / "path-line_stiffness-200.json").is_file()
-    assert (run / "seed0_path-line_stiffness-200.gif").read_bytes()[:3] == b"GIF"
+    assert (run / "evaluations" / "surface-line_stiffness-200.json").is_file()
+    assert (run / "seed0_surface-line_stiffness-200.gif").read_bytes()[:3] == b"GIF"

@@ -38,11 +38,11 @@ def test_tutorial_blocks_run_as_written(tmp_path, monkeypatch, capsys):
             assert cli.main(args[1:]) == 0, line
     out = capsys.readouterr().out
     assert "mean force over" in out and "first torque" in out
-    assert (tmp_path / "runs/disc/evaluations/path-line_stiffness-200.json").is_file()
+    assert (tmp_path / "runs/disc/evaluations/surface-line_stiffness-200.json").is_file()
     stepped = next((tmp_path / "runs/disc/evaluations").glob("desired_force-kind-steps*.json"))
     group = json.loads(stepped.read_text())["groups"]["k300"]
     assert len(next(iter(group["seeds"].values()))["reach_s"]) == 2  # one per level
-    assert (tmp_path / "runs/disc/seed0_path-line_stiffness-200.gif").is_file()
+    assert (tmp_path / "runs/disc/seed0_surface-line_stiffness-200.gif").is_file()
     assert (tmp_path / "runs/fel/evaluations/case-reversed_move.json").is_file()
     assert (tmp_path / "runs/sweep/report/README.md").is_file()
     assert list((tmp_path / "runs/best/policies/k300").glob("seed*.policy"))

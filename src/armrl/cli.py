@@ -22,7 +22,7 @@ def _add_config_options(parser: argparse.ArgumentParser, default_out: str) -> No
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="override one config field, e.g. --set surface.stiffness=300 (repeatable)",
+        help="override one config field, e.g. --set task.stiffness=300 (repeatable)",
     )
     parser.add_argument(
         "--out",
@@ -110,11 +110,12 @@ def build_parser() -> argparse.ArgumentParser:
         "evaluate",
         help="deterministic run of every seed's policy, on the trained task or a changed one",
         description="Load RUN/policies/ and run each seed's policy once, deterministically, on "
-        "the task it was trained on, changed by --set (e.g. --set path=line --set "
-        "stiffness=200); write RUN/evaluations/<name>.json: per seed pass, survival [s], mean "
-        "|F - Fd| [N], mean |V - Vd| [cm/s], contact fraction, end reason. Task fields: path, "
-        "stiffness, radius, direction, desired_force, desired_speed, contact_loss_grace, "
-        "q0_deg, duration.",
+        "the task it was trained on, changed by --set on its [task] table (e.g. --set "
+        "surface=line --set stiffness=200; task.stiffness=200 is the same); write "
+        "RUN/evaluations/<name>.json: per seed pass, survival [s], mean |F - Fd| [N], mean "
+        "|V - Vd| [cm/s], contact fraction, end reason. Task fields: surface, radius, "
+        "stiffness, direction, desired_force, desired_speed, duration, q0_deg, "
+        "contact_loss_grace, failure_cost, arm.*.",
     )
     evaluate.add_argument("run", type=Path, help="run folder with policies/")
     evaluate.add_argument(
@@ -372,14 +373,17 @@ def _plot(run: Path) -> dict[str, Path]:
     return draw_force_figures(run, summary)
 
 
-def _flag_overrides(args: argparse.Namespace, flags: Sequence[str]) -> list[str]:
-    """``--set`` overrides for the convenience flags that were given (they win over --config)."""
+def _flag_overrides(
+    args: argparse.Namespace, flags: Sequence[str], fields: dict[str, str] | None = None
+) -> list[str]:
+    """``--set`` overrides for the convenience flags that were given (they win over --config);
+    ``fields`` names the config field of a flag where it differs (``path``: ``task.surface``)."""
     overrides = list(args.overrides)
     for flag in flags:
         value = getattr(args, flag)
         if value is not None and value is not False:
             text = "true" if value is True else repr(value)
-            overrides.append(f"{flag}={text}")
+            overrides.append(f"{(fields or {}).get(flag, flag)}={text}")
     return overrides
 
 
@@ -388,7 +392,15 @@ def _force_tracking(args: argparse.Namespace) -> int:
     from armrl.experiments.paper_force import run_paper_section4
 
     flags = ("path", "seeds", "trials", "null_control", "contact_loss_grace")
-    config = cfg.load(cfg.ForceTrackingConfig, args.config, _flag_overrides(args, flags))
+    fields = {"path": "task.surface", "contact_loss_grace": "task.contact_loss_grace"}
+    overrides = _flag_overrides(args, flags, fields)
+    try:
+        config = cfg.load(cfg.ForceTrackingConfig, args.config, overrides)
+    except ConfigError as exc:
+        flag = {field: flag for flag, field in fields.items()}.get(exc.field)
+        if flag is None or getattr(args, flag) is None:
+            raise
+        raise ConfigError(f"--{flag.replace('_', '-')}", exc.value, exc.allowed) from None
     files = run_paper_section4(args.out, config)
     for kind, path in files.items():
         print(f"{kind:>22}: {path}")
@@ -469,7 +481,9 @@ def _baseline(args: argparse.Namespace) -> int:
         files = run_baseline(
             args.algorithm, args.out, args.env, args.seeds, args.steps, args.minutes, kwargs
         )
-    except ConfigError:
+    except ConfigError as exc:
+        if exc.field in kwargs:  # an env keyword the env's task rejected
+            raise ConfigError("--env-arg", f"{exc.field}={exc.value!r}", exc.allowed) from None
         raise
     except (TypeError, ValueError) as exc:  # the env's own check of its keywords
         raise ConfigError("--env-arg", kwargs, str(exc).splitlines()[0]) from exc

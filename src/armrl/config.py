@@ -221,24 +221,10 @@ class PlantConfig(_Model):
     integrator: Literal["semi_implicit_euler", "rk4"] = "semi_implicit_euler"
 
 
-class SurfaceConfig(_Model):
-    path: Literal["circle", "bore", "line", "disc"] = Field(
-        "circle", description="circle/bore: inside of a bore; line: a wall; disc: outside of a post"
-    )
-    stiffness: float = Field(100.0, gt=0, description="[N/m] surface stiffness k")
-    radius: float = Field(0.08, gt=0, le=0.3, description="[m] radius of the bore or disc")
-    direction: Literal["ccw", "cw"] = Field(
-        "ccw", description="travel: counter-clockwise (line: toward -y) or the reverse"
-    )
-
-    @property
-    def direction_sign(self) -> float:
-        return 1.0 if self.direction == "ccw" else -1.0
-
-
 class ForceControlConfig(_Model):
-    desired_force: float = Field(1.0, gt=0, description="[N] Fd")
-    desired_speed: float = Field(0.05, description="[m/s] Vd")
+    """Gains of the conventional force controller (``armrl.control.force``); its set points
+    are the task's."""
+
     kp_force: float = Field(3.0, ge=0, description="[-]")
     ki_force: float = Field(20.0, ge=0, description="[1/s]")
     kd_normal: float = Field(80.0, ge=0, description="[N·s/m]")
@@ -246,41 +232,113 @@ class ForceControlConfig(_Model):
     ki_speed: float = Field(1000.0, ge=0, description="[N/m]")
 
 
-class SimulateConfig(_Model):
-    """The demo job: the arm pressing on a surface under the conventional force controller."""
-
-    family: Literal["simulate"] = Field("simulate", description="which job this config runs")
-
-    arm: ArmConfig = ArmConfig()
-    plant: PlantConfig = PlantConfig()
-    surface: SurfaceConfig = SurfaceConfig()
-    controller: ForceControlConfig = ForceControlConfig()
-    duration: float = Field(10.0, gt=0, le=600, description="[s] simulated time")
-    q0_deg: tuple[float, float] = Field((45.0, -45.0), description="[deg] start angles")
+Surface = Literal["circle", "bore", "line", "disc"]
+Positive = Annotated[float, Field(gt=0)]
 
 
-class ForceTaskConfig(_Model):
-    """A force-tracking task a policy is judged on (``armrl evaluate RUN --set key=value``)."""
+class ForceTask(_Model):
+    """A force-tracking task: the ``[task]`` table of every force command (`armrl train` with
+    a force preset, `armrl evaluate`, `armrl simulate`) and the keywords of the
+    ``armrl/ForceTracking-v0`` envs. The surface is placed so that the tip starts Fd(0)/k
+    inside it (SPEC.md placement)."""
 
-    path: Literal["circle", "bore", "line", "disc"] = Field("circle", description="surface")
-    stiffness: float = Field(100.0, gt=0, description="[N/m] surface stiffness k")
+    surface: Surface = Field(
+        "circle", description="circle/bore: inside of a bore; line: a wall; disc: outside of a post"
+    )
     radius: float = Field(0.08, gt=0, le=0.3, description="[m] radius of the bore or disc")
-    direction: Literal["ccw", "cw"] = Field("ccw", description="travel direction")
+    stiffness: float = Field(100.0, gt=0, description="[N/m] surface stiffness k")
+    direction: Literal["ccw", "cw"] = Field(
+        "ccw", description="travel: counter-clockwise (line: toward -y) or the reverse"
+    )
     desired_force: ProfileField = Field(1.0, description="[N] Fd: a number or a profile")
     desired_speed: ProfileField = Field(5.0, description="[cm/s] Vd: a number or a profile")
+    duration: float = Field(10.0, gt=0, le=600, description="[s] length of a run (a trial)")
+    q0_deg: tuple[float, float] = Field((45.0, -45.0), description="[deg] start angles")
     contact_loss_grace: float | None = Field(
         0.1, ge=0, description="[s] fail after F < 0.1 N this long; none: off"
     )
     failure_cost: float = Field(
         1.0, gt=0, le=1, description="[-] eq. 17's r at which a run fails (paper: 1)"
     )
-    q0_deg: tuple[float, float] = Field((45.0, -45.0), description="[deg] start angles")
-    duration: float = Field(10.0, gt=0, le=600, description="[s] length of the run")
-    train_stiffness_range: list[float] | None = Field(
-        None, description="[N/m] the range the policy was trained over (information only)"
-    )
+    arm: ArmConfig = Field(ArmConfig(), description="the arm (default: the paper's)")
 
     _desired_force_positive = field_validator("desired_force")(_positive_force)
+
+    @property
+    def direction_sign(self) -> float:
+        return 1.0 if self.direction == "ccw" else -1.0
+
+    def params(
+        self,
+        stiffness: float | None = None,
+        dt: float = 1e-3,
+        integrator: str = "semi_implicit_euler",
+        substeps: int = 1,
+    ):
+        """The task's ``armrl.tasks.force_tracking.ForceTrackingParams`` on a plant of period
+        ``dt`` [s] (``stiffness`` [N/m] in place of the table's, where given)."""
+        from armrl.sim.plants import TwoLinkPlant
+        from armrl.tasks import force_tracking as ft
+
+        plant = TwoLinkPlant(arm=self.arm.params(), dt=dt, integrator=integrator, substeps=substeps)
+        grace = self.contact_loss_grace
+        return ft.make_params(
+            self.surface,
+            self.stiffness if stiffness is None else stiffness,
+            self.direction_sign,
+            plant=plant,
+            q0_deg=tuple(self.q0_deg),
+            desired_force=set_point(self.desired_force),
+            contact_loss_grace=math.inf if grace is None else grace,
+            radius=self.radius,
+            desired_speed=set_point(self.desired_speed),
+            failure_cost=self.failure_cost,
+        )
+
+
+class TrainingForceTask(ForceTask):
+    """The ``[task]`` of a force training config: ``stiffness`` may list several surfaces
+    (each trains its own seeds and is judged on its own)."""
+
+    stiffness: list[Positive] = Field(
+        [100.0], min_length=1, description="[N/m] train (and judge) at each of these"
+    )
+    duration: float = Field(10.0, description="[s] length of a trial: 10 s (the engine's)")
+
+    @field_validator("stiffness", mode="before")
+    @classmethod
+    def _listed(cls, value):
+        return [value] if isinstance(value, (int, float)) else value
+
+    @field_validator("duration")
+    @classmethod
+    def _trial_length(cls, value: float) -> float:
+        if value != 10.0:
+            raise ValueError(
+                "training trials last 10 s; judge a policy on another length with "
+                "`armrl evaluate RUN --set task.duration=...`"
+            )
+        return value
+
+
+class PaperForceTask(ForceTask):
+    """The ``[task]`` of paper mode (Sec. 4): constant set points, no contact-loss rule."""
+
+    desired_force: float = Field(1.0, gt=0, description="[N] Fd")
+    desired_speed: float = Field(5.0, description="[cm/s] Vd")
+    contact_loss_grace: float | None = Field(
+        None, ge=0, description="[s] fail after F < 0.1 N this long; none: off (paper mode)"
+    )
+
+
+class SimulateConfig(_Model):
+    """The demo job: the arm pressing on a surface under the conventional force controller."""
+
+    family: Literal["simulate"] = Field("simulate", description="which job this config runs")
+
+    task: ForceTask = Field(ForceTask(), description="the task (its duration: simulated time)")
+    plant: PlantConfig = PlantConfig()
+    controller: ForceControlConfig = ForceControlConfig()
 
 
 class CompensatorConfig(_Model):
@@ -357,23 +415,12 @@ class ForceTrackingConfig(_Model):
 
     family: Literal["paper-force"] = Field("paper-force", description="which job this config runs")
 
-    path: Literal["circle", "bore", "line", "disc"] = Field("circle", description="surface")
-    direction: Literal["ccw", "cw"] = Field("ccw", description="travel direction")
-    stiffness: float = Field(100.0, gt=0, description="[N/m] surface stiffness k")
-    desired_force: float = Field(1.0, gt=0, description="[N] Fd")
-    desired_speed: float = Field(5.0, description="[cm/s] Vd")
+    task: PaperForceTask = Field(PaperForceTask(), description="the task (duration: a trial)")
     seeds: int = Field(10, ge=1, le=10_000, description="[-] seeds 0..N-1")
     trials: int = Field(1000, ge=1, le=10_000_000, description="[-] trials per seed")
-    trial_duration: float = Field(10.0, gt=0, le=600, description="[s] longest trial")
     dt: float = Field(1e-3, gt=0, le=0.02, description="[s] control period T")
-    contact_loss_grace: float | None = Field(
-        None, ge=0, description="[s] fail after F < 0.1 N this long; none: off (paper mode)"
-    )
     null_control: bool = Field(False, description="random-sign actor steps (control learner)")
     learner: SRVLearnerConfig = SRVLearnerConfig()
-
-
-Positive = Annotated[float, Field(gt=0)]
 
 
 class TDLearnerConfig(_Model):
@@ -434,23 +481,12 @@ class BeyondForceConfig(_Model):
     family: Literal["force"] = Field("force", description="which job this config runs")
 
     base: Literal["none", "pi", "pid"] = Field("none", description="conventional controller")
-    path: Literal["circle", "bore", "line", "disc"] = Field("circle", description="surface")
-    stiffness: list[Positive] = Field(
-        [100.0], min_length=1, description="[N/m] train (and judge) at each of these"
+    task: TrainingForceTask = Field(
+        TrainingForceTask(), description="the task trained on and judged (Fd: the judged one)"
     )
     unseen_stiffness: list[Positive] = Field(
         [50.0, 300.0, 1000.0], description="[N/m] judge the learned policy here, untrained"
     )
-    desired_force: ProfileField = Field(
-        1.0,
-        description="[N] Fd of the judged task (and of training, unless drawn): a number "
-        "or a profile",
-    )
-    desired_speed: ProfileField = Field(5.0, description="[cm/s] Vd: a number or a profile")
-    radius: float = Field(0.08, gt=0, le=0.3, description="[m] radius of the bore or disc")
-    direction: Literal["ccw", "cw"] = Field("ccw", description="travel direction")
-    q0_deg: tuple[float, float] = Field((45.0, -45.0), description="[deg] start angles")
-    arm: ArmConfig = Field(ArmConfig(), description="the arm (default: the paper's)")
     train_desired_force: RandomStepsConfig | None = Field(
         None, description="draw each training trial's Fd as random steps (none: desired_force)"
     )
@@ -466,10 +502,6 @@ class BeyondForceConfig(_Model):
         12_000.0, gt=0, le=1e7, description="[s] learning budget per seed (trials reset inside)"
     )
     control_period: float = Field(0.02, ge=1e-3, le=0.2, description="[s] block length")
-    contact_loss_grace: float = Field(0.1, ge=0, description="[s] fail after F < 0.1 N this long")
-    failure_cost: float = Field(
-        1.0, gt=0, le=1, description="[-] eq. 17's r at which a trial fails (paper: 1)"
-    )
     max_trials: int = Field(4000, ge=1, le=1_000_000, description="[-] trials recorded per seed")
     force_rate_scale: float = Field(20.0, gt=0, description="[N/s] dF/dt feature scaling")
     force_rate_asinh: bool = Field(
@@ -528,7 +560,13 @@ class BeyondForceConfig(_Model):
             raise ValueError(f"must be [low, high] with low < high, got {value}")
         return value
 
-    _desired_force_positive = field_validator("desired_force")(_positive_force)
+    @model_validator(mode="after")
+    def _contact_rule(self):
+        if self.task.contact_loss_grace is None:
+            raise FieldError(
+                "task.contact_loss_grace", None, "the force learners train with contact loss on"
+            )
+        return self
 
 
 #: Methods of `armrl beyond-tracking` (armrl.train.iterations); the default runs them all.

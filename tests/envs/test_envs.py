@@ -183,11 +183,49 @@ def test_truncation_at_10_s_under_the_conventional_controller():
         ({"base": "pd"}, "base"),
         ({"reward": "profit"}, "reward"),
         ({"control_period": 0.0}, "control_period"),
+        ({"task": {"surface": "square"}}, "surface"),
+        ({"desired_force": {"kind": "steps", "times": [0.0], "values": [1, 2]}}, "desired_force"),
     ],
 )
 def test_bad_env_arguments_name_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
         gymnasium.make("armrl/ForceTracking-v0", **kwargs)
+
+
+STEPS = {"kind": "steps", "times": [0.0, 0.1], "values": [1.0, 1.5]}
+
+
+def test_a_task_table_and_its_keywords_make_the_same_env():
+    """``task={...}`` (a config's [task] table) and the same fields as keywords: one rollout."""
+    table = {"surface": "disc", "stiffness": 300.0, "desired_force": STEPS, "duration": 0.2}
+    rollouts = []
+    for kwargs in ({"task": table}, table):
+        env = gymnasium.make("armrl/ForceTracking-v0", base="pid", **kwargs)
+        obs, _ = env.reset(seed=0)
+        rows = [obs]
+        while True:
+            obs, _, terminated, truncated, _ = env.step(np.zeros(2, np.float32))
+            rows.append(obs)
+            if terminated or truncated:
+                break
+        rollouts.append(np.array(rows))
+    np.testing.assert_array_equal(rollouts[0], rollouts[1])
+    # duration = 0.2 s: 10 blocks of 20 ms, then truncation.
+    assert len(rollouts[0]) == 11 and truncated and not terminated
+
+
+def test_the_observation_reads_a_stepped_desired_force():
+    """Fd steps 1.0 -> 1.5 N at 0.1 s: the force error (obs[0] = Fd - F) jumps by the step
+    (0.5 N, less what F moves in one 20 ms block) exactly at block 5, and not before."""
+    env = gymnasium.make("armrl/ForceTracking-v0", base="pid", desired_force=STEPS)
+    ref = gymnasium.make("armrl/ForceTracking-v0", base="pid", desired_force=1.0)
+    errors = []
+    for e in (env, ref):
+        e.reset(seed=0)
+        errors.append([e.step(np.zeros(2, np.float32))[0][0] for _ in range(6)])
+    stepped, constant = np.array(errors)
+    np.testing.assert_allclose(stepped[:4], constant[:4], atol=1e-6)
+    assert 0.3 < stepped[4] - constant[4] <= 0.5 + 1e-6
 
 
 def test_episode_gif(tmp_path):

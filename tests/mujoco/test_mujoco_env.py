@@ -46,6 +46,28 @@ def test_same_actions_give_nearly_the_same_blocks_as_armrl(base):
         np.testing.assert_allclose(o1, o2, atol=0.1)
 
 
+def test_a_stepped_desired_force_reads_the_same_in_mujoco():
+    """One ``[task]`` table for both envs, Fd stepping 1.0 -> 1.5 N at 0.1 s on a 300 N/m disc:
+    under the PI base the force errors agree within 0.03 N block by block, and both see the step
+    at block 5."""
+    steps = {"kind": "steps", "times": [0.0, 0.1], "values": [1.0, 1.5]}
+    task = {"surface": "disc", "stiffness": 300.0, "duration": 0.4, "desired_force": steps}
+    env = gymnasium.make("armrl/MujocoForceTracking-v0", base="pi", task=task)
+    ref = gymnasium.make("armrl/ForceTracking-v0", base="pi", task=task)
+    env.reset(seed=0)
+    ref.reset(seed=0)
+    errors = []
+    for _ in range(20):
+        o1, _, t1, u1, _ = env.step(np.zeros(2, np.float32))
+        o2, _, t2, u2, _ = ref.step(np.zeros(2, np.float32))
+        errors.append((o1[0], o2[0]))
+        assert (t1, u1) == (t2, u2)
+    errors = np.array(errors)
+    np.testing.assert_allclose(errors[:, 0], errors[:, 1], atol=0.03)
+    assert np.all(errors[4] - errors[3] > 0.3)
+    assert u1 and not t1  # 0.4 s: truncated after 20 blocks in both
+
+
 def test_evaluate_on_mujoco_agrees_with_armrl_and_writes_its_file(tmp_path):
     run = tmp_path / "run"
     args = [

@@ -23,10 +23,10 @@ from armrl.train import evaluate as ev
 
 def _td_policy(tmp_path, preset, overrides=()):
     config = cfg.load(cfg.BeyondForceConfig, preset, list(overrides))
-    setup = ef.force_setup(config, config.stiffness[0])
+    setup = ef.force_setup(config, config.task.stiffness[0])
     actor = perturbed_actor(td.init(setup.learner, jax.random.key(0)).actor, 0)
     path = policy.save(
-        tmp_path / "p.policy", ef.policy_header(config, setup, config.stiffness[0], 0), actor
+        tmp_path / "p.policy", ef.policy_header(config, setup, config.task.stiffness[0], 0), actor
     )
     return setup, actor, policy.load(path)
 
@@ -46,8 +46,8 @@ CASES = [
     (
         "force-hybrid-pid",
         (
-            'desired_force={kind="steps", times=[0.0, 0.012, 0.025], values=[1.0, 1.3, 0.8]}',
-            'desired_speed={kind="sine", offset=5.0, amplitude=1.0, frequency=8.0}',
+            'task.desired_force={kind="steps", times=[0.0, 0.012, 0.025], values=[1.0, 1.3, 0.8]}',
+            'task.desired_speed={kind="sine", offset=5.0, amplitude=1.0, frequency=8.0}',
             "set_point_lookahead=0.01",
             "time_feature=0.5",
         ),
@@ -55,7 +55,7 @@ CASES = [
     (
         "force-td",
         (
-            'desired_force={kind="ramp", times=[0.0, 0.03], values=[1.0, 1.4]}',
+            'task.desired_force={kind="ramp", times=[0.0, 0.03], values=[1.0, 1.4]}',
             "set_point_lookahead=0.02",
         ),
     ),

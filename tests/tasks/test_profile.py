@@ -24,7 +24,7 @@ T = np.linspace(-1.0, 12.0, 1301)
 
 
 def _load(text: str):
-    return cfg.load(cfg.BeyondForceConfig, None, [f"desired_force={text}"]).desired_force
+    return cfg.load(cfg.BeyondForceConfig, None, [f"task.desired_force={text}"]).task.desired_force
 
 
 def test_each_kind_equals_its_closed_form():
@@ -58,7 +58,9 @@ def test_csv_rows_interpolate_like_numpy(tmp_path):
         profile.value(cfg.profile_of(spec), grid), np.interp(grid, t, v), rtol=1e-6
     )
     # the resolved config holds the rows: it reloads without the file
-    config = cfg.load(cfg.BeyondForceConfig, None, [f'desired_force={{kind="csv", file="{path}"}}'])
+    config = cfg.load(
+        cfg.BeyondForceConfig, None, [f'task.desired_force={{kind="csv", file="{path}"}}']
+    )
     saved = tmp_path / "config.toml"
     saved.write_text(cfg.to_toml(config))
     path.unlink()
@@ -79,10 +81,10 @@ def test_bad_csv_exits_2_naming_the_field(tmp_path, capsys, rows, message):
     path.write_text(rows)
     out = tmp_path / "never"
     args = ["train", "--config", "force-td", "--out", str(out)]
-    args += ["--set", f'desired_force={{kind="csv", file="{path}"}}']
+    args += ["--set", f'task.desired_force={{kind="csv", file="{path}"}}']
     assert cli.main(args) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith("armrl: error: desired_force.csv:") and message in err
+    assert err.startswith("armrl: error: task.desired_force.csv:") and message in err
     assert "\n" not in err and not out.exists()
 
 
@@ -101,15 +103,15 @@ def test_bad_csv_exits_2_naming_the_field(tmp_path, capsys, rows, message):
 )
 def test_bad_profiles_name_the_field(value, field):
     with pytest.raises(ConfigError) as info:
-        cfg.load(cfg.BeyondForceConfig, "force-td", [f"desired_force={value}"])
-    assert str(info.value).startswith(f"{field}: got ")
+        cfg.load(cfg.BeyondForceConfig, "force-td", [f"task.desired_force={value}"])
+    assert str(info.value).startswith(f"task.{field}: got ")
 
 
 def test_bad_training_draw_and_task_radius_name_the_field():
     with pytest.raises(ConfigError, match=r"^train_desired_force: .*low must be < high"):
         cfg.load(cfg.BeyondForceConfig, None, ["train_desired_force={low=1.5, high=0.5}"])
     with pytest.raises(ConfigError, match=r"^radius: got -1"):
-        cfg.load(cfg.ForceTaskConfig, None, ["radius=-1"])
+        cfg.load(cfg.ForceTask, None, ["radius=-1"])
 
 
 _VALUES = st.one_of(
@@ -133,7 +135,7 @@ _PROFILES = st.fixed_dictionaries(
 _TASKS = st.dictionaries(
     st.sampled_from(
         [
-            "path",
+            "surface",
             "stiffness",
             "radius",
             "direction",
@@ -142,6 +144,8 @@ _TASKS = st.dictionaries(
             "contact_loss_grace",
             "q0_deg",
             "duration",
+            "failure_cost",
+            "arm",
             "colour",
         ]
     ),
@@ -153,8 +157,13 @@ _TASKS = st.dictionaries(
 @settings(max_examples=150, deadline=None)
 @given(_TASKS)
 def test_random_task_tables_load_or_fail_with_one_config_error(table):
+    for model in (cfg.SimulateConfig, cfg.BeyondForceConfig, cfg.ForceTrackingConfig):
+        try:
+            cfg.load_dict(model, {"task": table})
+        except ConfigError as exc:
+            assert "\n" not in str(exc) and str(exc).startswith("task")
     try:
-        task = cfg.load_dict(cfg.ForceTaskConfig, table)
+        task = cfg.load_dict(cfg.ForceTask, table)
     except ConfigError as exc:
         assert "\n" not in str(exc)
         return
@@ -265,7 +274,7 @@ def test_a_one_level_profile_runs_the_constant_task_exactly():
         held = cfg.load(
             cfg.BeyondForceConfig,
             preset,
-            ['desired_force={kind="steps", times=[0.0], values=[1.0]}'],
+            ['task.desired_force={kind="steps", times=[0.0], values=[1.0]}'],
         )
         flat, stepped = ef.force_setup(flat_config, 100.0), ef.force_setup(held, 100.0)
         assert stepped.task.task.force_profile is not None and flat.task.task.force_profile is None

@@ -81,11 +81,11 @@ def test_override_text_round_trips_through_the_config_loader():
         [
             override("learner.alpha", 0.0025),
             override("noise_hold", 3),
-            override("stiffness", [50.0, 300.0]),
+            override("task.stiffness", [50.0, 300.0]),
         ],
     )
     assert config.learner.alpha == 0.0025 and config.noise_hold == 3
-    assert config.stiffness == [50.0, 300.0]
+    assert config.task.stiffness == [50.0, 300.0]
 
 
 @pytest.mark.parametrize(

@@ -14,7 +14,9 @@ from jax import Array
 
 from armrl.control import force
 from armrl.sim.dynamics import jacobian
-from armrl.sim.plants import Observation, PlantState, TwoLinkPlant, observe, step
+from armrl.sim.plants import Observation, PlantState, observe, step
+from armrl.tasks import force_tracking as ft
+from armrl.tasks.force_tracking import ForceTrackingParams
 
 
 class ContactTrace(NamedTuple):
@@ -28,21 +30,28 @@ class ContactTrace(NamedTuple):
     tangential_velocity: Array  #: [m/s] tip speed along the surface V
     tau: Array  #: [N·m] motor torque applied during the period
     failure: Array  #: int32 plant failure code
+    desired_force: Array  #: [N] Fd during the period
+    desired_speed: Array  #: [m/s] Vd during the period
 
 
 def run_force_control(
-    plant: TwoLinkPlant,
+    task: ForceTrackingParams,
     controller: force.ForceControlParams,
     state: PlantState,
     steps: int,
 ) -> ContactTrace:
-    """Run ``steps`` control periods of the force controller on ``plant`` from ``state``."""
+    """Run ``steps`` control periods of the force controller on the task's plant from
+    ``state``, its set points the task's Fd(t), Vd(t) at the start of each period."""
+    plant = task.plant
     if plant.surface is None:
         raise ValueError("plant.surface: the force controller needs a contact surface, got None")
 
     def body(carry: tuple[PlantState, Observation, force.ForceControlState], _: None):
         s, obs, c = carry
-        tau, c = force.update(controller, c, obs.contact, jacobian(plant.arm, s.q))
+        now = ft.at_time(task, s.k * plant.dt)
+        fd, vd = now.desired_force, now.desired_speed / 100.0
+        gains = controller._replace(desired_force=fd, desired_speed=vd)
+        tau, c = force.update(gains, c, obs.contact, jacobian(plant.arm, s.q))
         s = step(plant, s, tau)
         new = observe(plant, s)
         row = ContactTrace(
@@ -54,6 +63,8 @@ def run_force_control(
             new.contact.tangential_velocity,
             tau,
             new.failure,
+            jnp.asarray(fd, float),
+            jnp.asarray(vd, float),
         )
         return (s, new, c), row
 

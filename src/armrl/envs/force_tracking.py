@@ -8,6 +8,13 @@ Description
     ``base="pi"`` or ``"pid"`` the action is added to a conventional force controller through
     J^T (``armrl.control.force``), the hybrid of the paper's conclusion.
 
+    The task is the ``[task]`` table of armrl's configs (``armrl.config.ForceTask``): pass
+    ``task={...}`` (or a ``ForceTask``) and/or its fields as keywords, e.g.
+    ``gymnasium.make("armrl/ForceTracking-v0", surface="disc", stiffness=300.0,
+    desired_force={"kind": "steps", "times": [0, 5], "values": [0.5, 1.5]})``; a bad field
+    raises ``ConfigError`` (a ``ValueError``) naming it. Fd and Vd may be profiles: the
+    observation and the reward read Fd(t), Vd(t).
+
 Action Space
     ``Box(-1, 1, (2,), float32)``: joint torques as a fraction of ``torque_scale`` [N·m]
     (default (1, 0.5) N·m; SPEC.md: the torque needed is 0.3-0.7 N·m).
@@ -32,13 +39,13 @@ Rewards
     pays an agent to fail early, so survival is the default for RL agents.
 
 Starting State
-    theta = (45°, -45°) at rest, the tip Fd/k inside the surface (deterministic).
+    theta = ``q0_deg`` (45°, -45°) at rest, the tip Fd(0)/k inside the surface (deterministic).
 
 Episode End
-    Terminated: r = 1, a plant failure, or contact loss (F < 0.1 N for more than
-    ``contact_loss_grace`` s; default 0.1 s, ``None`` turns it off as in paper mode).
-    Truncated: 10 s (``max_episode_steps`` = 500 at the default 20 ms period; with another
-    ``control_period``, the env also truncates itself at 10 s).
+    Terminated: r >= ``failure_cost`` (default 1), a plant failure, or contact loss (F < 0.1 N
+    for more than ``contact_loss_grace`` s; default 0.1 s, ``None`` turns it off as in paper
+    mode). Truncated: the task's ``duration`` (10 s; ``max_episode_steps`` = 500 at the
+    default 20 ms period, so a longer duration also needs a larger ``max_episode_steps``).
 
 Info
     ``abs_force_error`` [N], ``abs_speed_error`` [cm/s], ``contact`` [-] over the block, and
@@ -62,26 +69,43 @@ from armrl.tasks import force_blocks as fb
 from armrl.tasks import force_tracking as ft
 
 BASES = ("none", "pi", "pid")
-TRIAL_SECONDS = 10.0
 
 
-def base_controller(base: str) -> force_control.ForceControlParams | None:
-    """``none``; ``pid``: SPEC's damped design; ``pi``: its PI-only variant (no -80 v_n)."""
+def base_controller(
+    base: str, task: ft.ForceTrackingParams | None = None
+) -> force_control.ForceControlParams | None:
+    """``none``; ``pid``: SPEC's damped design; ``pi``: its PI-only variant (no -80 v_n); its
+    set points the ``task``'s Fd(0), Vd(0) where given (a profile's are read each step)."""
     if base == "none":
         return None
     if base == "pid":
-        return force_control.ForceControlParams()
-    if base == "pi":
-        return force_control.ForceControlParams(kd_normal=0.0, ki_force=0.5)
-    raise ValueError(f"base: {base!r} is not one of {', '.join(BASES)}")
+        params = force_control.ForceControlParams()
+    elif base == "pi":
+        params = force_control.ForceControlParams(kd_normal=0.0, ki_force=0.5)
+    else:
+        raise ValueError(f"base: {base!r} is not one of {', '.join(BASES)}")
+    if task is not None:
+        params = params._replace(
+            desired_force=task.desired_force, desired_speed=task.desired_speed / 100.0
+        )
+    return params
 
 
-def check_task_kwargs(stiffness: float, control_period: float) -> None:
-    """The env keywords every force-tracking env checks: ``ValueError`` naming the bad one."""
-    if not (stiffness > 0 and math.isfinite(stiffness)):
-        raise ValueError(f"stiffness: {stiffness} must be a finite number > 0 [N/m]")
+def check_control_period(control_period: float) -> None:
+    """``ValueError`` naming ``control_period`` unless it is a finite number >= 1 ms."""
     if not (control_period >= 1e-3 and math.isfinite(control_period)):
         raise ValueError(f"control_period: {control_period} must be >= 0.001 s")
+
+
+def env_task(task=None, **fields: Any):
+    """The task of a force-tracking env: ``task`` (an ``armrl.config.ForceTask``, or a dict of
+    its fields, as a config's ``[task]`` table; default the paper's) with the keyword
+    ``fields`` on top, validated (``ConfigError``, a ``ValueError``, naming the field)."""
+    from armrl import config as cfg
+
+    if isinstance(task, cfg.ForceTask):
+        task = task.model_dump()
+    return cfg.load_dict(cfg.ForceTask, {**(task or {}), **fields})
 
 
 class ForceTrackingFuncEnv(ArmFuncEnv):
@@ -93,33 +117,26 @@ class ForceTrackingFuncEnv(ArmFuncEnv):
 
     def __init__(
         self,
-        path: str = "circle",
-        direction: float = 1.0,
-        stiffness: float = 100.0,
-        contact_loss_grace: float | None = 0.1,
+        task: Any = None,
         control_period: float = 0.02,
         torque_scale: tuple[float, float] = (1.0, 0.5),
         base: str = "none",
         reward: str = "survival",
+        **task_fields: Any,
     ):
-        check_task_kwargs(stiffness, control_period)
-        self.path, self.direction, self.stiffness = path, direction, stiffness
-        self.contact_loss_grace = math.inf if contact_loss_grace is None else contact_loss_grace
+        check_control_period(control_period)
+        self.task_config = env_task(task, **task_fields)
         self.period_steps = max(1, round(control_period / 1e-3))
-        self.episode_blocks = round(TRIAL_SECONDS / (self.period_steps * 1e-3))
+        self.episode_blocks = round(self.task_config.duration / (self.period_steps * 1e-3))
         self.torque_scale = jnp.asarray(torque_scale, dtype=float)
-        self.base = base_controller(base)
+        self.base_name = base
+        base_controller(base)
         self.reward_form = _check_reward(reward)
         super().__init__()
 
     def get_default_params(self, **kwargs: Any) -> fb.BlockTask:
-        task = ft.make_params(
-            self.path,
-            self.stiffness,
-            self.direction,
-            contact_loss_grace=self.contact_loss_grace,
-        )
-        return fb.BlockTask(task, self.base)
+        task = self.task_config.params()
+        return fb.BlockTask(task, base_controller(self.base_name, task))
 
     def task_reset(self, params: fb.BlockTask):
         return fb.reset(params)

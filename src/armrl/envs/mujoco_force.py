@@ -7,9 +7,9 @@ Description
     by MuJoCo's soft constraint). Needs ``pip install 'armrl[mujoco]'``.
 
 Action Space, Observation Space, Rewards, Starting State, Episode End, Info
-    As ``armrl/ForceTracking-v0`` (the same kwargs: ``path``, ``direction``, ``stiffness``,
-    ``contact_loss_grace``, ``control_period``, ``torque_scale``, ``base``, ``reward``), with
-    the force read from MuJoCo's constraint force at the tip. ``surface_model``: an
+    As ``armrl/ForceTracking-v0`` (the same keywords: ``task`` and the ``[task]`` fields,
+    ``control_period``, ``torque_scale``, ``base``, ``reward``), with the force read from
+    MuJoCo's constraint force at the tip. ``surface_model``: an
     ``armrl.mujoco.model.SurfaceModel`` (surface mass, damping, friction, constraint softness).
 
 Rendering
@@ -30,7 +30,7 @@ import numpy as np
 from gymnasium import spaces
 
 from armrl.envs.base import OBS_BOUND, _check_reward
-from armrl.envs.force_tracking import TRIAL_SECONDS, base_controller, check_task_kwargs
+from armrl.envs.force_tracking import base_controller, check_control_period, env_task
 from armrl.tasks import force_blocks as fb
 from armrl.tasks import force_tracking as ft
 
@@ -41,32 +41,32 @@ class MujocoForceTrackingEnv(gymnasium.Env):
 
     def __init__(
         self,
-        path: str = "circle",
-        direction: float = 1.0,
-        stiffness: float = 100.0,
-        contact_loss_grace: float | None = 0.1,
+        task: Any = None,
         control_period: float = 0.02,
         torque_scale: tuple[float, float] = (1.0, 0.5),
         base: str = "none",
         reward: str = "survival",
         render_mode: str | None = None,
         surface_model: Any = None,
+        **task_fields: Any,
     ):
         from armrl.mujoco.model import SurfaceModel
         from armrl.mujoco.plant import MujocoArm
-        from armrl.sim.plants import TwoLinkPlant
 
-        check_task_kwargs(stiffness, control_period)
+        check_control_period(control_period)
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode: {render_mode!r} is not one of None, 'rgb_array'")
-        grace = math.inf if contact_loss_grace is None else contact_loss_grace
-        self.task = ft.make_params(
-            path, stiffness, direction, TwoLinkPlant(), contact_loss_grace=grace
-        )
+        self.task_config = env_task(task, **task_fields)
+        self.task = self.task_config.params()
         self.period_steps = max(1, round(control_period / 1e-3))
-        self.episode_blocks = round(TRIAL_SECONDS / (self.period_steps * 1e-3))
+        self.episode_blocks = round(self.task_config.duration / (self.period_steps * 1e-3))
+        # Fd(t), Vd(t) at every physics step of an episode, computed once
+        n = self.episode_blocks * self.period_steps + 1
+        now = ft.at_time(self.task, float(self.task.plant.dt) * np.arange(n))
+        self._fd = np.broadcast_to(np.asarray(now.desired_force, float), (n,))
+        self._vd = np.broadcast_to(np.asarray(now.desired_speed, float), (n,))
         self.torque_scale = np.asarray(torque_scale, float)
-        self.base = base_controller(base)
+        self.base = base_controller(base, self.task)
         self.reward_form = _check_reward(reward)
         self.render_mode = render_mode
         self.arm = MujocoArm(self.task.plant, surface_model or SurfaceModel())
@@ -80,19 +80,29 @@ class MujocoForceTrackingEnv(gymnasium.Env):
 
             from armrl.control import force as force_control
 
-            self._base_step = jax.jit(lambda s, r, j: force_control.update(self.base, s, r, j))
+            def base_step(state, reading, jac, fd, vd):
+                gains = self.base._replace(desired_force=fd, desired_speed=vd / 100.0)
+                return force_control.update(gains, state, reading, jac)
+
+            self._base_step = jax.jit(base_step)
             self._base_zero = force_control.ForceControlState(np.zeros(()), np.zeros(()))
+
+    def _set_points(self) -> tuple[float, float]:
+        """(Fd [N], Vd [cm/s]) now (held after the episode's last step)."""
+        k = min(self.steps, len(self._fd) - 1)
+        return float(self._fd[k]), float(self._vd[k])
 
     # -- the task ------------------------------------------------------------------------
 
     def _features(self) -> np.ndarray:
         p, r = self.task, self.reading
+        fd, vd = self._set_points()
         block_seconds = self.period_steps * float(p.plant.dt) if self.blocks else 1.0
         rate = (r.force - self.block_start_force) / block_seconds / 20.0
         q0 = np.asarray(p.q0, float)
         obs = np.concatenate(
             [
-                [p.desired_force - r.force, (p.desired_speed - 100.0 * r.tangential_velocity) / 5],
+                [fd - r.force, (vd - 100.0 * r.tangential_velocity) / 5],
                 (self.arm.q - q0) / 0.5,
                 self.arm.dq / 0.3,
                 np.clip([self.force_error_integral / 0.5, rate], -5.0, 5.0),
@@ -106,6 +116,7 @@ class MujocoForceTrackingEnv(gymnasium.Env):
         self.reading = self.arm.reading()
         self.force_error_integral, self.out_of_contact = 0.0, 0.0
         self.block_start_force, self.blocks, self.reason = self.reading.force, 0, 0
+        self.steps = 0
         self.base_state = None if self.base is None else self._base_zero
         return self._features(), {}
 
@@ -114,15 +125,19 @@ class MujocoForceTrackingEnv(gymnasium.Env):
         tau = torque
         if self.base is not None:
             extra, self.base_state = self._base_step(
-                self.base_state, self.reading, self.arm.tip_jacobian()
+                self.base_state, self.reading, self.arm.tip_jacobian(), *self._set_points()
             )
             tau = tau + np.asarray(extra, float)
         self.arm.step(tau)
         self.reading = r = self.arm.reading()
-        self.force_error_integral += float(p.plant.dt) * (p.desired_force - r.force)
+        self.steps += 1
+        fd, vd = self._set_points()
+        self.force_error_integral += float(p.plant.dt) * (fd - r.force)
         from armrl.mujoco.evaluate import judge_step
 
-        cost, self.out_of_contact, reason = judge_step(p, self.arm, r, self.out_of_contact)
+        cost, self.out_of_contact, reason = judge_step(
+            p, self.arm, r, self.out_of_contact, (fd, vd)
+        )
         return (cost if math.isfinite(cost) else 1.0), reason
 
     def step(self, action):
@@ -135,10 +150,11 @@ class MujocoForceTrackingEnv(gymnasium.Env):
             cost, reason = self._physics_step(torque)
             live += 1
             r = self.reading
+            fd, vd = self._set_points()
             sums += (
                 cost,
-                abs(self.task.desired_force - r.force),
-                abs(self.task.desired_speed - 100.0 * r.tangential_velocity),
+                abs(fd - r.force),
+                abs(vd - 100.0 * r.tangential_velocity),
                 float(r.force >= 0.1),
             )
             if reason:

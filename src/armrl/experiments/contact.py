@@ -5,55 +5,42 @@ from __future__ import annotations
 from pathlib import Path
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from armrl import config as cfg
 from armrl.control.closed_loop import ContactTrace, run_force_control
 from armrl.control.force import ForceControlParams
 from armrl.runs import atomic_write_text, save_figure, write_csv, write_json
-from armrl.sim.plants import FAILURE_REASONS, TwoLinkPlant, initial_state
-from armrl.sim.surfaces import Line, place_surface, start_tip
+from armrl.sim.plants import FAILURE_REASONS, initial_state
+from armrl.sim.surfaces import Line
 
 
-def build_contact_plant(config: cfg.SimulateConfig) -> tuple[TwoLinkPlant, jax.Array]:
-    """The plant of a contact run and its start angles [rad] (surface placed at the start tip)."""
-    arm = config.arm.params()
-    q0 = jnp.radians(jnp.asarray(config.q0_deg))
-    surface = place_surface(
-        config.surface.path,
-        start_tip(arm, q0),
-        stiffness=config.surface.stiffness,
-        desired_force=config.controller.desired_force,
-        direction=config.surface.direction_sign,
-        radius=config.surface.radius,
-    )
-    plant = TwoLinkPlant(
-        arm=arm,
-        surface=surface,
-        dt=config.plant.dt,
-        substeps=config.plant.substeps,
-        integrator=config.plant.integrator,
-    )
-    return plant, q0
+def build_contact_task(config: cfg.SimulateConfig):
+    """The ``ForceTrackingParams`` of a simulate config: its ``[task]`` on its ``[plant]``."""
+    plant = config.plant
+    return config.task.params(dt=plant.dt, integrator=plant.integrator, substeps=plant.substeps)
 
 
 def simulate(config: cfg.SimulateConfig, out: Path) -> dict[str, Path]:
-    """The demo job: press on the surface under the force controller; write CSV, PNG, summary."""
-    plant, q0 = build_contact_plant(config)
+    """The demo job: the conventional force controller on the task for its duration (the
+    plant's failures end it; the task's eq. 17 and contact-loss rules are not applied); write
+    CSV, PNG, summary."""
+    task = build_contact_task(config)
+    plant = task.plant
     controller = ForceControlParams(dt=config.plant.dt, **config.controller.model_dump())
-    steps = max(1, round(config.duration / config.plant.dt))
+    steps = max(1, round(config.task.duration / config.plant.dt))
     run = jax.jit(run_force_control, static_argnames="steps")
-    trace = jax.tree.map(np.asarray, run(plant, controller, initial_state(plant, q0), steps=steps))
+    trace = run(task, controller, initial_state(plant, task.q0), steps=steps)
+    trace = jax.tree.map(np.asarray, trace)
 
     failed = np.flatnonzero(trace.failure)
     end = int(failed[0]) if failed.size else steps
     settled = slice(min(end, steps // 3), end)
-    e_force = np.abs(config.controller.desired_force - trace.force[settled])
-    e_speed = np.abs(config.controller.desired_speed - trace.tangential_velocity[settled])
+    e_force = np.abs(trace.desired_force[settled] - trace.force[settled])
+    e_speed = np.abs(trace.desired_speed[settled] - trace.tangential_velocity[settled])
     summary = {
-        "path": config.surface.path,
-        "stiffness_N_per_m": config.surface.stiffness,
+        "surface": config.task.surface,
+        "stiffness_N_per_m": config.task.stiffness,
         "duration_s": end * config.plant.dt,
         "failure": FAILURE_REASONS[int(trace.failure[failed[0]])] if failed.size else None,
         "settled_from_s": settled.start * config.plant.dt,
@@ -89,6 +76,8 @@ def _trace_columns(trace: ContactTrace) -> dict[str, np.ndarray]:
         "tau1 [N·m]": trace.tau[:, 0],
         "tau2 [N·m]": trace.tau[:, 1],
         "failure [-]": trace.failure,
+        "Fd [N]": trace.desired_force,
+        "Vd [m/s]": trace.desired_speed,
     }
 
 
@@ -113,21 +102,21 @@ def _contact_figure(trace: ContactTrace, config: cfg.SimulateConfig, surface):
     fig, axes = plt.subplots(2, 2, figsize=(10, 7), constrained_layout=True)
     ax_f, ax_v, ax_q, ax_xy = axes.ravel()
     ax_f.plot(trace.t, trace.force, label="F")
-    ax_f.axhline(config.controller.desired_force, color="k", ls="--", lw=1, label="Fd")
+    ax_f.plot(trace.t, trace.desired_force, "k--", lw=1, label="Fd")
     ax_f.set(xlabel="time [s]", ylabel="normal force [N]", title="Contact force")
     ax_v.plot(trace.t, 100.0 * trace.tangential_velocity, label="V")
-    ax_v.axhline(100.0 * config.controller.desired_speed, color="k", ls="--", lw=1, label="Vd")
+    ax_v.plot(trace.t, 100.0 * trace.desired_speed, "k--", lw=1, label="Vd")
     ax_v.set(xlabel="time [s]", ylabel="tangential velocity [cm/s]", title="Tip speed")
     ax_q.plot(trace.t, np.degrees(trace.q[:, 0]), label="θ1")
     ax_q.plot(trace.t, np.degrees(trace.q[:, 1]), label="θ2")
     ax_q.set(xlabel="time [s]", ylabel="joint angle [deg]", title="Joint trajectories")
     _draw_surface(ax_xy, surface)
     ax_xy.plot(100 * trace.tip[:, 0], 100 * trace.tip[:, 1], label="tip path")
-    ax_xy.set(xlabel="x [cm]", ylabel="y [cm]", title=f"Tip on the {config.surface.path}")
+    ax_xy.set(xlabel="x [cm]", ylabel="y [cm]", title=f"Tip on the {config.task.surface}")
     ax_xy.set_aspect("equal", adjustable="datalim")
     for ax in axes.ravel():
         ax.grid(alpha=0.3)
         ax.legend(loc="best")
-    k = config.surface.stiffness
-    fig.suptitle(f"Force control on the {config.surface.path}, k = {k:g} N/m")
+    k = config.task.stiffness
+    fig.suptitle(f"Force control on the {config.task.surface}, k = {k:g} N/m")
     return fig

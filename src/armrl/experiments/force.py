@@ -153,15 +153,11 @@ def _relapse(setup: bf.ForceSetup, carry, seed_index: int) -> dict[str, Any]:
 
 def force_setup(config, stiffness: float, null_control: bool = False) -> bf.ForceSetup:
     """The run of a ``BeyondForceConfig`` at one stiffness (its learner sized to the inputs)."""
-    from armrl.config import set_point
-
     k_range = config.train_stiffness_range
     draw = config.train_desired_force
     return bf.make_setup(
         config.base,
-        stiffness,
-        config.path,
-        config.contact_loss_grace,
+        config.task.params(stiffness),
         config.learner.td_config(
             fb.n_features(config.time_feature, config.set_point_lookahead),
             null_control=null_control,
@@ -176,21 +172,18 @@ def force_setup(config, stiffness: float, null_control: bool = False) -> bf.Forc
         config.time_feature,
         config.actor_substeps,
         config.noise_hold,
-        set_point(config.desired_force),
-        set_point(config.desired_speed),
         config.set_point_lookahead,
         None if draw is None else (draw.low, draw.high, draw.segments, draw.min_hold),
-        config.arm.params(),
-        config.radius,
-        1.0 if config.direction == "ccw" else -1.0,
-        tuple(config.q0_deg),
-        config.failure_cost,
     )
 
 
-def set_point_json(spec) -> float | dict[str, Any]:
-    """A set point as the policy header holds it: a number, or the profile's table."""
-    return float(spec) if isinstance(spec, (int, float)) else spec.model_dump()
+def task_json(task, stiffness: float | None = None) -> dict[str, Any]:
+    """A ``[task]`` table as the policy header holds it (the ``ForceTask`` schema), at one
+    ``stiffness`` [N/m] where the table lists several."""
+    data = task.model_dump(mode="json")
+    if stiffness is not None:
+        data["stiffness"] = float(stiffness)
+    return data
 
 
 def policy_header(config, setup: bf.ForceSetup, stiffness: float, seed: int) -> dict[str, Any]:
@@ -224,19 +217,8 @@ def policy_header(config, setup: bf.ForceSetup, stiffness: float, seed: int) -> 
         "base_name": config.base,
         "arm": arm_to_json(plant.arm),
         "plant": {"integrator": plant.integrator, "substeps": plant.substeps},
-        "task": {
-            "path": config.path,
-            "stiffness": float(stiffness),
-            "radius": config.radius,
-            "direction": config.direction,
-            "desired_force": set_point_json(config.desired_force),
-            "desired_speed": set_point_json(config.desired_speed),
-            "contact_loss_grace": config.contact_loss_grace,
-            "failure_cost": config.failure_cost,
-            "q0_deg": list(config.q0_deg),
-            "duration": bf.TRIAL_SECONDS,
-            "train_stiffness_range": None if k_range is None else list(k_range),
-        },
+        "task": task_json(config.task, stiffness),
+        "train_stiffness_range": None if k_range is None else list(k_range),
         "trained": {
             "family": config.family,
             "seed": seed,
@@ -279,7 +261,7 @@ def run_beyond_force(out, config, progress: bool = True, observe=None) -> dict[s
     seeds = list(range(config.seeds))
     started = time.perf_counter()
     results: dict[str, Any] = {}
-    for stiffness in config.stiffness:  # a bad option fails here, before anything is written
+    for stiffness in config.task.stiffness:  # a bad option fails here, before anything is written
         force_setup(config, stiffness)
     out = Path(out)
     text = to_toml(config)
@@ -293,7 +275,7 @@ def run_beyond_force(out, config, progress: bool = True, observe=None) -> dict[s
             "`armrl train --resume` that run",
         )
     atomic_write_text(previous, text)
-    for index, stiffness in enumerate(config.stiffness):
+    for index, stiffness in enumerate(config.task.stiffness):
         variants = [("learner", False)] + ([("null_control", True)] if config.null_control else [])
         block: dict[str, Any] = {}
         for name, null in variants:

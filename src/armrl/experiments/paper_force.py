@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import math
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -35,7 +34,6 @@ from jax.flatten_util import ravel_pytree
 from armrl.errors import ConfigError
 from armrl.learn import srv
 from armrl.learn.networks import MLPParams
-from armrl.sim.plants import TwoLinkPlant
 from armrl.tasks import force_tracking as ft
 from armrl.train import engine
 from armrl.train.engine import SEEDS_PER_GROUP, device_groups, run_grouped, seed_groups
@@ -383,15 +381,7 @@ def train(
 
 def build_section4(config) -> tuple[ft.ForceTrackingParams, srv.SRVConfig, int]:
     """Task, learner and trial length [periods] from an ``armrl.config.ForceTrackingConfig``."""
-    grace = math.inf if config.contact_loss_grace is None else config.contact_loss_grace
-    task = ft.make_params(
-        config.path,
-        stiffness=config.stiffness,
-        direction=1.0 if config.direction == "ccw" else -1.0,
-        plant=TwoLinkPlant(dt=config.dt),
-        desired_force=config.desired_force,
-        contact_loss_grace=grace,
-    )._replace(desired_speed=config.desired_speed)
+    task = config.task.params(dt=config.dt)
     lc = config.learner
     learner = srv.SRVConfig(
         action_scale=tuple(lc.action_scale),
@@ -403,7 +393,7 @@ def build_section4(config) -> tuple[ft.ForceTrackingParams, srv.SRVConfig, int]:
         init_range=lc.init_range,
         null_control=config.null_control,
     )
-    return task, learner, max(1, round(config.trial_duration / config.dt))
+    return task, learner, max(1, round(config.task.duration / config.dt))
 
 
 def run_paper_section4(out, config, progress: bool = True):
@@ -420,7 +410,7 @@ def run_paper_section4(out, config, progress: bool = True):
 
     out = Path(out)
     task, learner, trial_steps = build_section4(config)
-    seeds, trials, path = list(range(config.seeds)), config.trials, config.path
+    seeds, trials, path = list(range(config.seeds)), config.trials, config.task.surface
     config_text = to_toml(config)
     run_id = hashlib.sha256(config_text.encode()).hexdigest()
     checkpoint = out / "checkpoint.npz"
@@ -457,7 +447,7 @@ def run_paper_section4(out, config, progress: bool = True):
         "learner": "srv-null-control" if config.null_control else "srv",
         "trials": trials,
         "trial_s": trial_steps * dt,
-        "contact_loss_grace_s": config.contact_loss_grace,
+        "contact_loss_grace_s": config.task.contact_loss_grace,
         "wall_clock_s": wall,
         "seeds": per_seed,
         "environment": environment(),
@@ -502,14 +492,14 @@ def draw_section4_figures(out: Path, summary: dict, traces: dict, config) -> dic
             traces,
             "force",
             "normal force F [N]",
-            config.desired_force,
+            config.task.desired_force,
             f"Fig. 5: force ({label})",
         ),
         "fig6_velocity": figures.trial_traces(
             traces,
             "speed",
             "tangential velocity V [cm/s]",
-            config.desired_speed,
+            config.task.desired_speed,
             f"Fig. 6: velocity ({label})",
         ),
         "fig7_joints": figures.joint_traces(traces, f"Fig. 7: joint trajectories ({label})"),
@@ -549,19 +539,9 @@ def policy_header(config, learner: srv.SRVConfig, seed: int) -> dict[str, object
         "physics_dt_s": config.dt,
         "control_period_s": config.dt,
         "base": None,
-        "arm": arm_to_json(TwoLinkPlant().arm),
+        "arm": arm_to_json(config.task.arm.params()),
         "plant": {"integrator": "semi_implicit_euler", "substeps": 1},
-        "task": {
-            "path": config.path,
-            "stiffness": config.stiffness,
-            "radius": 0.08,
-            "direction": config.direction,
-            "desired_force": config.desired_force,
-            "desired_speed": config.desired_speed,
-            "contact_loss_grace": config.contact_loss_grace,
-            "q0_deg": [45.0, -45.0],
-            "duration": config.trial_duration,
-        },
+        "task": config.task.model_dump(mode="json"),
         "trained": {"family": config.family, "seed": seed},
         "observation": OBSERVATION_FIELDS,
         "action": "[N·m] joint torques (2,)",
@@ -572,7 +552,7 @@ def write_policies(out: Path, config, learner: srv.SRVConfig, carry: TrainCarry,
     """One policy file per seed, ``out/policies/k<stiffness>/seed<N>.policy``."""
     from armrl import policy
 
-    folder = Path(out) / "policies" / f"k{config.stiffness:g}"
+    folder = Path(out) / "policies" / f"k{config.task.stiffness:g}"
     for i, seed in enumerate(seeds):
         actor = jax.tree.map(lambda w, i=i: w[i], carry.learner.actor)
         policy.save(folder / f"seed{seed}.policy", policy_header(config, learner, seed), actor)

@@ -61,7 +61,10 @@ def reproduce(out: Path, quick: bool = False, progress: Callable[[str], None] = 
             name = f"s4-{path}{'-null' if null else ''}"
             progress(f"reproduce: force tracking, {path}{', null control' if null else ''}")
             config = cfg.ForceTrackingConfig(
-                path=path, seeds=size["seeds"], trials=size["trials"], null_control=null
+                task=cfg.PaperForceTask(surface=path),
+                seeds=size["seeds"],
+                trials=size["trials"],
+                null_control=null,
             )
             run_paper_section4(runs / name, config, progress=False)
             summary = json.loads((runs / name / "summary.json").read_text())
@@ -152,7 +155,7 @@ def _beyond(runs: Path, quick: bool, size: dict, progress) -> str:
         if seconds is not None:
             overrides.append(f"simulated_seconds={seconds}")
         if stiffness is not None:
-            overrides.append(f"stiffness={stiffness}")
+            overrides.append(f"task.stiffness={stiffness}")
         overrides += size.get("force_overrides", [])
         config = cfg.load(cfg.BeyondForceConfig, cfg.preset_path(name), overrides)
         progress(f"reproduce: beyond the paper, {name}")

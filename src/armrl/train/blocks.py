@@ -30,8 +30,6 @@ from jax import Array
 
 from armrl.errors import ConfigError
 from armrl.learn import td
-from armrl.sim.dynamics import ArmParams
-from armrl.sim.plants import TwoLinkPlant
 from armrl.sim.surfaces import Bore, Line, place_bore, place_disc, place_line, start_tip
 from armrl.tasks import force_blocks as fb
 from armrl.tasks import force_tracking as ft
@@ -79,9 +77,7 @@ class RunCarry(NamedTuple):
 
 def make_setup(
     base: str = "none",
-    stiffness: float = 100.0,
-    path: str = "circle",
-    contact_loss_grace: float = 0.1,
+    task: ft.ForceTrackingParams | None = None,
     learner: td.TDConfig | None = None,
     period: float = 0.02,
     max_trials: int = 3000,
@@ -93,37 +89,16 @@ def make_setup(
     time_feature: float = 0.0,
     actor_substeps: int = 1,
     noise_hold: int = 1,
-    desired_force: float | profile.Profile = 1.0,
-    desired_speed: float | profile.Profile = 5.0,
     set_point_lookahead: float = 0.0,
     force_draw: tuple[float, float, int, float] | None = None,
-    arm: ArmParams | None = None,
-    radius: float = 0.08,
-    direction: float = 1.0,
-    q0_deg: tuple[float, float] = (45.0, -45.0),
-    failure_cost: float = 1.0,
 ) -> ForceSetup:
-    """The run of one stiffness; ``arm`` (default: the paper's), ``radius`` [m] of the bore or
-    disc, ``direction`` (+1 ccw, -1 cw) and ``q0_deg`` [deg] place the task."""
+    """The run of one task (default: ``ft.make_params`` at 100 N/m with contact loss after
+    0.1 s; ``armrl.config.ForceTask.params`` builds it from a config's ``[task]``)."""
     from armrl.envs.force_tracking import base_controller
 
-    task = ft.make_params(
-        path,
-        stiffness,
-        direction=direction,
-        plant=None if arm is None else TwoLinkPlant(arm=arm),
-        q0_deg=q0_deg,
-        contact_loss_grace=contact_loss_grace,
-        desired_force=desired_force,
-        desired_speed=desired_speed,
-        radius=radius,
-        failure_cost=failure_cost,
-    )
-    controller = base_controller(base)
-    if controller is not None:
-        controller = controller._replace(
-            desired_force=task.desired_force, desired_speed=task.desired_speed / 100.0
-        )
+    if task is None:
+        task = ft.make_params(contact_loss_grace=0.1)
+    controller = base_controller(base, task)
     bt = fb.BlockTask(
         task,
         controller,

@@ -24,8 +24,6 @@ from jax import Array
 
 from armrl import policy as pol
 from armrl.errors import ConfigError
-from armrl.policy.header import arm_from_json
-from armrl.sim.plants import TwoLinkPlant
 from armrl.tasks import force_tracking as ft
 
 FORCE_OK_N = 0.1  #: [N] pass threshold on the run's mean |F - Fd|
@@ -33,37 +31,28 @@ SPEED_OK_CM_S = 0.5  #: [cm/s] pass threshold on the run's mean |V - Vd|
 
 
 def force_task(header: dict[str, Any], task) -> ft.ForceTrackingParams:
-    """The ``ForceTrackingParams`` of a ``config.ForceTaskConfig`` on the policy's arm."""
-    plant_cfg = header.get("plant", {})
-    plant = TwoLinkPlant(
-        arm=arm_from_json(header.get("arm", {})),
+    """The ``ForceTrackingParams`` of a ``config.ForceTask`` on the policy's plant (its
+    physics period, integrator and sub-steps)."""
+    plant = header.get("plant", {})
+    return task.params(
         dt=float(header["physics_dt_s"]),
-        integrator=plant_cfg.get("integrator", "semi_implicit_euler"),
-        substeps=int(plant_cfg.get("substeps", 1)),
-    )
-    from armrl.config import set_point
-
-    grace = math.inf if task.contact_loss_grace is None else task.contact_loss_grace
-    return ft.make_params(
-        task.path,
-        stiffness=task.stiffness,
-        direction=1.0 if task.direction == "ccw" else -1.0,
-        plant=plant,
-        q0_deg=tuple(task.q0_deg),
-        desired_force=set_point(task.desired_force),
-        contact_loss_grace=grace,
-        radius=task.radius,
-        desired_speed=set_point(task.desired_speed),
-        failure_cost=task.failure_cost,
+        integrator=plant.get("integrator", "semi_implicit_euler"),
+        substeps=int(plant.get("substeps", 1)),
     )
 
 
 def task_config(header: dict[str, Any], overrides: list[str] | tuple[str, ...] = ()):
-    """The trained task from a policy header, changed by ``key=value`` overrides (validated)."""
+    """The trained task from a policy header (a ``config.ForceTask``), changed by ``key=value``
+    overrides of its fields (``task.key=value`` as in a training config; validated)."""
     from armrl import config as cfg
 
-    data = cfg.apply_overrides(dict(header["task"]), list(overrides))
-    return cfg.load_dict(cfg.ForceTaskConfig, data)
+    data = dict(header["task"])
+    if "path" in data:  # the surface field's name in older policy files
+        data["surface"] = data.pop("path")
+    data.pop("train_stiffness_range", None)
+    data.setdefault("arm", header.get("arm", {}))
+    fields = [o.removeprefix("task.") for o in overrides]
+    return cfg.load_dict(cfg.ForceTask, cfg.apply_overrides(data, fields))
 
 
 def force_trial(
@@ -177,10 +166,11 @@ def policy_files(run: Path) -> dict[str, list[Path]]:
 
 
 def evaluation_name(overrides: list[str] | tuple[str, ...]) -> str:
-    """A file name for an evaluation: ``trained``, or the overrides, e.g. ``path-line_k-200``."""
+    """A file name for an evaluation: ``trained``, or the overrides without their ``task.``
+    prefix, e.g. ``surface-line_stiffness-200``."""
     if not overrides:
         return "trained"
-    text = "_".join(o.replace("=", "-") for o in overrides)
+    text = "_".join(o.removeprefix("task.").replace("=", "-") for o in overrides)
     return re.sub(r"[^A-Za-z0-9._-]+", "", text)[:120] or "changed"
 
 
