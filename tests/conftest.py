@@ -3,7 +3,6 @@ with JAX_ENABLE_X64=1."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import jax
@@ -12,18 +11,12 @@ import pytest
 
 import armrl  # noqa: F401  (sets armrl's XLA option before any test computes)
 
-# Compiled programs are shared between the suite's worker processes, its two passes and the
-# processes tests start (CLI runs, sweep workers, spawned vector envs: they read the variables):
-# many tests compile the same learner steps, and compiling is most of the suite's time.
-os.environ.setdefault(
-    "JAX_COMPILATION_CACHE_DIR", str(Path(__file__).resolve().parents[1] / ".pytest_cache" / "jax")
-)
-os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.2")
-jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])
+# Compiled programs are shared between the suite's worker processes and its two passes: many
+# tests compile the same learner steps, and compiling is most of the suite's time.
 jax.config.update(
-    "jax_persistent_cache_min_compile_time_secs",
-    float(os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"]),
+    "jax_compilation_cache_dir", str(Path(__file__).resolve().parents[1] / ".pytest_cache" / "jax")
 )
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
 
 X64 = bool(jax.config.jax_enable_x64)
 #: Relative tolerance for comparing against an independent float64 computation.
