@@ -17,7 +17,7 @@ import pytest
 
 from armrl import cli
 from armrl.report import method_cells
-from armrl.stats import fmt, mean_ci, section4_rows
+from armrl.stats import fmt, mean_ci, section4_rows, section5_rows
 from armrl.train.evaluate import evaluation_name
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -162,3 +162,24 @@ def test_paper_force_gives_its_table(tmp_path, surface, learner):
     assert row["survival, last 500 [s]"] == fmt(*rows["survival_s"])
     assert row["mean abs(F - Fd), last 500 [N]"] == fmt(*rows["mean_abs_force_error_N"])
     assert row["seeds with a 10 s trial"] == f"{rows['seeds_with_success']} / {rows['n_seeds']}"
+
+
+#: paper-section5.md's rows, by the summary key each one reads.
+SECTION5_ROWS = {
+    "initial_rms_error_deg": "compensator before learning (its random initial weights)",
+    "final_rms_error_deg": "compensator after learning",
+    "null_control_rms_error_deg": "null control after the same iterations",
+}
+
+
+@pytest.mark.parametrize("command", ["one-link", "two-link"])
+def test_paper_tracking_gives_its_table(tmp_path, command):
+    out = tmp_path / "run"
+    assert cli.main([command, "--seeds", "10", "--out", str(out)]) == 0
+    rows = section5_rows(json.loads((out / "summary.json").read_text()))
+    table = {r[""]: r for r in section_table("paper-section5.md", "What paper mode measures")}
+    columns = ["exp. 1"] if command == "one-link" else ["exp. 2 joint 1", "exp. 2 joint 2"]
+    for key, label in SECTION5_ROWS.items():
+        mean, half = rows[key]
+        cells = fmt(mean, half).split(", ")
+        assert [table[label][c] for c in columns] == cells, (command, label)
