@@ -129,8 +129,7 @@ class ForceTrackingFuncEnv(ArmFuncEnv):
         self.period_steps = max(1, round(control_period / 1e-3))
         self.episode_blocks = round(self.task_config.duration / (self.period_steps * 1e-3))
         self.torque_scale = jnp.asarray(torque_scale, dtype=float)
-        self.base_name = base
-        base_controller(base)
+        self.base_name = base  # checked when super().__init__() builds the default params
         self.reward_form = _check_reward(reward)
         super().__init__()
 
