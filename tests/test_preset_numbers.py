@@ -28,26 +28,26 @@ from beyond_tables import force_table  # noqa: E402
 pytestmark = pytest.mark.slow
 
 
+def table_rows(lines: list[str]) -> list[dict[str, str]]:
+    """A markdown table's rows (after its header and rule) as dicts keyed by the header."""
+    rows = [[c.strip() for c in line.strip().strip("|").split("|")] for line in lines]
+    return [dict(zip(rows[0], row, strict=True)) for row in rows[2:]]
+
+
 def section_table(doc: str, heading: str) -> list[dict[str, str]]:
     """The first table under the heading that contains ``heading``: one dict per row."""
     lines = (RESULTS / doc).read_text().splitlines()
     start = next(i for i, line in enumerate(lines) if line.startswith("#") and heading in line)
-    rows: list[list[str]] = []
+    table: list[str] = []
     for line in lines[start + 1 :]:
         if line.startswith("#"):
             break
         if line.startswith("|"):
-            rows.append([c.strip() for c in line.strip().strip("|").split("|")])
-        elif rows:
+            table.append(line)
+        elif table:
             break
-    assert rows, f"{doc}: no table under {heading!r}"
-    header, body = rows[0], rows[2:]
-    return [dict(zip(header, row, strict=True)) for row in body]
-
-
-def table_rows(markdown: str) -> list[dict[str, str]]:
-    rows = [[c.strip() for c in line.strip("|").split("|")] for line in markdown.splitlines()]
-    return [dict(zip(rows[0], row, strict=True)) for row in rows[2:]]
+    assert table, f"{doc}: no table under {heading!r}"
+    return table_rows(table)
 
 
 def train(tmp_path: Path, name: str, *sets: str) -> dict:
@@ -86,7 +86,7 @@ def _doc_key(row: dict[str, str]) -> tuple[str, str]:
 @pytest.mark.parametrize("case", FORCE_CASES)
 def test_force_presets_give_their_tables(tmp_path, case):
     preset, sets, heading, prefix = FORCE_CASES[case]
-    measured = table_rows(force_table(train(tmp_path, preset, *sets)))
+    measured = table_rows(force_table(train(tmp_path, preset, *sets)).splitlines())
     got = {(r["stiffness [N/m]"], r["learner"]): r for r in measured}
     compared = 0
     for row in section_table("beyond-the-paper.md", heading):
