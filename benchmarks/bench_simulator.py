@@ -2,7 +2,10 @@
 
 Prints steps/s of one arm in a scanned loop, arm-steps/s of 1024 vmapped arms, and the ratio of
 each against a straightforward NumPy per-step loop of the same model measured in the same run.
-Goals: scanned single arm >= 100x the NumPy loop; 1024 arms >= 50M arm-steps/s.
+Goals: scanned single arm >= 100x the NumPy loop; 1024 arms >= 50M arm-steps/s with RK4.
+Each integrator runs with XLA's sin/cos and with armrl's polynomial ones (``TwoLinkPlant.trig``);
+the vmapped arms are compiled with XLA's default options ("vmap") and with 512-bit vectors
+(``armrl.xla.wide_vectors()``, "wide").
 
     python benchmarks/bench_simulator.py [--arms 1024] [--seconds 10]
 
@@ -13,6 +16,7 @@ XLA settings are printed. ``--shard`` splits the vmapped arms over one XLA host 
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import os
 import platform
@@ -29,6 +33,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+import armrl.xla
 from armrl.sim.dynamics import ArmParams
 from armrl.sim.plants import TwoLinkPlant, initial_state, simulate, step
 from armrl.sim.surfaces import place_surface, start_tip
@@ -99,8 +104,9 @@ def best_time(fn, repeats: int = 5) -> float:
     return min(times)
 
 
-def measure_jax(plant: TwoLinkPlant, steps: int, arms: int) -> tuple[float, float]:
-    """Seconds per step of one scanned arm, and arm-steps/s of ``arms`` vmapped arms."""
+def measure_jax(plant: TwoLinkPlant, steps: int, arms: int) -> tuple[float, float, float]:
+    """Seconds per step of one scanned arm, and arm-steps/s of ``arms`` vmapped arms compiled
+    with XLA's default options and with ``armrl.xla.wide_vectors()``."""
     state = initial_state(plant, jnp.asarray(Q0))
     torques = jnp.tile(jnp.array([0.3, 0.1]), (steps, 1))
     single = jax.jit(lambda s, tau: simulate(plant, s, tau)[0])
@@ -110,9 +116,13 @@ def measure_jax(plant: TwoLinkPlant, steps: int, arms: int) -> tuple[float, floa
         mesh = jax.sharding.Mesh(jax.devices(), ("arms",))
         sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("arms"))
         batch_state = jax.device_put(batch_state, sharding)
-    batch = jax.jit(jax.vmap(lambda s: simulate(plant, s, torques)[0]))
-    t_batch = best_time(lambda: batch(batch_state), repeats=3)
-    return t_single, arms * steps / t_batch
+    rates = []
+    for options in ({}, armrl.xla.wide_vectors()):
+        batch = jax.jit(
+            jax.vmap(lambda s: simulate(plant, s, torques)[0]), compiler_options=options
+        )
+        rates.append(arms * steps / best_time(functools.partial(batch, batch_state), repeats=3))
+    return t_single, *rates
 
 
 def main() -> None:
@@ -132,17 +142,19 @@ def main() -> None:
     print(f"{args.seconds:g} s at 1 ms = {steps} steps, two-link arm on the 8 cm bore, contact on")
     arm = ArmParams()
     surface = place_surface("circle", start_tip(arm, jnp.asarray(Q0)))
-    header = f"{'integrator':<20} {'numpy us/step':>13} {'scan ns/step':>12} {'scan x numpy':>12}"
-    header += f" {'vmap arm-steps/s':>17} {'vmap x numpy':>12}"
+    header = f"{'integrator':<20} {'trig':<10} {'numpy us/step':>13} {'scan ns/step':>12}"
+    header += f" {'scan x numpy':>12} {'vmap M/s':>9} {'wide M/s':>9} {'wide x numpy':>12}"
     print(header)
     for method in ("semi_implicit_euler", "rk4"):
-        plant = TwoLinkPlant(arm=arm, surface=surface, integrator=method)
-        np_step, _ = numpy_loop(args.numpy_steps, method, plant)
-        t_single, rate = measure_jax(plant, steps, args.arms)
-        print(
-            f"{method:<20} {np_step * 1e6:13.2f} {t_single * 1e9:12.1f} {np_step / t_single:12.0f}"
-            f" {rate / 1e6:15.1f} M {rate * np_step:12.0f}"
-        )
+        np_step, _ = numpy_loop(args.numpy_steps, method, TwoLinkPlant(arm=arm, surface=surface))
+        for trig in ("xla", "polynomial"):
+            plant = TwoLinkPlant(arm=arm, surface=surface, integrator=method, trig=trig)
+            t_single, rate, wide = measure_jax(plant, steps, args.arms)
+            print(
+                f"{method:<20} {trig:<10} {np_step * 1e6:13.2f} {t_single * 1e9:12.1f}"
+                f" {np_step / t_single:12.0f} {rate / 1e6:9.1f} {wide / 1e6:9.1f}"
+                f" {wide * np_step:12.0f}"
+            )
 
     plant = TwoLinkPlant(arm=arm, surface=surface)
 

@@ -42,6 +42,7 @@ PRECISION_MODULES = (
     "tests/test_integrators.py",
     "tests/test_plants.py",
     "tests/test_surfaces.py",
+    "tests/test_trig.py",
     "tests/test_disturbances.py",
     "tests/learners/",
     "tests/controllers/",

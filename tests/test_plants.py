@@ -61,9 +61,10 @@ def test_two_link_step_matches_forward_dynamics():
     np.testing.assert_allclose(nxt.q, state.q + 1e-3 * nxt.dq, rtol=1e-6)
 
 
-def test_contact_energy_conserved_with_rk4():
+@pytest.mark.parametrize("trig", ["xla", "polynomial"])
+def test_contact_energy_conserved_with_rk4(trig):
     """Frictionless arm bouncing on a stiffness: kinetic + spring energy is conserved."""
-    plant = _contact_plant("line", integrator="rk4", substeps=2)
+    plant = _contact_plant("line", integrator="rk4", substeps=2, trig=trig)
     surface = plant.surface
     state = initial_state(plant, Q0, [0.5, -0.8])
 
@@ -146,6 +147,41 @@ def test_same_inputs_same_numbers_and_vmap_equals_loop(rng):
     for i in range(8):
         single, _ = run(plant, state, torques[i])
         np.testing.assert_allclose(batched.q[i], single.q, rtol=1e-6, atol=1e-7)
+
+
+@pytest.mark.parametrize("surface", [None, "circle"])
+def test_polynomial_trig_follows_xlas_trajectory(rng, surface):
+    """The same RK4 run with either sin/cos: the two differ by rounding only (2 s, 1 ms)."""
+    torques = jnp.asarray(rng.normal(0.0, 0.5, (2000, 2)))
+    finals = []
+    for trig in ("xla", "polynomial"):
+        plant = _contact_plant(integrator="rk4", trig=trig)
+        plant = plant if surface else plant.replace(surface=None)
+        finals.append(jax.jit(plants.simulate)(plant, initial_state(plant, Q0), torques)[1])
+    xla, poly = finals
+    assert bool(jnp.all(jnp.isfinite(poly.q)))
+    tol = 1e-12 if X64 else 1e-5
+    np.testing.assert_allclose(poly.q, xla.q, rtol=0, atol=tol)
+    np.testing.assert_allclose(poly.dq, xla.dq, rtol=0, atol=10 * tol)
+
+
+def test_wide_vector_compile_option_gives_the_same_trajectory(rng):
+    """``armrl.xla.wide_vectors()`` changes how XLA vectorises the batch, not the physics."""
+    from armrl.xla import wide_vectors
+
+    plant = _contact_plant(integrator="rk4", trig="polynomial")
+    torques = jnp.asarray(rng.normal(0.0, 0.5, (300, 2)))
+    states = jax.tree.map(lambda x: jnp.broadcast_to(x, (64, *x.shape)), initial_state(plant, Q0))
+    run = jax.vmap(lambda s: plants.simulate(plant, s, torques)[0])
+    plain = jax.jit(run)(states)
+    wide = jax.jit(run, compiler_options=wide_vectors())(states)
+    np.testing.assert_allclose(wide.q, plain.q, rtol=0, atol=1e-12 if X64 else 1e-5)
+
+
+def test_unknown_trig_is_named():
+    plant = _contact_plant(trig="chebyshev")
+    with pytest.raises(ValueError, match="trig: unknown 'chebyshev'"):
+        plants.step(plant, initial_state(plant, Q0), jnp.zeros(2))
 
 
 def test_vmap_over_stiffness():

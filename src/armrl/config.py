@@ -219,6 +219,9 @@ class PlantConfig(_Model):
     dt: float = Field(1e-3, gt=0, le=0.02, description="[s] control period T (stable up to 20 ms)")
     substeps: int = Field(1, ge=1, le=1000, description="[-] physics sub-steps per period")
     integrator: Literal["semi_implicit_euler", "rk4"] = "semi_implicit_euler"
+    trig: Literal["xla", "polynomial"] = Field(
+        "xla", description="sin/cos: XLA's, or polynomials that vectorise (armrl.sim.trig)"
+    )
 
 
 class ForceControlConfig(_Model):
@@ -274,13 +277,16 @@ class ForceTask(_Model):
         dt: float = 1e-3,
         integrator: str = "semi_implicit_euler",
         substeps: int = 1,
+        trig: str = "xla",
     ):
         """The task's ``armrl.tasks.force_tracking.ForceTrackingParams`` on a plant of period
         ``dt`` [s] (``stiffness`` [N/m] in place of the table's, where given)."""
         from armrl.sim.plants import TwoLinkPlant
         from armrl.tasks import force_tracking as ft
 
-        plant = TwoLinkPlant(arm=self.arm.params(), dt=dt, integrator=integrator, substeps=substeps)
+        plant = TwoLinkPlant(
+            arm=self.arm.params(), dt=dt, integrator=integrator, substeps=substeps, trig=trig
+        )
         grace = self.contact_loss_grace
         return ft.make_params(
             self.surface,

@@ -50,6 +50,20 @@ DEVICES_FLAG = "--xla_force_host_platform_device_count"
 MAX_HOST_DEVICES = 16  #: [-] cap on the CPU devices armrl asks for
 
 
+#: Per-program XLA options for batched simulation (``jax.jit(f, compiler_options=...)``): let
+#: LLVM use 512-bit vectors where the CPU has them (AVX-512; elsewhere LLVM keeps its width).
+#: Not a global flag: a TD training run gives other weights in the last bits with it (checked),
+#: and the presets' numbers were computed without it.
+WIDE_VECTORS = {"xla_cpu_prefer_vector_width": 512}
+
+
+def wide_vectors() -> dict[str, int]:
+    """``WIDE_VECTORS`` when JAX computes on the CPU, ``{}`` elsewhere (a CPU compiler option)."""
+    import jax
+
+    return dict(WIDE_VECTORS) if jax.default_backend() == "cpu" else {}
+
+
 def host_device_count() -> int:
     """The cores this process may run on, capped at ``MAX_HOST_DEVICES``."""
     try:

@@ -18,7 +18,9 @@ from armrl.sim.surfaces import Line
 def build_contact_task(config: cfg.SimulateConfig):
     """The ``ForceTrackingParams`` of a simulate config: its ``[task]`` on its ``[plant]``."""
     plant = config.plant
-    return config.task.params(dt=plant.dt, integrator=plant.integrator, substeps=plant.substeps)
+    return config.task.params(
+        dt=plant.dt, integrator=plant.integrator, substeps=plant.substeps, trig=plant.trig
+    )
 
 
 def simulate(config: cfg.SimulateConfig, out: Path) -> dict[str, Path]:

@@ -216,7 +216,7 @@ def policy_header(config, setup: bf.ForceSetup, stiffness: float, seed: int) -> 
         "base": None if base is None else base._asdict(),
         "base_name": config.base,
         "arm": arm_to_json(plant.arm),
-        "plant": {"integrator": plant.integrator, "substeps": plant.substeps},
+        "plant": {"integrator": plant.integrator, "substeps": plant.substeps, "trig": plant.trig},
         "task": task_json(config.task, stiffness),
         "train_stiffness_range": None if k_range is None else list(k_range),
         "trained": {

@@ -19,6 +19,8 @@ from typing import NamedTuple
 import jax.numpy as jnp
 from jax import Array
 
+from armrl.sim.trig import SinCos, xla_sincos
+
 #: A tip force field: (x, y) [m] -> (fx, fy) [N].
 TipForce = Callable[[Array, Array], tuple[Array, Array]]
 
@@ -39,8 +41,12 @@ class ArmParams(NamedTuple):
 
 def _mass_entries(params: ArmParams, q2: Array) -> tuple[Array, Array, Array]:
     """Eq. (14): the entries (M11, M12, M22) of the symmetric inertia matrix."""
+    return _mass_entries_from(params, jnp.cos(q2))
+
+
+def _mass_entries_from(params: ArmParams, c2: Array) -> tuple[Array, Array, Array]:
+    """Eq. (14) from c2 = cos(theta2)."""
     m_tip = params.m2 + params.m_load
-    c2 = jnp.cos(q2)
     a = m_tip * params.l2**2
     b = params.l1 * params.l2 * m_tip * c2
     m11 = a + 2.0 * b + params.l1**2 * (params.m1 + m_tip)
@@ -51,7 +57,12 @@ def _mass_entries(params: ArmParams, q2: Array) -> tuple[Array, Array, Array]:
 
 def _bias_entries(params: ArmParams, q: Array, dq: Array) -> tuple[Array, Array]:
     """Eq. (15): centrifugal and Coriolis torques (V1, V2)."""
-    h = (params.m2 + params.m_load) * params.l1 * params.l2 * jnp.sin(q[..., 1])
+    return _bias_entries_from(params, jnp.sin(q[..., 1]), dq)
+
+
+def _bias_entries_from(params: ArmParams, s2: Array, dq: Array) -> tuple[Array, Array]:
+    """Eq. (15) from s2 = sin(theta2)."""
+    h = (params.m2 + params.m_load) * params.l1 * params.l2 * s2
     dq1, dq2 = dq[..., 0], dq[..., 1]
     return -h * dq2 * dq2 - 2.0 * h * dq1 * dq2, h * dq1 * dq1
 
@@ -96,30 +107,40 @@ def _solve(m11: Array, m12: Array, m22: Array, r1: Array, r2: Array) -> Array:
     return _pair((m22 * r1 - m12 * r2) * inv_det, (m11 * r2 - m12 * r1) * inv_det)
 
 
-def forward_dynamics(params: ArmParams, q: Array, dq: Array, tau: Array) -> Array:
+def forward_dynamics(
+    params: ArmParams, q: Array, dq: Array, tau: Array, sincos: SinCos = xla_sincos
+) -> Array:
     """Eq. (13) solved for the joint accelerations: ddtheta = M⁻¹ (tau - V - b dtheta).
 
-    ``tau`` is the total joint torque (motors, contact J^T F, disturbances).
+    ``tau`` is the total joint torque (motors, contact J^T F, disturbances). ``sincos``
+    evaluates the trigonometry (``armrl.sim.trig``: XLA's, or polynomials that vectorise).
     """
     q, dq, tau = jnp.asarray(q), jnp.asarray(dq), jnp.asarray(tau)
-    m11, m12, m22 = _mass_entries(params, q[..., 1])
-    v1, v2 = _bias_entries(params, q, dq)
+    s2, c2 = sincos(q[..., 1])
+    m11, m12, m22 = _mass_entries_from(params, c2)
+    v1, v2 = _bias_entries_from(params, s2, dq)
     r1 = tau[..., 0] - v1 - params.b1 * dq[..., 0]
     r2 = tau[..., 1] - v2 - params.b2 * dq[..., 1]
     return _solve(m11, m12, m22, r1, r2)
 
 
 def forward_dynamics_with_tip_force(
-    params: ArmParams, q: Array, dq: Array, tau: Array, tip_force: TipForce
+    params: ArmParams,
+    q: Array,
+    dq: Array,
+    tau: Array,
+    tip_force: TipForce,
+    sincos: SinCos = xla_sincos,
 ) -> Array:
     """Eq. (13) with an external force at the tip: ddtheta = M⁻¹ (tau + J^T f - V - b dtheta).
 
     ``tip_force(tip_xy) -> (fx, fy)`` is evaluated at the tip position. The same physics as
     ``forward_dynamics(params, q, dq, tau + jacobian(params, q).T @ f)``, but sharing one set of
     trigonometric evaluations between M, V, the kinematics and J: the simulator's hot path.
+    ``sincos`` as in ``forward_dynamics``.
     """
     q, dq, tau = jnp.asarray(q), jnp.asarray(dq), jnp.asarray(tau)
-    t = _trig(q)
+    t = _trig(q, sincos)
     fx, fy = tip_force(*_tip_from(params, t))
     j11, j12, j21, j22 = _jacobian_from(params, t)
     m_tip = params.m2 + params.m_load
@@ -152,9 +173,9 @@ class _Trig(NamedTuple):
     s12: Array
 
 
-def _trig(q: Array) -> _Trig:
+def _trig(q: Array, sincos: SinCos = xla_sincos) -> _Trig:
     q = jnp.asarray(q)
-    c1, s1, c2, s2 = jnp.cos(q[..., 0]), jnp.sin(q[..., 0]), jnp.cos(q[..., 1]), jnp.sin(q[..., 1])
+    (s1, c1), (s2, c2) = sincos(q[..., 0]), sincos(q[..., 1])
     return _Trig(c1, s1, c2, s2, c1 * c2 - s1 * s2, s1 * c2 + c1 * s2)
 
 

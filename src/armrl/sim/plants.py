@@ -32,6 +32,7 @@ from armrl.sim.dynamics import (
 )
 from armrl.sim.integrators import integrate
 from armrl.sim.surfaces import ContactReading, Surface, read_contact, tip_force
+from armrl.sim.trig import SINCOS
 
 
 class Failure(enum.IntEnum):
@@ -82,12 +83,15 @@ class TwoLinkPlant:
     reach_max: float = math.inf  #: [m] largest allowed tip distance from the base
     substeps: int = 1  #: physics sub-steps per control period (static)
     integrator: str = "semi_implicit_euler"  #: "semi_implicit_euler" or "rk4" (static)
+    #: sin/cos: "xla" (XLA's own) or "polynomial" (``armrl.sim.trig``: vectorises, so batched
+    #: arms run several times faster; the presets' numbers were computed with "xla") (static)
+    trig: str = "xla"
 
     def replace(self, **changes: object) -> TwoLinkPlant:
         return dataclasses.replace(self, **changes)
 
 
-TwoLinkPlant = _pytree_dataclass(TwoLinkPlant, static=("substeps", "integrator"))
+TwoLinkPlant = _pytree_dataclass(TwoLinkPlant, static=("substeps", "integrator", "trig"))
 
 
 class OneLinkPlant:
@@ -137,10 +141,14 @@ def accelerations(plant: Plant, q: Array, dq: Array, tau_held: Array) -> Array:
     """Joint accelerations with the held torque ``tau_held`` plus the state-dependent contact."""
     if isinstance(plant, OneLinkPlant):
         return one_link_forward_dynamics(plant.arm, q, dq, tau_held)
+    try:
+        sincos = SINCOS[plant.trig]
+    except KeyError:
+        raise ValueError(f"trig: unknown {plant.trig!r}; allowed: {sorted(SINCOS)}") from None
     if plant.surface is None:
-        return forward_dynamics(plant.arm, q, dq, tau_held)
+        return forward_dynamics(plant.arm, q, dq, tau_held, sincos)
     return forward_dynamics_with_tip_force(
-        plant.arm, q, dq, tau_held, functools.partial(tip_force, plant.surface)
+        plant.arm, q, dq, tau_held, functools.partial(tip_force, plant.surface), sincos
     )
 
 
@@ -210,4 +218,6 @@ def simulate(
         nxt = step(plant, s, *inputs)
         return nxt, nxt
 
-    return jax.lax.scan(body, state, (jnp.asarray(torques), noise))
+    # Two steps per loop iteration: the same arithmetic, and XLA then vectorises the batched
+    # loop that reads a torque row per step (2.2x the arm-steps/s of 1024 RK4 arms on one core).
+    return jax.lax.scan(body, state, (jnp.asarray(torques), noise), unroll=2)

@@ -38,6 +38,7 @@ def force_task(header: dict[str, Any], task) -> ft.ForceTrackingParams:
         dt=float(header["physics_dt_s"]),
         integrator=plant.get("integrator", "semi_implicit_euler"),
         substeps=int(plant.get("substeps", 1)),
+        trig=plant.get("trig", "xla"),
     )
 
 
