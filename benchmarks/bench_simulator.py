@@ -143,7 +143,8 @@ def main() -> None:
     arm = ArmParams()
     surface = place_surface("circle", start_tip(arm, jnp.asarray(Q0)))
     header = f"{'integrator':<20} {'trig':<10} {'numpy us/step':>13} {'scan ns/step':>12}"
-    header += f" {'scan x numpy':>12} {'vmap M/s':>9} {'wide M/s':>9} {'wide x numpy':>12}"
+    header += f" {'scan x numpy':>12} {'vmap M/s':>9} {'vmap x numpy':>12}"
+    header += f" {'wide M/s':>9} {'wide x numpy':>12}"
     print(header)
     for method in ("semi_implicit_euler", "rk4"):
         np_step, _ = numpy_loop(args.numpy_steps, method, TwoLinkPlant(arm=arm, surface=surface))
@@ -152,8 +153,8 @@ def main() -> None:
             t_single, rate, wide = measure_jax(plant, steps, args.arms)
             print(
                 f"{method:<20} {trig:<10} {np_step * 1e6:13.2f} {t_single * 1e9:12.1f}"
-                f" {np_step / t_single:12.0f} {rate / 1e6:9.1f} {wide / 1e6:9.1f}"
-                f" {wide * np_step:12.0f}"
+                f" {np_step / t_single:12.0f} {rate / 1e6:9.1f} {rate * np_step:12.0f}"
+                f" {wide / 1e6:9.1f} {wide * np_step:12.0f}"
             )
 
     plant = TwoLinkPlant(arm=arm, surface=surface)

@@ -3,7 +3,8 @@
     taskset -c 0 python benchmarks/simulator_anatomy.py
 
 Each row is ``forward_dynamics_with_tip_force`` (or free ``forward_dynamics``) under one
-integrator, with a variant of the bore's contact law: the law as armrl writes it
+integrator and one sin/cos (``armrl.sim.trig``: XLA's, or the polynomial one), with a variant
+of the bore's contact law: the law as armrl writes it
 (``armrl.sim.surfaces.tip_force``: a square root and a division), the same law through one
 reciprocal square root, and a zero force (the tip kinematics and J still computed). Ratios are
 against the free arm with the same integrator, in the same run.
@@ -21,6 +22,7 @@ import armrl.xla  # noqa: F401  (armrl's XLA option before JAX starts)
 from armrl.sim import dynamics, integrators
 from armrl.sim.dynamics import ArmParams
 from armrl.sim.surfaces import place_surface, start_tip, tip_force
+from armrl.sim.trig import SINCOS
 
 Q0 = (math.radians(45.0), math.radians(-45.0))
 ARM = ArmParams()
@@ -61,18 +63,22 @@ def main() -> None:
         "contact, zero force": lambda x, y: (0.0 * x, 0.0 * y),
     }
     print(f"jax {jax.__version__}; {ARMS} arms x {STEPS} steps, one device")
-    print(f"{'integrator':20s} {'variant':34s} {'arm-steps/s':>12s} {'x free':>7s}")
+    print(f"{'integrator':20s} {'trig':10s} {'variant':34s} {'arm-steps/s':>12s} {'x free':>7s}")
     for method in ("semi_implicit_euler", "rk4"):
-        free = rate(lambda q, dq: dynamics.forward_dynamics(ARM, q, dq, tau), method)
-        print(f"{method:20s} {'free motion (2 sin/cos per stage)':34s} {free:10.1f} M {1:7.2f}")
-        for name, law in laws.items():
-            r = rate(
-                lambda q, dq, law=law: dynamics.forward_dynamics_with_tip_force(
-                    ARM, q, dq, tau, law
-                ),
-                method,
+        for trig_name, sincos in SINCOS.items():
+            free = rate(
+                lambda q, dq, sc=sincos: dynamics.forward_dynamics(ARM, q, dq, tau, sc), method
             )
-            print(f"{method:20s} {name:34s} {r:10.1f} M {r / free:7.2f}")
+            row = f"{method:20s} {trig_name:10s}"
+            print(f"{row} {'free motion (2 sin/cos per stage)':34s} {free:10.1f} M {1:7.2f}")
+            for name, law in laws.items():
+                r = rate(
+                    lambda q, dq, law=law, sc=sincos: dynamics.forward_dynamics_with_tip_force(
+                        ARM, q, dq, tau, law, sc
+                    ),
+                    method,
+                )
+                print(f"{row} {name:34s} {r:10.1f} M {r / free:7.2f}")
 
 
 if __name__ == "__main__":

@@ -219,5 +219,5 @@ def simulate(
         return nxt, nxt
 
     # Two steps per loop iteration: the same arithmetic, and XLA then vectorises the batched
-    # loop that reads a torque row per step (2.2x the arm-steps/s of 1024 RK4 arms on one core).
+    # loop that reads a torque row per step (with one it does not: docs/benchmarks.md).
     return jax.lax.scan(body, state, (jnp.asarray(torques), noise), unroll=2)
