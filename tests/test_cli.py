@@ -29,6 +29,19 @@ def test_simulate_smoke_writes_files(tmp_path, capsys):
     assert (out / "contact.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_simulate_with_polynomial_trig_gives_the_same_run(tmp_path):
+    """`[plant] trig` reaches the plant; the sin/cos differ by rounding, the run does not."""
+    summaries = []
+    for trig in ("xla", "polynomial"):
+        out = tmp_path / trig
+        args = ["simulate", "--out", str(out), "--set", "task.duration=0.5"]
+        assert cli.main([*args, "--set", f"plant.trig={trig}"]) == 0
+        summaries.append(json.loads((out / "summary.json").read_text()))
+    xla, poly = summaries
+    assert poly["mean_abs_force_error_N"] == pytest.approx(xla["mean_abs_force_error_N"], abs=1e-4)
+    assert 'trig = "polynomial"' in (tmp_path / "polynomial" / "config.toml").read_text()
+
+
 @pytest.mark.parametrize("path", ["line", "disc"])
 def test_force_controller_tracks_on_other_paths(tmp_path, path):
     out = tmp_path / path
@@ -45,6 +58,7 @@ def test_force_controller_tracks_on_other_paths(tmp_path, path):
         (["--set", "task.arm.m1=-1"], "task.arm.m1"),
         (["--set", "task.surface=square"], "task.surface"),
         (["--set", "plant.dt=nan"], "plant.dt"),
+        (["--set", "plant.trig=chebyshev"], "plant.trig"),
         (["--config", "missing.toml"], "--config"),
     ],
 )
