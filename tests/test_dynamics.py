@@ -14,6 +14,7 @@ from lagrangian import evaluate
 from armrl.errors import ConfigError
 from armrl.sim import dynamics as dyn
 from armrl.sim.integrators import integrate
+from armrl.sim.trig import SINCOS
 
 ARM = dyn.ArmParams()
 N_STATES = 200
@@ -45,9 +46,10 @@ def test_bias_torques_match_christoffel_terms(states):
         _close(got[i], evaluate("bias", q[i], dq[i]).ravel())
 
 
-def test_forward_dynamics_matches_lagrangian(states):
+@pytest.mark.parametrize("trig", sorted(SINCOS))
+def test_forward_dynamics_matches_lagrangian(states, trig):
     q, dq, tau = states
-    got = dyn.forward_dynamics(ARM, q, dq, tau)
+    got = dyn.forward_dynamics(ARM, q, dq, tau, SINCOS[trig])
     for i in range(N_STATES):
         mass = evaluate("mass", q[i], dq[i])
         bias = evaluate("bias", q[i], dq[i]).ravel()

@@ -143,12 +143,15 @@ def test_bad_surface_arguments_name_the_field(kwargs, field):
         srf.place_surface(kind, TIP0, **kwargs)
 
 
+@pytest.mark.parametrize("trig", ["xla", "polynomial"])
 @pytest.mark.parametrize("kind", ["line", "circle", "disc"])
-def test_fused_hot_path_equals_reference_dynamics(kind, rng):
-    """The simulator's fused path equals forward_dynamics(tau + J^T(-F n)) built from parts."""
+def test_fused_hot_path_equals_reference_dynamics(kind, trig, rng):
+    """The simulator's fused path equals forward_dynamics(tau + J^T(-F n)) built from parts
+    (the reference with XLA's sin/cos, the fused path with either)."""
     import functools
 
     from armrl.sim.dynamics import forward_dynamics, forward_dynamics_with_tip_force
+    from armrl.sim.trig import SINCOS
 
     surface = _all_kinds(stiffness=300.0)[kind]
     q = Q0 + rng.uniform(-0.05, 0.05, (50, 2))
@@ -156,7 +159,7 @@ def test_fused_hot_path_equals_reference_dynamics(kind, rng):
     tau = rng.uniform(-2.0, 2.0, (50, 2))
     arm = ARM._replace(b1=0.7, b2=0.2, m_load=1.0)
     fused = forward_dynamics_with_tip_force(
-        arm, q, dq, tau, functools.partial(srf.tip_force, surface)
+        arm, q, dq, tau, functools.partial(srf.tip_force, surface), SINCOS[trig]
     )
     reference = forward_dynamics(arm, q, dq, tau + srf.contact_torque(surface, arm, q))
     np.testing.assert_allclose(fused, reference, rtol=1e-9 if X64 else 1e-4, atol=1e-9)
