@@ -39,13 +39,9 @@ class ArmParams(NamedTuple):
     tau_max2: float = math.inf  #: [N·m] torque limit of motor 2 (symmetric)
 
 
-def _mass_entries(params: ArmParams, q2: Array) -> tuple[Array, Array, Array]:
-    """Eq. (14): the entries (M11, M12, M22) of the symmetric inertia matrix."""
-    return _mass_entries_from(params, jnp.cos(q2))
-
-
-def _mass_entries_from(params: ArmParams, c2: Array) -> tuple[Array, Array, Array]:
-    """Eq. (14) from c2 = cos(theta2)."""
+def _mass_entries(params: ArmParams, c2: Array) -> tuple[Array, Array, Array]:
+    """Eq. (14): the entries (M11, M12, M22) of the symmetric inertia matrix, from
+    c2 = cos(theta2)."""
     m_tip = params.m2 + params.m_load
     a = m_tip * params.l2**2
     b = params.l1 * params.l2 * m_tip * c2
@@ -55,13 +51,8 @@ def _mass_entries_from(params: ArmParams, c2: Array) -> tuple[Array, Array, Arra
     return m11, m12, m22
 
 
-def _bias_entries(params: ArmParams, q: Array, dq: Array) -> tuple[Array, Array]:
-    """Eq. (15): centrifugal and Coriolis torques (V1, V2)."""
-    return _bias_entries_from(params, jnp.sin(q[..., 1]), dq)
-
-
-def _bias_entries_from(params: ArmParams, s2: Array, dq: Array) -> tuple[Array, Array]:
-    """Eq. (15) from s2 = sin(theta2)."""
+def _bias_entries(params: ArmParams, s2: Array, dq: Array) -> tuple[Array, Array]:
+    """Eq. (15): centrifugal and Coriolis torques (V1, V2), from s2 = sin(theta2)."""
     h = (params.m2 + params.m_load) * params.l1 * params.l2 * s2
     dq1, dq2 = dq[..., 0], dq[..., 1]
     return -h * dq2 * dq2 - 2.0 * h * dq1 * dq2, h * dq1 * dq1
@@ -77,13 +68,13 @@ def _matrix(a11: Array, a12: Array, a21: Array, a22: Array) -> Array:
 
 def mass_matrix(params: ArmParams, q: Array) -> Array:
     """Eq. (14): inertia matrix M(theta), shape ``(..., 2, 2)`` [kg·m²]."""
-    m11, m12, m22 = _mass_entries(params, jnp.asarray(q)[..., 1])
+    m11, m12, m22 = _mass_entries(params, jnp.cos(jnp.asarray(q)[..., 1]))
     return _matrix(m11, m12, m12, m22)
 
 
 def bias_torques(params: ArmParams, q: Array, dq: Array) -> Array:
     """Eq. (15): the nonlinear term V(theta, dtheta) of eq. (13), shape ``(..., 2)`` [N·m]."""
-    return _pair(*_bias_entries(params, jnp.asarray(q), jnp.asarray(dq)))
+    return _pair(*_bias_entries(params, jnp.sin(jnp.asarray(q)[..., 1]), jnp.asarray(dq)))
 
 
 def friction_torques(params: ArmParams, dq: Array) -> Array:
@@ -117,8 +108,8 @@ def forward_dynamics(
     """
     q, dq, tau = jnp.asarray(q), jnp.asarray(dq), jnp.asarray(tau)
     s2, c2 = sincos(q[..., 1])
-    m11, m12, m22 = _mass_entries_from(params, c2)
-    v1, v2 = _bias_entries_from(params, s2, dq)
+    m11, m12, m22 = _mass_entries(params, c2)
+    v1, v2 = _bias_entries(params, s2, dq)
     r1 = tau[..., 0] - v1 - params.b1 * dq[..., 0]
     r2 = tau[..., 1] - v2 - params.b2 * dq[..., 1]
     return _solve(m11, m12, m22, r1, r2)
@@ -143,21 +134,17 @@ def forward_dynamics_with_tip_force(
     t = _trig(q, sincos)
     fx, fy = tip_force(*_tip_from(params, t))
     j11, j12, j21, j22 = _jacobian_from(params, t)
-    m_tip = params.m2 + params.m_load
-    a = m_tip * params.l2**2
-    b = params.l1 * params.l2 * m_tip * t.c2
-    h = params.l1 * params.l2 * m_tip * t.s2
+    h = params.l1 * params.l2 * (params.m2 + params.m_load) * t.s2
     dq1, dq2 = dq[..., 0], dq[..., 1]
     r1 = tau[..., 0] + j11 * fx + j21 * fy + h * dq2 * (dq2 + 2.0 * dq1) - params.b1 * dq1
     r2 = tau[..., 1] + j12 * fx + j22 * fy - h * dq1 * dq1 - params.b2 * dq2
-    m11 = a + 2.0 * b + params.l1**2 * (params.m1 + m_tip)
-    return _solve(m11, a + b, a, r1, r2)
+    return _solve(*_mass_entries(params, t.c2), r1, r2)
 
 
 def kinetic_energy(params: ArmParams, q: Array, dq: Array) -> Array:
     """Kinetic energy ½ dthetaᵀ M dtheta [J] (the arm's only energy: planar, no gravity)."""
     dq = jnp.asarray(dq)
-    m11, m12, m22 = _mass_entries(params, jnp.asarray(q)[..., 1])
+    m11, m12, m22 = _mass_entries(params, jnp.cos(jnp.asarray(q)[..., 1]))
     dq1, dq2 = dq[..., 0], dq[..., 1]
     return 0.5 * (m11 * dq1 * dq1 + 2.0 * m12 * dq1 * dq2 + m22 * dq2 * dq2)
 
