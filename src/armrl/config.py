@@ -188,10 +188,18 @@ def profile_of(spec: float | BaseModel):
     return profile.ramp(spec.times, spec.values)
 
 
+#: [N] largest float32 number: a set point above it becomes inf in the simulator
+_FLOAT32_MAX = 3.4028234663852886e38
+
+
 def _positive_force(value: float | BaseModel) -> float | BaseModel:
-    low, _ = profile_range(value)
+    low, high = profile_range(value)
     if not low > 0:
         raise ValueError(f"the desired force must stay > 0 N; its lowest value is {low}")
+    if not high <= _FLOAT32_MAX:
+        raise ValueError(
+            f"the desired force must stay <= {_FLOAT32_MAX:.7g} N; its highest is {high}"
+        )
     return value
 
 

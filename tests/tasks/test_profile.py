@@ -10,7 +10,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from armrl import cli
@@ -156,6 +156,7 @@ _TASKS = st.dictionaries(
 
 @settings(max_examples=150, deadline=None)
 @given(_TASKS)
+@example({"desired_force": 3.4028235677973366e38})  # finite in float64, inf in float32
 def test_random_task_tables_load_or_fail_with_one_config_error(table):
     for model in (cfg.SimulateConfig, cfg.BeyondForceConfig, cfg.ForceTrackingConfig):
         try:
