@@ -19,6 +19,17 @@ jax.config.update(
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
 
 X64 = bool(jax.config.jax_enable_x64)
+
+#: The suite's one shape for a short force-td run (with ``simulated_seconds`` a multiple of 5 s):
+#: 2 seeds, chunks of 500 blocks, 100 recorded trials. The compiled programs depend on these, so
+#: every test that trains force-td this way compiles its learner once for the whole suite.
+FORCE_SHORT = [
+    "--set", "seeds=2",
+    "--set", "chunk_blocks=500",
+    "--set", "max_trials=100",
+    "--set", "null_control=false",
+    "--set", "unseen_stiffness=[]",
+]  # fmt: skip
 #: Relative tolerance for comparing against an independent float64 computation.
 RTOL = 1e-10 if X64 else 2e-4  # float32: eps 1.2e-7, amplified by cancellation
 

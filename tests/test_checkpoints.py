@@ -13,6 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import FORCE_SHORT
 
 from armrl import cli
 from armrl.errors import ConfigError
@@ -140,9 +141,7 @@ def _strip_timings(summary):
 
 
 def test_killed_td_force_run_resumes_to_the_same_summary_and_policies(tmp_path):
-    args = ["train", "--config", "force-td", "--seeds", "2"]
-    args += ["--set", "simulated_seconds=40", "--set", "chunk_blocks=400"]
-    args += ["--set", "null_control=false", "--set", "unseen_stiffness=[]"]
+    args = ["train", "--config", "force-td", *FORCE_SHORT, "--set", "simulated_seconds=40"]
     victim = tmp_path / "killed"
     ckpt = victim / "checkpoints" / "k100-learner.ckpt"
     proc = subprocess.Popen(

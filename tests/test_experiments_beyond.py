@@ -35,7 +35,8 @@ CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 def test_force_presets_smoke(tmp_path, preset):
     out = tmp_path / preset
     args = ["beyond-force", "--config", str(CONFIGS / f"{preset}.toml"), "--seeds", "2"]
-    args += ["--set", "simulated_seconds=12", "--set", "task.stiffness=[100.0]", "--out", str(out)]
+    args += ["--set", "simulated_seconds=10", "--set", "task.stiffness=[100.0]", "--out", str(out)]
+    args += ["--set", "chunk_blocks=500", "--set", "max_trials=100"]  # conftest.FORCE_SHORT
     if preset != "force-td":  # the null control's path is the same code: run it once
         args += ["--set", "null_control=false"]
     assert cli.main(args) == 0
@@ -45,7 +46,7 @@ def test_force_presets_smoke(tmp_path, preset):
         row = block[name]["seeds"]["0"]
         for key in ("survival_s", "mean_abs_force_error_N", "mean_abs_velocity_error_cm_s"):
             assert isinstance(row[key], list)
-        assert row["trials"] >= 1 and len(row["survival_s"]) == min(row["trials"], 4000)
+        assert row["trials"] >= 1 and len(row["survival_s"]) == min(row["trials"], 100)
         reasons = [summary["end_reason_codes"][c] for c in row["end_reason"]]
         assert len(reasons) == len(row["survival_s"])
         for reason, survived in zip(reasons, row["survival_s"], strict=True):

@@ -251,6 +251,7 @@ def test_paper_compensator_policies_rerun_the_learned_compensator(tmp_path, mode
 
 def test_paper_runs_write_compensator_policies(tmp_path):
     run = tmp_path / "one"
-    assert cli.main(["one-link", "--seeds", "1", "--iterations", "1", "--out", str(run)]) == 0
+    # 2 seeds x 2 iterations: the shape of the other one-link tests (one compiled learner)
+    assert cli.main(["one-link", "--seeds", "2", "--iterations", "2", "--out", str(run)]) == 0
     loaded = policy.load(run / "policies" / "srv" / "seed0.policy")
     assert loaded.spec.compensator == "srv" and loaded.header["task"]["config"]["load"] == 3.0

@@ -5,6 +5,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+from conftest import FORCE_SHORT
+
 README = Path(__file__).resolve().parents[1] / "README.md"
 
 
@@ -37,8 +39,7 @@ def test_readme_walkthrough_runs_as_written(tmp_path, monkeypatch, capsys):
         args = shlex.split(line)
         if args[0] == "armrl":
             if args[1] == "train":  # the preset's budget is hours: a short one here
-                args += ["--seeds", "2", "--set", "simulated_seconds=20"]
-                args += ["--set", "null_control=false", "--set", "unseen_stiffness=[]"]
+                args += [*FORCE_SHORT, "--set", "simulated_seconds=10"]
             assert cli.main(args[1:]) == 0, line
         else:
             assert args[:2] == ["python", "examples/policy_loop.py"], line

@@ -9,6 +9,7 @@ import shutil
 import subprocess
 
 import pytest
+from conftest import FORCE_SHORT
 
 from armrl import cli, report
 
@@ -20,9 +21,10 @@ def tiny_report(tmp_path_factory):
         "seeds": 2,
         "trials": 8,
         "iterations": (2, 2),
-        "force_seconds": 4.0,
+        "force_seconds": 10.0,
         "tracking_overrides": ['methods=["pid_x2", "ilc"]'],  # every method: test_policy.py
-        "force_overrides": ["unseen_stiffness=[]", "null_control=false"],
+        # the suite's shared force shape (conftest.FORCE_SHORT): compiled once for every test
+        "force_overrides": [o for o in FORCE_SHORT[1::2] if not o.startswith("seeds=")],
     }
     out = tmp_path_factory.mktemp("report") / "report"
     with pytest.MonkeyPatch.context() as patch:

@@ -1,4 +1,4 @@
-"""armrl.learn.networks: the two forms of a layer's affine map agree."""
+"""armrl.learn.networks: the two forms of a layer's affine map agree; the initial draws."""
 
 from __future__ import annotations
 
@@ -34,3 +34,23 @@ def test_mlp_and_its_gradient_agree_for_both_affine_forms():
     np.testing.assert_allclose(loss(params, summed_affine), loss(params, matmul_affine), rtol=RTOL)
     for a, b in zip(jax.tree.leaves(g_sum), jax.tree.leaves(g_mat), strict=True):
         np.testing.assert_allclose(a, b, rtol=RTOL, atol=RTOL)
+
+
+def test_init_mlp_draws_jax_random_uniform_layer_by_layer():
+    """Independent reference: the same key splits and ``jax.random.uniform`` draws, one per
+    array, called directly; equal bit for bit, and the same inside ``jit`` and ``vmap``."""
+    sizes, init_range = (3, 8, 2), 0.3
+    key = jax.random.key(7)
+    expected = []
+    for k, n_in, n_out in zip(jax.random.split(key, 2), sizes[:-1], sizes[1:], strict=True):
+        kw, kb = jax.random.split(k)
+        expected.append(jax.random.uniform(kw, (n_in, n_out), minval=-0.3, maxval=0.3))
+        expected.append(jax.random.uniform(kb, (n_out,), minval=-0.3, maxval=0.3))
+    got = [a for layer in init_mlp(key, list(sizes), init_range) for a in layer]
+    for a, b in zip(got, expected, strict=True):
+        np.testing.assert_array_equal(a, b)
+    keys = jax.random.split(key, 3)
+    batched = jax.vmap(lambda k: init_mlp(k, sizes, init_range))(keys)
+    for i in range(3):
+        alone = jax.jit(lambda k: init_mlp(k, sizes, init_range))(keys[i])
+        jax.tree.map(lambda b, a, i=i: np.testing.assert_array_equal(b[i], a), batched, alone)

@@ -8,6 +8,7 @@ import json
 import gymnasium
 import numpy as np
 import pytest
+from conftest import FORCE_SHORT
 from gymnasium.utils.env_checker import check_env
 
 import armrl.envs  # noqa: F401  (registers the ids)
@@ -74,14 +75,9 @@ def test_evaluate_on_mujoco_agrees_with_armrl_and_writes_its_file(tmp_path):
         "train",
         "--config",
         "force-td",
-        "--seeds",
-        "2",
+        *FORCE_SHORT,
         "--set",
         "simulated_seconds=600",
-        "--set",
-        "null_control=false",
-        "--set",
-        "unseen_stiffness=[]",
         "--out",
         str(run),
     ]

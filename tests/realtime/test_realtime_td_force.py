@@ -7,7 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import X64, perturbed_actor
+from conftest import FORCE_SHORT, X64, perturbed_actor
 
 from armrl.learn import td
 from armrl.realtime import td_force as rt
@@ -80,8 +80,8 @@ def test_a_trained_policy_keeps_learning_in_the_loop(tmp_path):
     from armrl.train import evaluate as ev
 
     run = tmp_path / "run"
-    args = ["train", "--config", "force-td", "--seeds", "1", "--set", "simulated_seconds=5"]
-    args += ["--set", "null_control=false", "--set", "unseen_stiffness=[]", "--out", str(run)]
+    args = ["train", "--config", "force-td", *FORCE_SHORT, "--set", "simulated_seconds=10"]
+    args += ["--out", str(run)]
     assert cli.main(args) == 0
     learner = rt.RealtimeTDForce.load(run / "policies" / "k100" / "seed0.policy", seed=1)
     before = {k: v.copy() for k, v in learner.weights().items()}

@@ -61,12 +61,13 @@ def test_load_makes_exp1_ring():
 @pytest.mark.parametrize("command", ["one-link", "two-link"])
 def test_section5_commands_smoke(tmp_path, command):
     out = tmp_path / command
-    assert cli.main([command, "--seeds", "2", "--iterations", "3", "--out", str(out)]) == 0
+    # 2 seeds x 2 iterations: the report test's shape, so the two share their compiled learners
+    assert cli.main([command, "--seeds", "2", "--iterations", "2", "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
     n = 1 if command == "one-link" else 2
     for seed in summary["seeds"].values():
-        assert np.shape(seed["rms_error_deg"]) == (3, n)
-        assert np.shape(seed["max_error_deg"]) == (3, n)
+        assert np.shape(seed["rms_error_deg"]) == (2, n)
+        assert np.shape(seed["max_error_deg"]) == (2, n)
         for key in (
             "baseline_rms_error_deg",
             "baseline_no_disturbance_rms_error_deg",

@@ -15,20 +15,14 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import FORCE_SHORT
 
 from armrl.tune.sweep import BoundPruner, objective_value, run_sweep
 
 optuna = pytest.importorskip("optuna")
 
-#: A tiny force-td run: a few seconds per trial, most of it compiling.
-TINY = [
-    "--set", "simulated_seconds=30",
-    "--set", "chunk_blocks=500",
-    "--set", "seeds=2",
-    "--set", "null_control=false",
-    "--set", "unseen_stiffness=[]",
-    "--set", "max_trials=100",
-]  # fmt: skip
+#: A tiny force-td run (the suite's shared shape): a few seconds per trial, most of it compiling.
+TINY = ["--set", "simulated_seconds=30", *FORCE_SHORT]
 
 #: The trials differ in their budget only, so they share one compiled chunk (the suite's
 #: compilation cache serves the worker processes too): a trial costs a few seconds.
