@@ -6,7 +6,6 @@ Parameters are a tuple of ``(W, b)`` layers (a pytree). ``W`` has shape (n_in, n
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Callable, Sequence
 
 import jax
@@ -48,15 +47,7 @@ def bipolar(x: Array, scale: Array | float = 1.0) -> Array:
 
 
 def init_mlp(key: Array, sizes: Sequence[int], init_range: float = 0.5) -> MLPParams:
-    """Weights and biases uniform in ±``init_range`` (SPEC.md default 0.5), layer ``sizes``.
-
-    One compiled program per layout (called outside ``jit``, each draw would otherwise compile
-    a program of its own); the draws are the same as ``jax.random.uniform``'s, bit for bit."""
-    return _init_mlp(key, tuple(int(n) for n in sizes), init_range)
-
-
-@functools.partial(jax.jit, static_argnames="sizes")
-def _init_mlp(key: Array, sizes: tuple[int, ...], init_range: float) -> MLPParams:
+    """Weights and biases uniform in ±``init_range`` (SPEC.md default 0.5), layer ``sizes``."""
     keys = jax.random.split(key, len(sizes) - 1)
     layers = []
     for k, n_in, n_out in zip(keys, sizes[:-1], sizes[1:], strict=True):
