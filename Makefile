@@ -26,10 +26,21 @@ demo: $(VENV)/.installed
 	$(BIN)/armrl demo --out runs/demo
 	$(BIN)/armrl reproduce --quick --out report
 
+# The float64 pass runs beside the float32 one, in one process of its own: it uses the core time
+# the float32 workers leave idle (waiting on subprocesses, servers, a browser, the last tests).
+# Its output follows the float32 pass's; either failing fails the target.
+FLOAT64_LOG := .pytest_cache/float64.log
+
 test: $(VENV)/.installed-test
 	$(BIN)/ruff check src tests benchmarks scripts examples
-	$(BIN)/python -m pytest -q -n auto --dist worksteal
-	JAX_ENABLE_X64=1 $(BIN)/python -m pytest -q -n auto --dist worksteal -m 'precision and not slow'
+	@mkdir -p .pytest_cache
+	@JAX_ENABLE_X64=1 $(BIN)/python -m pytest -q -p no:xdist -p no:cacheprovider \
+		-m 'precision and not slow' > $(FLOAT64_LOG) 2>&1 & float64=$$!; \
+	echo "pytest float32 (all tests), float64 (precision tests) beside it"; \
+	$(BIN)/python -m pytest -q -n auto --dist worksteal; float32=$$?; \
+	wait $$float64; float64=$$?; \
+	echo "float64 pass (JAX_ENABLE_X64=1, -m 'precision and not slow'):"; cat $(FLOAT64_LOG); \
+	test $$float32 -eq 0 && test $$float64 -eq 0
 
 lint: $(VENV)/.installed-test
 	$(BIN)/ruff check src tests benchmarks scripts examples

@@ -61,11 +61,38 @@ PRECISION_MODULES = (
 )
 
 
+#: Modules holding the suite's longest tests (20-50 s each: sweeps, the report, the tutorial,
+#: training runs through the CLI). They run first, so that the workers finish on short tests
+#: instead of one worker running a long one while the others wait.
+LONG_MODULES = (
+    "tests/tune/test_sweep.py",
+    "tests/test_report.py",
+    "tests/test_tutorial.py",
+    "tests/test_policy.py",
+    "tests/tasks/test_trajectory.py",
+    "tests/test_experiments_beyond.py",
+    "tests/test_checkpoints.py",
+    "tests/test_readme.py",
+    "tests/mujoco/test_mujoco_env.py",
+    "tests/envs/test_vector_modes.py",
+)
+
+
+def _in(path: str, modules) -> bool:
+    return any(f"/{module}" in path or path.endswith(module) for module in modules)
+
+
+def _rank(item: pytest.Item) -> int:
+    """The module's place in ``LONG_MODULES``, the others after them."""
+    path = item.path.as_posix()
+    return next((i for i, m in enumerate(LONG_MODULES) if path.endswith(m)), len(LONG_MODULES))
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
-        path = item.path.as_posix()
-        if any(f"/{module}" in path or path.endswith(module) for module in PRECISION_MODULES):
+        if _in(item.path.as_posix(), PRECISION_MODULES):
             item.add_marker(pytest.mark.precision)
+    items.sort(key=_rank)  # stable: collection order within a module and among the rest
 
 
 def perturbed_actor(actor, seed: int):
