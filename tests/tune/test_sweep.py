@@ -184,9 +184,8 @@ def _worker(url: str, space: Path, out: Path, trials: int, study: str) -> subpro
          str(space), "--trials", str(trials), "--study", study, "--storage", url, "--out",
          str(out), "--heartbeat", "1", "--quiet", *TINY],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-        env={
+        env={  # armrl's CPU devices as in the suite: the programs it compiled are found
             **os.environ,
-            "XLA_FLAGS": "--xla_force_host_platform_device_count=1",
             "JAX_COMPILATION_CACHE_DIR": str(CACHE),
             "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0.2",
         },
