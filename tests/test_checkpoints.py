@@ -49,9 +49,22 @@ def test_interrupted_training_resumes_to_the_same_numbers(tmp_path):
     jax.tree.map(np.testing.assert_array_equal, resumed, reference)
 
 
+def _victim_env() -> dict[str, str]:
+    """The environment of a run to be killed: the suite's compilation cache, so that it loads the
+    programs the uninterrupted run has just compiled and reaches its first checkpoint soon."""
+    return {
+        **os.environ,
+        "PYTHONUNBUFFERED": "1",
+        "JAX_COMPILATION_CACHE_DIR": jax.config.jax_compilation_cache_dir,
+        "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0.2",
+    }
+
+
 def test_killed_run_resumes_to_the_same_summary(tmp_path):
     args = ["train", "--set", "seeds=2", "--set", "trials=1500"]
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    clean = tmp_path / "clean"
+    assert cli.main([*args, "--out", str(clean)]) == 0
+    env = _victim_env()
     victim = tmp_path / "killed"
     proc = subprocess.Popen(
         [sys.executable, "-m", "armrl.cli", *args, "--out", str(victim)],
@@ -67,8 +80,6 @@ def test_killed_run_resumes_to_the_same_summary(tmp_path):
     assert (victim / "checkpoint.npz").exists()
     assert not (victim / "summary.json").exists(), "the run finished before it could be killed"
     assert cli.main(["train", "--resume", str(victim)]) == 0
-    clean = tmp_path / "clean"
-    assert cli.main([*args, "--out", str(clean)]) == 0
     a, b = (json.loads((d / "summary.json").read_text()) for d in (victim, clean))
     assert a["seeds"] == b["seeds"]
 
@@ -142,11 +153,13 @@ def _strip_timings(summary):
 
 def test_killed_td_force_run_resumes_to_the_same_summary_and_policies(tmp_path):
     args = ["train", "--config", "force-td", *FORCE_SHORT, "--set", "simulated_seconds=40"]
+    clean = tmp_path / "clean"
+    assert cli.main([*args, "--out", str(clean)]) == 0
     victim = tmp_path / "killed"
     ckpt = victim / "checkpoints" / "k100-learner.ckpt"
     proc = subprocess.Popen(
         [sys.executable, "-m", "armrl.cli", *args, "--out", str(victim)],
-        env=dict(os.environ, PYTHONUNBUFFERED="1"),
+        env=_victim_env(),
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
@@ -160,8 +173,6 @@ def test_killed_td_force_run_resumes_to_the_same_summary_and_policies(tmp_path):
     assert 0 < checkpoint_meta(ckpt)["done"] < 8000, "killed after the last chunk"
     assert not (victim / "summary.json").exists()
     assert cli.main(["train", "--resume", str(victim)]) == 0
-    clean = tmp_path / "clean"
-    assert cli.main([*args, "--out", str(clean)]) == 0
     a, b = (json.loads((d / "summary.json").read_text()) for d in (victim, clean))
     assert _strip_timings(a) == _strip_timings(b)
     for seed in (0, 1):
