@@ -1,5 +1,5 @@
-"""Shared test helpers. `make test` runs the suite in float32, then the precision tests again
-with JAX_ENABLE_X64=1."""
+"""Shared test helpers. `make test` runs the suite in float32 on every core and, beside it in a
+process of its own, the precision tests again with JAX_ENABLE_X64=1."""
 
 from __future__ import annotations
 
