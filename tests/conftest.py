@@ -30,6 +30,7 @@ FORCE_SHORT = [
     "--set", "null_control=false",
     "--set", "unseen_stiffness=[]",
 ]  # fmt: skip
+
 #: Relative tolerance for comparing against an independent float64 computation.
 RTOL = 1e-10 if X64 else 2e-4  # float32: eps 1.2e-7, amplified by cancellation
 
