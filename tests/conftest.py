@@ -3,6 +3,7 @@ process of its own, the precision tests again with JAX_ENABLE_X64=1."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import jax
@@ -13,20 +14,33 @@ import armrl  # noqa: F401  (sets armrl's XLA option before any test computes)
 
 # Compiled programs are shared between the suite's worker processes and its two passes: many
 # tests compile the same learner steps, and compiling is most of the suite's time.
-jax.config.update(
-    "jax_compilation_cache_dir", str(Path(__file__).resolve().parents[1] / ".pytest_cache" / "jax")
-)
-jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
+CACHE = Path(__file__).resolve().parents[1] / ".pytest_cache" / "jax"
+MIN_COMPILE_SECONDS = 0.2  #: [s] programs compiled faster than this are not cached
+jax.config.update("jax_compilation_cache_dir", str(CACHE))
+jax.config.update("jax_persistent_cache_min_compile_time_secs", MIN_COMPILE_SECONDS)
+
+
+def cached_env(**extra: str) -> dict[str, str]:
+    """``os.environ`` and ``extra`` for a subprocess that runs JAX, with the suite's compilation
+    cache: it loads the programs the suite has compiled instead of compiling them again."""
+    return {
+        **os.environ,
+        "JAX_COMPILATION_CACHE_DIR": str(CACHE),
+        "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": str(MIN_COMPILE_SECONDS),
+        **extra,
+    }
+
 
 X64 = bool(jax.config.jax_enable_x64)
 
-#: The suite's one shape for a short force-td run (with ``simulated_seconds`` a multiple of 5 s):
-#: 2 seeds, chunks of 500 blocks, 100 recorded trials. The compiled programs depend on these, so
-#: every test that trains force-td this way compiles its learner once for the whole suite.
+#: The compiled shape of a short force run (with ``simulated_seconds`` a multiple of 5 s):
+#: chunks of 500 blocks, 100 recorded trials. The compiled programs depend on these (and on the
+#: seed count), so every test that trains this way compiles its learner once for the suite.
+FORCE_SHAPE = ["--set", "chunk_blocks=500", "--set", "max_trials=100"]
+#: The suite's short force-td run: ``FORCE_SHAPE`` on 2 seeds, no null control, no unseen surface.
 FORCE_SHORT = [
     "--set", "seeds=2",
-    "--set", "chunk_blocks=500",
-    "--set", "max_trials=100",
+    *FORCE_SHAPE,
     "--set", "null_control=false",
     "--set", "unseen_stiffness=[]",
 ]  # fmt: skip

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -13,7 +12,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import FORCE_SHORT
+from conftest import FORCE_SHORT, cached_env
 
 from armrl import cli
 from armrl.errors import ConfigError
@@ -49,22 +48,12 @@ def test_interrupted_training_resumes_to_the_same_numbers(tmp_path):
     jax.tree.map(np.testing.assert_array_equal, resumed, reference)
 
 
-def _victim_env() -> dict[str, str]:
-    """The environment of a run to be killed: the suite's compilation cache, so that it loads the
-    programs the uninterrupted run has just compiled and reaches its first checkpoint soon."""
-    return {
-        **os.environ,
-        "PYTHONUNBUFFERED": "1",
-        "JAX_COMPILATION_CACHE_DIR": jax.config.jax_compilation_cache_dir,
-        "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0.2",
-    }
-
-
 def test_killed_run_resumes_to_the_same_summary(tmp_path):
     args = ["train", "--set", "seeds=2", "--set", "trials=1500"]
     clean = tmp_path / "clean"
     assert cli.main([*args, "--out", str(clean)]) == 0
-    env = _victim_env()
+    # the suite's cache: the victim loads the programs the clean run has just compiled
+    env = cached_env(PYTHONUNBUFFERED="1")
     victim = tmp_path / "killed"
     proc = subprocess.Popen(
         [sys.executable, "-m", "armrl.cli", *args, "--out", str(victim)],
@@ -159,7 +148,7 @@ def test_killed_td_force_run_resumes_to_the_same_summary_and_policies(tmp_path):
     ckpt = victim / "checkpoints" / "k100-learner.ckpt"
     proc = subprocess.Popen(
         [sys.executable, "-m", "armrl.cli", *args, "--out", str(victim)],
-        env=_victim_env(),
+        env=cached_env(PYTHONUNBUFFERED="1"),
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )

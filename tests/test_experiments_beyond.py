@@ -9,7 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import RTOL, X64
+from conftest import FORCE_SHAPE, RTOL, X64
 
 from armrl import cli
 from armrl import config as cfg
@@ -36,7 +36,7 @@ def test_force_presets_smoke(tmp_path, preset):
     out = tmp_path / preset
     args = ["beyond-force", "--config", str(CONFIGS / f"{preset}.toml"), "--seeds", "2"]
     args += ["--set", "simulated_seconds=10", "--set", "task.stiffness=[100.0]", "--out", str(out)]
-    args += ["--set", "chunk_blocks=500", "--set", "max_trials=100"]  # conftest.FORCE_SHORT
+    args += FORCE_SHAPE
     if preset != "force-td":  # the null control's path is the same code: run it once
         args += ["--set", "null_control=false"]
     assert cli.main(args) == 0

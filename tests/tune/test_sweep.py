@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import FORCE_SHORT
+from conftest import FORCE_SHORT, cached_env
 
 from armrl.tune.sweep import BoundPruner, objective_value, run_sweep
 
@@ -33,7 +33,6 @@ direction = "minimize"
 [params]
 "simulated_seconds" = { choices = [20.0, 25.0, 30.0] }
 """
-CACHE = Path(__file__).resolve().parents[2] / ".pytest_cache" / "jax"
 
 
 def overrides():
@@ -184,11 +183,7 @@ def _worker(url: str, space: Path, out: Path, trials: int, study: str) -> subpro
          str(space), "--trials", str(trials), "--study", study, "--storage", url, "--out",
          str(out), "--heartbeat", "1", "--quiet", *TINY],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-        env={  # armrl's CPU devices as in the suite: the programs it compiled are found
-            **os.environ,
-            "JAX_COMPILATION_CACHE_DIR": str(CACHE),
-            "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0.2",
-        },
+        env=cached_env(),  # armrl's CPU devices as in the suite: its programs are found
     )  # fmt: skip
 
 
