@@ -1,4 +1,5 @@
-"""Where the test suite's time goes: JAX's tracing, lowering and XLA compiling, per test.
+"""Where the test suite's time goes: JAX's tracing, lowering and XLA compiling, and CPU time,
+per test.
 
 A pytest plugin. Each process (xdist workers included) listens to ``jax.monitoring``'s compile
 events and writes its totals per test and per compiled function to
@@ -9,7 +10,7 @@ misses is one whose shapes differ from test to test).
 
     PYTHONPATH=scripts python -m pytest -q -n auto -p pytest_compile_profile --durations=0
 
-Counts only what the pytest processes compile, not the subprocesses some tests start.
+Compile figures count only the pytest processes; CPU figures count finished subprocesses too.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from __future__ import annotations
 import collections
 import json
 import os
+import resource
 import sys
 from pathlib import Path
 
@@ -30,6 +32,7 @@ EVENTS = {
     "lower": "/jax/core/compile/jaxpr_to_mlir_module_duration",
 }
 HITS, MISSES = "/jax/compilation_cache/cache_hits", "/jax/compilation_cache/cache_misses"
+CPU, CHILDREN = "cpu", "children"  #: CPU seconds of the test's process and of its subprocesses
 TOP = 25  #: [-] tests listed
 
 _totals: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)
@@ -86,10 +89,18 @@ def pytest_configure(config: pytest.Config) -> None:
             old.unlink()
 
 
+def _cpu_seconds(who: int) -> float:
+    usage = resource.getrusage(who)
+    return usage.ru_utime + usage.ru_stime
+
+
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None):
     _current[0] = item.nodeid
+    own, children = _cpu_seconds(resource.RUSAGE_SELF), _cpu_seconds(resource.RUSAGE_CHILDREN)
     yield
+    _totals[item.nodeid][CPU] += _cpu_seconds(resource.RUSAGE_SELF) - own
+    _totals[item.nodeid][CHILDREN] += _cpu_seconds(resource.RUSAGE_CHILDREN) - children
     _current[0] = "(outside tests)"
 
 
@@ -126,6 +137,12 @@ def pytest_terminal_summary(terminalreporter, config: pytest.Config) -> None:
     for test, counts in ranked:
         cells = " ".join(f"{name} {counts[event]:5.1f}" for name, event in EVENTS.items())
         write(f"  {cells}  misses {counts[MISSES]:3.0f}  {test}")
+    write(
+        f"tests that use the most CPU (seconds: own process, its subprocesses; in all "
+        f"{total[CPU]:.0f} and {total[CHILDREN]:.0f}):"
+    )
+    for test, counts in sorted(merged.items(), key=lambda kv: -kv[1][CPU] - kv[1][CHILDREN])[:TOP]:
+        write(f"  {counts[CPU]:6.1f} {counts[CHILDREN]:6.1f}  {test}")
     write("functions that compile most (XLA seconds on cache misses, misses, tests):")
     for name, row in sorted(functions.items(), key=lambda kv: -kv[1]["seconds"])[:TOP]:
         write(f"  {row['seconds']:6.1f} s {row['misses']:4d} {len(row['tests']):4d}  {name}")

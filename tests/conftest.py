@@ -62,16 +62,18 @@ def random_states(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndar
     return q, dq, tau
 
 
-#: Test modules whose subject is numerical precision; `make test` runs them again in float64.
+#: Test modules whose subject is numerical precision throughout (closed forms, independent
+#: implementations); `make test` runs them again in float64. In other modules the tests of that
+#: kind carry ``@pytest.mark.precision`` themselves (learners' updates against hand computations,
+#: the plants' closed forms, policies against the engine), and the rest (bad input, non-finite
+#: steps, shapes, determinism) run in float32 only.
 PRECISION_MODULES = (
     "tests/test_dynamics.py",
     "tests/test_integrators.py",
-    "tests/test_plants.py",
     "tests/test_surfaces.py",
     "tests/test_trig.py",
-    "tests/test_disturbances.py",
-    "tests/learners/",
-    "tests/controllers/",
+    "tests/learners/test_ilc.py",
+    "tests/controllers/test_computed_torque.py",
     "tests/mujoco/test_mujoco_model.py",
 )
 

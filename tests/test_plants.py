@@ -25,6 +25,7 @@ def _contact_plant(kind="circle", **changes):
     return TwoLinkPlant(arm=ARM, surface=surface).replace(**changes)
 
 
+@pytest.mark.precision
 def test_one_link_constant_torque_closed_form():
     """Link 2 alone, no friction: theta(t) = ½ (tau / I) t², I = 0.27 kg·m² (SPEC.md)."""
     plant = OneLinkPlant(arm=ARM, integrator="rk4")
@@ -35,6 +36,7 @@ def test_one_link_constant_torque_closed_form():
     assert float(plants.elapsed(plant, final)) == pytest.approx(1.0)
 
 
+@pytest.mark.precision
 def test_one_link_friction_decay_closed_form():
     """I ddθ = -b dθ: dθ(t) = dθ0 exp(-b t / I)."""
     arm = ARM._replace(b2=2.0)
@@ -51,6 +53,7 @@ def test_one_link_torque_limit_and_load():
     assert float(final.dq[0]) == pytest.approx(15.0 / 0.54 * 0.1, rel=1e-5)
 
 
+@pytest.mark.precision
 def test_two_link_step_matches_forward_dynamics():
     plant = TwoLinkPlant(arm=ARM, dt=1e-3)
     state = initial_state(plant, Q0, [0.2, -0.1])
@@ -61,6 +64,7 @@ def test_two_link_step_matches_forward_dynamics():
     np.testing.assert_allclose(nxt.q, state.q + 1e-3 * nxt.dq, rtol=1e-6)
 
 
+@pytest.mark.precision
 @pytest.mark.parametrize("trig", ["xla", "polynomial"])
 def test_contact_energy_conserved_with_rk4(trig):
     """Frictionless arm bouncing on a stiffness: kinetic + spring energy is conserved."""
@@ -79,6 +83,7 @@ def test_contact_energy_conserved_with_rk4(trig):
     assert drift < (1e-4 if X64 else 1e-3)  # the kink of max(d, 0) limits RK4 to low order
 
 
+@pytest.mark.precision
 def test_semi_implicit_euler_at_1ms_matches_fine_reference():
     """SPEC.md: 1 ms semi-implicit Euler is within about 0.01 N of a 1e-5 s reference over 2 s."""
     coarse = _contact_plant()
@@ -149,6 +154,7 @@ def test_same_inputs_same_numbers_and_vmap_equals_loop(rng):
         np.testing.assert_allclose(batched.q[i], single.q, rtol=1e-6, atol=1e-7)
 
 
+@pytest.mark.precision
 @pytest.mark.parametrize("surface", [None, "circle"])
 def test_polynomial_trig_follows_xlas_trajectory(rng, surface):
     """The same RK4 run with either sin/cos: the two differ by rounding only (2 s, 1 ms)."""
@@ -165,6 +171,7 @@ def test_polynomial_trig_follows_xlas_trajectory(rng, surface):
     np.testing.assert_allclose(poly.dq, xla.dq, rtol=0, atol=10 * tol)
 
 
+@pytest.mark.precision
 def test_wide_vector_compile_option_gives_the_same_trajectory(rng):
     """``armrl.xla.wide_vectors()`` changes how XLA vectorises the batch, not the physics."""
     from armrl.xla import wide_vectors

@@ -20,6 +20,7 @@ from armrl.control import pid
     ki=st.floats(0, 1),
     kd=st.floats(0, 5),
 )
+@pytest.mark.precision
 def test_incremental_equals_positional_sum_form_when_unclamped(errors, kp, ki, kd):
     """Summing eq. (22) gives U(k) = Kp e(k) + Ki' Σ_{j<=k} e(j) + Kd' (e(k) - e(k-1))."""
     params = pid.IncrementalPID(kp, ki, kd)
@@ -45,6 +46,7 @@ def test_clamping_bounds_output_and_prevents_windup():
     assert float(u[0]) < 15.0 and float(u[1]) > -15.0
 
 
+@pytest.mark.precision
 def test_pd_matches_eq25_and_clamps():
     params = pid.PD(jnp.array([3.0, 1.0]), jnp.array([1.5, 0.5]), u_max=jnp.array([15.0, 10.0]))
     state = pid.pd_init((2,))
@@ -54,6 +56,7 @@ def test_pd_matches_eq25_and_clamps():
     np.testing.assert_allclose(u, [15.0, -10.0])
 
 
+@pytest.mark.precision
 def test_pd_on_double_integrator_has_closed_form_poles():
     """x'' = u by semi-implicit Euler with PD on e = -x: x(k+1) = 2x(k) - x(k-1) + T² u(k), so
     the closed loop has poles z² - (2 - T²(Kp + Kd)) z + (1 - T² Kd) = 0."""

@@ -5,10 +5,12 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from armrl.learn import fel
 
 
+@pytest.mark.precision
 def test_fel_learns_the_inverse_of_a_static_plant():
     """y = g u with u = u_fb + N(r), u_fb = K (r - y): the fixed point is N(r) = r / g."""
     g, gain = 2.0, 0.5
@@ -39,6 +41,7 @@ def test_fel_starts_with_no_feed_forward_and_drops_non_finite_steps():
         np.testing.assert_array_equal(a, b)
 
 
+@pytest.mark.precision
 def test_regressor_fel_identifies_the_one_link_arm_and_silences_the_pid():
     """On Sec. 5.1's link with the 3 kg load, FEL on the regressor converges to the true tip
     mass (3 + 3 kg) and friction (2 N·m·s/rad), and the PID's share of the torque vanishes."""

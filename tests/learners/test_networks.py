@@ -10,6 +10,7 @@ from conftest import RTOL
 from armrl.learn.networks import init_mlp, matmul_affine, mlp, summed_affine
 
 
+@pytest.mark.precision
 @pytest.mark.parametrize("batch", [(), (5,), (3, 4)])
 def test_summed_affine_equals_the_matrix_product(rng, batch):
     """Independent reference: NumPy's float64 x @ w + b."""
@@ -22,6 +23,7 @@ def test_summed_affine_equals_the_matrix_product(rng, batch):
         np.testing.assert_allclose(got, expected, rtol=RTOL, atol=RTOL * 10)
 
 
+@pytest.mark.precision
 def test_mlp_and_its_gradient_agree_for_both_affine_forms():
     params = init_mlp(jax.random.key(1), (6, 12, 12, 2))
     x = jax.random.normal(jax.random.key(2), (6,))

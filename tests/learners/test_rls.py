@@ -5,6 +5,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from conftest import X64
 
 from armrl.learn import rls
@@ -17,6 +18,7 @@ def _feed(cfg, state, rows, theta_true):
     return jax.lax.scan(body, state, rows)[0]
 
 
+@pytest.mark.precision
 def test_rls_recovers_a_linear_model_from_noiseless_data():
     rng = np.random.default_rng(0)
     theta_true = jnp.asarray([1.5, -2.0, 0.3, 4.0])
@@ -32,6 +34,7 @@ def test_rls_recovers_a_linear_model_from_noiseless_data():
     np.testing.assert_allclose(est.covariance, expected, **tol)
 
 
+@pytest.mark.precision
 def test_forgetting_tracks_a_parameter_change():
     rng = np.random.default_rng(1)
     cfg = rls.RLSConfig(forgetting=0.95)

@@ -28,12 +28,14 @@ def _tiny_state(w1, b1, w2, b2, v1, c1, v2, c2):
     return state._replace(actor=net(w1, b1, w2, b2), critic=net(v1, c1, v2, c2))
 
 
+@pytest.mark.precision
 def test_activations_match_equations():
     x = np.linspace(-3, 3, 13)
     np.testing.assert_allclose(paper_sigmoid(x), 1.0 / (1.0 + np.exp(-2.0 * x)), rtol=1e-6)
     np.testing.assert_allclose(bipolar(x, 6.0), (1.0 - 2.0 / (1.0 + np.exp(-x))) * 6.0, atol=1e-6)
 
 
+@pytest.mark.precision
 def test_update_matches_hand_computation():
     """Eqs. (3)-(4) and (8) by the chain rule, written out in numpy for a 1-1-1 network."""
     w1, b1, w2, b2 = 0.3, -0.2, 0.7, 0.1
@@ -81,6 +83,7 @@ def test_update_matches_hand_computation():
         np.testing.assert_allclose(float(cgot[name]) - cstart[name], expected, **TOL)
 
 
+@pytest.mark.precision
 @pytest.mark.parametrize("better", [True, False])
 def test_mu_moves_toward_action_when_better_and_away_when_worse(better):
     config = srv.SRVConfig(alpha=0.01)
@@ -95,6 +98,7 @@ def test_mu_moves_toward_action_when_better_and_away_when_worse(better):
         assert alignment > 0 if better else alignment < 0
 
 
+@pytest.mark.precision
 def test_critic_converges_on_fixed_target():
     config = srv.SRVConfig(beta=0.05)
     state = srv.init(config, jax.random.key(1))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from armrl.learn import td
 
@@ -45,14 +46,17 @@ def _chain_critic(lam: float, sweeps: int = 3000) -> np.ndarray:
     return np.asarray(td.value(state.critic, eye))
 
 
+@pytest.mark.precision
 def test_td0_critic_converges_to_the_true_value_of_the_chain():
     np.testing.assert_allclose(_chain_critic(0.0), true_values(COSTS, GAMMA), atol=0.01)
 
 
+@pytest.mark.precision
 def test_td_lambda_critic_converges_to_the_same_values():
     np.testing.assert_allclose(_chain_critic(0.7), true_values(COSTS, GAMMA), atol=0.015)
 
 
+@pytest.mark.precision
 def test_failure_counts_as_cost_one_forever():
     """A state that always fails with cost c has V = (1 - gamma) c + gamma."""
     cfg = td.TDConfig(n_inputs=1, action_scale=(1.0,), hidden=4, gamma=GAMMA, lam=0.0, beta=0.05)
@@ -84,11 +88,13 @@ def _one_step(cost: float) -> tuple[float, float, float]:
     return float(action[0]), mu_before, mu_after
 
 
+@pytest.mark.precision
 def test_actor_moves_toward_a_better_than_expected_action():
     a, before, after = _one_step(cost=0.0)  # d < 0: cheaper than the critic predicted
     assert np.sign(after - before) == np.sign(a - before) and after != before
 
 
+@pytest.mark.precision
 def test_actor_moves_away_from_a_worse_than_expected_action():
     a, before, after = _one_step(cost=1.0)  # d > 0
     assert np.sign(after - before) == -np.sign(a - before)
