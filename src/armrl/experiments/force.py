@@ -24,7 +24,7 @@ from armrl.stats import mean_ci
 from armrl.tasks import force_blocks as fb
 from armrl.tasks.force_tracking import TRIAL_END_REASONS, TrialEnd
 from armrl.train import blocks as bf
-from armrl.train import engine
+from armrl.train import engine, programs
 from armrl.train import iterations as bt
 
 METRIC_KEYS = (
@@ -83,13 +83,18 @@ def train_force(
 
     blocks = max(1, round(seconds / (setup.period_steps * float(setup.task.task.plant.dt))))
     keys = jax.vmap(jax.random.key)(jnp.asarray(seeds, dtype=jnp.uint32))
-    carry = jax.jit(jax.vmap(lambda k: bf.init_carry(setup, k)))(keys)
+    init = programs.program(
+        setup, "init", lambda: jax.jit(jax.vmap(lambda k: bf.init_carry(setup, k)))
+    )
+    carry = init(keys)
     bar = Progress(blocks, "blocks", label) if progress else None
 
     groups = engine.device_groups(len(seeds))  # several accelerators: seeds shard over them
 
     def chunk_of(n: int):
-        compiled = jax.jit(jax.vmap(lambda c: bf.train_chunk(setup, c, n)))
+        compiled = programs.program(
+            setup, ("chunk", n), lambda: jax.jit(jax.vmap(lambda c: bf.train_chunk(setup, c, n)))
+        )
         if groups is None:
             return compiled
         return lambda carry: engine.run_grouped(compiled, carry, groups)
@@ -112,26 +117,22 @@ def train_force(
     return carry
 
 
-_JUDGES: dict[int, Any] = {}
-
-
 def _deterministic(setup: bf.ForceSetup, actors, task: fb.BlockTask | None = None) -> np.ndarray:
     """Deterministic trials of a batch of actors on ``task`` (default: the setup's), which may
     differ from it in its surface only. The surface is an argument of one compiled function
     per setup, so the final runs and every unseen stiffness share it instead of compiling
     each."""
-    key = id(setup)
-    if key not in _JUDGES or _JUDGES[key][0] is not setup:
 
+    def build():
         def trial(actor, surface):
             p = setup.task.task
             on = setup.task._replace(task=p._replace(plant=p.plant.replace(surface=surface)))
             return bf.deterministic_trial(setup, actor, on)
 
-        _JUDGES.clear()
-        _JUDGES[key] = (setup, jax.jit(jax.vmap(trial, in_axes=(0, None))))
+        return jax.jit(jax.vmap(trial, in_axes=(0, None)))
+
     task = setup.task if task is None else task
-    return np.asarray(_JUDGES[key][1](actors, task.task.plant.surface))
+    return np.asarray(programs.program(setup, "judge", build)(actors, task.task.plant.surface))
 
 
 def _relapse(setup: bf.ForceSetup, carry, seed_index: int) -> dict[str, Any]:
@@ -151,8 +152,26 @@ def _relapse(setup: bf.ForceSetup, carry, seed_index: int) -> dict[str, Any]:
     return {"runs": len(slots), "pass_rate": float(np.mean(np.asarray(bf.passes(rows))))}
 
 
+#: Fields of a ``BeyondForceConfig`` that ``force_setup`` does not read: a run's length, its
+#: seeds and what it does after training. Runs that differ in these only share their setup.
+RUN_ONLY_FIELDS = {
+    "seeds": True,
+    "simulated_seconds": True,
+    "chunk_blocks": True,
+    "null_control": True,
+    "unseen_stiffness": True,
+    "task": {"stiffness"},
+}
+
+
+@programs.memoized(lambda config, stiffness, null_control=False: (
+    type(config).__name__, config.model_dump_json(exclude=RUN_ONLY_FIELDS), float(stiffness),
+    bool(null_control),
+))  # fmt: skip
 def force_setup(config, stiffness: float, null_control: bool = False) -> bf.ForceSetup:
-    """The run of a ``BeyondForceConfig`` at one stiffness (its learner sized to the inputs)."""
+    """The run of a ``BeyondForceConfig`` at one stiffness (its learner sized to the inputs).
+    Equal configurations get the same setup object, and so the same compiled programs
+    (``armrl.train.programs``)."""
     k_range = config.train_stiffness_range
     draw = config.train_desired_force
     return bf.make_setup(
