@@ -38,19 +38,28 @@ def test_mlp_and_its_gradient_agree_for_both_affine_forms():
         np.testing.assert_allclose(a, b, rtol=RTOL, atol=RTOL)
 
 
-def test_init_mlp_draws_jax_random_uniform_layer_by_layer():
+@pytest.mark.parametrize("partitionable", [True, False])
+def test_init_mlp_draws_jax_random_uniform_layer_by_layer(partitionable):
     """Independent reference: the same key splits and ``jax.random.uniform`` draws, one per
-    array, called directly; equal bit for bit, and the same inside ``jit`` and ``vmap``."""
-    sizes, init_range = (3, 8, 2), 0.3
+    array, called directly; equal bit for bit (whichever threefry JAX runs: ``uniform`` draws
+    a power-of-two bucket with the partitionable one), and the same inside ``jit`` and
+    ``vmap``."""
+    from jax._src import config as jax_config
+
+    sizes, init_range = (3, 8, 2, 5, 1), 0.3  # weights of 24, 16, 10 and 5 entries
     key = jax.random.key(7)
-    expected = []
-    for k, n_in, n_out in zip(jax.random.split(key, 2), sizes[:-1], sizes[1:], strict=True):
-        kw, kb = jax.random.split(k)
-        expected.append(jax.random.uniform(kw, (n_in, n_out), minval=-0.3, maxval=0.3))
-        expected.append(jax.random.uniform(kb, (n_out,), minval=-0.3, maxval=0.3))
-    got = [a for layer in init_mlp(key, list(sizes), init_range) for a in layer]
+    with jax_config.threefry_partitionable(partitionable):
+        expected = []
+        for k, n_in, n_out in zip(jax.random.split(key, 4), sizes[:-1], sizes[1:], strict=True):
+            kw, kb = jax.random.split(k)
+            expected.append(jax.random.uniform(kw, (n_in, n_out), minval=-0.3, maxval=0.3))
+            expected.append(jax.random.uniform(kb, (n_out,), minval=-0.3, maxval=0.3))
+        got = [a for layer in init_mlp(key, list(sizes), init_range) for a in layer]
     for a, b in zip(got, expected, strict=True):
+        assert a.shape == b.shape and a.dtype == b.dtype
         np.testing.assert_array_equal(a, b)
+    if not partitionable:
+        return
     keys = jax.random.split(key, 3)
     batched = jax.vmap(lambda k: init_mlp(k, sizes, init_range))(keys)
     for i in range(3):

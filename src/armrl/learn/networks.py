@@ -6,9 +6,12 @@ Parameters are a tuple of ``(W, b)`` layers (a pytree). ``W`` has shape (n_in, n
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 
 import jax
+import jax.numpy as jnp
+import numpy as np
 from jax import Array
 
 Layer = tuple[Array, Array]
@@ -46,15 +49,29 @@ def bipolar(x: Array, scale: Array | float = 1.0) -> Array:
     return (1.0 - 2.0 * jax.nn.sigmoid(x)) * scale
 
 
+def uniform(key: Array, shape: tuple[int, ...], bound: float) -> Array:
+    """``jax.random.uniform(key, shape, minval=-bound, maxval=bound)``, the same numbers.
+
+    Outside a traced function each new shape would compile a draw of its own (about 0.3 s on a
+    CPU, for every layer size a process meets). With JAX's partitionable threefry (its default
+    since 0.5) element i of a draw depends on i alone, so the first entries of a flat draw of
+    the next power-of-two size are the same numbers: one compiled draw serves every size in the
+    bucket. Traced, or with the older threefry, this is the plain call.
+    """
+    if isinstance(key, jax.core.Tracer) or not jax.config.jax_threefry_partitionable:
+        return jax.random.uniform(key, shape, minval=-bound, maxval=bound)
+    n = math.prod(shape)
+    draw = jax.random.uniform(key, (1 << max(0, n - 1).bit_length(),), minval=-bound, maxval=bound)
+    return jnp.asarray(np.asarray(draw)[:n].reshape(shape))
+
+
 def init_mlp(key: Array, sizes: Sequence[int], init_range: float = 0.5) -> MLPParams:
     """Weights and biases uniform in ±``init_range`` (SPEC.md default 0.5), layer ``sizes``."""
     keys = jax.random.split(key, len(sizes) - 1)
     layers = []
     for k, n_in, n_out in zip(keys, sizes[:-1], sizes[1:], strict=True):
         kw, kb = jax.random.split(k)
-        w = jax.random.uniform(kw, (n_in, n_out), minval=-init_range, maxval=init_range)
-        b = jax.random.uniform(kb, (n_out,), minval=-init_range, maxval=init_range)
-        layers.append((w, b))
+        layers.append((uniform(kw, (n_in, n_out), init_range), uniform(kb, (n_out,), init_range)))
     return tuple(layers)
 
 
