@@ -7,15 +7,18 @@ import re
 import shlex
 from pathlib import Path
 
+from conftest import FORCE_SHORT
+
 from armrl import cli
 
 TUTORIAL = Path(__file__).resolve().parents[1] / "docs" / "tutorial.md"
-#: What a test can afford instead of each preset's hours of training.
+#: What a test can afford instead of each preset's hours of training: the suite's shapes
+#: (``conftest.FORCE_SHORT``; 2 seeds x 2 iterations, the report's), so that the evaluations,
+#: animations and controllers these runs share with other tests compile once.
 SHORT = {
-    "force": ["--seeds", "1", "--set", "simulated_seconds=10", "--set", "null_control=false",
-              "--set", "unseen_stiffness=[]"],
-    "tracking": ["--seeds", "1", "--set", "iterations=2"],
-}  # fmt: skip
+    "force": [*FORCE_SHORT, "--set", "simulated_seconds=10"],
+    "tracking": ["--seeds", "2", "--set", "iterations=2"],
+}
 
 
 def test_tutorial_blocks_run_as_written(tmp_path, monkeypatch, capsys):
@@ -34,7 +37,7 @@ def test_tutorial_blocks_run_as_written(tmp_path, monkeypatch, capsys):
                 args += SHORT["tracking" if preset.startswith("tracking") else "force"]
             if args[1] == "sweep":
                 args[args.index("--trials") + 1] = "1"
-                args += ["--set", "seeds=1", *SHORT["force"][2:]]
+                args += SHORT["force"]
             assert cli.main(args[1:]) == 0, line
     out = capsys.readouterr().out
     assert "mean force over" in out and "first torque" in out
