@@ -27,9 +27,12 @@ class _Bounded(OrderedDict):
         super().__init__()
         self.size = size
 
-    def keep(self, key: Hashable, value: Any) -> Any:
-        self[key] = value
-        self.move_to_end(key)
+    def get_or_build(self, key: Hashable, build: Callable[[], Any]) -> Any:
+        """The value kept for ``key`` (now the most recently used), else ``build()``, kept."""
+        if key in self:
+            self.move_to_end(key)
+            return self[key]
+        self[key] = value = build()
         while len(self) > self.size:
             self.popitem(last=False)
         return value
@@ -40,13 +43,9 @@ _programs = _Bounded(PROGRAMS_KEPT)
 
 def program(owner: Any, name: Hashable, build: Callable[[], Callable]) -> Callable:
     """``build()`` (a jitted function closing over ``owner`` only), built once per ``owner``
-    object and ``name`` while it stays among the last ``PROGRAMS_KEPT``."""
-    key = (id(owner), name)
-    entry = _programs.get(key)
-    if entry is not None and entry[0] is owner:  # the id of a dropped owner can be reused
-        _programs.move_to_end(key)
-        return entry[1]
-    return _programs.keep(key, (owner, build()))[1]
+    object and ``name`` while it stays among the last ``PROGRAMS_KEPT``. The entry holds the
+    owner, so no other object can take its id while it is kept."""
+    return _programs.get_or_build((id(owner), name), lambda: (owner, build()))[1]
 
 
 def memoized(key_of: Callable[..., Hashable]):
@@ -60,10 +59,7 @@ def memoized(key_of: Callable[..., Hashable]):
         @functools.wraps(build)
         def wrapper(*args, **kwargs):
             key = (bool(jax.config.read("jax_enable_x64")), key_of(*args, **kwargs))
-            if key in kept:
-                kept.move_to_end(key)
-                return kept[key]
-            return kept.keep(key, build(*args, **kwargs))
+            return kept.get_or_build(key, lambda: build(*args, **kwargs))
 
         return wrapper
 
