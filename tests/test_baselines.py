@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import tempfile
 
 import pytest
 
@@ -17,10 +18,15 @@ FORCE_KEYS = (
 
 
 @pytest.mark.parametrize("algorithm", ["sac", "ppo"])
-def test_baseline_smoke_writes_the_force_tracking_schema(tmp_path, algorithm):
+def test_baseline_smoke_writes_the_force_tracking_schema(tmp_path, monkeypatch, algorithm):
     out = tmp_path / algorithm
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
+    monkeypatch.delenv("SB3_LOGDIR", raising=False)
     args = ["baseline", algorithm, "--seeds", "1", "--steps", "300", "--out", str(out)]
     assert cli.main(args) == 0
+    assert list(scratch.glob("SB3-*")) == []  # SB3's default logger's folder
     summary = json.loads((out / "summary.json").read_text())
     row = summary["seeds"]["0"]
     for key in FORCE_KEYS:

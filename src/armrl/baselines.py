@@ -94,6 +94,7 @@ def train_seed(
 
     sb3, torch = _require_sb3()
     from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.logger import Logger
 
     torch.set_num_threads(1)
     env = gymnasium.make(ENVS[env_name], **env_kwargs)
@@ -122,6 +123,8 @@ def train_seed(
 
     model_cls = {"sac": sb3.SAC, "ppo": sb3.PPO}[algo]
     model = model_cls("MlpPolicy", env, seed=seed, verbose=0, device="cpu")
+    # SB3's default logger makes an empty tempdir/SB3-<date> folder per run; the summary is the log.
+    model.set_logger(Logger(folder=None, output_formats=[]))
     started = time.perf_counter()
     model.learn(total_timesteps=steps, callback=Recorder())
     wall = time.perf_counter() - started
