@@ -13,6 +13,7 @@ from gymnasium.utils.env_checker import check_env
 
 import armrl.envs  # noqa: F401  (registers the ids)
 from armrl import cli
+from armrl.tasks.force_tracking import TrialEnd
 
 pytest.importorskip("mujoco")
 
@@ -27,6 +28,17 @@ def test_check_env_and_the_spaces_of_force_tracking():
     image = env.render()
     assert image.ndim == 3 and image.shape[2] == 3 and image.dtype == np.uint8
     assert env.unwrapped.rendered_by in ("mujoco", "armrl")
+
+
+def test_a_non_finite_action_ends_the_trial_as_in_armrl():
+    """A NaN action: both envs terminate at once with ``TrialEnd.NON_FINITE``."""
+    ends = []
+    for name in ("armrl/MujocoForceTracking-v0", "armrl/ForceTracking-v0"):
+        env = gymnasium.make(name).unwrapped
+        env.reset(seed=0)
+        _, _, terminated, truncated, info = env.step(np.array([np.nan, 0.0], np.float32))
+        ends.append((terminated, truncated, int(info["reason"])))
+    assert ends[0] == ends[1] == (True, False, int(TrialEnd.NON_FINITE))
 
 
 @pytest.mark.parametrize("base", ["none", "pid"])

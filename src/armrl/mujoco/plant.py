@@ -40,13 +40,21 @@ def _mujoco():
     return mujoco
 
 
+#: [SI] mujoco.mjMAXVAL: MuJoCo zeroes the controls if one is past it, and resets a state past it
+MAX_VALUE = 1e10
 ENGAGE = 1e-8  #: [m] the start's overlap of tip and surface, so that their contact is on at t = 0
 
 
 class MujocoArm:
     """The arm of a ``TwoLinkPlant`` (its arm, surface, disturbance, step and integrator) or of a
     ``OneLinkPlant`` (link 1 held) in MuJoCo. The disturbance torque is armrl's window law at the
-    start of each step, applied as a joint force beside the (clipped) motors."""
+    start of each step, applied as a joint force beside the (clipped) motors.
+
+    A run that diverges reads as armrl's simulator does: from the step that gets a non-finite
+    torque (or one above ``MAX_VALUE`` after the limits), or that MuJoCo finds unstable,
+    ``q``, ``dq`` and ``tip()`` are NaN until ``reset``. MuJoCo itself would zero the torque, or
+    reset the arm to q = 0, and go on from there, with a warning and a MUJOCO_LOG.TXT in the
+    working directory."""
 
     def __init__(
         self,
@@ -79,6 +87,16 @@ class MujocoArm:
             if dist is None
             else tuple(np.asarray(a, float) for a in (dist.lower, dist.upper, dist.torque))
         )
+        limited = self.model.actuator_ctrllimited.astype(bool)
+        ranges = self.model.actuator_ctrlrange
+        self._ctrl_low = np.where(limited, ranges[:, 0], -np.inf)
+        self._ctrl_high = np.where(limited, ranges[:, 1], np.inf)
+        # A view of mjData's warning counters (mj_resetData zeroes them) and the unstable ones.
+        self._warnings = self.data.warning.number
+        self._unstable = tuple(
+            int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+                             mujoco.mjtWarning.mjWARN_BADQACC)
+        )  # fmt: skip
         self.reset(np.zeros(self.n))
 
     # -- state ---------------------------------------------------------------------------
@@ -88,6 +106,7 @@ class MujocoArm:
         tip presses it: displaced by the penetration, so that the start is in equilibrium."""
         mujoco = self._mujoco
         mujoco.mj_resetData(self.model, self.data)
+        self.diverged = False
         n = self.n
         self.data.qpos[:n] = np.asarray(q0, float)
         self.data.qvel[:n] = 0.0 if dq0 is None else np.asarray(dq0, float)
@@ -104,20 +123,35 @@ class MujocoArm:
 
     @property
     def q(self) -> np.ndarray:
-        return self.data.qpos[: self.n].copy()
+        return self._unless_diverged(self.data.qpos[: self.n])
 
     @property
     def dq(self) -> np.ndarray:
-        return self.data.qvel[: self.n].copy()
+        return self._unless_diverged(self.data.qvel[: self.n])
+
+    def _unless_diverged(self, values: np.ndarray) -> np.ndarray:
+        return np.full(values.shape, np.nan) if self.diverged else values.copy()
 
     def step(self, torque) -> None:
-        """One period with the motor torques [N·m] held (MuJoCo clips them at the limits)."""
-        self.data.ctrl[:] = np.asarray(torque, float)
+        """One period with the motor torques [N·m] held, clipped at the limits."""
+        if self.diverged:
+            return
+        torque = np.asarray(torque, float)
+        if not all(-MAX_VALUE <= t <= MAX_VALUE for t in torque.ravel().tolist()):  # NaN too
+            # MuJoCo clamps at the limits, but zeroes all controls if one is past MAX_VALUE.
+            torque = np.clip(torque, self._ctrl_low, self._ctrl_high)
+            if not np.all(np.abs(torque) <= MAX_VALUE):
+                self.diverged = True
+                return
+        self.data.ctrl[:] = torque
         if self._window is not None:
             lower, upper, window_torque = self._window
             q = self.data.qpos[: self.n]
             self.data.qfrc_applied[: self.n] = np.where((q > lower) & (q < upper), window_torque, 0)
         self._mujoco.mj_step(self.model, self.data)
+        if any(self._warnings[w] for w in self._unstable):
+            self.diverged = True
+            return
         # mj_step leaves the derived quantities at the start of the step: recompute them at
         # the new state, so that the readings are of the state the arm is in.
         self._mujoco.mj_forward(self.model, self.data)
@@ -126,7 +160,7 @@ class MujocoArm:
 
     def tip(self) -> np.ndarray:
         """Tip position [m] from MuJoCo's kinematics."""
-        return self.data.site_xpos[self._tip, :2].copy()
+        return self._unless_diverged(self.data.site_xpos[self._tip, :2])
 
     def tip_jacobian(self) -> np.ndarray:
         self._mujoco.mj_jacSite(self.model, self.data, self._jac, None, self._tip)
