@@ -4,6 +4,7 @@ readings as armrl's, on MuJoCo's physics."""
 from __future__ import annotations
 
 import json
+import math
 
 import gymnasium
 import numpy as np
@@ -107,6 +108,13 @@ def test_evaluate_on_mujoco_agrees_with_armrl_and_writes_its_file(tmp_path):
     assert cli.main(["evaluate", str(run), "--plant", "mujoco", "--set", "mujoco.mass=-1"]) == 2
     assert cli.main(["evaluate", str(run), "--plant", "mujoco", "--set", "mujoco.nope=1"]) == 2
     assert cli.main(["evaluate", str(run), "--plant", "gazebo"]) == 2
+    # 1e6 N/m on MuJoCo's 0.02 kg slider rings at about 1.1 kHz, past what 1 ms steps can
+    # integrate: each trial ends as diverged, with finite metrics, and the file is written.
+    assert cli.main(["evaluate", str(run), "--plant", "mujoco", "--set", "task.stiffness=1e6"]) == 0
+    stiff = json.loads((run / "evaluations" / "stiffness-1e6-mujoco.json").read_text())
+    for row in stiff["groups"]["k100"]["seeds"].values():
+        assert row["end_reason"] == "non_finite" and not row["pass"]
+        assert 0 < row["survival_s"] < 1.0 and math.isfinite(row["mean_abs_force_error_N"])
 
 
 def test_tracking_policies_on_mujoco_track_as_on_armrl(tmp_path):

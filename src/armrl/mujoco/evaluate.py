@@ -98,6 +98,10 @@ def force_trial(policy, task: ft.ForceTrackingParams, steps: int, model=SurfaceM
     for k in range(steps):
         obs = ForceObservation.from_reading(arm.q, arm.dq, reading)
         arm.step(controller.act(pack_observation(obs)))
+        if arm.diverged:  # lived into this step, which has no readings to judge
+            sums[0] += 1.0
+            reason = int(ft.TrialEnd.NON_FINITE)
+            break
         reading = arm.reading()
         fd, vd = float(fds[k]), float(vds[k])
         _, out_of_contact, reason = judge_step(task, arm, reading, out_of_contact, (fd, vd))
@@ -105,7 +109,7 @@ def force_trial(policy, task: ft.ForceTrackingParams, steps: int, model=SurfaceM
         sums += (1.0, abs(fd - force), abs(vd - speed), float(force >= task.contact_loss_threshold))
         if reason != ft.TrialEnd.NONE:
             break
-    n = max(sums[0], 1.0)
+    n = max(sums[0] - (reason == ft.TrialEnd.NON_FINITE and arm.diverged), 1.0)
     survival = sums[0] * dt
     return np.array([survival, sums[1] / n, sums[2] / n, sums[3] / n, float(reason)])
 

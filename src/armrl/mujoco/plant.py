@@ -177,6 +177,9 @@ class MujocoArm:
         (from the surface's known geometry, as on a real cell)."""
         if self.surface is None:
             raise ConfigError("surface", None, "the plant has no surface to read")
+        if self.diverged:  # NaN throughout, as armrl's sensor reads a non-finite state
+            nan = np.full(2, np.nan)
+            return ContactReading(np.nan, np.nan, np.nan, np.nan, nan, nan)
         p = self.tip()
         v = self.tip_jacobian() @ self.dq
         depth, n, t = contact_frame(self.surface, p)
