@@ -40,7 +40,8 @@ def _mujoco():
     return mujoco
 
 
-#: [SI] mujoco.mjMAXVAL: MuJoCo zeroes the controls if one is past it, and resets a state past it
+#: [SI] mujoco.mjMAXVAL: MuJoCo zeroes the controls if one (after the limits) is past it, and
+#: resets a state past it
 MAX_VALUE = 1e10
 ENGAGE = 1e-8  #: [m] the start's overlap of tip and surface, so that their contact is on at t = 0
 
@@ -138,7 +139,7 @@ class MujocoArm:
             return
         torque = np.asarray(torque, float)
         if not all(-MAX_VALUE <= t <= MAX_VALUE for t in torque.ravel().tolist()):  # NaN too
-            # MuJoCo clamps at the limits, but zeroes all controls if one is past MAX_VALUE.
+            # MuJoCo clamps a limited motor; an unlimited one past MAX_VALUE zeroes them all.
             torque = np.clip(torque, self._ctrl_low, self._ctrl_high)
             if not np.all(np.abs(torque) <= MAX_VALUE):
                 self.diverged = True
