@@ -98,8 +98,7 @@ def force_trial(policy, task: ft.ForceTrackingParams, steps: int, model=SurfaceM
     for k in range(steps):
         obs = ForceObservation.from_reading(arm.q, arm.dq, reading)
         arm.step(controller.act(pack_observation(obs)))
-        if arm.diverged:  # lived into this step, which has no readings to judge
-            sums[0] += 1.0
+        if arm.diverged:  # no readings to judge; the step counts as lived (below)
             reason = int(ft.TrialEnd.NON_FINITE)
             break
         reading = arm.reading()
@@ -109,8 +108,8 @@ def force_trial(policy, task: ft.ForceTrackingParams, steps: int, model=SurfaceM
         sums += (1.0, abs(fd - force), abs(vd - speed), float(force >= task.contact_loss_threshold))
         if reason != ft.TrialEnd.NONE:
             break
-    n = max(sums[0] - (reason == ft.TrialEnd.NON_FINITE and arm.diverged), 1.0)
-    survival = sums[0] * dt
+    n = max(sums[0], 1.0)
+    survival = (sums[0] + arm.diverged) * dt
     return np.array([survival, sums[1] / n, sums[2] / n, sums[3] / n, float(reason)])
 
 
