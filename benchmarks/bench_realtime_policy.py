@@ -48,12 +48,12 @@ def make_policies(folder: Path) -> dict[str, Path]:
     """One policy file per kind (fresh weights: the cost does not depend on their values)."""
     files = {}
     for name, preset in (("td-force", "force-td"), ("td + PI", "force-hybrid-pi")):
-        config = cfg.load(cfg.BeyondForceConfig, preset)
+        config = cfg.load(cfg.ForceConfig, preset)
         setup = ef.force_setup(config, config.task.stiffness[0])
         actor = td.init(setup.learner, jax.random.key(0)).actor
         header = ef.policy_header(config, setup, config.task.stiffness[0], 0)
         files[name] = policy.save(folder / f"{preset}.policy", header, actor)
-    config = cfg.load(cfg.BeyondForceConfig, "force-hybrid-pid")
+    config = cfg.load(cfg.ForceConfig, "force-hybrid-pid")
     setup = ef.force_setup(config, config.task.stiffness[0])
     actor = td.init(setup.learner, jax.random.key(0)).actor
     header = ef.policy_header(config, setup, config.task.stiffness[0], 0)
@@ -187,7 +187,7 @@ def measure_learning(calls: int) -> np.ndarray:
     the simulator between calls, a trial closed on failure or after 10 s."""
     from armrl.realtime.td_force import RealtimeTDForce
 
-    config = cfg.load(cfg.BeyondForceConfig, "force-td")
+    config = cfg.load(cfg.ForceConfig, "force-td")
     setup = ef.force_setup(config, config.task.stiffness[0])
     state0 = td.init(setup.learner, jax.random.key(0))
     header = ef.policy_header(config, setup, config.task.stiffness[0], 0)

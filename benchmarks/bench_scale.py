@@ -71,7 +71,7 @@ def srv_rate(seeds: int, steps: int) -> tuple[float, float]:
 
 
 def td_rate(seeds: int, blocks: int) -> tuple[float, float]:
-    preset = cfg.load(cfg.BeyondForceConfig, cfg.preset_path("force-td"), ["max_trials=100"])
+    preset = cfg.load(cfg.ForceConfig, cfg.preset_path("force-td"), ["max_trials=100"])
     setup = force_setup(preset, 100.0)
     keys = jax.vmap(jax.random.key)(jnp.arange(seeds, dtype=jnp.uint32))
     carry = jax.jit(jax.vmap(lambda k: bf.init_carry(setup, k)))(keys)

@@ -43,7 +43,7 @@ def main() -> None:
     parser.add_argument("config")
     parser.add_argument("--set", action="append", default=[], dest="overrides")
     args = parser.parse_args()
-    config = cfg.load(cfg.BeyondForceConfig, args.config, args.overrides)
+    config = cfg.load(cfg.ForceConfig, args.config, args.overrides)
     setup = eb.force_setup(config, config.task.stiffness[0])
     carry = eb.train_force(setup, list(range(config.seeds)), config.simulated_seconds, "", False)
     profile = jax.jit(lambda a: per_second_error(setup, a))

@@ -5,7 +5,7 @@ preset's iterations (100 or 180), one deterministic run per seed.
 
 e.g. ``python scripts/td_compensator_sweep.py 1 5 8 0.0003`` (a_max 8 N·m, actor step 3e-4) or
 ``python scripts/td_compensator_sweep.py 2 10 100 20 0.00002``. It runs what ``armrl
-beyond-tracking --set 'methods=["td"]' --set td_torque_scale=[...] --set td_alpha=...`` runs
+tracking --set 'methods=["td"]' --set td_torque_scale=[...] --set td_alpha=...`` runs
 for the compensator, without the peers.
 """
 

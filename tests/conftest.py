@@ -87,7 +87,7 @@ LONG_MODULES = (
     "tests/test_tutorial.py",
     "tests/test_policy.py",
     "tests/tasks/test_trajectory.py",
-    "tests/test_experiments_beyond.py",
+    "tests/test_experiments_learners.py",
     "tests/test_checkpoints.py",
     "tests/test_readme.py",
     "tests/mujoco/test_mujoco_env.py",

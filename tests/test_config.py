@@ -112,16 +112,18 @@ def test_presets_load_and_equal_the_defaults():
         "paper-force.toml": cfg.ForceTrackingConfig,
     }
     paper_mode = [p.name for p in root.glob("*.toml") if p.name.startswith(("paper-", "sim"))]
-    assert sorted(paper_mode) == sorted(presets)  # the others: tests/test_experiments_beyond.py
+    assert sorted(paper_mode) == sorted(presets)  # the others: tests/test_experiments_learners.py
     for name, model in presets.items():
         assert cfg.load(model, root / name) == model()
 
 
-def test_presets_are_found_by_name_by_old_name_and_by_old_path():
-    for name, old in cfg.PRESET_ALIASES.items():
-        assert cfg.config_path(name) == cfg.config_path(old) == cfg.preset_path(old)
-        assert cfg.config_path(f"configs/{name}.toml") == cfg.preset_path(old)
-    assert set(cfg.PRESET_ALIASES.values()) <= set(cfg.preset_names())
+def test_presets_are_found_by_name_and_by_path_and_earlier_names_are_not():
+    for name in cfg.preset_names():
+        assert cfg.config_path(name).resolve() == cfg.config_path(f"configs/{name}.toml").resolve()
+        assert cfg.config_path(name) == cfg.preset_path(name)
+    for earlier in ("beyond-force-td", "force-tracking", "one-link"):  # dropped, not aliased
+        with pytest.raises(ConfigError, match="no such preset"):
+            cfg.config_path(earlier)
     for name in cfg.preset_names():  # every preset names the job it runs
         config = cfg.load_any(name)
         assert config.family in (

@@ -23,7 +23,7 @@ from armrl.train import evaluate as ev
 
 
 def _td_policy(tmp_path, preset: str, overrides=(), seed=0):
-    config = cfg.load(cfg.BeyondForceConfig, preset, list(overrides))
+    config = cfg.load(cfg.ForceConfig, preset, list(overrides))
     setup = ef.force_setup(config, config.task.stiffness[0])
     actor = perturbed_actor(td.init(setup.learner, jax.random.key(seed)).actor, seed)
     path = tmp_path / "p.policy"
@@ -183,7 +183,7 @@ def test_tracking_presets_leave_policies_that_rerun_their_numbers(tmp_path, expe
     summary = json.loads((run / "summary.json").read_text())
     methods = summary["methods"]
     if experiment == 1:  # the preset runs every method
-        preset = cfg.load(cfg.BeyondTrackingConfig, "tracking-exp1")
+        preset = cfg.load(cfg.TrackingConfig, "tracking-exp1")
         assert set(preset.methods) <= set(methods)
         assert methods["ilc"]["ratio"][0]["mean"] < 1.0  # three ILC runs already help
     # Doubling the gains beats the controller alone; the exact model nearly removes the error.

@@ -23,7 +23,7 @@ from armrl.train.evaluate import evaluation_name
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "results"
 sys.path.insert(0, str(ROOT / "scripts"))
-from beyond_tables import force_table  # noqa: E402
+from learner_tables import force_table  # noqa: E402
 
 pytestmark = pytest.mark.slow
 
@@ -89,7 +89,7 @@ def test_force_presets_give_their_tables(tmp_path, case):
     measured = table_rows(force_table(train(tmp_path, preset, *sets)).splitlines())
     got = {(r["stiffness [N/m]"], r["learner"]): r for r in measured}
     compared = 0
-    for row in section_table("beyond-the-paper.md", heading):
+    for row in section_table("learners.md", heading):
         key = _doc_key(row)
         if key not in got:
             # The doc's table holds this run's rows and others' (another stiffness, unseen rows
@@ -111,7 +111,7 @@ PROFILE_COLUMN = "Fd profile (`armrl evaluate RUN --set ...`)"
 
 
 def test_force_td_profile_gives_its_table(tmp_path):
-    """The four evaluations of ``force-td-profile``'s table (`scripts/beyond_the_paper.sh`)."""
+    """The four evaluations of ``force-td-profile``'s table (`scripts/learners.sh`)."""
     run = tmp_path / "force-td-profile"
     train(tmp_path, "force-td-profile")
     sine = 'task.desired_force={kind="sine", offset=1.0, amplitude=0.3, frequency=0.5}'
@@ -121,7 +121,7 @@ def test_force_td_profile_gives_its_table(tmp_path):
         "1 N constant": ["task.desired_force=1.0"],
         "the steps at 100 N/m": ["task.stiffness=100"],
     }
-    rows = section_table("beyond-the-paper.md", "(`force-td-profile`)")
+    rows = section_table("learners.md", "(`force-td-profile`)")
     for start, sets in cases.items():
         assert cli.main(["evaluate", str(run), *(a for s in sets for a in ("--set", s))]) == 0
         name = evaluation_name(sets)
@@ -137,7 +137,7 @@ def test_force_td_profile_gives_its_table(tmp_path):
 def test_tracking_presets_give_their_tables(tmp_path, experiment):
     name = f"tracking-exp{experiment}"
     summary = train(tmp_path, name)
-    rows = {r["method"]: r for r in section_table("beyond-the-paper.md", f"`{name}`)")}
+    rows = {r["method"]: r for r in section_table("learners.md", f"`{name}`)")}
     column = "after learning" if experiment == 1 else "after learning (per joint)"
     compared = 0
     for key, entry in summary["methods"].items():

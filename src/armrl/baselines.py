@@ -3,7 +3,7 @@
 Each seed trains with SB3's defaults on one core (``torch.set_num_threads(1)``) for a fixed
 budget (env steps and wall-clock, whichever ends first), recording every episode with the same
 metrics as `armrl force-tracking` (summary.json: per seed, lists over trials), then runs one
-deterministic episode and scores it with the success criteria of the beyond-the-paper issue:
+deterministic episode and scores it with the force task's success criteria:
 a 10 s trial with mean |F - Fd| <= 0.1 N and mean |V - Vd| <= 0.5 cm/s (force tracking), or the
 RMS error ratio to the controller alone (tracking). Needs ``pip install 'armrl[baselines]'``.
 """
@@ -58,7 +58,7 @@ def _episode_row(env_name: str, period: float, infos: list[dict], length: int) -
 
 
 def success(env_name: str, row: dict, full_blocks: int, length: int) -> bool:
-    """The beyond-the-paper force criterion (a full 10 s trial within 0.1 N and 0.5 cm/s)."""
+    """The force task's success criterion (a full 10 s trial within 0.1 N and 0.5 cm/s)."""
     if env_name != "force-tracking":
         return False
     return (

@@ -165,9 +165,9 @@ def build_parser() -> argparse.ArgumentParser:
     animate.add_argument("--fps", type=int, default=25, help="frames per second of the GIF")
     animate.add_argument("--seconds", type=float, help="animate at most this much [s]")
     animate.add_argument("--out", type=Path, help="GIF path")
-    beyond_force = sub.add_parser(
-        "beyond-force",
-        help="beyond the paper: the TD learner on force tracking, alone or on a force controller",
+    force_parser = sub.add_parser(
+        "force",
+        help="armrl mode: the TD learner on force tracking, alone or on a force controller",
         description="Train the TD actor-critic (20 ms blocks, bounded TD(lambda) critic, "
         "annealing) on force tracking with contact loss on, alone (base none) or as the "
         "compensator of a PI/PID force controller, at each configured stiffness [N/m], with its "
@@ -175,19 +175,19 @@ def build_parser() -> argparse.ArgumentParser:
         "0.5 cm/s) and write summary.json and figures. Presets: force-td, force-td-randomized, "
         "force-hybrid-pi, force-hybrid-pid.",
     )
-    beyond_force.add_argument("--seeds", type=int, help="number of seeds 0..N-1 (default 10)")
-    _add_config_options(beyond_force, "runs/beyond-force")
-    beyond_tracking = sub.add_parser(
-        "beyond-tracking",
-        help="beyond the paper, Sec. 5: ILC, FEL, FEL+ILC, TD, computed torque, PID x2/x3",
+    force_parser.add_argument("--seeds", type=int, help="number of seeds 0..N-1 (default 10)")
+    _add_config_options(force_parser, "runs/force")
+    tracking_parser = sub.add_parser(
+        "tracking",
+        help="armrl mode, Sec. 5: ILC, FEL, FEL+ILC, TD, computed torque, PID x2/x3",
         description="Run the compensators and peers on experiment 1 (one link, PID, 3 kg) or 2 "
         "(two links, PD, noise torques) and report RMS error [deg] as a ratio to the controller "
         "alone, after learning and on unseen moves and loads. Presets: "
         "configs/tracking-exp*.toml.",
     )
-    beyond_tracking.add_argument("--seeds", type=int, help="number of seeds 0..N-1 (default 10)")
-    beyond_tracking.add_argument("--iterations", type=int, help="learning runs (default 100)")
-    _add_config_options(beyond_tracking, "runs/beyond-tracking")
+    tracking_parser.add_argument("--seeds", type=int, help="number of seeds 0..N-1 (default 10)")
+    tracking_parser.add_argument("--iterations", type=int, help="learning runs (default 100)")
+    _add_config_options(tracking_parser, "runs/tracking")
     baseline = sub.add_parser(
         "baseline",
         help="Stable-Baselines3 SAC or PPO on an armrl env over seeds (needs armrl[baselines])",
@@ -319,15 +319,15 @@ def _run(args: argparse.Namespace) -> int:
             )
         print(f"animation: {gif}")
         return 0
-    if args.command in ("beyond-force", "beyond-tracking"):
-        from armrl.experiments.force import run_beyond_force
-        from armrl.experiments.tracking import run_beyond_tracking
+    if args.command in ("force", "tracking"):
+        from armrl.experiments.force import run_force
+        from armrl.experiments.tracking import run_tracking
 
-        force = args.command == "beyond-force"
-        model = cfg.BeyondForceConfig if force else cfg.BeyondTrackingConfig
+        force = args.command == "force"
+        model = cfg.ForceConfig if force else cfg.TrackingConfig
         flags = ("seeds",) if force else ("seeds", "iterations")
         config = cfg.load(model, args.config, _flag_overrides(args, flags))
-        files = (run_beyond_force if force else run_beyond_tracking)(args.out, config)
+        files = (run_force if force else run_tracking)(args.out, config)
         for kind, path in files.items():
             print(f"{kind:>14}: {path}")
         return 0
@@ -446,13 +446,13 @@ def run_config(config, out: Path, observe=None, progress: bool = True) -> dict[s
 
         return run_section5(out, config)
     if config.family == "force":
-        from armrl.experiments.force import run_beyond_force
+        from armrl.experiments.force import run_force
 
-        return run_beyond_force(out, config, progress=progress, observe=observe)
+        return run_force(out, config, progress=progress, observe=observe)
     if config.family == "tracking":
-        from armrl.experiments.tracking import run_beyond_tracking
+        from armrl.experiments.tracking import run_tracking
 
-        return run_beyond_tracking(out, config)
+        return run_tracking(out, config)
     from armrl.experiments import contact
 
     return contact.simulate(config, Path(out))

@@ -67,7 +67,7 @@ class StepsProfile(_Breakpoints):
 
 
 class RampProfile(_Breakpoints):
-    """Linear between breakpoints, held beyond the ends."""
+    """Linear between breakpoints, held past the ends."""
 
     kind: Literal["ramp"] = "ramp"
     times: list[float] = Field(min_length=2, description="[s] breakpoints, increasing, from 0")
@@ -488,8 +488,8 @@ class RandomStepsConfig(_Model):
         return self
 
 
-class BeyondForceConfig(_Model):
-    """Beyond the paper, force tracking: the TD learner alone (``base = "none"``) or as the
+class ForceConfig(_Model):
+    """armrl mode, force tracking: the TD learner alone (``base = "none"``) or as the
     compensator of a conventional force controller (``"pi"``, ``"pid"``), contact loss on."""
 
     family: Literal["force"] = Field("force", description="which job this config runs")
@@ -583,7 +583,7 @@ class BeyondForceConfig(_Model):
         return self
 
 
-#: Methods of `armrl beyond-tracking` (armrl.train.iterations); the default runs them all.
+#: Methods of `armrl tracking` (armrl.train.iterations); the default runs them all.
 TrackingMethod = Literal[
     "pid_x2",
     "pid_x3",
@@ -704,8 +704,8 @@ class TrackingCaseConfig(_Model):
     load: float | None = Field(None, ge=0, le=50, description="[kg] tip load (none: trained)")
 
 
-class BeyondTrackingConfig(_Model):
-    """Beyond the paper, Sec. 5: compensators and peers on experiment 1 or 2."""
+class TrackingConfig(_Model):
+    """armrl mode, Sec. 5: compensators and peers on experiment 1 or 2."""
 
     family: Literal["tracking"] = Field("tracking", description="which job this config runs")
 
@@ -773,19 +773,6 @@ class BeyondTrackingConfig(_Model):
 
 PRESETS = Path(__file__).parent / "presets"  #: the named presets (configs/ links to them)
 
-#: Earlier preset names, still accepted by ``--config``.
-PRESET_ALIASES = {
-    "force-tracking": "paper-force",
-    "one-link": "paper-one-link",
-    "two-link": "paper-two-link",
-    "beyond-force-td": "force-td",
-    "beyond-force-td-randomized": "force-td-randomized",
-    "beyond-force-hybrid-pi": "force-hybrid-pi",
-    "beyond-force-hybrid-pid": "force-hybrid-pid",
-    "beyond-tracking-exp1": "tracking-exp1",
-    "beyond-tracking-exp2": "tracking-exp2",
-}
-
 
 def preset_names() -> list[str]:
     return sorted(p.stem for p in PRESETS.glob("*.toml"))
@@ -793,7 +780,7 @@ def preset_names() -> list[str]:
 
 def preset_path(name: str) -> Path:
     """The file of a named preset, e.g. ``force-td``; ``ConfigError`` if unknown."""
-    path = PRESETS / f"{PRESET_ALIASES.get(name, name)}.toml"
+    path = PRESETS / f"{name}.toml"
     if not path.is_file():
         raise ConfigError("preset", name, f"allowed: {', '.join(preset_names())}")
     return path
@@ -806,7 +793,7 @@ def config_path(text: str | Path) -> Path:
     if path.is_file():
         return path
     name = path.stem if path.suffix == ".toml" and path.parent.name == "configs" else str(text)
-    if (PRESETS / f"{PRESET_ALIASES.get(name, name)}.toml").is_file():
+    if (PRESETS / f"{name}.toml").is_file():
         return preset_path(name)
     if "/" in str(text) or str(text).endswith(".toml"):
         raise ConfigError("--config", str(text), "file not found")
@@ -958,6 +945,6 @@ FAMILIES = (
     ForceTrackingConfig,
     OneLinkConfig,
     TwoLinkConfig,
-    BeyondForceConfig,
-    BeyondTrackingConfig,
+    ForceConfig,
+    TrackingConfig,
 )

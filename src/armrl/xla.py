@@ -16,7 +16,7 @@ compiled, so results differ in the last bits from runs without it, and chaotic l
 diverge. ``active()`` reports whether it is in effect; run summaries record it.
 
 Determinism: the same config, seed count included, gives the same numbers. With the option, the
-numbers of one seed can depend on how many seeds are vmapped with it (checked: a beyond-force
+numbers of one seed can depend on how many seeds are vmapped with it (checked: a force
 run of 3, 10 and 20 seeds gives seed 0 three different weight vectors after 20 simulated s;
 paper mode was the same for 3 and 10 seeds; without the option seed 0 was the same in all
 three). The likely cause, not verified: the one function vectorises the batch as a whole, so a

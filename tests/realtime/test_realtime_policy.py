@@ -22,7 +22,7 @@ from armrl.train import evaluate as ev
 
 
 def _td_policy(tmp_path, preset, overrides=()):
-    config = cfg.load(cfg.BeyondForceConfig, preset, list(overrides))
+    config = cfg.load(cfg.ForceConfig, preset, list(overrides))
     setup = ef.force_setup(config, config.task.stiffness[0])
     actor = perturbed_actor(td.init(setup.learner, jax.random.key(0)).actor, 0)
     path = policy.save(

@@ -24,7 +24,7 @@ T = np.linspace(-1.0, 12.0, 1301)
 
 
 def _load(text: str):
-    return cfg.load(cfg.BeyondForceConfig, None, [f"task.desired_force={text}"]).task.desired_force
+    return cfg.load(cfg.ForceConfig, None, [f"task.desired_force={text}"]).task.desired_force
 
 
 def test_each_kind_equals_its_closed_form():
@@ -58,13 +58,11 @@ def test_csv_rows_interpolate_like_numpy(tmp_path):
         profile.value(cfg.profile_of(spec), grid), np.interp(grid, t, v), rtol=1e-6
     )
     # the resolved config holds the rows: it reloads without the file
-    config = cfg.load(
-        cfg.BeyondForceConfig, None, [f'task.desired_force={{kind="csv", file="{path}"}}']
-    )
+    config = cfg.load(cfg.ForceConfig, None, [f'task.desired_force={{kind="csv", file="{path}"}}'])
     saved = tmp_path / "config.toml"
     saved.write_text(cfg.to_toml(config))
     path.unlink()
-    assert cfg.load(cfg.BeyondForceConfig, saved) == config
+    assert cfg.load(cfg.ForceConfig, saved) == config
 
 
 @pytest.mark.parametrize(
@@ -103,13 +101,13 @@ def test_bad_csv_exits_2_naming_the_field(tmp_path, capsys, rows, message):
 )
 def test_bad_profiles_name_the_field(value, field):
     with pytest.raises(ConfigError) as info:
-        cfg.load(cfg.BeyondForceConfig, "force-td", [f"task.desired_force={value}"])
+        cfg.load(cfg.ForceConfig, "force-td", [f"task.desired_force={value}"])
     assert str(info.value).startswith(f"task.{field}: got ")
 
 
 def test_bad_training_draw_and_task_radius_name_the_field():
     with pytest.raises(ConfigError, match=r"^train_desired_force: .*low must be < high"):
-        cfg.load(cfg.BeyondForceConfig, None, ["train_desired_force={low=1.5, high=0.5}"])
+        cfg.load(cfg.ForceConfig, None, ["train_desired_force={low=1.5, high=0.5}"])
     with pytest.raises(ConfigError, match=r"^radius: got -1"):
         cfg.load(cfg.ForceTask, None, ["radius=-1"])
 
@@ -158,7 +156,7 @@ _TASKS = st.dictionaries(
 @given(_TASKS)
 @example({"desired_force": 3.4028235677973366e38})  # finite in float64, inf in float32
 def test_random_task_tables_load_or_fail_with_one_config_error(table):
-    for model in (cfg.SimulateConfig, cfg.BeyondForceConfig, cfg.ForceTrackingConfig):
+    for model in (cfg.SimulateConfig, cfg.ForceConfig, cfg.ForceTrackingConfig):
         try:
             cfg.load_dict(model, {"task": table})
         except ConfigError as exc:
@@ -271,9 +269,9 @@ def test_a_one_level_profile_runs_the_constant_task_exactly():
     from armrl.train import blocks as bf
 
     for preset in ("force-td", "force-hybrid-pi"):
-        flat_config = cfg.load(cfg.BeyondForceConfig, preset)
+        flat_config = cfg.load(cfg.ForceConfig, preset)
         held = cfg.load(
-            cfg.BeyondForceConfig,
+            cfg.ForceConfig,
             preset,
             ['task.desired_force={kind="steps", times=[0.0], values=[1.0]}'],
         )

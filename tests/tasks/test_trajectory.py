@@ -26,7 +26,7 @@ T = np.arange(2500) * DT
 
 
 def _config(*overrides, preset="tracking-exp1"):
-    return cfg.load(cfg.BeyondTrackingConfig, preset, list(overrides))
+    return cfg.load(cfg.TrackingConfig, preset, list(overrides))
 
 
 def test_min_jerk_closed_form():
@@ -77,7 +77,7 @@ def test_csv_spline_and_its_derivatives_follow_an_analytic_curve(tmp_path):
     saved = tmp_path / "config.toml"
     saved.write_text(cfg.to_toml(config))
     path.unlink()
-    assert cfg.load(cfg.BeyondTrackingConfig, saved) == config
+    assert cfg.load(cfg.TrackingConfig, saved) == config
 
 
 def test_the_paper_cases_are_config_data_with_the_same_samples():
@@ -167,7 +167,7 @@ _TRAJECTORIES = st.one_of(
 def test_random_trajectory_tables_load_or_fail_with_one_config_error(experiment, spec, unseen):
     data = {"family": "tracking", "experiment": experiment, "trajectory": spec, "unseen": unseen}
     try:
-        config = cfg.load_dict(cfg.BeyondTrackingConfig, data)
+        config = cfg.load_dict(cfg.TrackingConfig, data)
     except ConfigError as exc:
         assert "\n" not in str(exc)
         return

@@ -15,7 +15,7 @@ from armrl.train import engine
 
 
 def _setup():
-    config = cfg.load(cfg.BeyondForceConfig, "force-td")
+    config = cfg.load(cfg.ForceConfig, "force-td")
     return ef.force_setup(config, 100.0)
 
 

@@ -70,7 +70,7 @@ def _same_tree(a, b) -> bool:
 
 
 def test_force_setups_are_shared_only_where_the_setup_is_the_same():
-    base = cfg.load(cfg.BeyondForceConfig, "force-td")
+    base = cfg.load(cfg.ForceConfig, "force-td")
     run_only = [
         "seeds=3",
         "simulated_seconds=20",
@@ -79,7 +79,7 @@ def test_force_setups_are_shared_only_where_the_setup_is_the_same():
         "unseen_stiffness=[50.0]",
         "task.stiffness=[100.0, 300.0]",
     ]
-    other_run = cfg.load(cfg.BeyondForceConfig, "force-td", run_only)
+    other_run = cfg.load(cfg.ForceConfig, "force-td", run_only)
     setup = ef.force_setup(base, 100.0)
     assert ef.force_setup(other_run, 100.0) is setup
     # The fields left out of the key are not read: a setup built afresh is the same.
@@ -87,7 +87,7 @@ def test_force_setups_are_shared_only_where_the_setup_is_the_same():
     assert ef.force_setup(base, 300.0) is not setup
     assert ef.force_setup(base, 100.0, True) is not setup
     for field in ("learner.alpha=0.05", "task.radius=0.05", "max_trials=7", "noise_hold=3"):
-        changed = cfg.load(cfg.BeyondForceConfig, "force-td", [field])
+        changed = cfg.load(cfg.ForceConfig, "force-td", [field])
         assert ef.force_setup(changed, 100.0) is not setup, field
 
 

@@ -1,4 +1,4 @@
-"""Force tracking in armrl mode (`armrl beyond-force`): the TD learner alone and as the
+"""Force tracking in armrl mode (`armrl force`): the TD learner alone and as the
 compensator of a PI / PID force controller, judged by the success criterion (10 s, mean
 |F - Fd| <= 0.1 N, mean |V - Vd| <= 0.5 cm/s), with the null control on the same seeds.
 
@@ -152,7 +152,7 @@ def _relapse(setup: bf.ForceSetup, carry, seed_index: int) -> dict[str, Any]:
     return {"runs": len(slots), "pass_rate": float(np.mean(np.asarray(bf.passes(rows))))}
 
 
-#: Fields of a ``BeyondForceConfig`` that ``force_setup`` does not read: a run's length, its
+#: Fields of a ``ForceConfig`` that ``force_setup`` does not read: a run's length, its
 #: seeds and what it does after training. Runs that differ in these only share their setup.
 RUN_ONLY_FIELDS = {
     "seeds": True,
@@ -169,7 +169,7 @@ RUN_ONLY_FIELDS = {
     bool(null_control),
 ))  # fmt: skip
 def force_setup(config, stiffness: float, null_control: bool = False) -> bf.ForceSetup:
-    """The run of a ``BeyondForceConfig`` at one stiffness (its learner sized to the inputs).
+    """The run of a ``ForceConfig`` at one stiffness (its learner sized to the inputs).
     Equal configurations get the same setup object, and so the same compiled programs
     (``armrl.train.programs``)."""
     k_range = config.train_stiffness_range
@@ -268,7 +268,7 @@ def write_policies(folder: Path, config, setup: bf.ForceSetup, carry, seeds) -> 
         policy.save(Path(folder) / f"seed{seed}.policy", header, arrays)
 
 
-def run_beyond_force(out, config, progress: bool = True, observe=None) -> dict[str, Path]:
+def run_force(out, config, progress: bool = True, observe=None) -> dict[str, Path]:
     """Train the TD learner (and its null control) at each stiffness; judge; write the run,
     one policy per seed under ``policies/k<stiffness>/``. Each training checkpoints into
     ``checkpoints/``; a rerun into the same folder continues from them. ``observe(index,
@@ -360,7 +360,7 @@ def run_beyond_force(out, config, progress: bool = True, observe=None) -> dict[s
                 )
         results[f"{stiffness:g}"] = block
     summary = {
-        "experiment": f"beyond-force-{config.base}",
+        "experiment": f"force-{config.base}",
         "end_reason_codes": list(TRIAL_END_REASONS),
         "wall_clock_s": time.perf_counter() - started,
         "stiffness": results,

@@ -1,4 +1,4 @@
-"""Sec. 5 compensators and peers on trajectory tracking (`armrl beyond-tracking`): ILC, FEL,
+"""Sec. 5 compensators and peers on trajectory tracking (`armrl tracking`): ILC, FEL,
 FEL + ILC, regressor FEL, adaptive feed-forward, the TD compensator, computed torque and
 doubled / tripled gains, each judged as its RMS error over the controller alone's.
 
@@ -50,7 +50,7 @@ def tracking_policy_header(
 
 
 def task_setup(config) -> dict[str, Any]:
-    """What a policy header keeps of a ``BeyondTrackingConfig`` to rebuild its trained task and
+    """What a policy header keeps of a ``TrackingConfig`` to rebuild its trained task and
     unseen cases (``armrl evaluate RUN --set case=NAME``)."""
     from armrl.train import iterations as it
 
@@ -91,7 +91,7 @@ def _seed(tree, i):
     return jax.tree.map(lambda x: x[i], tree)
 
 
-def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
+def run_tracking(out, config, progress: bool = True) -> dict[str, Path]:
     """Every configured method on experiment 1 or 2; ratios to the controller alone."""
     from armrl.report import figures
     from armrl.runs import save_figure, write_run
@@ -367,7 +367,7 @@ def run_beyond_tracking(out, config, progress: bool = True) -> dict[str, Path]:
                 extra,
             )
     summary = {
-        "experiment": f"beyond-section5-exp{exp}",
+        "experiment": f"tracking-exp{exp}",
         "iterations": iters,
         "seeds": len(seeds),
         "baseline_rms_error_deg": np.asarray(base).tolist(),

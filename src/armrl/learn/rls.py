@@ -20,7 +20,7 @@ from jax import Array
 class RLSConfig(NamedTuple):
     forgetting: float = 0.999  #: [-] lambda; memory of about 1 / (1 - lambda) samples
     initial_covariance: float = 1e3  #: [-] P(0) = p0 I: little trust in theta(0)
-    max_trace: float = 1e4  #: [-] no forgetting beyond this trace of P
+    max_trace: float = 1e4  #: [-] no forgetting past this trace of P
 
 
 class RLSState(NamedTuple):

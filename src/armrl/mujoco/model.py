@@ -163,7 +163,7 @@ def _surface_xml(surface, model: SurfaceModel, solref: str, solimp: str) -> tupl
         p = np.asarray(surface.point, float)
         half = 0.5
         angle = math.atan2(n[1], n[0])
-        # The box's face toward the tip lies TIP_RADIUS beyond the wall: the sphere touches it
+        # The box's face toward the tip lies TIP_RADIUS past the wall: the sphere touches it
         # when the tip's centre reaches the undeformed wall.
         centre = p + (half + TIP_RADIUS) * n
         world = f"""<body name="surface" pos="{centre[0]:.17g} {centre[1]:.17g} 0"

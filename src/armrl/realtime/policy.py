@@ -89,7 +89,7 @@ def _profile(params, at, t):
     while i + 1 < n and params[times + i + 1] <= t:
         i += 1
     value = params[values + i]
-    if params[tail] > 0 and n > 1:  # linear between breakpoints, held beyond the ends
+    if params[tail] > 0 and n > 1:  # linear between breakpoints, held past the ends
         if t <= params[times]:
             value = params[values]
         elif t >= params[times + n - 1]:

@@ -90,7 +90,7 @@ def reproduce(out: Path, quick: bool = False, progress: Callable[[str], None] = 
         sections.append(_section5(number, name, summary, command, runs))
         headline.append(_section5_verdict(number, name, summary))
 
-    sections.append(_beyond(runs, quick, size, progress))
+    sections.append(_learners(runs, quick, size, progress))
 
     wall = time.perf_counter() - started
     sections.append(
@@ -123,31 +123,31 @@ METHOD_LABELS = {
 }
 
 
-def _beyond(runs: Path, quick: bool, size: dict, progress) -> str:
-    """armrl mode: the beyond-the-paper presets (shortened with --quick)."""
-    from armrl.experiments.force import run_beyond_force
-    from armrl.experiments.tracking import run_beyond_tracking
+def _learners(runs: Path, quick: bool, size: dict, progress) -> str:
+    """armrl mode: the learners' presets (shortened with --quick)."""
+    from armrl.experiments.force import run_force
+    from armrl.experiments.tracking import run_tracking
 
     lines = [
         "# armrl mode: learning that works, against the peers\n",
         "Presets under configs/; the full runs and their reading are in "
-        "docs/results/beyond-the-paper.md.\n",
+        "docs/results/learners.md.\n",
     ]
     for number in (1, 2):
         name = f"tracking-exp{number}"
         iterations = size["iterations"][number - 1]
         overrides = [f"seeds={size['seeds']}", f"iterations={iterations}"]
         overrides += size.get("tracking_overrides", [])
-        config = cfg.load(cfg.BeyondTrackingConfig, cfg.preset_path(name), overrides)
-        progress(f"reproduce: beyond the paper, Section 5 experiment {number}")
-        run_beyond_tracking(runs / name, config, progress=False)
+        config = cfg.load(cfg.TrackingConfig, cfg.preset_path(name), overrides)
+        progress(f"reproduce: armrl mode, Section 5 experiment {number}")
+        run_tracking(runs / name, config, progress=False)
         summary = json.loads((runs / name / "summary.json").read_text())
         sets = "".join(f" --set '{o}'" for o in overrides[2:])
         command = (
-            f"armrl beyond-tracking --config configs/{name}.toml --seeds {size['seeds']} "
+            f"armrl tracking --config configs/{name}.toml --seeds {size['seeds']} "
             f"--iterations {iterations}{sets} --out {runs / name}"
         )
-        lines.append(_beyond_tracking(number, summary, command, name))
+        lines.append(_tracking_section(number, summary, command, name))
     force_runs = [("force-td", None), ("force-hybrid-pi", "[100.0]")]
     for name, stiffness in force_runs:
         seconds = size.get("force_seconds")
@@ -157,20 +157,20 @@ def _beyond(runs: Path, quick: bool, size: dict, progress) -> str:
         if stiffness is not None:
             overrides.append(f"task.stiffness={stiffness}")
         overrides += size.get("force_overrides", [])
-        config = cfg.load(cfg.BeyondForceConfig, cfg.preset_path(name), overrides)
-        progress(f"reproduce: beyond the paper, {name}")
-        run_beyond_force(runs / name, config, progress=False)
+        config = cfg.load(cfg.ForceConfig, cfg.preset_path(name), overrides)
+        progress(f"reproduce: armrl mode, {name}")
+        run_force(runs / name, config, progress=False)
         summary = json.loads((runs / name / "summary.json").read_text())
         sets = " ".join(f"--set '{o}'" for o in overrides[1:])
         command = (
-            f"armrl beyond-force --config configs/{name}.toml --seeds {size['seeds']} {sets} "
+            f"armrl force --config configs/{name}.toml --seeds {size['seeds']} {sets} "
             f"--out {runs / name}"
         ).replace("  ", " ")
-        lines.append(_beyond_force(name, summary, command))
+        lines.append(_force_section(name, summary, command))
     return "\n".join(lines) + "\n"
 
 
-def _beyond_tracking(number: int, summary: dict, command: str, name: str) -> str:
+def _tracking_section(number: int, summary: dict, command: str, name: str) -> str:
     ctrl = "PID" if number == 1 else "PD"
     lines = [
         f"## Section 5, experiment {number}, armrl mode\n",
@@ -192,7 +192,7 @@ def _beyond_tracking(number: int, summary: dict, command: str, name: str) -> str
 
 
 def method_cells(key: str, entry: dict) -> tuple[str, str, str]:
-    """Table cells of one `armrl beyond-tracking` method: label, ratios, unseen-case ratios."""
+    """Table cells of one `armrl tracking` method: label, ratios, unseen-case ratios."""
     ratio = ", ".join(_mean_ci_text(r) for r in entry["ratio"])
     unseen = "; ".join(
         f"{case}: " + ", ".join(_mean_ci_text(r) for r in rows)
@@ -206,7 +206,7 @@ def _mean_ci_text(r: dict) -> str:
     return f"{r['mean']:.3f}" + (f" ± {half:.3f}" if half is not None else "")
 
 
-def _beyond_force(name: str, summary: dict, command: str) -> str:
+def _force_section(name: str, summary: dict, command: str) -> str:
     lines = [f"## Force tracking, armrl mode: {name}\n"]
     lines.append("| stiffness [N/m] | learner | criteria (deterministic runs after learning) |")
     lines.append("|---|---|---|")

@@ -70,7 +70,7 @@ class BlockTask(NamedTuple):
     base: force_control.ForceControlParams | None = None  #: conventional controller, or none
     force_rate_scale: float = 20.0  #: [N/s] dF/dt feature scaling
     tip_force_action: bool = False  #: the action is a tip force [N] (along n, t) through J^T
-    force_rate_asinh: bool = False  #: dF/dt feature asinh(dF/dt / scale): fine near 0, log beyond
+    force_rate_asinh: bool = False  #: dF/dt feature asinh(dF/dt / scale): fine near 0, log past it
     time_feature: float = 0.0  #: [s] > 0: a 9th input exp(-t / this), t the time in the trial
     set_point_lookahead: float = 0.0  #: [s] > 0: Fd, Vd and their change over this horizon
 

@@ -11,7 +11,7 @@ Kinds (angles in degrees, one column per joint):
   before the first and after the last waypoint;
 * ``waves``: theta_j = offset_j + amplitude_j cos(2 pi f_j t + phase_j) (eq. 23's form);
 * ``csv``: rows ``t, theta_1[, theta_2]`` through a smoothing spline (scipy's
-  ``make_smoothing_spline``, its penalty chosen by generalised cross-validation), held beyond
+  ``make_smoothing_spline``, its penalty chosen by generalised cross-validation), held past
   the last row.
 
 ``paper`` and ``move`` carry no separate rate: eq. 19 defines theta_d as the running sum of its
@@ -82,7 +82,7 @@ def waves(amplitudes, frequencies, offsets, phases, t: np.ndarray) -> Trajectory
 def spline(times, rows, t: np.ndarray, smoothing: float | None = None) -> Trajectory:
     """A cubic smoothing spline through ``rows`` [deg] (one column per joint) at ``times`` [s]
     with penalty ``smoothing`` (none: chosen by generalised cross-validation), held at its end
-    values beyond the last time (rate and acceleration zero there). Its second derivative is
+    values past the last time (rate and acceleration zero there). Its second derivative is
     zero at both ends (a natural spline)."""
     from scipy.interpolate import make_smoothing_spline
 

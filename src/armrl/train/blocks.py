@@ -1,4 +1,4 @@
-"""Beyond the paper, force tracking: the TD actor-critic alone, and as a compensator on a
+"""armrl mode, force tracking: the TD actor-critic alone, and as a compensator on a
 conventional force controller (the hybrid), trained over many trials of 10 s.
 
 The whole run of one seed is a ``lax.scan`` over control blocks (``armrl.tasks.force_blocks``)

@@ -202,7 +202,7 @@ def tracking_case(
         key = sorted(unknown)[0]
         raise ConfigError(key, fields[key], "tracking policies take case=NAME only")
     name = fields.get("case", "trained").strip().strip('"')
-    config = cfg.load_dict(cfg.BeyondTrackingConfig, {"experiment": experiment, **(setup or {})})
+    config = cfg.load_dict(cfg.TrackingConfig, {"experiment": experiment, **(setup or {})})
     task, ctrl = it.config_task(config)
     if name == "trained":
         return name, task, ctrl

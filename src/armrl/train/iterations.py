@@ -1,4 +1,4 @@
-"""Beyond the paper, Sec. 5: compensators around the paper's PID / PD, and the peers.
+"""armrl mode, Sec. 5: compensators around the paper's PID / PD, and the peers.
 
 Every method runs the same disturbed task of ``armrl.tasks.trajectory_tracking`` (1 ms physics,
 the paper's controller at every step) and is scored by the RMS error of a deterministic run,
@@ -78,11 +78,11 @@ def experiment_task(experiment: int) -> tuple[tt.TrackingTask, Controller]:
 def _standard(experiment: int):
     from armrl import config as cfg
 
-    return cfg.BeyondTrackingConfig(experiment=experiment)
+    return cfg.TrackingConfig(experiment=experiment)
 
 
 def config_task(config, load: float | None = None) -> tuple[tt.TrackingTask, Controller]:
-    """The trained task of a ``BeyondTrackingConfig`` (experiment, duration, load, friction,
+    """The trained task of a ``TrackingConfig`` (experiment, duration, load, friction,
     trajectory) and the paper's controller; ``load`` [kg] replaces the config's."""
     exp = config.experiment
     load = config.load if load is None else load
@@ -126,7 +126,7 @@ def standard_cases(experiment: int) -> list:
 
 
 def config_cases(config) -> dict[str, tt.TrackingTask]:
-    """The unseen cases of a ``BeyondTrackingConfig`` (its ``unseen`` list, or the standard
+    """The unseen cases of a ``TrackingConfig`` (its ``unseen`` list, or the standard
     ones), each on the config's plant: another trajectory and/or load."""
     trained, _ = config_task(config)
     out = {}

@@ -1,7 +1,7 @@
 """Training blocks/s of the TD force learner (``armrl.train.blocks``), as a ratio of a large
 per-trial buffer to a small one in the same run.
 
-    python benchmarks/bench_beyond_force.py [--seeds 10] [--blocks 20000]
+    python benchmarks/bench_force_learner.py [--seeds 10] [--blocks 20000]
 
 The per-trial buffers (metrics rows, actor snapshots) grow with ``max_trials``; the preset
 ``force-td`` keeps 6,000 trials. A block writes one row of each, so the rate should not depend
@@ -23,9 +23,7 @@ from armrl.train import blocks as bf
 
 def rate(max_trials: int, seeds: int, blocks: int) -> tuple[float, float]:
     """(aggregated blocks/s, compile s) for ``blocks`` learning blocks of ``seeds`` seeds."""
-    preset = cfg.load(
-        cfg.BeyondForceConfig, cfg.preset_path("force-td"), [f"max_trials={max_trials}"]
-    )
+    preset = cfg.load(cfg.ForceConfig, cfg.preset_path("force-td"), [f"max_trials={max_trials}"])
     setup = force_setup(preset, 100.0)
     keys = jax.random.split(jax.random.key(0), seeds)
     carry = jax.jit(jax.vmap(lambda k: bf.init_carry(setup, k)))(keys)
@@ -44,7 +42,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--blocks", type=int, default=20000)
     args = parser.parse_args()
-    period_ms = 1e3 * cfg.load(cfg.BeyondForceConfig, cfg.preset_path("force-td")).control_period
+    period_ms = 1e3 * cfg.load(cfg.ForceConfig, cfg.preset_path("force-td")).control_period
     print(
         f"jax {jax.__version__}, {args.seeds} seeds, "
         f"{args.blocks} blocks of {period_ms:g} ms per seed"

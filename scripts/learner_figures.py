@@ -1,7 +1,7 @@
-"""Figures of docs/results/beyond-the-paper.md: force tracking, every learner against simulated
+"""Figures of docs/results/learners.md: force tracking, every learner against simulated
 time (the TD learner, its null control, SB3 SAC and PPO), and the Section 5 learning curves.
 
-    python scripts/beyond_figures.py [runs/beyond] [docs/results/figures]
+    python scripts/learner_figures.py [runs/learners] [docs/results/figures]
 """
 
 from __future__ import annotations
@@ -70,20 +70,20 @@ def force_figure(runs: Path, baselines: dict[str, Path], path: Path) -> None:
 
 
 def main() -> None:
-    runs = Path(sys.argv[1] if len(sys.argv) > 1 else "runs/beyond")
+    runs = Path(sys.argv[1] if len(sys.argv) > 1 else "runs/learners")
     out = Path(sys.argv[2] if len(sys.argv) > 2 else "docs/results/figures")
     out.mkdir(parents=True, exist_ok=True)
     baselines = {"SB3 SAC": Path("runs/baseline-sac"), "SB3 PPO": Path("runs/baseline-ppo")}
-    force_figure(runs, baselines, out / "beyond-force-learning.png")
+    force_figure(runs, baselines, out / "learners-force-learning.png")
     for name in ("force-hybrid-pi", "force-hybrid-pid", "force-td"):
         src = runs / name / "force_error_per_trial.png"
         if src.is_file():
-            shutil.copy(src, out / f"beyond-{name}-force-error.png")
+            shutil.copy(src, out / f"learners-{name}-force-error.png")
     for exp, joints in (("exp1", 1), ("exp2", 2)):
         for j in range(1, joints + 1):
             src = runs / f"tracking-{exp}" / f"learning_curves_joint{j}.png"
             if src.is_file():
-                shutil.copy(src, out / f"beyond-tracking-{exp}-joint{j}.png")
+                shutil.copy(src, out / f"learners-tracking-{exp}-joint{j}.png")
 
 
 if __name__ == "__main__":

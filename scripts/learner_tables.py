@@ -1,7 +1,7 @@
-"""Markdown tables of docs/results/beyond-the-paper.md from the run folders of
-scripts/beyond_the_paper.sh and `armrl baseline` (prints to stdout).
+"""Markdown tables of docs/results/learners.md from the run folders of
+scripts/learners.sh and `armrl baseline` (prints to stdout).
 
-    python scripts/beyond_tables.py [runs/beyond] [runs/baseline-sac runs/baseline-ppo]
+    python scripts/learner_tables.py [runs/learners] [runs/baseline-sac runs/baseline-ppo]
 """
 
 from __future__ import annotations
@@ -91,7 +91,7 @@ def baseline_table(summaries: dict[str, dict]) -> str:
 
 
 def main() -> None:
-    root = Path(sys.argv[1] if len(sys.argv) > 1 else "runs/beyond")
+    root = Path(sys.argv[1] if len(sys.argv) > 1 else "runs/learners")
     for name in ("tracking-exp1", "tracking-exp2", "tracking-min-jerk", "tracking-recorded"):
         path = root / name / "summary.json"
         if path.is_file():

@@ -1,4 +1,4 @@
-"""Smoke runs of every beyond-the-paper preset (tiny settings), determinism, and the schema."""
+"""Smoke runs of every armrl-mode preset (tiny settings), determinism, and the schema."""
 
 from __future__ import annotations
 
@@ -34,7 +34,7 @@ CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 )
 def test_force_presets_smoke(tmp_path, preset):
     out = tmp_path / preset
-    args = ["beyond-force", "--config", str(CONFIGS / f"{preset}.toml"), "--seeds", "2"]
+    args = ["force", "--config", str(CONFIGS / f"{preset}.toml"), "--seeds", "2"]
     args += ["--set", "simulated_seconds=10", "--set", "task.stiffness=[100.0]", "--out", str(out)]
     args += FORCE_SHAPE
     if preset != "force-td":  # the null control's path is the same code: run it once
@@ -68,7 +68,7 @@ def test_the_arm_surface_and_start_of_a_force_config_reach_the_plant():
     from armrl.sim.surfaces import Bore
 
     config = cfg.load(
-        cfg.BeyondForceConfig,
+        cfg.ForceConfig,
         "force-td",
         ["task.arm.m_load=0.5", "task.arm.l2=0.25", "task.radius=0.05", "task.direction=cw",
          "task.q0_deg=[50.0, -60.0]", "task.failure_cost=0.8"],
@@ -146,7 +146,7 @@ def test_zero_td_compensator_leaves_the_controller_alone():
 
 def test_every_preset_loads():
     for path in CONFIGS.glob("[ft][or]*-*.toml"):
-        model = cfg.BeyondForceConfig if "force" in path.name else cfg.BeyondTrackingConfig
+        model = cfg.ForceConfig if "force" in path.name else cfg.TrackingConfig
         loaded = cfg.load(model, path)
         assert cfg.load_dict(model, __import__("tomllib").loads(cfg.to_toml(loaded))) == loaded
 
@@ -154,13 +154,13 @@ def test_every_preset_loads():
 @pytest.mark.parametrize(
     "args, field",
     [
-        (["beyond-force", "--set", "base=lqr"], "base"),
-        (["beyond-force", "--set", "task.stiffness=[-5.0]"], "task.stiffness"),
-        (["beyond-force", "--set", "noise_hold=0"], "noise_hold"),
-        (["beyond-force", "--set", "actor_substeps=3"], "actor_substeps"),  # 20 ms: 20 steps
-        (["beyond-tracking", "--set", 'methods=["magic"]'], "methods"),
-        (["beyond-tracking", "--set", "experiment=3"], "experiment"),
-        (["beyond-tracking", "--set", "td_torque_scale=[1.0, 2.0]"], "td_torque_scale"),
+        (["force", "--set", "base=lqr"], "base"),
+        (["force", "--set", "task.stiffness=[-5.0]"], "task.stiffness"),
+        (["force", "--set", "noise_hold=0"], "noise_hold"),
+        (["force", "--set", "actor_substeps=3"], "actor_substeps"),  # 20 ms: 20 steps
+        (["tracking", "--set", 'methods=["magic"]'], "methods"),
+        (["tracking", "--set", "experiment=3"], "experiment"),
+        (["tracking", "--set", "td_torque_scale=[1.0, 2.0]"], "td_torque_scale"),
     ],
 )
 def test_bad_input_exits_2(tmp_path, capsys, args, field):
@@ -173,7 +173,7 @@ def test_bad_input_exits_2(tmp_path, capsys, args, field):
 def test_presets_ship_with_the_package_and_unknown_names_are_errors():
     assert cfg.preset_path("force-td").is_file()
     with pytest.raises(cfg.ConfigError, match="preset"):
-        cfg.preset_path("beyond-force-magic")
+        cfg.preset_path("force-magic")
 
 
 @pytest.mark.parametrize("path", ["circle", "line", "disc"])
@@ -299,7 +299,7 @@ def test_the_time_feature_decays_from_one_at_the_trial_start():
 
 def test_the_options_reach_the_run_through_the_cli(tmp_path):
     out = tmp_path / "options"
-    args = ["beyond-force", "--config", str(CONFIGS / "force-hybrid-pi.toml")]
+    args = ["force", "--config", str(CONFIGS / "force-hybrid-pi.toml")]
     args += ["--seeds", "1", "--set", "simulated_seconds=12", "--set", "task.stiffness=[100.0]"]
     args += ["--set", "null_control=false", "--set", "time_feature=0.25"]
     args += ["--set", "force_rate_asinh=true", "--set", "tip_force_action=true"]
