@@ -47,7 +47,8 @@ def test_force_controller_tracks_on_other_paths(tmp_path, path):
     out = tmp_path / path
     assert cli.main(["simulate", "--out", str(out), "--set", f"task.surface={path}"]) == 0
     summary = json.loads((out / "summary.json").read_text())
-    # SPEC.md: this controller holds |eF| near 0.04 N; settled means over the last 2/3 of 10 s.
+    # docs/paper-readings.md, "Force tracking, conventional": this controller holds |eF|
+    # near 0.04 N; settled means over the last 2/3 of 10 s.
     assert summary["mean_abs_force_error_N"] < 0.05
     assert summary["mean_abs_velocity_error_cm_s"] < 0.5
 

@@ -250,7 +250,8 @@ def test_torque_clipping():
 
 
 def test_one_link_inertia_matches_spec():
-    """SPEC.md, Sec. 5: the 3 kg tip load doubles link 2's inertia, 0.27 -> 0.54 kg·m²."""
+    """docs/paper-readings.md, "Experiment 1": the 3 kg tip load doubles link 2's inertia,
+    0.27 -> 0.54 kg·m²."""
     assert dyn.one_link_inertia(ARM) == pytest.approx(0.27)
     assert dyn.one_link_inertia(ARM._replace(m_load=3.0)) == pytest.approx(0.54)
     assert float(dyn.one_link_forward_dynamics(ARM, 0.0, 0.0, 0.54)) == pytest.approx(2.0, rel=1e-6)

@@ -79,7 +79,7 @@ def test_the_arm_surface_and_start_of_a_force_config_reach_the_plant():
     surface = task.plant.surface
     assert isinstance(surface, Bore) and float(surface.radius) == 0.05
     assert float(surface.direction) == -1.0 and float(surface.stiffness) == 300.0
-    # the tip starts Fd / k = 1/300 m inside the bore's wall (SPEC placement)
+    # the tip starts Fd / k = 1/300 m inside the bore's wall (docs/paper-readings.md)
     tip = tip_position(task.plant.arm, task.q0)
     depth = float(jnp.linalg.norm(tip - surface.center)) - 0.05
     np.testing.assert_allclose(depth, 1.0 / 300.0, rtol=1e-4)
@@ -178,7 +178,8 @@ def test_presets_ship_with_the_package_and_unknown_names_are_errors():
 
 @pytest.mark.parametrize("path", ["circle", "line", "disc"])
 def test_with_stiffness_replaces_the_surface_so_the_start_force_is_fd(path):
-    """SPEC placement: the tip starts Fd/k inside the surface, so F(0) = k · Fd/k = Fd."""
+    """docs/paper-readings.md, "Surface placement": the tip starts Fd/k inside the surface, so
+    F(0) = k · Fd/k = Fd."""
     from armrl.tasks import force_blocks as fb
 
     setup = bf.make_setup(task=ft.make_params(path, contact_loss_grace=0.1))

@@ -27,7 +27,8 @@ def _contact_plant(kind="circle", **changes):
 
 @pytest.mark.precision
 def test_one_link_constant_torque_closed_form():
-    """Link 2 alone, no friction: theta(t) = ½ (tau / I) t², I = 0.27 kg·m² (SPEC.md)."""
+    """Link 2 alone, no friction: theta(t) = ½ (tau / I) t², I = 0.27 kg·m²
+    (docs/paper-readings.md, "Experiment 1")."""
     plant = OneLinkPlant(arm=ARM, integrator="rk4")
     final, _ = plants.simulate(plant, initial_state(plant, [0.0]), jnp.full((1000, 1), 0.27))
     assert float(final.q[0]) == pytest.approx(0.5, rel=1e-6 if X64 else 1e-4)
@@ -85,7 +86,8 @@ def test_contact_energy_conserved_with_rk4(trig):
 
 @pytest.mark.precision
 def test_semi_implicit_euler_at_1ms_matches_fine_reference():
-    """SPEC.md: 1 ms semi-implicit Euler is within about 0.01 N of a 1e-5 s reference over 2 s."""
+    """docs/paper-readings.md, "Simulation": 1 ms semi-implicit Euler is within about 0.01 N of a
+    1e-5 s reference over 2 s."""
     coarse = _contact_plant()
     fine = _contact_plant(dt=1e-5)
     torque = jnp.array([0.4, 0.2])

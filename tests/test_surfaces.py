@@ -34,7 +34,8 @@ def test_paper_start_tip():
 @pytest.mark.parametrize("stiffness", [50.0, 100.0, 300.0, 1000.0])
 @pytest.mark.parametrize("kind", ["line", "circle", "disc"])
 def test_placement_starts_at_desired_force(kind, stiffness):
-    """SPEC.md: the start tip lies Fd/k inside the surface, so F(0) = Fd = 1 N at any k."""
+    """docs/paper-readings.md, "Surface placement": the start tip lies Fd/k inside the surface, so
+    F(0) = Fd = 1 N at any k."""
     surface = srf.place_surface(kind, TIP0, stiffness=stiffness, desired_force=1.0)
     depth, _, _ = srf.contact_frame(surface, TIP0)
     assert float(depth) == pytest.approx(1.0 / stiffness, rel=1e-4)
@@ -42,7 +43,8 @@ def test_placement_starts_at_desired_force(kind, stiffness):
 
 
 def test_paper_line_geometry():
-    """SPEC.md: the wall is pushed along +x and the tip travels toward -y."""
+    """docs/paper-readings.md, "Line and circle paths": the wall is pushed along +x and the
+    tip travels toward -y."""
     line = _all_kinds()["line"]
     _, n, t = srf.contact_frame(line, TIP0)
     np.testing.assert_allclose(n, [1.0, 0.0], atol=1e-7)

@@ -251,7 +251,7 @@ class ForceTask(_Model):
     """A force-tracking task: the ``[task]`` table of every force command (`armrl train` with
     a force preset, `armrl evaluate`, `armrl simulate`) and the keywords of the
     ``armrl/ForceTracking-v0`` envs. The surface is placed so that the tip starts Fd(0)/k
-    inside it (SPEC.md placement)."""
+    inside it (docs/paper-readings.md, "Surface placement")."""
 
     surface: Surface = Field(
         "circle", description="circle/bore: inside of a bore; line: a wall; disc: outside of a post"
@@ -371,7 +371,8 @@ class CompensatorConfig(_Model):
 
 
 class OneLinkConfig(_Model):
-    """Paper Sec. 5.1 (SPEC.md defaults): link 2 alone, PID eq. 22, a tip load."""
+    """Paper Sec. 5.1 (defaults: docs/paper-readings.md, "Section 5 plant"): link 2 alone, PID
+    eq. 22, a tip load."""
 
     family: Literal["paper-one-link"] = Field(
         "paper-one-link", description="which job this config runs"
@@ -392,7 +393,8 @@ class OneLinkConfig(_Model):
 
 
 class TwoLinkConfig(_Model):
-    """Paper Sec. 5.2 (SPEC.md defaults): both links, PD eq. 25, noise torques."""
+    """Paper Sec. 5.2 (defaults: docs/paper-readings.md, "Section 5 plant"): both links, PD
+    eq. 25, noise torques."""
 
     family: Literal["paper-two-link"] = Field(
         "paper-two-link", description="which job this config runs"
@@ -413,7 +415,7 @@ class TwoLinkConfig(_Model):
 
 
 class SRVLearnerConfig(_Model):
-    """The SRV unit of Sec. 3 (paper-mode defaults, SPEC.md)."""
+    """The SRV unit of Sec. 3 (paper-mode defaults, docs/paper-readings.md, "Section 3 learner")."""
 
     action_scale: tuple[float, float] = Field((6.0, 3.0), description="[N·m] eqs. 10-11 bounds")
     hidden: tuple[int, ...] = Field((12, 12), description="[-] hidden layer sizes (Fig. 3)")
@@ -438,7 +440,8 @@ class ForceTrackingConfig(_Model):
 
 
 class TDLearnerConfig(_Model):
-    """The TD actor-critic (``armrl.learn.td``; SPEC.md "What made learning work")."""
+    """The TD actor-critic (``armrl.learn.td``; docs/paper-readings.md,
+    "What made learning work")."""
 
     hidden: int = Field(16, ge=1, le=1024, description="[-] tanh units, actor and critic")
     torque_scale: list[Positive] = Field(

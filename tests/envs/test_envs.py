@@ -163,7 +163,8 @@ def test_contact_loss_terminates_when_the_arm_pulls_away():
 
 
 def test_truncation_at_10_s_under_the_conventional_controller():
-    """With the SPEC's damped force controller as base and no action, the trial runs 10 s."""
+    """With the damped force controller (docs/paper-readings.md, "Force tracking,
+    conventional") as base and no action, the trial runs 10 s."""
     env = gymnasium.make("armrl/ForceTracking-v0", base="pid")
     env.reset(seed=0)
     steps = 0
@@ -173,7 +174,7 @@ def test_truncation_at_10_s_under_the_conventional_controller():
         if terminated or truncated:
             break
     assert truncated and not terminated and steps == 500
-    assert info["abs_force_error"] < 0.1  # SPEC.md: about 0.04 N
+    assert info["abs_force_error"] < 0.1  # docs/paper-readings.md: about 0.04 N
 
 
 @pytest.mark.parametrize(

@@ -1,4 +1,5 @@
-"""The force-tracking task: eq. 17, reset, failure rules, and SPEC.md's glide loophole."""
+"""The force-tracking task: eq. 17, reset, failure rules, and the glide loophole
+(docs/paper-readings.md, "The glide loophole")."""
 
 from __future__ import annotations
 
@@ -32,7 +33,8 @@ def _rollout(params, action, steps):
     ],
 )
 def test_eq17_min_not_max(force, speed, expected):
-    """Eq. 17 read as min(1, ...) (SPEC.md); printed max(1, ...) would be >= 1 everywhere."""
+    """Eq. 17 read as min(1, ...) (docs/paper-readings.md, "Eq. 17's min"); printed
+    max(1, ...) would be >= 1 everywhere."""
     params = ft.make_params()
     assert float(ft.reinforcement(params, force, speed)) == pytest.approx(expected, abs=1e-6)
 
@@ -46,7 +48,8 @@ def test_reset_starts_at_desired_force():
 
 
 def test_glide_loophole_zero_torque_line_survives_10s():
-    """SPEC.md measured fact: with zero torque the line survives 10 s (r never reaches 1),
+    """docs/paper-readings.md, "The glide loophole": with zero torque the line survives
+    10 s (r never reaches 1),
     although the tip leaves the surface (mean |F - Fd| near 1 N)."""
     params = ft.make_params("line")
     _, (cost, failed, info) = _rollout(params, jnp.zeros(2), 10_000)

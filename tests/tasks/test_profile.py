@@ -239,7 +239,8 @@ def test_a_varying_fd_reaches_the_cost_and_the_features():
 
 
 def test_the_conventional_controller_follows_a_stepped_fd():
-    # SPEC's damped design holds |eF| near 0.04 N at constant Fd (0.067 N at 300 N/m over 10 s,
+    # The damped design (docs/paper-readings.md) holds |eF| near 0.04 N at constant Fd
+    # (0.067 N at 300 N/m over 10 s,
     # `armrl evaluate`); on steps 1.0 -> 1.4 -> 0.8 N its mean F over each level's last second
     # must sit on that level, within 0.05 N.
     from armrl.envs.force_tracking import base_controller

@@ -1,4 +1,5 @@
-"""Section 5 tasks and experiments: trajectories, eq. 20, SPEC.md's PID/PD numbers, smoke runs."""
+"""Section 5 tasks and experiments: trajectories, eq. 20, the PID/PD numbers of
+docs/paper-readings.md ("Section 5 experiments"), smoke runs."""
 
 from __future__ import annotations
 
@@ -43,14 +44,16 @@ def test_eq20_cost():
     ],
 )
 def test_controller_alone_matches_spec(task, ctrl, expected):
-    """SPEC.md, Sec. 5: PID 0.87° / 1.27° RMS without / with load; PD (1.73°, 3.04°) undisturbed,
+    """docs/paper-readings.md, "Section 5 experiments": PID 0.87° / 1.27° RMS without /
+    with load; PD (1.73°, 3.04°) undisturbed,
     (1.81°, 3.22°) disturbed. We measure within 2% (differences in unstated sampling details)."""
     trace = run_alone(task, ctrl)
     np.testing.assert_allclose(rms(trace.e), expected, rtol=0.02)
 
 
 def test_load_makes_exp1_ring():
-    """SPEC.md: with the 3 kg load PID alone rings at about 2.8 Hz."""
+    """docs/paper-readings.md, "Experiment 1": with the 3 kg load PID alone rings at about
+    2.8 Hz."""
     e = np.asarray(run_alone(tt.one_link_task(3.0), paper_pid()).e[:, 0])
     tail = e[1500:] - e[1500:].mean()
     spectrum = np.abs(np.fft.rfft(tail * np.hanning(tail.size), n=8192))

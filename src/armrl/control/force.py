@@ -1,4 +1,5 @@
-"""Normal-force / tangential-velocity control through J^T (SPEC.md, "Force tracking, conventional").
+"""Normal-force / tangential-velocity control through J^T (docs/paper-readings.md,
+"Force tracking, conventional").
 
 The controller knows the surface geometry (its normal ``n`` and tangent ``t`` at the tip) but not
 its stiffness. It commands a Cartesian tip force and maps it to joint torques with J(theta)^T:
@@ -7,7 +8,7 @@ its stiffness. It commands a Cartesian tip force and maps it to joint torques wi
     ft  = kp_v eV + ki_v ∫eV dt                          (drive along t)
     tau = J^T (fn n + ft t)
 
-with eF = Fd - F [N] and eV = Vd - V [m/s]. Defaults are SPEC's measured design, which holds
+with eF = Fd - F [N] and eV = Vd - V [m/s]. Defaults are the design measured there, which holds
 |eF| near 0.04 N at every stiffness from 50 to 1000 N/m; ``kd_normal = 0`` with ``ki_force = 0.5``
 is its PI-only variant.
 """

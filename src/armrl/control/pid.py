@@ -11,7 +11,8 @@
   the output is saturated and the error would drive it further).
 
 Gains are arrays (or scalars) broadcast against the error, so one controller runs any number of
-joints; units follow the error (the paper's Section 5 works in degrees, SPEC.md).
+joints; units follow the error (the paper's Section 5 works in degrees;
+docs/paper-readings.md, "Units and frames").
 """
 
 from __future__ import annotations

@@ -17,7 +17,8 @@ Description
 
 Action Space
     ``Box(-1, 1, (2,), float32)``: joint torques as a fraction of ``torque_scale`` [N·m]
-    (default (1, 0.5) N·m; SPEC.md: the torque needed is 0.3-0.7 N·m).
+    (default (1, 0.5) N·m; the torque needed is 0.3-0.7 N·m: docs/paper-readings.md,
+    "Force tracking, model-free").
 
 Observation Space
     ``Box(-10, 10, (8,), float32)``, clipped:
@@ -52,7 +53,7 @@ Info
     ``reason`` (``armrl.tasks.force_tracking.TrialEnd`` code).
 
 References
-    Song & Sun, Sec. 4, eqs. 13-17; SPEC.md "What made learning work".
+    Song & Sun, Sec. 4, eqs. 13-17; docs/paper-readings.md, "What made learning work".
 """
 
 from __future__ import annotations
@@ -74,8 +75,9 @@ BASES = ("none", "pi", "pid")
 def base_controller(
     base: str, task: ft.ForceTrackingParams | None = None
 ) -> force_control.ForceControlParams | None:
-    """``none``; ``pid``: SPEC's damped design; ``pi``: its PI-only variant (no -80 v_n); its
-    set points the ``task``'s Fd(0), Vd(0) where given (a profile's are read each step)."""
+    """``none``; ``pid``: the damped design (docs/paper-readings.md, "Force tracking,
+    conventional"); ``pi``: its PI-only variant (no -80 v_n); its set points the ``task``'s
+    Fd(0), Vd(0) where given (a profile's are read each step)."""
     if base == "none":
         return None
     if base == "pid":

@@ -6,7 +6,7 @@ the feedback controller's output as its error signal.
 z describes the desired motion (theta_d, dtheta_d, ddtheta_d, normalised; optionally theta,
 dtheta). When N has learned the inverse dynamics the feedback has nothing left to do (u_fb -> 0)
 and learning stops by itself. N is 20 tanh units plus a linear skip, both starting at zero
-(SPEC.md; it diverged at lr = 1e-3).
+(docs/paper-readings.md, "Section 5 learners"; it diverged at lr = 1e-3).
 
 The model-structured variant (``model_*``) replaces N by the arm's regressor: tau_ff = Y(theta_d,
 dtheta_d, ddtheta_d) w, linear in the weights, with the normalised step dw = lr Y^T tau_fb /
@@ -29,7 +29,7 @@ class FELConfig(NamedTuple):
     n_inputs: int
     n_outputs: int
     hidden: int = 20  #: [-] tanh units
-    lr: float = 1e-4  #: [-] learning rate (SPEC: 2e-4; with our input scaling 2e-4 oscillated)
+    lr: float = 1e-4  #: [-] learning rate (measured: 2e-4; with our input scaling 2e-4 oscillated)
     init_range: float = 0.5  #: [-] hidden weights uniform in ±init_range
     weight_clip: float = 1e3  #: [-] guard on every weight
 

@@ -5,7 +5,8 @@ Q-filter: the feed-forward of the next run of the same trajectory from this run'
 
 u in controller units U (added to the PID's output), e in degrees, l the lead in steps. Q is a
 first-order low-pass run forwards then backwards (no phase lag); without it the high-frequency
-error grows from run to run and ILC diverges (SPEC.md). For the static plant e = r - g u, P-type
+error grows from run to run and ILC diverges (docs/paper-readings.md, "Section 5 learners").
+For the static plant e = r - g u, P-type
 with no lead and no filter, e_{j+1} = (1 - g kp) e_j: the rate the tests check.
 """
 
@@ -19,8 +20,8 @@ from jax import Array
 
 
 class ILCParams(NamedTuple):
-    kp: float = 0.3  #: [U/deg] on e(k + lead) (SPEC.md)
-    kd: float = 30.0  #: [U/deg] on the error's change per step (SPEC.md)
+    kp: float = 0.3  #: [U/deg] on e(k + lead) (docs/paper-readings.md)
+    kd: float = 30.0  #: [U/deg] on the error's change per step (ditto)
     lead: int = 1  #: [steps] how far ahead of k the error is read (static)
     q_filter: float = 0.9  #: [-] pole of the low-pass (0: no filter)
 

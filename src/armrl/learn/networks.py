@@ -66,7 +66,8 @@ def uniform(key: Array, shape: tuple[int, ...], bound: float) -> Array:
 
 
 def init_mlp(key: Array, sizes: Sequence[int], init_range: float = 0.5) -> MLPParams:
-    """Weights and biases uniform in ±``init_range`` (SPEC.md default 0.5), layer ``sizes``."""
+    """Weights and biases uniform in ±``init_range`` (default 0.5: docs/paper-readings.md,
+    "Section 3 learner"), layer ``sizes``."""
     keys = jax.random.split(key, len(sizes) - 1)
     layers = []
     for k, n_in, n_out in zip(keys, sizes[:-1], sizes[1:], strict=True):

@@ -19,7 +19,8 @@ hidden (12, 12), outputs ±6 / ±3 N·m) and Sec. 5's compensator (hidden (10,),
 Both networks compute their layers with ``networks.summed_affine`` (x @ w + b as a product and
 a sum, which XLA fuses with the activations): the paper's arithmetic, about 1.5x faster.
 
-``null_control=True`` gives the control learner of the evaluation protocol (SPEC.md): the actor
+``null_control=True`` gives the control learner of the evaluation protocol
+(docs/paper-readings.md, "Evaluation protocol"): the actor
 step has exactly the learner's size but a random sign drawn every update.
 """
 
@@ -73,7 +74,8 @@ def actor_mean(config: SRVConfig, actor: MLPParams, x: Array) -> Array:
 
 
 def critic_value(critic: MLPParams, x: Array) -> Array:
-    """Eq. (5): r_hat = N_e[V, x] in (0, 1) (sigmoid output; SPEC.md, Sec. 3)."""
+    """Eq. (5): r_hat = N_e[V, x] in (0, 1) (sigmoid output; docs/paper-readings.md,
+    "Section 3 learner")."""
     return mlp(critic, x, output=jax.nn.sigmoid, affine=summed_affine)[..., 0]
 
 

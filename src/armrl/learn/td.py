@@ -1,5 +1,5 @@
 """The SRV unit in actor-critic form: a bounded TD(lambda) critic, eligibility traces, annealing
-(armrl mode; SPEC.md "What made learning work").
+(armrl mode; docs/paper-readings.md, "What made learning work").
 
 The paper's unit (eqs. 1-8) learns from the immediate reinforcement r(k+1) against its own
 prediction r_hat(k). At 1 ms the immediate cost barely depends on the action, so it cannot assign
@@ -8,7 +8,7 @@ place of (r_hat - r) in eq. (4):
 
 * critic: V(x) = sigmoid(N_V(x)) in [0, 1] estimates (1 - gamma) sum_k gamma^k c_k; a failure
   counts as cost 1 forever (V' = 1), a timeout bootstraps from V(x'). A linear output diverged
-  in SPEC's runs (V near 16), which made failure look better than going on.
+  in the measured runs (V near 16), which made failure look better than going on.
 * TD error: d = c + (gamma V(x') - V(x)) / (1 - gamma), clipped to ±``td_clip``.
 * actor: mu = a_max · tanh(N_mu(x)) (tanh hidden units; output weights start at 0, so the
   first policy adds no torque); a ~ N(mu, sigma), sigma = a_max · noise · (floor + slope · V).
@@ -32,14 +32,14 @@ from armrl.learn.networks import MLPParams, init_mlp, mlp
 
 
 class TDConfig(NamedTuple):
-    """Constants of the TD actor-critic (static)."""
+    """Constants of the TD actor-critic (static; "measured": docs/paper-readings.md)."""
 
     n_inputs: int = 8  #: [-] feature size
-    action_scale: tuple[float, ...] = (1.0, 0.5)  #: [N·m] a_max per output (SPEC: 0.3-0.7 needed)
+    action_scale: tuple[float, ...] = (1.0, 0.5)  #: [N·m] a_max per output (measured: 0.3-0.7)
     hidden: int = 16  #: [-] tanh units of the actor and of the critic
     gamma: float = 0.98  #: [-] discount per control block
     lam: float = 0.9  #: [-] trace decay lambda
-    alpha: float = 2e-3  #: [-] actor step (SPEC: 4e-3 unstable, 1e-3 1.8x slower)
+    alpha: float = 2e-3  #: [-] actor step (measured: 4e-3 unstable, 1e-3 1.8x slower)
     beta: float = 0.01  #: [-] critic step
     td_clip: float = 5.0  #: [-] bound on |d|
     noise: float = 1.0  #: [-] exploration scale

@@ -50,7 +50,7 @@ def reproduce(out: Path, quick: bool = False, progress: Callable[[str], None] = 
     sections.append(
         "# armrl: the paper reproduced, paper mode\n\n"
         "Song & Sun, *Control Optimization of Robotic Manipulators Using Reinforcement Learning*, "
-        "built literally, with our reading of its gaps in SPEC.md. "
+        "built literally, with our reading of its gaps in docs/paper-readings.md. "
         f"Rerun everything with `armrl reproduce{flag} --out {out}`. "
         f"{caveat}\n"
     )
@@ -240,7 +240,8 @@ def _section4(rows, runs: Path) -> str:
     lines.extend(f"    {command}" for *_, command in rows)
     lines.append(
         "\n**Reading.** Eq. 17 fails only when abs(eF) + abs(eV)/5 >= 2, so an arm that leaves the "
-        "surface and glides at about 5 cm/s never fails (SPEC.md). Survival alone proves nothing: "
+        "surface and glides at about 5 cm/s never fails (docs/paper-readings.md, "
+        '"The glide loophole"). Survival alone proves nothing: '
         "read it with the force error and the contact fraction. The literal learner learns the "
         "velocity, not the force (docs/results/paper-section4.md, 10 seeds x 3,000 trials).\n"
     )
@@ -339,8 +340,8 @@ def _section5(number: int, name: str, summary: dict, command: str, runs: Path) -
     lines.append(f"\nCommand:\n\n    {command}\n")
     lines.append(
         "**Reading.** Where the compensator equals the null control (update steps of the same "
-        "size, random sign), it has not learned: SPEC.md records that in paper mode a torque kick "
-        "moves the next error by about 1e-5°, far below the exploration noise.\n"
+        "size, random sign), it has not learned: docs/paper-readings.md records that in paper mode "
+        "a torque kick moves the next error by about 1e-5°, far below the exploration noise.\n"
     )
     figs = sorted(p.name for p in (runs / name).glob("*.png"))
     lines.extend(f"![{fig}](runs/{name}/{fig})" for fig in figs)

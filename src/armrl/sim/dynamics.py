@@ -78,7 +78,8 @@ def bias_torques(params: ArmParams, q: Array, dq: Array) -> Array:
 
 
 def friction_torques(params: ArmParams, dq: Array) -> Array:
-    """Viscous joint friction b * dtheta [N·m] (not in the paper's eq. 13; SPEC.md, Section 5)."""
+    """Viscous joint friction b * dtheta [N·m] (not in the paper's eq. 13; docs/paper-readings.md,
+    "Section 5 plant")."""
     dq = jnp.asarray(dq)
     return _pair(params.b1 * dq[..., 0], params.b2 * dq[..., 1])
 
@@ -206,7 +207,8 @@ def cartesian_dynamics(params: ArmParams, q: Array, dq: Array) -> tuple[Array, A
     """Eq. (16): the Cartesian form f = Mx(theta) ddx + Vx(theta, dtheta).
 
     Mx = J⁻ᵀ M J⁻¹ and Vx = J⁻ᵀ (V - M J⁻¹ dJ/dt dtheta). Singular at theta2 = 0 (outstretched
-    arm), which is why the simulator integrates the joint-space form (SPEC.md, "Simulation").
+    arm), which is why the simulator integrates the joint-space form (docs/paper-readings.md,
+    "Simulation").
     """
     m = mass_matrix(params, q)
     j_inv = jnp.linalg.inv(jacobian(params, q))

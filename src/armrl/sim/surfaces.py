@@ -1,4 +1,5 @@
-"""Stiffness contact surfaces for the force-tracking task (paper Sec. 4, SPEC.md "Section 4").
+"""Stiffness contact surfaces for the force-tracking task (paper Sec. 4, docs/paper-readings.md,
+"Section 4 task").
 
 The environment is a pure stiffness: the normal force is ``F = k * penetration`` when the tip is
 inside the surface and zero otherwise. The surface is frictionless, so the force on the tip is
@@ -16,7 +17,7 @@ surfaces +1 is counter-clockwise about the centre. For the line, +1 is ``t = (n_
 the paper's wall (``n = +x``) that is travel toward -y.
 
 The placement helpers put the start tip position ``Fd / k`` inside the surface, so the force
-starts at ``Fd`` (1 cm at Fd = 1 N, k = 100 N/m; SPEC.md).
+starts at ``Fd`` (1 cm at Fd = 1 N, k = 100 N/m; docs/paper-readings.md, "Surface placement").
 """
 
 from __future__ import annotations
@@ -166,7 +167,8 @@ def place_line(
 ) -> Line:
     """A wall whose undeformed face lies ``desired_force / stiffness`` behind the start ``tip``.
 
-    SPEC.md: the paper's wall faces -x, the tip pushes +x and travels -y (the defaults).
+    docs/paper-readings.md, "Line and circle paths": the paper's wall faces -x, the tip pushes +x
+    and travels -y (the defaults).
     """
     n = _unit(push_direction)
     depth = desired_force / stiffness

@@ -1,5 +1,5 @@
-"""Force tracking at a control period over the 1 ms physics (armrl mode; SPEC.md "What made
-learning work").
+"""Force tracking at a control period over the 1 ms physics (armrl mode; docs/paper-readings.md,
+"What made learning work").
 
 Description
     The task of ``armrl.tasks.force_tracking`` (same plant, surface, eq. 17 and end rules), but
@@ -11,8 +11,8 @@ Description
 Action
     Joint torque [N·m], shape (2,), held for the block; the caller scales it (``torque_scale``).
 
-Features (normalised, shape (8,) to (13,); SPEC.md's inputs plus dF/dt, ∫eF, optionally time
-and the set points)
+Features (normalised, shape (8,) to (13,); the inputs of docs/paper-readings.md, "Force tracking,
+model-free", plus dF/dt, ∫eF, optionally time and the set points)
     ====  ===================================  =========================
     idx   quantity                             scaling
     ====  ===================================  =========================

@@ -1,4 +1,5 @@
-"""Force/velocity tracking on a stiffness surface (paper Sec. 4; SPEC.md "Section 4").
+"""Force/velocity tracking on a stiffness surface (paper Sec. 4; docs/paper-readings.md,
+"Section 4 task").
 
 Description
     The two-link arm presses on a surface (default: the inside of an 8 cm bore, k = 100 N/m)
@@ -36,7 +37,8 @@ Set points
     use their values at each step (``at_time``); the surface is placed for Fd(0). The failure
     level of eq. 17 is ``failure_cost`` (paper: r = 1).
 
-Measured fact (SPEC.md): eq. 17 reaches 1 only when |eF| + |eV|/5 >= 2, so an arm that leaves
+Measured fact (docs/paper-readings.md, "The glide loophole"): eq. 17 reaches 1 only when
+|eF| + |eV|/5 >= 2, so an arm that leaves
 the surface (F = 0) and glides at about 5 cm/s has r = 0.5 and never fails.
 
 References
@@ -121,7 +123,8 @@ def make_params(
     desired_speed: float | Profile = 5.0,
     failure_cost: float = 1.0,
 ) -> ForceTrackingParams:
-    """Task parameters with the surface placed at the start tip (SPEC.md placement);
+    """Task parameters with the surface placed at the start tip (docs/paper-readings.md,
+    "Surface placement");
     ``radius`` [m] of the bore or disc. A set point that is a ``Profile`` varies over the trial;
     the surface is placed for Fd(0)."""
     plant = TwoLinkPlant() if plant is None else plant

@@ -2,7 +2,8 @@
 
 Description
     A PID (eq. 22) or PD (eq. 25) drives the joints along a desired trajectory; errors are in
-    degrees and the motor torque is Ka · U (SPEC.md). An optional learning compensator adds a
+    degrees and the motor torque is Ka · U (docs/paper-readings.md, "Section 5 plant"). An optional
+    learning compensator adds a
     torque. An *iteration* is one run of the whole trajectory from the same start.
 
 Trajectories
@@ -14,7 +15,8 @@ Cost
     Eq. (20): r = |theta_d - theta| / 1.5 (degrees), clipped to [0, 1]; with several joints the
     mean over joints (our choice: the paper has one critic and does not say).
 
-Plant assumptions (SPEC.md, each a field): viscous friction b = 2 N·m·s/rad per joint;
+Plant assumptions (docs/paper-readings.md, "Section 5 plant", each a field): viscous friction
+b = 2 N·m·s/rad per joint;
 Ka = 1 (exp. 1), (10, 3) (exp. 2); torque limits 15 N·m (exp. 1) and (150, 30) N·m (exp. 2),
 applied by clamping U; the 3 kg load is a point mass at the tip; the noise torques act while
 0° < theta < 15° (+20 N·m on motor 1, +5 N·m on motor 2).

@@ -7,7 +7,8 @@ survival [s], mean |F - Fd| [N], mean |V - Vd| [cm/s], contact fraction and the 
 ``armrl force-tracking`` schema), and every ``snapshot_every`` trials a copy of the actor, so the
 relapse check (deterministic runs every 20 trials over the last 500) runs afterwards.
 
-Two options depart from SPEC's one fresh Gaussian action per block:
+Two options depart from the one fresh Gaussian action per block of docs/paper-readings.md
+("Force tracking, model-free"):
 
 * ``noise_hold``: consecutive blocks share one standard normal draw eps, a = mu(x) + sigma eps,
   so short blocks decide often while the exploration keeps a longer block's spectrum
@@ -282,7 +283,7 @@ def _substep_block(
 ):
     """One control block in which the actor recomputes its mean ``actor_substeps`` times from
     the current features, the block's exploration noise a - mu held: faster feedback, the
-    exploration and the critic's block as before. Departs from SPEC's one action per block.
+    exploration and the critic's block as before. Departs from one action per block.
 
     Returns ``fb.step``'s tuple and the actor's eligibility increment, the sum over the
     sub-blocks of (dmu/dw)^T (a - mu) / sigma (each sub-block's mean moves toward its action).

@@ -134,7 +134,7 @@ def settling(prof, force, task: ft.ForceTrackingParams, duration: float) -> dict
 
 
 def conventional_alone(spec: pol.PolicySpec, weights, task, steps: int, duration: float):
-    """The conventional force controller (``armrl.control.force``'s damped design, SPEC.md) on
+    """The conventional force controller (``armrl.control.force``'s damped design) on
     the same task with no learner: its metrics row and, for stepped Fd, its settling times."""
     from armrl.control import force as force_control
 
