@@ -1,4 +1,5 @@
-"""Summarise `armrl force-tracking` runs: mean ± 95% CI over seeds (paper-section4.md)."""
+"""Summarise `armrl force-tracking` runs: mean ± 95% CI over seeds
+(docs/results/paper-section4.md)."""
 
 import json
 import sys

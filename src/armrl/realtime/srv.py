@@ -13,8 +13,8 @@ Two implementations of the same interface:
 
 Both draw the exploration noise of call n from ``srv.counter_draw(key, n)``, the stream of
 training, so a loop can be replayed exactly and equals the training step for the same inputs
-(``tests/test_realtime.py``). ``RealtimeSRV`` draws it ``noise_block`` calls at a time, in one
-JAX call: one call in ``noise_block`` pays that draw (``refill``; measured in
+(``tests/realtime/test_realtime_srv.py``). ``RealtimeSRV`` draws it ``noise_block`` calls at a
+time, in one JAX call: one call in ``noise_block`` pays that draw (``refill``; measured in
 benchmarks/bench_realtime.py).
 
 Failure: a reward of 1 or more is eq. 17's failure signal. The call that receives it returns

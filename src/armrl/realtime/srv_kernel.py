@@ -4,8 +4,8 @@ The same equations as `armrl.learn.srv` (which the training code runs under JAX)
 plain loops over a packed float64 state, so that one call costs about a microsecond. Departure
 from the JAX code, and why: a jitted JAX call from Python costs 11 us here for ``x + 1`` and
 23 us once it carries a state in and out (docs/realtime.md), above the 1 kHz loop's latency
-goals; the backprop is therefore hand-written here. ``tests/test_realtime.py`` holds this kernel
-equal to the JAX training step for the same inputs.
+goals; the backprop is therefore hand-written here. ``tests/realtime/test_realtime_srv.py`` holds
+this kernel equal to the JAX training step for the same inputs.
 
 Packed state (the order of ``jax.flatten_util.ravel_pytree(srv.SRVState)``): actor, critic,
 critic momentum (each layer ``W`` (n_in, n_out) row-major, then ``b``), then the last ``act``'s
