@@ -240,8 +240,8 @@ def _section4(rows, runs: Path) -> str:
     lines.extend(f"    {command}" for *_, command in rows)
     lines.append(
         "\n**Reading.** Eq. 17 fails only when abs(eF) + abs(eV)/5 >= 2, so an arm that leaves the "
-        "surface and glides at about 5 cm/s never fails (docs/paper-readings.md, "
-        '"The glide loophole"). Survival alone proves nothing: '
+        "surface and glides at about 5 cm/s never fails "
+        '(docs/paper-readings.md, "The glide loophole"). Survival alone proves nothing: '
         "read it with the force error and the contact fraction. The literal learner learns the "
         "velocity, not the force (docs/results/paper-section4.md, 10 seeds x 3,000 trials).\n"
     )
