@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 
 from armrl import config as cfg
-from armrl.sim.dynamics import tip_position
 from armrl.errors import ConfigError
 from armrl.runs import atomic_write_bytes, load_traces
+from armrl.sim.dynamics import tip_position
 from armrl.sim.surfaces import Line
 
 
@@ -85,7 +85,7 @@ def animate_policy(
     row, (q, force, _, _) = jax.jit(lambda w: ev.force_trial(changed.spec, w, task, steps))(
         changed.weights
     )
-    lasted = max(1, int(round(float(row[0]) / dt)))
+    lasted = max(1, round(float(row[0]) / dt))
     if seconds is not None:
         lasted = min(lasted, max(1, round(seconds / dt)))
     frames = range(0, lasted, max(1, round(1.0 / (fps * dt))))
