@@ -23,7 +23,7 @@ MODEL_FIELDS = ("mass", "damping", "friction", "timeconst", "impedance")
 
 def surface_model(overrides: list[str]) -> tuple[SurfaceModel, list[str]]:
     """The ``mujoco.*`` overrides as a ``SurfaceModel``, and the other overrides."""
-    from armrl.config import _parse_value
+    from armrl.config import parse_value
 
     fields, rest = {}, []
     for item in overrides:
@@ -36,7 +36,7 @@ def surface_model(overrides: list[str]) -> tuple[SurfaceModel, list[str]]:
             raise ConfigError(
                 key.strip(), text, f"allowed: mujoco.{', mujoco.'.join(MODEL_FIELDS)}"
             )
-        value = _parse_value(text.strip())
+        value = parse_value(text.strip())
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(key.strip(), value, "must be a number")
         fields[name] = float(value)
