@@ -13,7 +13,8 @@ from armrl.config.tasks import (
     ForceTask,
     PaperForceTask,
     PlantConfig,
-    Positive,
+    Stiffness,
+    Torque,
     TrainingForceTask,
     TrajectoryConfig,
     trajectory_joints,
@@ -55,15 +56,15 @@ class OneLinkConfig(_Model):
 
     seeds: int = Field(10, ge=1, le=10_000, description="[-] seeds 0..N-1")
     iterations: int = Field(100, ge=1, le=1_000_000, description="[-] learning iterations")
-    load: float = Field(3.0, ge=0, description="[kg] tip load (the disturbance)")
-    friction: float = Field(2.0, ge=0, description="[N·m·s/rad] viscous friction")
-    tau_max: float = Field(15.0, gt=0, description="[N·m] motor 2 torque limit")
+    load: float = Field(3.0, ge=0, le=1e4, description="[kg] tip load (the disturbance)")
+    friction: float = Field(2.0, ge=0, le=1e4, description="[N·m·s/rad] viscous friction")
+    tau_max: float = Field(15.0, gt=0, le=1e6, description="[N·m] motor 2 torque limit")
     ka: float = Field(1.0, gt=0, description="[N·m/U] torque per controller unit")
     kp: float = Field(3.0, ge=0, description="[U/deg] Kp")
     ki: float = Field(0.005, ge=0, description="[U/deg] Ki' = Ki T")
     kd: float = Field(1.5, ge=0, description="[U/deg] Kd' = Kd / T")
-    duration: float = Field(2.5, gt=0, le=60, description="[s] one iteration")
-    dt: float = Field(1e-3, gt=0, le=0.02, description="[s] sampling period T")
+    duration: float = Field(2.5, ge=0.01, le=60, description="[s] one iteration (>= 10 ms)")
+    dt: float = Field(1e-3, ge=1e-4, le=0.02, description="[s] sampling period T")
     compensator: CompensatorConfig = CompensatorConfig()
 
 
@@ -78,13 +79,13 @@ class TwoLinkConfig(_Model):
     iterations: int = Field(180, ge=1, le=1_000_000, description="[-] learning iterations")
     noise_torque: tuple[float, float] = Field((20.0, 5.0), description="[N·m] per motor")
     noise_window_deg: tuple[float, float] = Field((0.0, 15.0), description="[deg] window")
-    friction: float = Field(2.0, ge=0, description="[N·m·s/rad] viscous friction per joint")
-    tau_max: tuple[float, float] = Field((150.0, 30.0), description="[N·m] torque limits")
+    friction: float = Field(2.0, ge=0, le=1e4, description="[N·m·s/rad] viscous friction per joint")
+    tau_max: tuple[Torque, Torque] = Field((150.0, 30.0), description="[N·m] torque limits")
     ka: tuple[float, float] = Field((10.0, 3.0), description="[N·m/U] torque per unit")
     kp: tuple[float, float] = Field((3.0, 1.0), description="[U/deg] Kp")
     kd: tuple[float, float] = Field((1.5, 0.5), description="[U/deg] Kd'")
-    duration: float = Field(2.0, gt=0, le=60, description="[s] one iteration")
-    dt: float = Field(1e-3, gt=0, le=0.02, description="[s] sampling period T")
+    duration: float = Field(2.0, ge=0.01, le=60, description="[s] one iteration (>= 10 ms)")
+    dt: float = Field(1e-3, ge=1e-4, le=0.02, description="[s] sampling period T")
     compensator: CompensatorConfig = CompensatorConfig()
 
 
@@ -108,7 +109,7 @@ class ForceTrackingConfig(_Model):
     task: PaperForceTask = Field(PaperForceTask(), description="the task (duration: a trial)")
     seeds: int = Field(10, ge=1, le=10_000, description="[-] seeds 0..N-1")
     trials: int = Field(1000, ge=1, le=10_000_000, description="[-] trials per seed")
-    dt: float = Field(1e-3, gt=0, le=0.02, description="[s] control period T")
+    dt: float = Field(1e-3, ge=1e-4, le=0.02, description="[s] control period T")
     null_control: bool = Field(False, description="random-sign actor steps (control learner)")
     learner: SRVLearnerConfig = SRVLearnerConfig()
 
@@ -117,7 +118,7 @@ class TDLearnerConfig(_Model):
     """The TD actor-critic (``armrl.learn.td``; SPEC.md "What made learning work")."""
 
     hidden: int = Field(16, ge=1, le=1024, description="[-] tanh units, actor and critic")
-    torque_scale: list[Positive] = Field(
+    torque_scale: list[Torque] = Field(
         [1.0, 0.5], min_length=1, description="[N·m] a_max per joint (mu = a_max tanh(...))"
     )
     gamma: float = Field(0.98, gt=0, lt=1, description="[-] discount per control block")
@@ -174,7 +175,7 @@ class ForceConfig(_Model):
     task: TrainingForceTask = Field(
         TrainingForceTask(), description="the task trained on and judged (Fd: the judged one)"
     )
-    unseen_stiffness: list[Positive] = Field(
+    unseen_stiffness: list[Stiffness] = Field(
         [50.0, 300.0, 1000.0], description="[N/m] judge the learned policy here, untrained"
     )
     train_desired_force: RandomStepsConfig | None = Field(
@@ -207,7 +208,7 @@ class ForceConfig(_Model):
         description="the learner's action is a tip force [N] along the surface normal and "
         "tangent, through J^T (false: joint torques [N·m])",
     )
-    train_stiffness_range: list[Positive] | None = Field(
+    train_stiffness_range: list[Stiffness] | None = Field(
         None,
         min_length=2,
         max_length=2,
@@ -313,7 +314,7 @@ class TrackingConfig(_Model):
     )
     td_alpha: float = Field(1e-3, ge=0, le=1, description="[-] TD actor step")
     td_period: float = Field(0.01, ge=1e-3, le=0.2, description="[s] TD control block")
-    td_torque_scale: list[Positive] | None = Field(
+    td_torque_scale: list[Torque] | None = Field(
         None,
         min_length=1,
         max_length=2,
@@ -326,7 +327,7 @@ class TrackingConfig(_Model):
         "paper", description="the trained trajectory: the experiment's own or a table"
     )
     duration: float | None = Field(
-        None, gt=0, le=60, description="[s] of each run (none: 2.5 s in experiment 1, 2 s in 2)"
+        None, ge=0.01, le=60, description="[s] of each run (none: 2.5 s in exp. 1, 2 s in 2)"
     )
     load: float | None = Field(
         None, ge=0, le=50, description="[kg] tip load (none: 3 kg in experiment 1, 0 in 2)"

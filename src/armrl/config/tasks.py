@@ -3,23 +3,47 @@ force task, and the trajectory tables of the tracking jobs."""
 
 from __future__ import annotations
 
+import itertools
 import math
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, Field, field_validator, model_validator
 
-from armrl.config.base import _FLOAT32_MAX, _check_times, _Model
+from armrl.config.base import _check_times, _Model
 from armrl.config.profiles import ProfileField, profile_range, read_csv_rows, set_point
 from armrl.sim.dynamics import ArmParams
+
+#: [N] largest desired force: far past what the arm's motors press, far inside float32
+MAX_FORCE = 1e4
+#: [cm/s] fastest desired speed along the surface (10 m/s)
+MAX_SPEED = 1000.0
+#: [N/m] stiffest surface: semi-implicit Euler at dt = 1 ms integrates a contact spring on a
+#: tip of mass m while k < 4 m / dt^2, 1e6 N/m for 0.25 kg
+MAX_STIFFNESS = 1e6
+
+#: [deg] a joint angle: within ten turns either way
+Angle = Annotated[float, Field(ge=-3600, le=3600)]
+#: [N/m] a surface stiffness: 1 to MAX_STIFFNESS
+Stiffness = Annotated[float, Field(ge=1, le=MAX_STIFFNESS)]
+#: [N·m] a torque bound: positive, at most 1e6
+Torque = Annotated[float, Field(gt=0, le=1e6)]
 
 
 def _positive_force(value: float | BaseModel) -> float | BaseModel:
     low, high = profile_range(value)
     if not low > 0:
         raise ValueError(f"the desired force must stay > 0 N; its lowest value is {low}")
-    if not high <= _FLOAT32_MAX:
+    if not high <= MAX_FORCE:
+        raise ValueError(f"the desired force must stay <= {MAX_FORCE:.7g} N; its highest is {high}")
+    return value
+
+
+def _bounded_speed(value: float | BaseModel) -> float | BaseModel:
+    low, high = profile_range(value)
+    if not max(-low, high) <= MAX_SPEED:
         raise ValueError(
-            f"the desired force must stay <= {_FLOAT32_MAX:.7g} N; its highest is {high}"
+            f"the desired speed must stay within ±{MAX_SPEED:.7g} cm/s; its range is {low} "
+            f"to {high}"
         )
     return value
 
@@ -27,15 +51,19 @@ def _positive_force(value: float | BaseModel) -> float | BaseModel:
 class ArmConfig(_Model):
     """The arm (paper Sec. 4 values)."""
 
-    l1: float = Field(0.4, gt=0, description="[m] length of link 1")
-    l2: float = Field(0.3, gt=0, description="[m] length of link 2")
-    m1: float = Field(15.0, gt=0, description="[kg] point mass at the elbow")
-    m2: float = Field(3.0, gt=0, description="[kg] point mass at the tip")
-    m_load: float = Field(0.0, ge=0, description="[kg] payload at the tip")
-    b1: float = Field(0.0, ge=0, description="[N·m·s/rad] viscous friction, joint 1")
-    b2: float = Field(0.0, ge=0, description="[N·m·s/rad] viscous friction, joint 2")
-    tau_max1: float | None = Field(None, gt=0, description="[N·m] motor 1 limit; none: unlimited")
-    tau_max2: float | None = Field(None, gt=0, description="[N·m] motor 2 limit; none: unlimited")
+    l1: float = Field(0.4, ge=1e-3, le=10, description="[m] length of link 1 (1 mm to 10 m)")
+    l2: float = Field(0.3, ge=1e-3, le=10, description="[m] length of link 2 (1 mm to 10 m)")
+    m1: float = Field(15.0, ge=1e-3, le=1e4, description="[kg] point mass at the elbow (1 g-10 t)")
+    m2: float = Field(3.0, ge=1e-3, le=1e4, description="[kg] point mass at the tip (1 g-10 t)")
+    m_load: float = Field(0.0, ge=0, le=1e4, description="[kg] payload at the tip (at most 10 t)")
+    b1: float = Field(0.0, ge=0, le=1e4, description="[N·m·s/rad] viscous friction, joint 1")
+    b2: float = Field(0.0, ge=0, le=1e4, description="[N·m·s/rad] viscous friction, joint 2")
+    tau_max1: float | None = Field(
+        None, gt=0, le=1e6, description="[N·m] motor 1 limit (at most 1e6); none: unlimited"
+    )
+    tau_max2: float | None = Field(
+        None, gt=0, le=1e6, description="[N·m] motor 2 limit (at most 1e6); none: unlimited"
+    )
 
     def params(self) -> ArmParams:
         values = self.model_dump()
@@ -45,7 +73,9 @@ class ArmConfig(_Model):
 
 
 class PlantConfig(_Model):
-    dt: float = Field(1e-3, gt=0, le=0.02, description="[s] control period T (stable up to 20 ms)")
+    dt: float = Field(
+        1e-3, ge=1e-4, le=0.02, description="[s] control period T (0.1 ms; stable up to 20 ms)"
+    )
     substeps: int = Field(1, ge=1, le=1000, description="[-] physics sub-steps per period")
     integrator: Literal["semi_implicit_euler", "rk4"] = "semi_implicit_euler"
     trig: Literal["xla", "polynomial"] = Field(
@@ -77,17 +107,25 @@ class ForceTask(_Model):
     surface: Surface = Field(
         "circle", description="circle/bore: inside of a bore; line: a wall; disc: outside of a post"
     )
-    radius: float = Field(0.08, gt=0, le=0.3, description="[m] radius of the bore or disc")
-    stiffness: float = Field(100.0, gt=0, description="[N/m] surface stiffness k")
+    radius: float = Field(0.08, ge=1e-3, le=0.3, description="[m] radius of the bore or disc")
+    stiffness: Stiffness = Field(
+        100.0, description="[N/m] surface stiffness k (1 to 1e6: what 1 ms steps integrate)"
+    )
     direction: Literal["ccw", "cw"] = Field(
         "ccw", description="travel: counter-clockwise (line: toward -y) or the reverse"
     )
-    desired_force: ProfileField = Field(1.0, description="[N] Fd: a number or a profile")
-    desired_speed: ProfileField = Field(5.0, description="[cm/s] Vd: a number or a profile")
-    duration: float = Field(10.0, gt=0, le=600, description="[s] length of a run (a trial)")
-    q0_deg: tuple[float, float] = Field((45.0, -45.0), description="[deg] start angles")
+    desired_force: ProfileField = Field(
+        1.0, description="[N] Fd: a number or a profile (> 0, at most 1e4)"
+    )
+    desired_speed: ProfileField = Field(
+        5.0, description="[cm/s] Vd: a number or a profile (within ±1000)"
+    )
+    duration: float = Field(
+        10.0, ge=0.01, le=600, description="[s] length of a run (a trial; 10 ms to 600 s)"
+    )
+    q0_deg: tuple[Angle, Angle] = Field((45.0, -45.0), description="[deg] start angles")
     contact_loss_grace: float | None = Field(
-        0.1, ge=0, description="[s] fail after F < 0.1 N this long; none: off"
+        0.1, ge=0, le=600, description="[s] fail after F < 0.1 N this long; none: off"
     )
     failure_cost: float = Field(
         1.0, gt=0, le=1, description="[-] eq. 17's r at which a run fails (paper: 1)"
@@ -95,6 +133,7 @@ class ForceTask(_Model):
     arm: ArmConfig = Field(ArmConfig(), description="the arm (default: the paper's)")
 
     _desired_force_positive = field_validator("desired_force")(_positive_force)
+    _desired_speed_bounded = field_validator("desired_speed")(_bounded_speed)
 
     @property
     def direction_sign(self) -> float:
@@ -135,7 +174,7 @@ class TrainingForceTask(ForceTask):
     """The ``[task]`` of a force training config: ``stiffness`` may list several surfaces
     (each trains its own seeds and is judged on its own)."""
 
-    stiffness: list[Positive] = Field(
+    stiffness: list[Stiffness] = Field(
         [100.0], min_length=1, description="[N/m] train (and judge) at each of these"
     )
     duration: float = Field(10.0, description="[s] length of a trial: 10 s (the engine's)")
@@ -159,10 +198,12 @@ class TrainingForceTask(ForceTask):
 class PaperForceTask(ForceTask):
     """The ``[task]`` of paper mode (Sec. 4): constant set points, no contact-loss rule."""
 
-    desired_force: float = Field(1.0, gt=0, description="[N] Fd")
-    desired_speed: float = Field(5.0, description="[cm/s] Vd")
+    desired_force: float = Field(1.0, gt=0, le=MAX_FORCE, description="[N] Fd (at most 1e4)")
+    desired_speed: float = Field(
+        5.0, ge=-MAX_SPEED, le=MAX_SPEED, description="[cm/s] Vd (within ±1000)"
+    )
     contact_loss_grace: float | None = Field(
-        None, ge=0, description="[s] fail after F < 0.1 N this long; none: off (paper mode)"
+        None, ge=0, le=600, description="[s] fail after F < 0.1 N this long; none: off (paper mode)"
     )
 
 
@@ -170,15 +211,15 @@ class MoveTrajectory(_Model):
     """Eqs. 18-19's move: the rate ramped up over a third of ``duration``, held, ramped down."""
 
     kind: Literal["move"] = "move"
-    angle: list[float] = Field(min_length=1, max_length=2, description="[deg] per joint")
-    duration: float = Field(gt=0, le=60, description="[s] of the move (then held)")
+    angle: list[Angle] = Field(min_length=1, max_length=2, description="[deg] per joint")
+    duration: float = Field(ge=0.01, le=60, description="[s] of the move (then held; >= 10 ms)")
 
 
 class MinJerkTrajectory(_Model):
     """Rest-to-rest minimum-jerk (quintic) segments through waypoints."""
 
     kind: Literal["min_jerk"] = "min_jerk"
-    waypoints: list[list[float]] = Field(
+    waypoints: list[list[Angle]] = Field(
         min_length=2, description="[deg] one row per waypoint, one value per joint"
     )
     times: list[float] = Field(min_length=2, description="[s] of each waypoint, increasing")
@@ -192,6 +233,9 @@ class MinJerkTrajectory(_Model):
         if len({len(row) for row in self.waypoints}) != 1:
             raise ValueError("every waypoint needs the same number of joint angles")
         _check_times(self.times)
+        gap = min(b - a for a, b in itertools.pairwise(self.times))
+        if gap < 0.01:
+            raise ValueError(f"waypoints must be at least 10 ms apart, got {gap} s")
         return self
 
 
@@ -199,11 +243,11 @@ class WavesTrajectory(_Model):
     """theta_j = offset_j + amplitude_j cos(2 pi frequency_j t + phase_j) (eq. 23's form)."""
 
     kind: Literal["waves"] = "waves"
-    amplitudes: list[float] = Field(min_length=1, max_length=2, description="[deg] per joint")
+    amplitudes: list[Angle] = Field(min_length=1, max_length=2, description="[deg] per joint")
     frequencies: list[Annotated[float, Field(ge=0, le=50)]] = Field(
         min_length=1, max_length=2, description="[Hz] per joint"
     )
-    offsets: list[float] = Field(min_length=1, max_length=2, description="[deg] per joint")
+    offsets: list[Angle] = Field(min_length=1, max_length=2, description="[deg] per joint")
     phases: list[float] | None = Field(None, description="[rad] per joint (none: zeros)")
 
     @model_validator(mode="after")
@@ -229,7 +273,7 @@ class CsvTrajectory(_Model):
         "joint, which fits the angles but can leave noise in the acceleration)",
     )
     times: list[float] = Field(min_length=5, description="[s] read from the file")
-    rows: list[list[float]] = Field(min_length=5, description="[deg] read from the file")
+    rows: list[list[Angle]] = Field(min_length=5, description="[deg] read from the file")
 
     @model_validator(mode="before")
     @classmethod
