@@ -243,3 +243,69 @@ def test_two_workers_share_one_postgresql_study_and_a_killed_one_loses_no_trial(
     retried = [t for t in complete if t.user_attrs["folder"] == str(killed_folder)]
     assert len(retried) == 1 and retried[0].params == failed[0].params
     assert retried[0].user_attrs["worker"] != owner
+
+
+#: A worker that opens the study once a go file appears (argv: storage URL, go file), having
+#: imported everything first, so that all workers open it within a millisecond or so.
+OPEN_ON_GO = """
+import os, sys, time
+from armrl.tune.sweep import _optuna, open_study
+_optuna()
+url, go = sys.argv[1], sys.argv[2]
+print("ready", flush=True)
+while not os.path.exists(go):
+    time.sleep(0.0005)
+rdb, study = open_study(url, "race", ["minimize"], "signature", {"config": "c"}, 10)
+print(study.user_attrs["armrl_sweep"], flush=True)
+"""
+
+
+def _open_together(url: str, workers: int, go: Path) -> list[tuple[int, str]]:
+    """``workers`` processes opening one new storage's study at the same instant: each imports
+    Optuna and armrl, says it is ready, then waits for ``go`` to appear."""
+    procs = [
+        subprocess.Popen([sys.executable, "-c", OPEN_ON_GO, url, str(go)], text=True,
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        for _ in range(workers)
+    ]  # fmt: skip
+    for p in procs:
+        assert p.stdout.readline().strip() == "ready"
+    go.touch()
+    return [(p.wait(timeout=120), p.stdout.read()) for p in procs]
+
+
+def test_workers_started_together_on_a_new_sqlite_file_all_open_its_study(tmp_path):
+    """Creating a new SQLite study's tables at the same instant raced (``table studies already
+    exists`` for one of two workers, 2 of 40 tries): every worker of 3 rounds of 4 on a new
+    file must open the one study."""
+    for round_ in range(3):
+        url = f"sqlite:///{tmp_path / f'race{round_}.db'}"
+        for code, out in _open_together(url, 4, tmp_path / f"go{round_}"):
+            assert code == 0 and out.strip() == "signature", out
+        assert len(optuna.get_all_study_summaries(url)) == 1
+
+
+def test_workers_started_together_on_a_new_postgresql_database_all_open_its_study(
+    postgres_url, tmp_path
+):
+    from sqlalchemy import create_engine, text
+
+    admin = create_engine(postgres_url, isolation_level="AUTOCOMMIT")
+    for round_ in range(2):
+        with admin.connect() as connection:
+            connection.execute(text(f"CREATE DATABASE race{round_}"))
+        url = postgres_url.rsplit("/", 1)[0] + f"/race{round_}"
+        for code, out in _open_together(url, 4, tmp_path / f"go{round_}"):
+            assert code == 0 and out.strip() == "signature", out
+        assert len(optuna.get_all_study_summaries(url)) == 1
+    admin.dispose()
+
+
+def test_a_study_of_another_sweep_is_refused_by_open_study(tmp_path):
+    from armrl.errors import ConfigError
+    from armrl.tune.sweep import open_study
+
+    url = f"sqlite:///{tmp_path / 's.db'}"
+    open_study(url, "s", ["minimize"], "one", {}, 10)
+    with pytest.raises(ConfigError, match="another config"):
+        open_study(url, "s", ["minimize"], "two", {}, 10)

@@ -16,6 +16,7 @@ failed, marked ``surplus``, and runs nothing.
 
 from __future__ import annotations
 
+import fcntl
 import json
 import math
 import os
@@ -23,6 +24,7 @@ import socket
 import sys
 import time
 import warnings
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -49,9 +51,42 @@ def _optuna():
     return optuna
 
 
+#: Attempts at opening a storage whose tables another worker is creating at the same moment.
+CREATE_ATTEMPTS = 20
+
+
+def _created_elsewhere(exc: Exception) -> bool:
+    """Whether ``exc`` is another worker winning the race to create the same tables or study
+    (SQLite: ``table studies already exists``; PostgreSQL: a duplicate table or type)."""
+    from sqlalchemy.exc import IntegrityError, OperationalError, ProgrammingError
+
+    if isinstance(exc, IntegrityError):
+        return True
+    return isinstance(exc, OperationalError | ProgrammingError) and "already exists" in str(exc)
+
+
+@contextmanager
+def _first_start_lock(url: str):
+    """Workers on one SQLite file take turns at opening it (an OS lock on ``FILE.lock``), so
+    creating its tables and its study is never raced; a server storage needs no lock here
+    (its races are retried, ``open_storage``)."""
+    prefix = "sqlite:///"
+    if not url.startswith(prefix) or url == prefix + ":memory:":
+        yield
+        return
+    lock_path = Path(url[len(prefix) :]).with_name(Path(url[len(prefix) :]).name + ".lock")
+    fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # closing the descriptor releases the lock
+
+
 def open_storage(url: str, heartbeat: int = HEARTBEAT_S):
     """An Optuna RDB storage with heartbeats and retry of trials whose worker died; a server
-    that cannot be reached fails within seconds, naming the URL."""
+    that cannot be reached fails within seconds, naming the URL. Another worker creating the
+    same tables at the same moment is waited for, not an error."""
     _optuna()
     from optuna.storages import RDBStorage
 
@@ -63,9 +98,7 @@ def open_storage(url: str, heartbeat: int = HEARTBEAT_S):
         engine = {"connect_args": {"connect_timeout": 5}, "pool_pre_ping": True}
     else:
         engine = {}
-    from sqlalchemy.exc import IntegrityError
-
-    for attempt in range(3):
+    for attempt in range(CREATE_ATTEMPTS):
         try:
             return RDBStorage(
                 url,
@@ -74,17 +107,49 @@ def open_storage(url: str, heartbeat: int = HEARTBEAT_S):
                 grace_period=STALE_AFTER * heartbeat,
                 heartbeat_stale_trial_callback=retry(max_retry=MAX_RETRY),
             )
-        except IntegrityError:  # two workers creating the tables at once: the other won
-            if attempt == 2:
-                raise
-            time.sleep(0.5)
         except ImportError as exc:
             raise ConfigError("--storage", url, f"no database driver for it ({exc})") from None
         except Exception as exc:  # SQLAlchemy's connection errors, whatever the driver
+            if _created_elsewhere(exc) and attempt < CREATE_ATTEMPTS - 1:
+                time.sleep(0.05 * (attempt + 1))  # the other worker is creating the tables
+                continue
             text = str(exc).strip()
             message = text.splitlines()[0] if text else type(exc).__name__
             raise ConfigError("--storage", url, f"cannot open it: {message}") from None
     raise AssertionError("unreachable")
+
+
+def open_study(url: str, name: str, directions, signature: str, attrs: dict, heartbeat: int):
+    """``(storage, study)``: the study ``name`` in ``url``, created by whichever worker comes
+    first and tagged with the sweep's ``signature`` (config, space and overrides); a study that
+    holds another sweep's signature is a ``ConfigError``. Any number of workers may call this
+    at the same moment on a new storage."""
+    optuna = _optuna()
+    with _first_start_lock(url):
+        rdb = open_storage(url, heartbeat)
+        for attempt in range(CREATE_ATTEMPTS):
+            try:
+                study = optuna.create_study(
+                    study_name=name, storage=rdb, directions=list(directions), load_if_exists=True
+                )
+                break
+            except Exception as exc:
+                if not _created_elsewhere(exc) or attempt == CREATE_ATTEMPTS - 1:
+                    raise
+                time.sleep(0.05 * (attempt + 1))
+        known = study.user_attrs.get("armrl_sweep")
+        if known is None:
+            study.set_user_attr("armrl_sweep", signature)
+            for key, value in attrs.items():
+                study.set_user_attr(key, value)
+            known = optuna.load_study(study_name=name, storage=rdb).user_attrs["armrl_sweep"]
+        if known != signature:
+            raise ConfigError(
+                "--study",
+                name,
+                "holds a sweep of another config, space or --set; choose another study name",
+            )
+    return rdb, study
 
 
 def _retry_callback():
@@ -272,24 +337,11 @@ def run_sweep(
     out.mkdir(parents=True, exist_ok=True)
     name = study_name or f"{Path(str(config)).stem}-{Path(space_path).stem}"
     url = storage or f"sqlite:///{(out / 'study.db').resolve()}"
-    rdb = open_storage(url, heartbeat)
     sampler_seed = seed
     prune = _pruner("none" if space.multi_objective else pruner)
-    study = optuna.create_study(
-        study_name=name, storage=rdb, directions=list(space.directions), load_if_exists=True
-    )
     signature = _signature(to_toml(base), space, overrides)
-    known = study.user_attrs.get("armrl_sweep")
-    if known is None:
-        study.set_user_attr("armrl_sweep", signature)
-        study.set_user_attr("config", str(config))
-        study.set_user_attr("overrides", overrides)
-    elif known != signature:
-        raise ConfigError(
-            "--study",
-            name,
-            "holds a sweep of another config, space or --set; choose another study name",
-        )
+    attrs = {"config": str(config), "overrides": overrides}
+    rdb, study = open_study(url, name, space.directions, signature, attrs, heartbeat)
     bound_metric = (
         not space.multi_objective
         and pruner != "none"
