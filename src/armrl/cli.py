@@ -7,6 +7,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from armrl import jobs
 from armrl.errors import ConfigError
 
 EXIT_BAD_INPUT = 2
@@ -32,6 +33,17 @@ def _add_config_options(parser: argparse.ArgumentParser, default_out: str) -> No
     )
 
 
+def _add_family(sub, job: jobs.Family) -> None:
+    """The command that runs a job family: its convenience flags, then the config options."""
+    cmd = sub.add_parser(job.command, help=job.help, description=job.description)
+    for flag in job.flags:
+        if flag.type is None:
+            cmd.add_argument(flag.option, action="store_true", help=flag.help)
+        else:
+            cmd.add_argument(flag.option, type=flag.type, metavar=flag.metavar, help=flag.help)
+    _add_config_options(cmd, job.default_out)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="armrl",
@@ -47,34 +59,8 @@ def build_parser() -> argparse.ArgumentParser:
         "summary.json and config.toml.",
     )
     demo.add_argument("--out", type=Path, default=Path("runs/demo"), help="output folder")
-    simulate = sub.add_parser(
-        "simulate",
-        help="contact simulation under the force controller, any config",
-        description="Like demo, with every field configurable (see configs/simulate.toml); "
-        "lengths in m, masses in kg, stiffness in N/m, time in s, start angles in degrees.",
-    )
-    _add_config_options(simulate, "runs/simulate")
-    force = sub.add_parser(
-        "force-tracking",
-        help="paper Sec. 4: the SRV learner on force/velocity tracking (Figs 4-7)",
-        description="Train the paper-mode SRV learner (eqs. 1-12) on the force-tracking task "
-        "(eq. 17: Fd = 1 N, Vd = 5 cm/s, k = 100 N/m, 10 s trials, reset to 45°/-45°) over "
-        "several seeds; write summary.json (per seed, per trial: survival [s], mean |F - Fd| "
-        "[N], mean |V - Vd| [cm/s], contact fraction) and the figures.",
-    )
-    force.add_argument("--path", help="circle (default), line, bore or disc")
-    force.add_argument("--seeds", type=int, help="number of seeds 0..N-1 (default 10)")
-    force.add_argument("--trials", type=int, help="trials per seed (default 1000)")
-    force.add_argument(
-        "--null-control", action="store_true", help="random-sign actor steps (control learner)"
-    )
-    force.add_argument(
-        "--contact-loss-grace",
-        type=float,
-        metavar="SECONDS",
-        help="fail a trial after F < 0.1 N for this long [s] (default: off, paper mode)",
-    )
-    _add_config_options(force, "runs/force-tracking")
+    _add_family(sub, jobs.COMMANDS["simulate"])
+    _add_family(sub, jobs.COMMANDS["force-tracking"])
     train = sub.add_parser(
         "train",
         help="train any learner from a preset or config file, or --resume an interrupted run",
@@ -87,25 +73,8 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--resume", type=Path, metavar="DIR", help="run folder to continue")
     train.add_argument("--seeds", type=int, help="number of seeds 0..N-1 (--set seeds=N)")
     _add_config_options(train, "runs/train")
-    for name, number, what, iterations in (
-        ("one-link", 1, "Sec. 5.1: one link, PID (eq. 22), 3 kg load (Figs 10-11)", 100),
-        ("two-link", 2, "Sec. 5.2: two links, PD (eq. 25), noise torques (Fig. 12)", 180),
-    ):
-        cmd = sub.add_parser(
-            name,
-            help=f"paper {what}",
-            description=f"Paper {what}: the controller plus the on-line SRV compensator "
-            "(Fig. 8), a null control and the controller alone, over seeds; errors in degrees. "
-            "Writes summary.json and the figures.",
-        )
-        cmd.set_defaults(experiment=number)
-        cmd.add_argument("--seeds", type=int, help="number of seeds 0..N-1 (default 10)")
-        cmd.add_argument(
-            "--iterations",
-            type=int,
-            help=f"learning iterations, one run of the trajectory each (default {iterations})",
-        )
-        _add_config_options(cmd, f"runs/{name}")
+    _add_family(sub, jobs.COMMANDS["one-link"])
+    _add_family(sub, jobs.COMMANDS["two-link"])
     evaluate = sub.add_parser(
         "evaluate",
         help="deterministic run of every seed's policy, on the trained task or a changed one",
@@ -165,29 +134,8 @@ def build_parser() -> argparse.ArgumentParser:
     animate.add_argument("--fps", type=int, default=25, help="frames per second of the GIF")
     animate.add_argument("--seconds", type=float, help="animate at most this much [s]")
     animate.add_argument("--out", type=Path, help="GIF path")
-    force_parser = sub.add_parser(
-        "force",
-        help="armrl mode: the TD learner on force tracking, alone or on a force controller",
-        description="Train the TD actor-critic (20 ms blocks, bounded TD(lambda) critic, "
-        "annealing) on force tracking with contact loss on, alone (base none) or as the "
-        "compensator of a PI/PID force controller, at each configured stiffness [N/m], with its "
-        "null control; judge by the success criterion (10 s, |F - Fd| <= 0.1 N, |V - Vd| <= "
-        "0.5 cm/s) and write summary.json and figures. Presets: force-td, force-td-randomized, "
-        "force-hybrid-pi, force-hybrid-pid.",
-    )
-    force_parser.add_argument("--seeds", type=int, help="number of seeds 0..N-1 (default 10)")
-    _add_config_options(force_parser, "runs/force")
-    tracking_parser = sub.add_parser(
-        "tracking",
-        help="armrl mode, Sec. 5: ILC, FEL, FEL+ILC, TD, computed torque, PID x2/x3",
-        description="Run the compensators and peers on experiment 1 (one link, PID, 3 kg) or 2 "
-        "(two links, PD, noise torques) and report RMS error [deg] as a ratio to the controller "
-        "alone, after learning and on unseen moves and loads. Presets: "
-        "configs/tracking-exp*.toml.",
-    )
-    tracking_parser.add_argument("--seeds", type=int, help="number of seeds 0..N-1 (default 10)")
-    tracking_parser.add_argument("--iterations", type=int, help="learning runs (default 100)")
-    _add_config_options(tracking_parser, "runs/tracking")
+    _add_family(sub, jobs.COMMANDS["force"])
+    _add_family(sub, jobs.COMMANDS["tracking"])
     baseline = sub.add_parser(
         "baseline",
         help="Stable-Baselines3 SAC or PPO on an armrl env over seeds (needs armrl[baselines])",
@@ -265,145 +213,24 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _run(args: argparse.Namespace) -> int:
-    from armrl import config as cfg
-    from armrl.experiments import contact as experiments
-
-    if args.command == "force-tracking":
-        return _force_tracking(args)
-    if args.command in ("one-link", "two-link"):
-        return _section5(args)
-    if args.command == "train":
-        return _train(args)
-    if args.command == "evaluate":
-        from armrl.train.evaluate import evaluate_run
-
-        result = evaluate_run(args.run, args.overrides, args.name, args.plant)
-        for group, block in result["groups"].items():
-            if block["kind"] == "tracking":
-                ratios = [round(r, 4) for r in block["ratio_mean"]]
-                print(f"{group}: RMS error / controller alone {ratios} on {block['task']['case']}")
-                continue
-            rows = list(block["seeds"].items())
-            if "conventional_controller" in block:
-                rows.append(("(conventional controller alone)", block["conventional_controller"]))
-            for seed, row in rows:
-                settle = ""
-                if "settling_s" in row:
-                    for key, word in (("reach_s", "reach"), ("settling_s", "settle")):
-                        times = ", ".join("-" if s is None else f"{s:.2f}" for s in row[key])
-                        settle += f", {word} [{times}] s"
-                label = seed if seed.startswith("(") else f"seed {seed}"
-                print(
-                    f"{group} {label}: {'pass' if row['pass'] else 'fail'}, survived "
-                    f"{row['survival_s']:.2f} s ({row['end_reason']}), |F - Fd| "
-                    f"{row['mean_abs_force_error_N']:.3f} N, |V - Vd| "
-                    f"{row['mean_abs_velocity_error_cm_s']:.2f} cm/s{settle}"
-                )
-        print(f"evaluation: {result['file']}")
-        return 0
-    if args.command == "plot":
-        for kind, path in _plot(args.run).items():
-            print(f"{kind:>22}: {path}")
-        return 0
-    if args.command == "animate":
-        from armrl.report.animate import animate_policy, animate_run
-
-        if not 1 <= args.fps <= 100:
-            raise ConfigError("--fps", args.fps, "must be between 1 and 100")
-        if args.trial is not None or not (args.run / "policies").is_dir():
-            gif = animate_run(args.run, args.trial or "best", args.out, args.fps, args.seconds)
-        else:
-            gif = animate_policy(
-                args.run, args.seed, args.overrides, args.out, args.fps, args.seconds, args.group
-            )
-        print(f"animation: {gif}")
-        return 0
-    if args.command in ("force", "tracking"):
-        from armrl.experiments.force import run_force
-        from armrl.experiments.tracking import run_tracking
-
-        force = args.command == "force"
-        model = cfg.ForceConfig if force else cfg.TrackingConfig
-        flags = ("seeds",) if force else ("seeds", "iterations")
-        config = cfg.load(model, args.config, _flag_overrides(args, flags))
-        files = (run_force if force else run_tracking)(args.out, config)
-        for kind, path in files.items():
-            print(f"{kind:>14}: {path}")
-        return 0
-    if args.command == "baseline":
-        return _baseline(args)
-    if args.command == "sweep":
-        return _sweep(args)
-    if args.command == "reproduce":
-        from armrl.report import reproduce
-
-        print(f"report: {reproduce(args.out, quick=args.quick)}")
-        return 0
-    if args.command == "demo":
-        config = cfg.SimulateConfig()
-    else:
-        config = cfg.load(cfg.SimulateConfig, args.config, args.overrides)
-    files = experiments.simulate(config, args.out)
+def _print_files(files: dict[str, Path], width: int) -> None:
     for kind, path in files.items():
-        print(f"{kind:>8}: {path}")
+        print(f"{kind:>{width}}: {path}")
+
+
+def _job(args: argparse.Namespace) -> int:
+    """A family's own command (``armrl force-tracking``, ``armrl one-link``, ...)."""
+    job = jobs.COMMANDS[args.command]
+    given = {flag.name: getattr(args, flag.name) for flag in job.flags}
+    config = jobs.load(job, args.config, args.overrides, given)
+    _print_files(jobs.run(config, args.out), job.label_width)
     return 0
 
 
-def _plot(run: Path) -> dict[str, Path]:
-    import json
-
+def _demo(args: argparse.Namespace) -> int:
     from armrl import config as cfg
 
-    if not (run / "config.toml").is_file():
-        raise ConfigError("RUN", str(run), "has no config.toml (not a run?)")
-    config = cfg.load_any(run / "config.toml", default="paper-force")
-    if config.family == "paper-force":
-        from armrl.experiments.paper_force import plot_run
-
-        return plot_run(run)
-    if config.family != "force":
-        raise ConfigError("RUN", str(run), f"a {config.family} run draws its figures when it runs")
-    from armrl.experiments.force import draw_force_figures
-
-    try:
-        summary = json.loads((run / "summary.json").read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ConfigError("RUN", str(run), f"summary.json missing or unreadable ({exc})") from None
-    return draw_force_figures(run, summary)
-
-
-def _flag_overrides(
-    args: argparse.Namespace, flags: Sequence[str], fields: dict[str, str] | None = None
-) -> list[str]:
-    """``--set`` overrides for the convenience flags that were given (they win over --config);
-    ``fields`` names the config field of a flag where it differs (``path``: ``task.surface``)."""
-    overrides = list(args.overrides)
-    for flag in flags:
-        value = getattr(args, flag)
-        if value is not None and value is not False:
-            text = "true" if value is True else repr(value)
-            overrides.append(f"{(fields or {}).get(flag, flag)}={text}")
-    return overrides
-
-
-def _force_tracking(args: argparse.Namespace) -> int:
-    from armrl import config as cfg
-    from armrl.experiments.paper_force import run_paper_section4
-
-    flags = ("path", "seeds", "trials", "null_control", "contact_loss_grace")
-    fields = {"path": "task.surface", "contact_loss_grace": "task.contact_loss_grace"}
-    overrides = _flag_overrides(args, flags, fields)
-    try:
-        config = cfg.load(cfg.ForceTrackingConfig, args.config, overrides)
-    except ConfigError as exc:
-        flag = {field: flag for flag, field in fields.items()}.get(exc.field)
-        if flag is None or getattr(args, flag) is None:
-            raise
-        raise ConfigError(f"--{flag.replace('_', '-')}", exc.value, exc.allowed) from None
-    files = run_paper_section4(args.out, config)
-    for kind, path in files.items():
-        print(f"{kind:>22}: {path}")
+    _print_files(jobs.run(cfg.SimulateConfig(), args.out), jobs.FAMILIES["simulate"].label_width)
     return 0
 
 
@@ -417,45 +244,62 @@ def _train(args: argparse.Namespace) -> int:
                 str(args.resume),
                 "takes no --config or --set: the run continues with its own config.toml",
             )
-        if not (args.resume / "config.toml").is_file():
-            raise ConfigError("--resume", str(args.resume), "has no config.toml (not a run?)")
-        config = cfg.load_any(args.resume / "config.toml", default="paper-force")
-        if config.family not in ("paper-force", "force"):
-            raise ConfigError(
-                "--resume", str(args.resume), f"a {config.family} run has no checkpoints"
-            )
-        out = args.resume
+        files = jobs.resume(args.resume)
     else:
-        overrides = _flag_overrides(args, ("seeds",))
-        config, out = cfg.load_any(args.config, overrides, default="paper-force"), args.out
-    files = run_config(config, out)
-    for kind, path in files.items():
-        print(f"{kind:>22}: {path}")
+        overrides = [
+            *args.overrides,
+            *([f"seeds={args.seeds!r}"] if args.seeds is not None else []),
+        ]
+        files = jobs.run(cfg.load_any(args.config, overrides, default="paper-force"), args.out)
+    _print_files(files, 22)
     return 0
 
 
-def run_config(config, out: Path, observe=None, progress: bool = True) -> dict[str, Path]:
-    """Run the job a config's ``family`` names, into ``out``. ``observe(index, carry, done,
-    total)`` is called after every training chunk of a force run (``armrl sweep``'s pruning)."""
-    if config.family == "paper-force":
-        from armrl.experiments.paper_force import run_paper_section4
+def _evaluate(args: argparse.Namespace) -> int:
+    result = jobs.evaluate(args.run, args.overrides, args.name, args.plant)
+    for group, block in result["groups"].items():
+        if block["kind"] == "tracking":
+            ratios = [round(r, 4) for r in block["ratio_mean"]]
+            print(f"{group}: RMS error / controller alone {ratios} on {block['task']['case']}")
+            continue
+        rows = list(block["seeds"].items())
+        if "conventional_controller" in block:
+            rows.append(("(conventional controller alone)", block["conventional_controller"]))
+        for seed, row in rows:
+            settle = ""
+            if "settling_s" in row:
+                for key, word in (("reach_s", "reach"), ("settling_s", "settle")):
+                    times = ", ".join("-" if s is None else f"{s:.2f}" for s in row[key])
+                    settle += f", {word} [{times}] s"
+            label = seed if seed.startswith("(") else f"seed {seed}"
+            print(
+                f"{group} {label}: {'pass' if row['pass'] else 'fail'}, survived "
+                f"{row['survival_s']:.2f} s ({row['end_reason']}), |F - Fd| "
+                f"{row['mean_abs_force_error_N']:.3f} N, |V - Vd| "
+                f"{row['mean_abs_velocity_error_cm_s']:.2f} cm/s{settle}"
+            )
+    print(f"evaluation: {result['file']}")
+    return 0
 
-        return run_paper_section4(out, config)
-    if config.family in ("paper-one-link", "paper-two-link"):
-        from armrl.experiments.paper_tracking import run_section5
 
-        return run_section5(out, config)
-    if config.family == "force":
-        from armrl.experiments.force import run_force
+def _plot(args: argparse.Namespace) -> int:
+    _print_files(jobs.plot(args.run), 22)
+    return 0
 
-        return run_force(out, config, progress=progress, observe=observe)
-    if config.family == "tracking":
-        from armrl.experiments.tracking import run_tracking
 
-        return run_tracking(out, config)
-    from armrl.experiments import contact
+def _animate(args: argparse.Namespace) -> int:
+    from armrl.report.animate import animate_policy, animate_run
 
-    return contact.simulate(config, Path(out))
+    if not 1 <= args.fps <= 100:
+        raise ConfigError("--fps", args.fps, "must be between 1 and 100")
+    if args.trial is not None or not (args.run / "policies").is_dir():
+        gif = animate_run(args.run, args.trial or "best", args.out, args.fps, args.seconds)
+    else:
+        gif = animate_policy(
+            args.run, args.seed, args.overrides, args.out, args.fps, args.seconds, args.group
+        )
+    print(f"animation: {gif}")
+    return 0
 
 
 def _env_kwargs(pairs: Sequence[str]) -> dict:
@@ -519,22 +363,30 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0
 
 
-def _section5(args: argparse.Namespace) -> int:
-    from armrl import config as cfg
-    from armrl.experiments.paper_tracking import run_section5
+def _reproduce(args: argparse.Namespace) -> int:
+    from armrl.report import reproduce
 
-    model = cfg.OneLinkConfig if args.experiment == 1 else cfg.TwoLinkConfig
-    config = cfg.load(model, args.config, _flag_overrides(args, ("seeds", "iterations")))
-    files = run_section5(args.out, config)
-    for kind, path in files.items():
-        print(f"{kind:>26}: {path}")
+    print(f"report: {reproduce(args.out, quick=args.quick)}")
     return 0
+
+
+#: The handler of each command that is not a job family's own.
+HANDLERS = {
+    "demo": _demo,
+    "train": _train,
+    "evaluate": _evaluate,
+    "plot": _plot,
+    "animate": _animate,
+    "baseline": _baseline,
+    "sweep": _sweep,
+    "reproduce": _reproduce,
+}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return _run(args)
+        return HANDLERS.get(args.command, _job)(args)
     except ConfigError as exc:
         print(f"armrl: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -36,8 +36,7 @@ CLAIMS = {
 
 def reproduce(out: Path, quick: bool = False, progress: Callable[[str], None] = print) -> Path:
     """Run everything (paper mode) and write ``out/README.md`` and ``out/index.html``."""
-    from armrl.experiments.paper_force import run_paper_section4
-    from armrl.experiments.paper_tracking import run_section5
+    from armrl import jobs
 
     size = QUICK if quick else FULL
     runs = out / "runs"
@@ -66,7 +65,7 @@ def reproduce(out: Path, quick: bool = False, progress: Callable[[str], None] = 
                 trials=size["trials"],
                 null_control=null,
             )
-            run_paper_section4(runs / name, config, progress=False)
+            jobs.run(config, runs / name, progress=False)
             summary = json.loads((runs / name / "summary.json").read_text())
             command = (
                 f"armrl force-tracking --path {path} --seeds {size['seeds']} "
@@ -81,7 +80,7 @@ def reproduce(out: Path, quick: bool = False, progress: Callable[[str], None] = 
         progress(f"reproduce: Section 5, experiment {number}")
         iterations = size["iterations"][number - 1]
         config = model(seeds=size["seeds"], iterations=iterations)
-        run_section5(runs / name, config, progress=False)
+        jobs.run(config, runs / name, progress=False)
         summary = json.loads((runs / name / "summary.json").read_text())
         command = (
             f"armrl {'one' if number == 1 else 'two'}-link --seeds {size['seeds']} "
@@ -125,8 +124,7 @@ METHOD_LABELS = {
 
 def _learners(runs: Path, quick: bool, size: dict, progress) -> str:
     """armrl mode: the learners' presets (shortened with --quick)."""
-    from armrl.experiments.force import run_force
-    from armrl.experiments.tracking import run_tracking
+    from armrl import jobs
 
     lines = [
         "# armrl mode: learning that works, against the peers\n",
@@ -140,7 +138,7 @@ def _learners(runs: Path, quick: bool, size: dict, progress) -> str:
         overrides += size.get("tracking_overrides", [])
         config = cfg.load(cfg.TrackingConfig, cfg.preset_path(name), overrides)
         progress(f"reproduce: armrl mode, Section 5 experiment {number}")
-        run_tracking(runs / name, config, progress=False)
+        jobs.run(config, runs / name, progress=False)
         summary = json.loads((runs / name / "summary.json").read_text())
         sets = "".join(f" --set '{o}'" for o in overrides[2:])
         command = (
@@ -159,7 +157,7 @@ def _learners(runs: Path, quick: bool, size: dict, progress) -> str:
         overrides += size.get("force_overrides", [])
         config = cfg.load(cfg.ForceConfig, cfg.preset_path(name), overrides)
         progress(f"reproduce: armrl mode, {name}")
-        run_force(runs / name, config, progress=False)
+        jobs.run(config, runs / name, progress=False)
         summary = json.loads((runs / name / "summary.json").read_text())
         sets = " ".join(f"--set '{o}'" for o in overrides[1:])
         command = (

@@ -254,7 +254,7 @@ def run_sweep(
 ) -> dict[str, Any]:
     """Run trials of the study until it has ``n_trials`` finished ones; write best.toml (or
     pareto/ for several objectives) and report/; returns what this worker did."""
-    from armrl.cli import run_config
+    from armrl import jobs
     from armrl.config import load_any, to_toml
     from armrl.runs import atomic_write_text
 
@@ -322,7 +322,7 @@ def run_sweep(
             print(f"trial {trial.number}: {' '.join(sets) or '(base config)'}", file=sys.stderr)
         started = time.perf_counter()
         try:
-            run_config(trial_config, folder, observe=observe, progress=progress)
+            jobs.run(trial_config, folder, observe=observe, progress=progress)
         finally:
             run_s += time.perf_counter() - started
         summary = json.loads((folder / "summary.json").read_text())

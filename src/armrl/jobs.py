@@ -1,0 +1,312 @@
+"""The job families: for each ``family`` a config can name, its config model, the function that
+runs it, the one that evaluates its policies, the one that redraws its figures, the policy kinds
+it writes, and the ``armrl`` command that runs it (its default folder and convenience flags).
+
+The CLI, ``armrl.tune`` and ``armrl.report`` run jobs through ``run``. Functions are named as
+``"module:attribute"`` and imported when first used, so importing this module is cheap.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib
+import json
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from armrl.errors import ConfigError
+
+EVALUATE = "armrl.train.evaluate:evaluate_run"  #: every training family's evaluator
+
+
+def resolve(reference: str) -> Any:
+    """The object a ``"module:attribute"`` reference names, imported now."""
+    module, _, attribute = reference.partition(":")
+    return getattr(importlib.import_module(module), attribute)
+
+
+@dataclass(frozen=True)
+class Flag:
+    """A convenience option of a family's command: ``--name`` sets config field ``field``."""
+
+    name: str  #: the option without dashes, with underscores (``null_control``)
+    help: str
+    type: type | None = None  #: None: a switch (store_true)
+    metavar: str | None = None
+    field: str | None = None  #: the config field (default: ``name``)
+
+    @property
+    def option(self) -> str:
+        return "--" + self.name.replace("_", "-")
+
+    @property
+    def target(self) -> str:
+        return self.field or self.name
+
+
+@dataclass(frozen=True)
+class Family:
+    """One job family: everything the CLI, the sweep and the report need to run and read it."""
+
+    name: str  #: the configs' ``family`` field
+    model: str  #: the config model's name in ``armrl.config``
+    runner: str  #: ``runner(out, config, **options) -> {kind: path}``
+    command: str  #: the ``armrl`` command that runs it
+    help: str
+    description: str
+    default_out: str
+    flags: tuple[Flag, ...] = ()
+    options: tuple[str, ...] = ("progress",)  #: keywords the runner takes besides out, config
+    evaluator: str | None = EVALUATE  #: ``evaluator(run, overrides, name, plant)``
+    plotter: str | None = None  #: ``plotter(run) -> {kind: path}`` (``armrl plot``)
+    policy_kinds: tuple[str, ...] = ()  #: the ``kind`` of its policy files
+    resumable: bool = False  #: checkpoints: ``armrl train --resume`` continues it
+    label_width: int = 22  #: width of the file kinds its command prints
+
+    @property
+    def config_model(self) -> type:
+        from armrl import config as cfg
+
+        return getattr(cfg, self.model)
+
+
+_SEEDS = Flag("seeds", "number of seeds 0..N-1 (default 10)", int)
+_S5 = (
+    "the controller plus the on-line SRV compensator (Fig. 8), a null control and the controller "
+    "alone, over seeds; errors in degrees. Writes summary.json and the figures."
+)
+
+FAMILIES: dict[str, Family] = {
+    f.name: f
+    for f in (
+        Family(
+            "simulate",
+            "SimulateConfig",
+            "armrl.jobs:simulate",
+            "simulate",
+            "contact simulation under the force controller, any config",
+            "Like demo, with every field configurable (see configs/simulate.toml); lengths in m, "
+            "masses in kg, stiffness in N/m, time in s, start angles in degrees.",
+            "runs/simulate",
+            options=(),
+            evaluator=None,
+            label_width=8,
+        ),
+        Family(
+            "paper-force",
+            "ForceTrackingConfig",
+            "armrl.experiments.paper_force:run_paper_section4",
+            "force-tracking",
+            "paper Sec. 4: the SRV learner on force/velocity tracking (Figs 4-7)",
+            "Train the paper-mode SRV learner (eqs. 1-12) on the force-tracking task (eq. 17: "
+            "Fd = 1 N, Vd = 5 cm/s, k = 100 N/m, 10 s trials, reset to 45°/-45°) over several "
+            "seeds; write summary.json (per seed, per trial: survival [s], mean |F - Fd| [N], "
+            "mean |V - Vd| [cm/s], contact fraction) and the figures.",
+            "runs/force-tracking",
+            flags=(
+                Flag("path", "circle (default), line, bore or disc", str, field="task.surface"),
+                _SEEDS,
+                Flag("trials", "trials per seed (default 1000)", int),
+                Flag("null_control", "random-sign actor steps (control learner)"),
+                Flag(
+                    "contact_loss_grace",
+                    "fail a trial after F < 0.1 N for this long [s] (default: off, paper mode)",
+                    float,
+                    "SECONDS",
+                    "task.contact_loss_grace",
+                ),
+            ),
+            plotter="armrl.experiments.paper_force:plot_run",
+            policy_kinds=("srv-force",),
+            resumable=True,
+        ),
+        *(
+            Family(
+                f"paper-{name}",
+                model,
+                "armrl.experiments.paper_tracking:run_section5",
+                name,
+                f"paper {what}",
+                f"Paper {what}: {_S5}",
+                f"runs/{name}",
+                flags=(
+                    _SEEDS,
+                    Flag(
+                        "iterations",
+                        "learning iterations, one run of the trajectory each "
+                        f"(default {iterations})",
+                        int,
+                    ),
+                ),
+                policy_kinds=("tracking",),
+                label_width=26,
+            )
+            for name, model, what, iterations in (
+                (
+                    "one-link",
+                    "OneLinkConfig",
+                    "Sec. 5.1: one link, PID (eq. 22), 3 kg load (Figs 10-11)",
+                    100,
+                ),
+                (
+                    "two-link",
+                    "TwoLinkConfig",
+                    "Sec. 5.2: two links, PD (eq. 25), noise torques (Fig. 12)",
+                    180,
+                ),
+            )
+        ),
+        Family(
+            "force",
+            "ForceConfig",
+            "armrl.experiments.force:run_force",
+            "force",
+            "armrl mode: the TD learner on force tracking, alone or on a force controller",
+            "Train the TD actor-critic (20 ms blocks, bounded TD(lambda) critic, annealing) on "
+            "force tracking with contact loss on, alone (base none) or as the compensator of a "
+            "PI/PID force controller, at each configured stiffness [N/m], with its null control; "
+            "judge by the success criterion (10 s, |F - Fd| <= 0.1 N, |V - Vd| <= 0.5 cm/s) and "
+            "write summary.json and figures. Presets: force-td, force-td-randomized, "
+            "force-hybrid-pi, force-hybrid-pid.",
+            "runs/force",
+            flags=(_SEEDS,),
+            options=("progress", "observe"),
+            plotter="armrl.jobs:plot_force",
+            policy_kinds=("td-force",),
+            resumable=True,
+            label_width=14,
+        ),
+        Family(
+            "tracking",
+            "TrackingConfig",
+            "armrl.experiments.tracking:run_tracking",
+            "tracking",
+            "armrl mode, Sec. 5: ILC, FEL, FEL+ILC, TD, computed torque, PID x2/x3",
+            "Run the compensators and peers on experiment 1 (one link, PID, 3 kg) or 2 (two "
+            "links, PD, noise torques) and report RMS error [deg] as a ratio to the controller "
+            "alone, after learning and on unseen moves and loads. Presets: "
+            "configs/tracking-exp*.toml.",
+            "runs/tracking",
+            flags=(_SEEDS, Flag("iterations", "learning runs (default 100)", int)),
+            policy_kinds=("tracking",),
+            label_width=14,
+        ),
+    )
+}
+
+#: The family a command runs (``armrl force-tracking``: paper-force).
+COMMANDS: dict[str, Family] = {f.command: f for f in FAMILIES.values()}
+
+
+def family(name: str) -> Family:
+    """The family of that name; ``ConfigError`` naming the known ones otherwise."""
+    if name not in FAMILIES:
+        raise ConfigError("family", name, f"allowed: {', '.join(sorted(FAMILIES))}")
+    return FAMILIES[name]
+
+
+def flag_overrides(job: Family, overrides: list[str], given: dict[str, Any]) -> list[str]:
+    """``--set`` overrides for the convenience flags that were given (they win over
+    ``--config``); ``given`` maps a flag's name to its value (None or False: not given)."""
+    overrides = list(overrides)
+    for flag in job.flags:
+        value = given.get(flag.name)
+        if value is not None and value is not False:
+            text = "true" if value is True else repr(value)
+            overrides.append(f"{flag.target}={text}")
+    return overrides
+
+
+def load(job: Family, path: str | None, overrides: list[str], given: dict[str, Any]):
+    """The family's config from ``--config``, ``--set`` and its flags; an error in a field a flag
+    sets under another name names the flag (``--path``, not ``task.surface``)."""
+    from armrl import config as cfg
+
+    try:
+        return cfg.load(job.config_model, path, flag_overrides(job, overrides, given))
+    except ConfigError as exc:
+        flag = next((f for f in job.flags if f.field and f.field == exc.field), None)
+        if flag is None or given.get(flag.name) is None:
+            raise
+        raise ConfigError(flag.option, exc.value, exc.allowed) from None
+
+
+def run_config(path: Path, field: str = "RUN"):
+    """The config of the run in folder ``path`` (its config.toml; one without ``family`` is a
+    paper-force run's): ``ConfigError`` if it is missing or bad."""
+    from armrl import config as cfg
+
+    where = Path(path) / "config.toml"
+    if not where.is_file():
+        raise ConfigError(field, str(path), "has no config.toml (not a run?)")
+    return cfg.load_any(where, default="paper-force")
+
+
+def run(
+    config,
+    out: Path | str,
+    *,
+    observe: Callable | None = None,
+    progress: bool = True,
+) -> dict[str, Path]:
+    """Run the job ``config.family`` names into folder ``out``. ``observe(index, carry, done,
+    total)`` is called after every training chunk of a family that streams them (``armrl
+    sweep``'s pruning)."""
+    job = family(config.family)
+    options = {"progress": progress, "observe": observe}
+    if observe is not None and "observe" not in job.options:
+        raise ConfigError("family", job.name, "its runs do not report training chunks")
+    return resolve(job.runner)(Path(out), config, **{k: options[k] for k in job.options})
+
+
+def resume(folder: Path) -> dict[str, Path]:
+    """Continue the interrupted run in ``folder`` with its own config.toml."""
+    config = run_config(folder, "--resume")
+    if not family(config.family).resumable:
+        raise ConfigError("--resume", str(folder), f"a {config.family} run has no checkpoints")
+    return run(config, folder)
+
+
+def evaluate(run_folder: Path, overrides: list[str], name: str | None, plant: str) -> dict:
+    """``armrl evaluate``: the run's family's evaluator (every family with policies shares
+    ``armrl.train.evaluate.evaluate_run``, which reads each policy file's kind)."""
+    evaluator = EVALUATE
+    with contextlib.suppress(ConfigError):  # no or a bad config.toml: its policy files tell
+        config = run_config(run_folder)
+        evaluator = family(config.family).evaluator
+    if evaluator is None:
+        raise ConfigError("RUN", str(run_folder), f"a {config.family} run has no policies")
+    return resolve(evaluator)(run_folder, overrides, name, plant)
+
+
+def plot(run_folder: Path) -> dict[str, Path]:
+    """``armrl plot``: redraw a run's figures with its family's plotter."""
+    config = run_config(run_folder)
+    plotter = family(config.family).plotter
+    if plotter is None:
+        raise ConfigError(
+            "RUN", str(run_folder), f"a {config.family} run draws its figures when it runs"
+        )
+    return resolve(plotter)(Path(run_folder))
+
+
+def simulate(out: Path, config) -> dict[str, Path]:
+    """The simulate family's runner (``armrl.experiments.contact.simulate``)."""
+    from armrl.experiments import contact
+
+    return contact.simulate(config, Path(out))
+
+
+def plot_force(run_folder: Path) -> dict[str, Path]:
+    """The force family's plotter: its figures from summary.json."""
+    from armrl.experiments.force import draw_force_figures
+
+    try:
+        summary = json.loads((run_folder / "summary.json").read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ConfigError(
+            "RUN", str(run_folder), f"summary.json missing or unreadable ({exc})"
+        ) from None
+    return draw_force_figures(run_folder, summary)
