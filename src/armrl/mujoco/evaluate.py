@@ -130,21 +130,3 @@ def tracking_errors(policy, task, compensate: bool = True) -> np.ndarray:
         errors[k] = theta_d[k] - np.degrees(q)
         arm.step(controller.act(q, arm.dq))
     return errors
-
-
-def evaluate_tracking(policies: list, overrides) -> dict:
-    """``armrl.train.evaluate.evaluate_tracking`` on MuJoCo: each seed's RMS error per joint
-    [deg] and its ratio to the controller alone, both run in MuJoCo."""
-    from armrl.train.evaluate import tracking_block, tracking_policy_case
-
-    def rms(errors: np.ndarray) -> np.ndarray:
-        return np.sqrt(np.mean(errors**2, axis=0))
-
-    name, task, _ = tracking_policy_case(policies[0].header, overrides)
-    first = (
-        policies[0]
-        if name == "trained"
-        else policies[0].with_trajectory(task.theta_d, task.rate_d, task.accel_d)
-    )
-    base = rms(tracking_errors(first, task, compensate=False))
-    return tracking_block(policies, name, task, base, lambda p, t: rms(tracking_errors(p, t)))

@@ -230,3 +230,26 @@ def step(
         100.0 * state.reading.tangential_velocity,
     )
     return state, features(bt, state, seconds), sums[0] / period_steps, reason != 0, info
+
+
+BASES = ("none", "pi", "pid")
+
+
+def base_controller(
+    base: str, task: ft.ForceTrackingParams | None = None
+) -> force_control.ForceControlParams | None:
+    """``none``; ``pid``: SPEC's damped design; ``pi``: its PI-only variant (no -80 v_n); its
+    set points the ``task``'s Fd(0), Vd(0) where given (a profile's are read each step)."""
+    if base == "none":
+        return None
+    if base == "pid":
+        params = force_control.ForceControlParams()
+    elif base == "pi":
+        params = force_control.ForceControlParams(kd_normal=0.0, ki_force=0.5)
+    else:
+        raise ValueError(f"base: {base!r} is not one of {', '.join(BASES)}")
+    if task is not None:
+        params = params._replace(
+            desired_force=task.desired_force, desired_speed=task.desired_speed / 100.0
+        )
+    return params

@@ -94,11 +94,9 @@ def make_setup(
 ) -> ForceSetup:
     """The run of one task (default: ``ft.make_params`` at 100 N/m with contact loss after
     0.1 s; ``armrl.config.ForceTask.params`` builds it from a config's ``[task]``)."""
-    from armrl.envs.force_tracking import base_controller
-
     if task is None:
         task = ft.make_params(contact_loss_grace=0.1)
-    controller = base_controller(base, task)
+    controller = fb.base_controller(base, task)
     bt = fb.BlockTask(
         task,
         controller,

@@ -255,15 +255,29 @@ def tracking_block(policies: list, name: str, task, base, rms_error) -> dict[str
     return block
 
 
-def evaluate_tracking(policies: list, overrides: list[str] | tuple[str, ...] = ()):
+def evaluate_tracking(
+    policies: list, overrides: list[str] | tuple[str, ...] = (), plant: str = "armrl"
+):
     """Each seed's tracking policy on a case: RMS error per joint [deg] and its ratio to the
-    controller alone on the same case."""
+    controller alone on the same case, both run on armrl's simulator or (``plant="mujoco"``,
+    ``armrl.mujoco.evaluate.tracking_errors``) on MuJoCo."""
     from armrl.experiments.paper_tracking import rms, run_alone
     from armrl.policy import tracking as trk
 
     name, task, ctrl = tracking_policy_case(policies[0].header, overrides)
-    base = rms(run_alone(task, ctrl).e)
-    return tracking_block(policies, name, task, base, lambda p, t: rms(trk.rollout(p, t)))
+    if plant == "armrl":
+        base = rms(run_alone(task, ctrl).e)
+        return tracking_block(policies, name, task, base, lambda p, t: rms(trk.rollout(p, t)))
+    from armrl.mujoco.evaluate import tracking_errors
+
+    def rms_deg(errors: np.ndarray) -> np.ndarray:
+        return np.sqrt(np.mean(errors**2, axis=0))
+
+    first = policies[0]
+    if name != "trained":
+        first = first.with_trajectory(task.theta_d, task.rate_d, task.accel_d)
+    base = rms_deg(tracking_errors(first, task, compensate=False))
+    return tracking_block(policies, name, task, base, lambda p, t: rms_deg(tracking_errors(p, t)))
 
 
 def evaluate_run(
@@ -292,12 +306,7 @@ def evaluate_run(
         policies = [pol.load(p) for p in paths]
         header = policies[0].header
         if header["kind"] == "tracking":
-            if plant == "mujoco":
-                from armrl.mujoco.evaluate import evaluate_tracking as on_mujoco
-
-                result["groups"][group] = on_mujoco(policies, overrides)
-            else:
-                result["groups"][group] = evaluate_tracking(policies, overrides)
+            result["groups"][group] = evaluate_tracking(policies, overrides, plant)
             continue
         task_cfg = task_config(header, overrides)
         task = force_task(header, task_cfg)
