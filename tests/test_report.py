@@ -61,7 +61,7 @@ def test_reproduce_tiny_writes_complete_report(tiny_report):
     assert markdown.count("armrl force-tracking") == 4
     assert "armrl one-link" in markdown and "armrl two-link" in markdown
     assert markdown.count("armrl tracking") == 2
-    assert markdown.count("armrl force") == 2
+    assert markdown.count("armrl force ") == 2
     assert "nan" not in markdown.lower().replace("nanmean", "")
 
 

@@ -2,7 +2,9 @@
 runs it, the one that evaluates its policies, the one that redraws its figures, the policy kinds
 it writes, and the ``armrl`` command that runs it (its default folder and convenience flags).
 
-The CLI, ``armrl.tune`` and ``armrl.report`` run jobs through ``run``. Functions are named as
+The CLI, ``armrl.tune`` and ``armrl.report`` run jobs through ``run``, the one way a run folder is
+written: under an OS lock on the folder, into a folder that is new, empty, or holds this same job
+and configuration (which then continues from its checkpoints). Functions are named as
 ``"module:attribute"`` and imported when first used, so importing this module is cheap.
 """
 
@@ -11,7 +13,8 @@ from __future__ import annotations
 import contextlib
 import importlib
 import json
-from collections.abc import Callable
+import os
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -19,6 +22,7 @@ from typing import Any
 from armrl.errors import ConfigError
 
 EVALUATE = "armrl.train.evaluate:evaluate_run"  #: every training family's evaluator
+LOCK = ".lock"  #: the file in a run folder its writer holds an exclusive OS lock on
 
 
 def resolve(reference: str) -> Any:
@@ -233,15 +237,85 @@ def load(job: Family, path: str | None, overrides: list[str], given: dict[str, A
         raise ConfigError(flag.option, exc.value, exc.allowed) from None
 
 
-def run_config(path: Path, field: str = "RUN"):
-    """The config of the run in folder ``path`` (its config.toml; one without ``family`` is a
-    paper-force run's): ``ConfigError`` if it is missing or bad."""
+def run_config(path: Path, field: str = "RUN", default: str | None = None):
+    """The config of the run in folder ``path``: its config.toml, whose ``family`` says the job
+    (``default`` where it names none); ``ConfigError`` if it is missing or damaged."""
     from armrl import config as cfg
 
     where = Path(path) / "config.toml"
     if not where.is_file():
         raise ConfigError(field, str(path), "has no config.toml (not a run?)")
-    return cfg.load_any(where, default="paper-force")
+    try:
+        return cfg.load_any(where, default=default)
+    except (ConfigError, UnicodeDecodeError) as exc:
+        raise ConfigError(field, str(path), f"the run's config.toml is damaged ({exc})") from None
+
+
+def _holds(out: Path, config, job: Family) -> str | None:
+    """What ``out`` holds that is not a run of ``config`` (None: nothing, or that run)."""
+    from armrl import config as cfg
+
+    entries = sorted(p.name for p in out.iterdir() if p.name != LOCK)
+    if not entries:
+        return None
+    if not (out / "config.toml").is_file():
+        shown = ", ".join(entries[:3]) + (", ..." if len(entries) > 3 else "")
+        return f"holds files that are not an armrl run ({shown}); choose a new or empty folder"
+    try:
+        held = cfg.load_any(out / "config.toml")
+    except (ConfigError, UnicodeDecodeError) as exc:
+        return f"holds a run whose config.toml is damaged ({exc}); choose a new folder"
+    if held.family != config.family:
+        return f"holds a {held.family} run, not a {config.family} one; choose a new folder"
+    if held != config:
+        again = ", or `armrl train --resume` that run" if job.resumable else ""
+        return f"holds a {held.family} run of another configuration; choose a new folder{again}"
+    return None
+
+
+@contextlib.contextmanager
+def claimed(out: Path, config, field: str = "--out") -> Iterator[bool]:
+    """Hold folder ``out`` for the run of ``config``: an exclusive OS lock on ``out/.lock`` (a
+    second writer gets ``ConfigError`` at once), then ``out`` must be new, empty, or hold this
+    same job and configuration; yields whether it was new. A new folder gets its config.toml
+    first (a run killed at any point is resumable); if the job fails before writing anything
+    else, the folder is left as it was."""
+    from armrl import config as cfg
+    from armrl.runs import atomic_write_text
+
+    out = Path(out)
+    existed = out.is_dir()
+    if out.exists() and not existed:
+        raise ConfigError(field, str(out), "is a file, not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        handle = os.open(out / LOCK, os.O_RDWR | os.O_CREAT, 0o666)
+    except OSError as exc:
+        raise ConfigError(field, str(out), f"cannot write there ({exc.strerror})") from None
+    try:
+        try:
+            import fcntl
+
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ConfigError(field, str(out), "is being written by another armrl job") from None
+        held = _holds(out, config, family(config.family))
+        if held is not None:
+            raise ConfigError(field, str(out), held)
+        new = not (out / "config.toml").is_file()
+        if new:
+            atomic_write_text(out / "config.toml", cfg.to_toml(config))
+        try:
+            yield new
+        except BaseException:
+            if new and set(os.listdir(out)) <= {LOCK, "config.toml"}:
+                (out / "config.toml").unlink(missing_ok=True)
+                (out / LOCK).unlink(missing_ok=True)
+                if not existed:
+                    out.rmdir()
+            raise
+    finally:
+        os.close(handle)
 
 
 def run(
@@ -250,15 +324,19 @@ def run(
     *,
     observe: Callable | None = None,
     progress: bool = True,
+    field: str = "--out",
 ) -> dict[str, Path]:
-    """Run the job ``config.family`` names into folder ``out``. ``observe(index, carry, done,
+    """Run the job ``config.family`` names into folder ``out`` (``claimed``: locked, and new or
+    this same run, which then continues from its checkpoints). ``observe(index, carry, done,
     total)`` is called after every training chunk of a family that streams them (``armrl
-    sweep``'s pruning)."""
+    sweep``'s pruning); ``field`` is the option named in errors about the folder."""
     job = family(config.family)
     options = {"progress": progress, "observe": observe}
     if observe is not None and "observe" not in job.options:
         raise ConfigError("family", job.name, "its runs do not report training chunks")
-    return resolve(job.runner)(Path(out), config, **{k: options[k] for k in job.options})
+    runner = resolve(job.runner)
+    with claimed(Path(out), config, field):
+        return runner(Path(out), config, **{k: options[k] for k in job.options})
 
 
 def resume(folder: Path) -> dict[str, Path]:
@@ -266,7 +344,7 @@ def resume(folder: Path) -> dict[str, Path]:
     config = run_config(folder, "--resume")
     if not family(config.family).resumable:
         raise ConfigError("--resume", str(folder), f"a {config.family} run has no checkpoints")
-    return run(config, folder)
+    return run(config, folder, field="--resume")
 
 
 def evaluate(run_folder: Path, overrides: list[str], name: str | None, plant: str) -> dict:
@@ -283,7 +361,7 @@ def evaluate(run_folder: Path, overrides: list[str], name: str | None, plant: st
 
 def plot(run_folder: Path) -> dict[str, Path]:
     """``armrl plot``: redraw a run's figures with its family's plotter."""
-    config = run_config(run_folder)
+    config = run_config(run_folder, default="paper-force")
     plotter = family(config.family).plotter
     if plotter is None:
         raise ConfigError(
