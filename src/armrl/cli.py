@@ -1,8 +1,12 @@
-"""The ``armrl`` command. Bad input exits with status 2 and a one-line message, no traceback."""
+"""The ``armrl`` command. Bad input exits with status 2 and a one-line message, no traceback:
+a config field, a command-line option, a file's contents, or an OS error on a path the user
+named (missing, not a folder, read-only, no space left). Ctrl-C exits with status 130 and one
+line saying how to go on."""
 
 from __future__ import annotations
 
 import argparse
+import errno
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -11,6 +15,20 @@ from armrl import jobs
 from armrl.errors import ConfigError
 
 EXIT_BAD_INPUT = 2
+MAX_ANIMATION_S = 3600.0  #: [s] the longest animation asked for (a trial is seconds long)
+EXIT_INTERRUPTED = 130  #: 128 + SIGINT, as a shell reports a command stopped by Ctrl-C
+
+#: OS errors that are the user's file system, wherever they are raised (a write's ENOSPC carries
+#: no file name); any other OS error is reported when it names the path it is about.
+USER_OS_ERRORS = (errno.ENOSPC, errno.EROFS, errno.EDQUOT, errno.EACCES, errno.EPERM)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors on one line (no usage block), exit status 2."""
+
+    def error(self, message: str):
+        command = self.prog.removeprefix("armrl").strip()
+        self.exit(EXIT_BAD_INPUT, f"armrl: error: {command + ': ' if command else ''}{message}\n")
 
 
 def _add_config_options(parser: argparse.ArgumentParser, default_out: str) -> None:
@@ -45,7 +63,7 @@ def _add_family(sub, job: jobs.Family) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="armrl",
         description="Reinforcement-learning control of robot manipulators (Song & Sun).",
     )
@@ -292,6 +310,16 @@ def _animate(args: argparse.Namespace) -> int:
 
     if not 1 <= args.fps <= 100:
         raise ConfigError("--fps", args.fps, "must be between 1 and 100")
+    if args.seconds is not None and not (0 < args.seconds <= MAX_ANIMATION_S):
+        raise ConfigError("--seconds", args.seconds, f"must be > 0 and <= {MAX_ANIMATION_S:g} s")
+    if not args.run.is_dir():
+        raise ConfigError("RUN", str(args.run), "no such run folder")
+    if args.out is not None:
+        if args.out.is_dir():
+            raise ConfigError("--out", str(args.out), "is a folder; name the GIF file to write")
+        if args.out.parent.exists() and not args.out.parent.is_dir():
+            raise ConfigError("--out", str(args.out), f"{args.out.parent} is not a folder")
+        args.out.parent.mkdir(parents=True, exist_ok=True)
     if args.trial is not None or not (args.run / "policies").is_dir():
         gif = animate_run(args.run, args.trial or "best", args.out, args.fps, args.seconds)
     else:
@@ -383,12 +411,31 @@ HANDLERS = {
 }
 
 
+def _how_to_go_on(args: argparse.Namespace) -> str:
+    """What an interrupted command's user can do next."""
+    run = getattr(args, "resume", None) or getattr(args, "out", None)
+    if run is None or not (Path(run) / "config.toml").is_file():
+        return "nothing was kept; run the command again"
+    if (Path(run) / "checkpoints").is_dir():
+        return f"continue it with: armrl train --resume {run}"
+    return f"{run} is incomplete; run the same command again to redo it"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return HANDLERS.get(args.command, _job)(args)
     except ConfigError as exc:
         print(f"armrl: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print(f"armrl: interrupted; {_how_to_go_on(args)}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except OSError as exc:
+        if exc.filename is None and exc.errno not in USER_OS_ERRORS:
+            raise
+        where = f"{exc.filename}: " if exc.filename is not None else ""
+        print(f"armrl: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
 
 

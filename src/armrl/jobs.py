@@ -243,6 +243,8 @@ def run_config(path: Path, field: str = "RUN", default: str | None = None):
     from armrl import config as cfg
 
     where = Path(path) / "config.toml"
+    if not Path(path).is_dir():
+        raise ConfigError(field, str(path), "no such run folder")
     if not where.is_file():
         raise ConfigError(field, str(path), "has no config.toml (not a run?)")
     try:
@@ -271,6 +273,15 @@ def _holds(out: Path, config, job: Family) -> str | None:
         again = ", or `armrl train --resume` that run" if job.resumable else ""
         return f"holds a {held.family} run of another configuration; choose a new folder{again}"
     return None
+
+
+def _remove_partial_writes(out: Path) -> None:
+    """Delete the temporary files of atomic writes that a killed job left in its run folder
+    (``.NAME.XXXX.tmp``, ``armrl.runs.atomic_write_bytes``); called under the folder's lock,
+    so no live writer owns them."""
+    for tmp in out.rglob(".*.tmp"):
+        if tmp.is_file():
+            tmp.unlink(missing_ok=True)
 
 
 @contextlib.contextmanager
@@ -305,6 +316,8 @@ def claimed(out: Path, config, field: str = "--out") -> Iterator[bool]:
         new = not (out / "config.toml").is_file()
         if new:
             atomic_write_text(out / "config.toml", cfg.to_toml(config))
+        else:
+            _remove_partial_writes(out)
         try:
             yield new
         except BaseException:
@@ -350,6 +363,12 @@ def resume(folder: Path) -> dict[str, Path]:
 def evaluate(run_folder: Path, overrides: list[str], name: str | None, plant: str) -> dict:
     """``armrl evaluate``: the run's family's evaluator (every family with policies shares
     ``armrl.train.evaluate.evaluate_run``, which reads each policy file's kind)."""
+    if name is not None and (
+        not name or name.startswith(".") or Path(name).name != name or "\\" in name
+    ):
+        raise ConfigError("--name", name, "must be a plain file name (no folders, no leading .)")
+    if not Path(run_folder).is_dir():
+        raise ConfigError("RUN", str(run_folder), "no such run folder")
     evaluator = EVALUATE
     with contextlib.suppress(ConfigError):  # no or a bad config.toml: its policy files tell
         config = run_config(run_folder)
@@ -367,7 +386,17 @@ def plot(run_folder: Path) -> dict[str, Path]:
         raise ConfigError(
             "RUN", str(run_folder), f"a {config.family} run draws its figures when it runs"
         )
-    return resolve(plotter)(Path(run_folder))
+    try:
+        return resolve(plotter)(Path(run_folder))
+    except (KeyError, TypeError, IndexError, AttributeError, ValueError) as exc:
+        # The figures are drawn from the run's files alone: a shape they do not have is the
+        # files' damage (an edited or truncated summary.json), not a failure of the plotter.
+        raise ConfigError(
+            "RUN",
+            str(run_folder),
+            f"its files are not a {config.family} run's (summary.json: {type(exc).__name__}: "
+            f"{exc})",
+        ) from None
 
 
 def simulate(out: Path, config) -> dict[str, Path]:

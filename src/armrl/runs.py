@@ -158,6 +158,8 @@ def load_checkpoint(path: str | os.PathLike[str], template: object) -> tuple[obj
     from armrl.errors import ConfigError
 
     name = str(path)
+    #: how to go on from a damaged checkpoint (the engine starts a part without one afresh)
+    again = "; delete it and resume to train its part again from the start"
     try:
         with np.load(path, allow_pickle=False) as data:
             header = json.loads(bytes(data["header"]).decode())
@@ -165,7 +167,7 @@ def load_checkpoint(path: str | os.PathLike[str], template: object) -> tuple[obj
     except FileNotFoundError:
         raise ConfigError("checkpoint", name, "file not found") from None
     except (OSError, ValueError, KeyError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
-        raise ConfigError("checkpoint", name, f"truncated or corrupted ({exc})") from None
+        raise ConfigError("checkpoint", name, f"truncated or corrupted ({exc}){again}") from None
     if header.get("schema") != CHECKPOINT_SCHEMA:
         raise ConfigError(
             "checkpoint",
@@ -176,7 +178,7 @@ def load_checkpoint(path: str | os.PathLike[str], template: object) -> tuple[obj
     for a in arrays:
         digest.update(np.ascontiguousarray(a).tobytes())
     if digest.hexdigest() != header["sha256"]:
-        raise ConfigError("checkpoint", name, "hash mismatch: the file is corrupted")
+        raise ConfigError("checkpoint", name, f"hash mismatch: the file is corrupted{again}")
     leaves, treedef = jax.tree.flatten(template)
     if str(treedef) != header["treedef"] or len(leaves) != len(arrays):
         raise ConfigError("checkpoint", name, "written for another configuration")

@@ -97,6 +97,10 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         raise ConfigError("--config", str(path), f"cannot read: {exc.strerror}") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError("--config", str(path), f"not valid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            "--config", str(path), f"not UTF-8 text (byte {exc.start}: {exc.reason})"
+        ) from None
 
 
 def load(
