@@ -81,7 +81,7 @@ def run_iteration(
         s_next = plants.step(task.plant, s, tau)
         if learn:
             r_next = tracking_cost(next_theta_d - degrees(s_next.q), task.critic_scale)
-            agent_state = agent.learn(agent_state, r_next, k_learn)
+            agent_state = agent.update(agent_state, agents.Outcome(r_next), k_learn)
         return (s_next, agent_state, e, e1, key), RunTrace(e, degrees(s.q), tau)
 
     next_d = jnp.concatenate([task.theta_d[1:], task.theta_d[-1:]], axis=0)
