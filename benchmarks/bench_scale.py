@@ -4,7 +4,7 @@
 
 Two learners, each one compiled chunk vmapped over the seeds (the seeds sharded over JAX's
 devices on an accelerator, ``armrl.train.engine.device_groups``):
-* the paper's SRV learner (``armrl.experiments.paper_force``): at least ``--steps`` 1 ms
+* the paper's SRV learner (``armrl.train.srv_force``): at least ``--steps`` 1 ms
   learning steps per seed (plant, actor and critic, both updates, trial bookkeeping), more for
   few seeds so that a call's fixed cost does not set the rate;
 * the TD force learner (``armrl.train.blocks``, the ``force-td`` preset at 100 N/m with a
@@ -26,12 +26,12 @@ import jax.numpy as jnp
 
 import armrl.xla  # noqa: F401  (armrl's XLA option before JAX starts)
 from armrl import config as cfg
-from armrl.experiments import paper_force as pf
 from armrl.experiments.force import force_setup
 from armrl.learn import srv
 from armrl.tasks import force_tracking as ft
 from armrl.train import blocks as bf
 from armrl.train import engine
+from armrl.train import srv_force as pf
 
 
 def memory_mib() -> float:

@@ -130,15 +130,10 @@ def jax_rates(seed_counts: list[int], chunk_steps: int) -> dict[str, float]:
     import jax
     import jax.numpy as jnp
 
-    from armrl.experiments.paper_force import (
-        init_carry,
-        make_chunk,
-        run_grouped,
-        seed_groups,
-        traced_values,
-    )
     from armrl.learn import srv
     from armrl.tasks import force_tracking as ft
+    from armrl.train.engine import run_grouped, seed_groups
+    from armrl.train.srv_force import init_carry, make_chunk, traced_values
 
     task, config = ft.make_params("circle"), srv.SRVConfig()
     hyper = traced_values(config)
@@ -167,7 +162,7 @@ def jax_rates(seed_counts: list[int], chunk_steps: int) -> dict[str, float]:
 def peak_rss_run(trials: int, seeds: int) -> float:
     """Peak RSS [MiB] of a fresh process training ``seeds`` seeds for ``trials`` trials."""
     code = (
-        "from armrl.experiments.paper_force import train; "
+        "from armrl.train.srv_force import train; "
         "from armrl.learn import srv; from armrl.tasks import force_tracking as ft; "
         f"train(ft.make_params('circle'), srv.SRVConfig(), list(range({seeds})), {trials}, "
         "progress=None); "

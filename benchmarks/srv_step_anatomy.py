@@ -22,14 +22,14 @@ import jax
 import jax.numpy as jnp
 from jax.flatten_util import ravel_pytree
 
-from armrl.experiments.paper_force import (
+from armrl.learn import networks, srv
+from armrl.tasks import force_tracking as ft
+from armrl.train.srv_force import (
     init_carry,
     learning_step,
     make_chunk,
     traced_values,
 )
-from armrl.learn import networks, srv
-from armrl.tasks import force_tracking as ft
 
 STEPS = 20_000
 

@@ -16,10 +16,10 @@ from conftest import FORCE_SHORT, cached_env
 
 from armrl import cli
 from armrl.errors import ConfigError
-from armrl.experiments.paper_force import train
 from armrl.learn import srv
 from armrl.runs import CHECKPOINT_SCHEMA, load_checkpoint, save_checkpoint
 from armrl.tasks import force_tracking as ft
+from armrl.train.srv_force import train
 
 
 def test_interrupted_training_resumes_to_the_same_numbers(tmp_path):

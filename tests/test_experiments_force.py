@@ -11,9 +11,11 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from armrl import cli
-from armrl.experiments.paper_force import replay_trial, seed_groups, summarise, train
+from armrl.experiments.paper_force import summarise
 from armrl.learn import srv
 from armrl.tasks import force_tracking as ft
+from armrl.train.engine import seed_groups
+from armrl.train.srv_force import replay_trial, train
 
 PER_TRIAL = (
     "survival_s",
@@ -100,7 +102,7 @@ def test_grouped_training_equals_each_group_trained_alone():
 
 
 def test_no_recompilation_across_seeds_rates_and_stiffness():
-    from armrl.experiments.paper_force import init_carry, make_chunk, traced_values
+    from armrl.train.srv_force import init_carry, make_chunk, traced_values
 
     config = srv.SRVConfig()
     chunk = make_chunk(config, 50)

@@ -12,10 +12,10 @@ import jax.numpy as jnp
 import pytest
 
 from armrl import xla
-from armrl.experiments.paper_force import init_carry, make_chunk, traced_values
 from armrl.learn import srv
 from armrl.runs import environment
 from armrl.tasks import force_tracking as ft
+from armrl.train.srv_force import init_carry, make_chunk, traced_values
 
 ENTRY = f"{xla.OPTION}={xla.THRESHOLD}"
 

@@ -12,11 +12,11 @@ import pytest
 from jax.flatten_util import ravel_pytree
 
 from armrl import cli
-from armrl.experiments.paper_force import init_carry, make_chunk, traced_values
 from armrl.learn import srv
 from armrl.realtime import JaxRealtimeSRV, RealtimeSRV
 from armrl.realtime import srv_kernel as realtime_kernel
 from armrl.tasks import force_tracking as ft
+from armrl.train.srv_force import init_carry, make_chunk, traced_values
 
 CONTROLLERS = {
     "numba": lambda *a, **k: RealtimeSRV(*a, noise_block=7, **k),  # small: refills inside

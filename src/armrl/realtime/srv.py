@@ -96,8 +96,8 @@ class RealtimeSRV(_FailSafe):
         start_step: int = 0,
         noise_block: int = 4096,
     ):
-        from armrl.experiments.paper_force import draws
         from armrl.realtime import srv_kernel as kernel
+        from armrl.train.srv_force import draws
 
         if noise_block < 1:
             raise ValueError(f"noise_block: {noise_block}; must be >= 1")
