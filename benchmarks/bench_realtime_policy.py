@@ -103,10 +103,11 @@ def measure(path: Path, calls: int) -> tuple[np.ndarray, float]:
 def tracking_policies(folder: Path) -> dict[str, Path]:
     """One policy per Sec. 5 compensator (fresh or zero learned values: the cost does not
     depend on them)."""
-    from armrl.experiments import paper_tracking as pt
     from armrl.experiments import tracking as et
     from armrl.learn import fel
     from armrl.train import iterations as it
+    from armrl.train import srv_tracking as st
+    from armrl.train import td_tracking as tdt
 
     files = {}
     for experiment in (1, 2):
@@ -116,7 +117,7 @@ def tracking_policies(folder: Path) -> dict[str, Path]:
         p = fel.init(it.fel_config(task, with_state), jax.random.key(1))
         u = np.zeros(task.theta_d.shape)
         w = np.zeros(4)
-        cfg = it.td_config(task)
+        cfg = tdt.td_config(task)
         learned = {
             "ilc": {"u_ff": u},
             "fel": {"fel": p},
@@ -125,7 +126,7 @@ def tracking_policies(folder: Path) -> dict[str, Path]:
             "fel_model_ilc": {"w": w, "u_ff": u},
             "td": {"actor": td.init(cfg, jax.random.key(2)).actor},
             "srv": {
-                "actor": srv.init(pt.compensator_config(n, (3.0,) * n), jax.random.key(3)).actor
+                "actor": srv.init(st.compensator_config(n, (3.0,) * n), jax.random.key(3)).actor
             },
         }
         extra = {

@@ -45,7 +45,7 @@ def main() -> None:
     args = parser.parse_args()
     config = cfg.load(cfg.ForceConfig, args.config, args.overrides)
     setup = eb.force_setup(config, config.task.stiffness[0])
-    carry = eb.train_force(setup, list(range(config.seeds)), config.simulated_seconds, "", False)
+    carry = bf.train_force(setup, list(range(config.seeds)), config.simulated_seconds, "", False)
     profile = jax.jit(lambda a: per_second_error(setup, a))
     untrained = td.init(setup.learner, jax.random.key(0)).actor  # outputs zero: the base alone
     rows = [("alone", profile(untrained))]

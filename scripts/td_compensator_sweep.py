@@ -17,8 +17,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from armrl.experiments.paper_tracking import rms, run_alone
+from armrl.tasks.trajectory_tracking import rms
 from armrl.train import iterations as bt
+from armrl.train import td_tracking as tdt
+from armrl.train.srv_tracking import run_alone
 
 
 def main() -> None:
@@ -26,12 +28,14 @@ def main() -> None:
     *scale, alpha = (float(v) for v in sys.argv[3:])
     task, ctrl = bt.experiment_task(experiment)
     base = rms(run_alone(task, ctrl).e)
-    cfg = bt.td_config(task, False, alpha=alpha)._replace(action_scale=tuple(scale))
+    cfg = tdt.td_config(task, False, alpha=alpha)._replace(action_scale=tuple(scale))
     iterations = 100 if experiment == 1 else 180
     keys = jax.vmap(jax.random.key)(jnp.arange(seeds, dtype=jnp.uint32))
-    learn = jax.vmap(lambda k: bt.learn_td(task, ctrl, cfg, k, iterations, 10)[0])
+    learn = jax.vmap(lambda k: tdt.learn_td(task, ctrl, cfg, k, iterations, 10)[0])
     states = jax.jit(learn)(keys)
-    judge = jax.vmap(lambda s: bt.td_iteration(task, ctrl, cfg, s, jax.random.key(0), 10, False)[1])
+    judge = jax.vmap(
+        lambda s: tdt.td_iteration(task, ctrl, cfg, s, jax.random.key(0), 10, False)[1]
+    )
     ratios = np.asarray(bt.ratio(jax.jit(judge)(states), base))
     for joint in range(ratios.shape[1]):
         r = ratios[:, joint]

@@ -18,6 +18,7 @@ from armrl.tasks import force_tracking as ft
 from armrl.tasks import trajectory_tracking as tt
 from armrl.train import blocks as bf
 from armrl.train import iterations as bt
+from armrl.train import td_tracking as tdt
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
@@ -135,12 +136,13 @@ def test_move_trajectory_reproduces_eqs_18_19():
 
 def test_zero_td_compensator_leaves_the_controller_alone():
     """Outputs start at zero, so an untrained TD compensator's run equals the PID alone."""
-    from armrl.experiments.paper_tracking import rms, run_alone
+    from armrl.tasks.trajectory_tracking import rms
+    from armrl.train.srv_tracking import run_alone
 
     task, ctrl = bt.experiment_task(1)
-    config = bt.td_config(task)
+    config = tdt.td_config(task)
     state = td.init(config, jax.random.key(0))
-    _, got = bt.td_iteration(task, ctrl, config, state, jax.random.key(0), 10, learn=False)
+    _, got = tdt.td_iteration(task, ctrl, config, state, jax.random.key(0), 10, learn=False)
     np.testing.assert_allclose(got, rms(run_alone(task, ctrl).e), rtol=1e-4)
 
 
@@ -214,8 +216,9 @@ def test_randomised_training_draws_a_new_stiffness_per_trial_within_the_range():
 def test_adaptive_feed_forward_handles_an_unseen_load_like_the_exact_model():
     """Trained at 3 kg, run on line at 0 kg: the identified feed-forward tracks about as well as
     the PID plus the exact 0 kg model's feed-forward (an independent model-based rollout)."""
-    from armrl.experiments.paper_tracking import rms, run_alone
     from armrl.learn import rls
+    from armrl.tasks.trajectory_tracking import rms
+    from armrl.train.srv_tracking import run_alone
 
     task, ctrl = bt.experiment_task(1)
     cfg = rls.RLSConfig()

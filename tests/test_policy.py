@@ -230,12 +230,14 @@ def test_paper_compensator_policies_rerun_the_learned_compensator(tmp_path, mode
     agent with the controller started from zero (the engine's own runs carry the PID state of
     the previous run into the next; a deployed controller starts at rest)."""
     from armrl.experiments import paper_tracking as pt
+    from armrl.tasks.trajectory_tracking import rms
+    from armrl.train import srv_tracking as st
 
     config = cfg.load(model, None, ["seeds=2", "iterations=2"])
-    task, _, ctrl, comp = pt.build_section5(config)
-    agent = pt.fig8_agent(ctrl, task, comp)
+    task, _, ctrl, comp = st.build_section5(config)
+    agent = st.fig8_agent(ctrl, task, comp)
     keys = jax.vmap(jax.random.key)(jnp.arange(2, dtype=jnp.uint32))
-    res = jax.jit(jax.vmap(lambda k: pt.learn(task, agent, k, 2)))(keys)
+    res = jax.jit(jax.vmap(lambda k: st.learn(task, agent, k, 2)))(keys)
     fresh = agent.init(jax.random.key(0))
     pt.write_policies(tmp_path, config, (model is cfg.TwoLinkConfig and 2) or 1, task, ctrl, comp,
                       {"learner": (res,)})  # fmt: skip
@@ -243,8 +245,8 @@ def test_paper_compensator_policies_rerun_the_learned_compensator(tmp_path, mode
     for i in range(2):
         learned = jax.tree.map(lambda x, i=i: x[i], res.final)
         start = fresh._replace(learner=learned.learner)
-        _, trace = pt.run_iteration(task, agent, start, jax.random.key(0), False)
-        want = np.asarray(pt.rms(trace.e))
+        _, trace = st.run_iteration(task, agent, start, jax.random.key(0), False)
+        want = np.asarray(rms(trace.e))
         got = block["seeds"][str(i)]["rms_error_deg"]
         np.testing.assert_allclose(got, want, rtol=1e-9 if X64 else 1e-4)
 

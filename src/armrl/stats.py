@@ -21,6 +21,14 @@ def mean_ci(values: Sequence[float] | np.ndarray, axis: int = 0) -> tuple[np.nda
     return v.mean(axis=axis), half
 
 
+def summary_ci(values: Sequence[float] | np.ndarray) -> dict[str, float | int | None]:
+    """A summary.json entry over seeds: the mean, the 95% half-width (``mean_ci``; None with a
+    single value) and the count."""
+    v = np.asarray(values, float)
+    m, h = mean_ci(v)
+    return {"mean": float(m), "ci95": float(h) if np.isfinite(h) else None, "n": int(v.size)}
+
+
 def fmt(mean: float | np.ndarray, half: float | np.ndarray, digits: int = 3) -> str:
     """'m ± h' (per element, comma-separated, for arrays)."""
     m, h = np.atleast_1d(mean), np.atleast_1d(half)

@@ -81,7 +81,9 @@ def test_force_env_equals_the_task_code_at_1ms():
 
 def test_tracking_env_with_zero_action_is_the_controller_alone():
     """Zero compensation: the env's per-block RMS equals ``run_alone``'s over the same steps."""
-    from armrl.experiments.paper_tracking import paper_pid, rms, run_alone
+    from armrl.control.joint import paper_pid
+    from armrl.tasks.trajectory_tracking import rms
+    from armrl.train.srv_tracking import run_alone
 
     func = TrackingFuncEnv(experiment=1)
     env = armrl.envs.OneLinkTrackingEnv()

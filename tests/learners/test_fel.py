@@ -46,8 +46,9 @@ def test_regressor_fel_identifies_the_one_link_arm_and_silences_the_pid():
     """On Sec. 5.1's link with the 3 kg load, FEL on the regressor converges to the true tip
     mass (3 + 3 kg) and friction (2 N·m·s/rad), and the PID's share of the torque vanishes."""
     from armrl.control.computed_torque import regressor_parameters
-    from armrl.experiments.paper_tracking import rms, run_alone
+    from armrl.tasks.trajectory_tracking import rms
     from armrl.train import iterations as bt
+    from armrl.train.srv_tracking import run_alone
 
     task, ctrl = bt.experiment_task(1)
     cfg = fel.ModelFELConfig(lr=3e-3)

@@ -122,10 +122,11 @@ def test_non_finite_measurements_give_zero_torque_and_latch(tmp_path):
 def _tracking_policies(tmp_path, experiment: int):
     """One policy per compensator on ``experiment``, with made-up learned values."""
     from armrl.control.computed_torque import regressor_parameters
-    from armrl.experiments import paper_tracking as pt
     from armrl.experiments import tracking as et
     from armrl.learn import fel
     from armrl.train import iterations as it
+    from armrl.train import srv_tracking as st
+    from armrl.train import td_tracking as tdt
 
     task, ctrl = it.experiment_task(experiment)
     n = int(task.theta_d.shape[-1])
@@ -135,7 +136,7 @@ def _tracking_policies(tmp_path, experiment: int):
     p = p._replace(net=perturbed_actor(p.net, 3), skip=p.skip + 0.01)
     u = 0.2 * rng.standard_normal(task.theta_d.shape)
     w = 0.5 * regressor_parameters(task.plant.arm)
-    cfg = it.td_config(task)
+    cfg = tdt.td_config(task)
     actor = perturbed_actor(td.init(cfg, jax.random.key(2)).actor, 4)
     learned = {
         "ilc": {"u_ff": u},
@@ -145,7 +146,7 @@ def _tracking_policies(tmp_path, experiment: int):
         "fel_model_ilc": {"w": w, "u_ff": u},
         "adaptive_ff": {"w": w},
         "td": {"actor": actor},
-        "srv": {"actor": srv.init(pt.compensator_config(n, (3.0,) * n), jax.random.key(5)).actor},
+        "srv": {"actor": srv.init(st.compensator_config(n, (3.0,) * n), jax.random.key(5)).actor},
     }
     extra = {
         "fel": {"fel_with_state": with_state},

@@ -8,8 +8,10 @@ import numpy as np
 import pytest
 
 from armrl import cli
-from armrl.experiments.paper_tracking import paper_pd, paper_pid, rms, run_alone
+from armrl.control.joint import paper_pd, paper_pid
 from armrl.tasks import trajectory_tracking as tt
+from armrl.tasks.trajectory_tracking import rms
+from armrl.train.srv_tracking import run_alone
 
 
 def test_one_link_trajectory_integrates_to_180_degrees():

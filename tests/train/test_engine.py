@@ -37,8 +37,8 @@ def test_fixed_chunks_cut_a_run_into_equal_chunks_and_a_tail():
 def test_chunk_length_and_interruption_leave_the_numbers_as_they_are(tmp_path, monkeypatch):
     setup = _setup()
     seconds = 6.0  # 1200 blocks of 5 ms
-    whole = ef.train_force(setup, [0, 1], seconds, "", False, chunk_blocks=1200)
-    chunked = ef.train_force(setup, [0, 1], seconds, "", False, chunk_blocks=500)
+    whole = bf.train_force(setup, [0, 1], seconds, "", False, chunk_blocks=1200)
+    chunked = bf.train_force(setup, [0, 1], seconds, "", False, chunk_blocks=500)
     jax.tree.map(np.testing.assert_array_equal, whole.metrics, chunked.metrics)
     jax.tree.map(np.testing.assert_array_equal, whole.learner.actor, chunked.learner.actor)
     ckpt = tmp_path / "c.ckpt"
@@ -54,14 +54,14 @@ def test_chunk_length_and_interruption_leave_the_numbers_as_they_are(tmp_path, m
 
     monkeypatch.setattr("armrl.progress.Progress", lambda *args, **kwargs: report)
     with pytest.raises(Stop):
-        ef.train_force(setup, [0, 1], seconds, "", True, ckpt, "id", chunk_blocks=500)
+        bf.train_force(setup, [0, 1], seconds, "", True, ckpt, "id", chunk_blocks=500)
     monkeypatch.undo()
     assert ckpt.is_file() and reports == [500, 1000]
-    resumed = ef.train_force(setup, [0, 1], seconds, "", False, ckpt, "id", chunk_blocks=500)
+    resumed = bf.train_force(setup, [0, 1], seconds, "", False, ckpt, "id", chunk_blocks=500)
     jax.tree.map(np.testing.assert_array_equal, resumed.metrics, whole.metrics)
     jax.tree.map(np.testing.assert_array_equal, resumed.snapshots, whole.snapshots)
     with pytest.raises(cfg.ConfigError, match="another configuration"):
-        ef.train_force(setup, [0, 1], seconds, "", False, ckpt, "other", chunk_blocks=500)
+        bf.train_force(setup, [0, 1], seconds, "", False, ckpt, "other", chunk_blocks=500)
 
 
 def test_seeds_share_one_compilation():

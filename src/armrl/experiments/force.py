@@ -20,12 +20,12 @@ import numpy as np
 
 from armrl.errors import ConfigError
 from armrl.learn import td
-from armrl.stats import mean_ci
+from armrl.stats import summary_ci
 from armrl.tasks import force_blocks as fb
 from armrl.tasks.force_tracking import TRIAL_END_REASONS, TrialEnd
 from armrl.train import blocks as bf
-from armrl.train import engine, programs
 from armrl.train import iterations as bt
+from armrl.train import programs
 
 METRIC_KEYS = (
     "survival_s",
@@ -34,7 +34,6 @@ METRIC_KEYS = (
     "contact_fraction",
 )
 RELAPSE_WINDOW = 500  #: [trials] the relapse check looks at the last this many trials
-CHUNK_BLOCKS = 50_000  #: control blocks per compiled chunk (progress is reported between)
 
 
 def _row(metrics: np.ndarray, desired_force: float = 1.0) -> dict[str, Any]:
@@ -57,64 +56,6 @@ def full_trial_force_error(metrics: np.ndarray, desired_force: float = 1.0) -> f
 def _end_codes(metrics: np.ndarray) -> np.ndarray:
     """Per trial, why it ended: a ``TrialEnd`` code (``TIMEOUT`` for a full 10 s trial)."""
     return np.where(bf.full_trial(metrics), int(TrialEnd.TIMEOUT), metrics[:, 4]).astype(int)
-
-
-def _ci(values) -> dict[str, float]:
-    v = np.asarray(values, float)
-    m, h = mean_ci(v)
-    return {"mean": float(m), "ci95": float(h) if np.isfinite(h) else None, "n": int(v.size)}
-
-
-def train_force(
-    setup: bf.ForceSetup,
-    seeds: list[int],
-    seconds: float,
-    label: str,
-    progress,
-    checkpoint: Path | None = None,
-    run_id: str = "",
-    chunk_blocks: int = CHUNK_BLOCKS,
-    observe=None,
-):
-    """Learn on every seed for ``seconds`` of simulated time through the engine (chunks of
-    ``chunk_blocks`` blocks, checkpointed after each where ``checkpoint`` is given; then
-    ``observe(carry, done, blocks)`` where given); returns the final carry (batched)."""
-    from armrl.progress import Progress
-
-    blocks = max(1, round(seconds / (setup.period_steps * float(setup.task.task.plant.dt))))
-    keys = jax.vmap(jax.random.key)(jnp.asarray(seeds, dtype=jnp.uint32))
-    init = programs.program(
-        setup, "init", lambda: jax.jit(jax.vmap(lambda k: bf.init_carry(setup, k)))
-    )
-    carry = init(keys)
-    bar = Progress(blocks, "blocks", label) if progress else None
-
-    groups = engine.device_groups(len(seeds))  # several accelerators: seeds shard over them
-
-    def chunk_of(n: int):
-        compiled = programs.program(
-            setup, ("chunk", n), lambda: jax.jit(jax.vmap(lambda c: bf.train_chunk(setup, c, n)))
-        )
-        if groups is None:
-            return compiled
-        return lambda carry: engine.run_grouped(compiled, carry, groups)
-
-    def report(carry, host, done):
-        if bar is not None:
-            trials = np.asarray(carry.trial)
-            bar(done, f"trials {int(trials.min())}-{int(trials.max())}")
-        if observe is not None:
-            observe(carry, done, blocks)
-
-    carry, _, _ = engine.run(
-        carry,
-        engine.fixed_chunks(chunk_of, blocks, min(chunk_blocks, blocks)),
-        lambda carry, done: done >= blocks,
-        checkpoint=checkpoint,
-        run_id=run_id,
-        progress=report,
-    )
-    return carry
 
 
 def _deterministic(setup: bf.ForceSetup, actors, task: fb.BlockTask | None = None) -> np.ndarray:
@@ -302,7 +243,7 @@ def run_force(out, config, progress: bool = True, observe=None) -> dict[str, Pat
             cfg = setup.learner
             label = f"k={stiffness:g} {name}"
             t0 = time.perf_counter()
-            carry = train_force(
+            carry = bf.train_force(
                 setup,
                 seeds,
                 config.simulated_seconds,
@@ -408,7 +349,7 @@ def _force_criteria(config, per_seed, base_row, unseen) -> dict[str, Any]:
     rows = list(per_seed.values())
     final_force = [r["final"]["mean_abs_force_error_N"] for r in rows]
     crit: dict[str, Any] = {
-        "final_force_error_N": _ci(final_force),
+        "final_force_error_N": summary_ci(final_force),
         "final_pass": sum(r["final"]["success"] for r in rows),
         "seeds": len(rows),
     }
@@ -425,7 +366,7 @@ def _force_criteria(config, per_seed, base_row, unseen) -> dict[str, Any]:
         )
         crit["median_trials_to_first_success"] = None if median == float("inf") else median
         rates = [r["relapse"]["pass_rate"] for r in rows if r["relapse"]["pass_rate"] is not None]
-        crit["relapse_pass_rate"] = _ci(rates) if rates else None
+        crit["relapse_pass_rate"] = summary_ci(rates) if rates else None
         crit["unseen_pass"] = {k: sum(x["success"] for x in v) for k, v in unseen.items()}
         crit["summary"] = (
             f"{crit['seeds_with_success']}/{len(rows)} seeds succeed, median first success "
@@ -436,15 +377,15 @@ def _force_criteria(config, per_seed, base_row, unseen) -> dict[str, Any]:
         base = float(base_row[1])
         cuts = [1.0 - f / base for f in final_force]
         crit["base_force_error_N"] = base
-        crit["force_error_cut"] = _ci(cuts)
+        crit["force_error_cut"] = summary_ci(cuts)
         crit["min_cut"] = float(min(cuts))
         # The same cut with every row judged on the full 10 s (steps after the end: |eF| = Fd).
         base_full = full_trial_force_error(base_row)
         full = [r["final"]["mean_abs_force_error_full_trial_N"] for r in rows]
         cuts_full = [1.0 - f / base_full for f in full]
         crit["base_force_error_full_trial_N"] = base_full
-        crit["final_force_error_full_trial_N"] = _ci(full)
-        crit["force_error_cut_full_trial"] = _ci(cuts_full)
+        crit["final_force_error_full_trial_N"] = summary_ci(full)
+        crit["force_error_cut_full_trial"] = summary_ci(cuts_full)
         crit["min_cut_full_trial"] = float(min(cuts_full))
         crit["summary"] = (
             f"base |eF| {base:.4f} N, learned {np.mean(final_force):.4f} N, cut "

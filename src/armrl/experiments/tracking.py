@@ -17,11 +17,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from armrl.control.computed_torque import REGRESSOR_PARAMETERS, regressor_parameters
+from armrl.control.joint import scaled
 from armrl.errors import ConfigError
-from armrl.experiments.force import _ci
-from armrl.experiments.paper_tracking import rms, run_alone, scaled
 from armrl.learn import fel, ilc, rls
+from armrl.stats import summary_ci
+from armrl.tasks.trajectory_tracking import rms
 from armrl.train import iterations as bt
+from armrl.train import td_tracking as tdt
+from armrl.train.srv_tracking import run_alone
 
 
 def tracking_policy_header(
@@ -117,13 +120,13 @@ def run_tracking(out, config, progress: bool = True) -> dict[str, Path]:
         ratios = np.asarray(ratios, float).reshape(-1, base.shape[0])
         entry = {
             "ratio_per_seed": ratios.tolist(),
-            "ratio": [_ci(ratios[:, j]) for j in range(ratios.shape[1])],
+            "ratio": [summary_ci(ratios[:, j]) for j in range(ratios.shape[1])],
             "wall_clock_s": wall,
         }
         if unseen_ratios:
             entry["unseen_ratio"] = {
                 k: [
-                    _ci(np.asarray(v, float).reshape(-1, base.shape[0])[:, j])
+                    summary_ci(np.asarray(v, float).reshape(-1, base.shape[0])[:, j])
                     for j in range(base.shape[0])
                 ]
                 for k, v in unseen_ratios.items()
@@ -319,17 +322,17 @@ def run_tracking(out, config, progress: bool = True) -> dict[str, Path]:
     if "td" in config.methods:
         period = max(1, round(config.td_period / float(task.plant.dt)))
         for name, null in (("td", False), ("td_null_control", True)):
-            cfg = bt.td_config(task, null, alpha=config.td_alpha)
+            cfg = tdt.td_config(task, null, alpha=config.td_alpha)
             if config.td_torque_scale is not None:
                 cfg = cfg._replace(action_scale=tuple(config.td_torque_scale))
             (states, curve), wall = timed(
                 lambda cfg=cfg: jax.jit(
-                    jax.vmap(lambda key: bt.learn_td(task, ctrl, cfg, key, iters, period))
+                    jax.vmap(lambda key: tdt.learn_td(task, ctrl, cfg, key, iters, period))
                 )(keys)
             )
             evaluate = jax.jit(
                 jax.vmap(
-                    lambda s, c, cfg=cfg: bt.td_iteration(
+                    lambda s, c, cfg=cfg: tdt.td_iteration(
                         c, ctrl, cfg, s, jax.random.key(0), period, False
                     )[1],
                     (0, None),
@@ -346,7 +349,7 @@ def run_tracking(out, config, progress: bool = True) -> dict[str, Path]:
             if config.stability_iterations and not null:
                 long_states, _ = jax.jit(
                     jax.vmap(
-                        lambda k, cfg=cfg: bt.learn_td(
+                        lambda k, cfg=cfg: tdt.learn_td(
                             task, ctrl, cfg, k, config.stability_iterations, period
                         )
                     )

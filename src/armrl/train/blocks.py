@@ -22,10 +22,12 @@ Success: a 10 s trial with mean |F - Fd| <= 0.1 N and mean
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax import Array
 
 from armrl.errors import ConfigError
@@ -34,11 +36,13 @@ from armrl.sim.surfaces import Bore, Line, place_bore, place_disc, place_line, s
 from armrl.tasks import force_blocks as fb
 from armrl.tasks import force_tracking as ft
 from armrl.tasks import profile
+from armrl.train import engine, programs
 
 FORCE_OK_N = 0.1  #: [N] success threshold on the trial's mean |F - Fd|
 SPEED_OK_CM_S = 0.5  #: [cm/s] success threshold on the trial's mean |V - Vd|
 TRIAL_SECONDS = 10.0
 N_METRICS = 5  #: survival_s, |eF|, |eV|, contact, reason
+CHUNK_BLOCKS = 50_000  #: control blocks per compiled chunk (progress is reported between)
 
 
 class ForceSetup(NamedTuple):
@@ -380,3 +384,55 @@ def first_success(metrics, trials: int):
     rows = np.asarray(metrics)[:trials]
     ok = np.flatnonzero(np.asarray(passes(jnp.asarray(rows))))
     return int(ok[0]) if ok.size else None
+
+
+def train_force(
+    setup: ForceSetup,
+    seeds: list[int],
+    seconds: float,
+    label: str,
+    progress,
+    checkpoint: Path | None = None,
+    run_id: str = "",
+    chunk_blocks: int = CHUNK_BLOCKS,
+    observe=None,
+):
+    """Learn on every seed for ``seconds`` of simulated time through the engine (chunks of
+    ``chunk_blocks`` blocks, checkpointed after each where ``checkpoint`` is given; then
+    ``observe(carry, done, blocks)`` where given); returns the final carry (batched)."""
+    from armrl.progress import Progress
+
+    blocks = max(1, round(seconds / (setup.period_steps * float(setup.task.task.plant.dt))))
+    keys = jax.vmap(jax.random.key)(jnp.asarray(seeds, dtype=jnp.uint32))
+    init = programs.program(
+        setup, "init", lambda: jax.jit(jax.vmap(lambda k: init_carry(setup, k)))
+    )
+    carry = init(keys)
+    bar = Progress(blocks, "blocks", label) if progress else None
+
+    groups = engine.device_groups(len(seeds))  # several accelerators: seeds shard over them
+
+    def chunk_of(n: int):
+        compiled = programs.program(
+            setup, ("chunk", n), lambda: jax.jit(jax.vmap(lambda c: train_chunk(setup, c, n)))
+        )
+        if groups is None:
+            return compiled
+        return lambda carry: engine.run_grouped(compiled, carry, groups)
+
+    def report(carry, host, done):
+        if bar is not None:
+            trials = np.asarray(carry.trial)
+            bar(done, f"trials {int(trials.min())}-{int(trials.max())}")
+        if observe is not None:
+            observe(carry, done, blocks)
+
+    carry, _, _ = engine.run(
+        carry,
+        engine.fixed_chunks(chunk_of, blocks, min(chunk_blocks, blocks)),
+        lambda carry, done: done >= blocks,
+        checkpoint=checkpoint,
+        run_id=run_id,
+        progress=report,
+    )
+    return carry

@@ -221,7 +221,7 @@ def tracking_policy_case(header: dict[str, Any], overrides: list[str] | tuple[st
     )
     if name == "trained" and "config" in header["task"]:  # a paper run: its own task
         from armrl import config as cfg
-        from armrl.experiments.paper_tracking import build_section5
+        from armrl.train.srv_tracking import build_section5
 
         data = header["task"]["config"]
         task, _, ctrl, _ = build_section5(cfg.load_dict(cfg.family_model(data["family"]), data))
@@ -258,8 +258,9 @@ def tracking_block(policies: list, name: str, task, base, rms_error) -> dict[str
 def evaluate_tracking(policies: list, overrides: list[str] | tuple[str, ...] = ()):
     """Each seed's tracking policy on a case: RMS error per joint [deg] and its ratio to the
     controller alone on the same case."""
-    from armrl.experiments.paper_tracking import rms, run_alone
     from armrl.policy import tracking as trk
+    from armrl.tasks.trajectory_tracking import rms
+    from armrl.train.srv_tracking import run_alone
 
     name, task, ctrl = tracking_policy_case(policies[0].header, overrides)
     base = rms(run_alone(task, ctrl).e)

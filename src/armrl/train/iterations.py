@@ -16,7 +16,7 @@ as a ratio to the controller alone on the same case:
 * ``adaptive_ff``: the same feed-forward with its parameters identified on line by recursive
   least squares from the applied torque and the measured motion (indirect adaptive control);
 * ``td``: the TD actor-critic (``armrl.learn.td``) adding a torque every 10 ms block, and its
-  null control;
+  null control (``armrl.train.td_tracking``);
 * ``ct_exact`` / ``ct_no_load``: computed torque with the exact model / with the load unknown;
   ``pid_ff``: the PID plus the exact model's feed-forward.
 
@@ -40,9 +40,8 @@ from armrl.control.computed_torque import (
     regressor,
 )
 from armrl.control.joint import Controller, TrackingObs, controller_agent, paper_pd, paper_pid
-from armrl.learn import fel, ilc, rls, td
+from armrl.learn import fel, ilc, rls
 from armrl.sim import plants
-from armrl.tasks import tracking_blocks as tb
 from armrl.tasks import trajectory
 from armrl.tasks import trajectory_tracking as tt
 from armrl.tasks.trajectory_tracking import rms
@@ -442,65 +441,6 @@ def learn_adaptive_ff(
 
 def evaluate_adaptive_ff(task, ctrl, cfg, theta, learn=False) -> Array:
     return rms(rollout_adaptive_ff(task, ctrl, cfg, theta, learn)[0])
-
-
-# ---------------------------------------------------------------- the TD compensator
-
-
-def td_config(task: tt.TrackingTask, null_control: bool = False, **changes) -> td.TDConfig:
-    """The TD compensator's constants: by default a_max 3 N·m (6, 3 for two links) and alpha
-    1e-3. Too small a range to supply the feed-forward; the presets pass the controller's own
-    peak torque on the move (``td_torque_scale``) with a smaller step."""
-    n = int(task.theta_d.shape[-1])
-    scale = (3.0,) if n == 1 else (6.0, 3.0)
-    return td.TDConfig(
-        n_inputs=tb.n_features(n), action_scale=scale, null_control=null_control, alpha=1e-3
-    )._replace(**changes)
-
-
-def td_iteration(
-    task: tt.TrackingTask,
-    ctrl: Controller,
-    cfg: td.TDConfig,
-    state: td.TDState,
-    key: Array,
-    period_steps: int,
-    learn: bool,
-) -> tuple[td.TDState, Array]:
-    """One run of the trajectory in blocks; returns the learner and the RMS error [deg]."""
-    agent = controller_agent(ctrl, task)
-    steps = int(task.theta_d.shape[0])
-    blocks = -(-steps // period_steps)
-    inner, x = tb.reset(task, agent)
-
-    def body(carry, k):
-        inner, x, s, sq = carry
-        k_act, k_learn = jax.random.split(k)
-        if learn:
-            a, s = td.act(cfg, s, x, k_act)
-        else:
-            a = td.act_deterministic(cfg, s, x)
-        inner, x_next, cost, info = tb.step(task, agent, inner, a, period_steps)
-        if learn:
-            failed = info.failure != 0
-            s = td.update(cfg, s, cost, x_next, failed, info.done | failed, k_learn)
-        return (inner, x_next, s, sq + info.squared_error), None
-
-    init = (inner, x, state, jnp.zeros(task.theta_d.shape[-1]))
-    (_, _, state, sq), _ = jax.lax.scan(body, init, jax.random.split(key, blocks))
-    return state, jnp.sqrt(sq / steps)
-
-
-def learn_td(task, ctrl, cfg, key, iterations, period_steps=10):
-    k_init, k_run = jax.random.split(key)
-
-    def body(s, k):
-        s, r = td_iteration(task, ctrl, cfg, s, k, period_steps, learn=True)
-        return s, r
-
-    return over_iterations(
-        body, td.init(cfg, k_init), iterations, jax.random.split(k_run, iterations)
-    )
 
 
 def finite_weights(state) -> Array:
