@@ -12,6 +12,8 @@ import pytest
 from conftest import FORCE_SHORT
 
 from armrl import cli, report
+from armrl import config as cfg
+from armrl.experiments.force import run_force
 
 
 @pytest.fixture(scope="module")
@@ -21,7 +23,7 @@ def tiny_report(tmp_path_factory):
         "seeds": 2,
         "trials": 8,
         "iterations": (2, 2),
-        "force_seconds": 10.0,
+        "force_seconds": {"force-td": 10.0, "force-hybrid-pi": 10.0},
         "tracking_overrides": ['methods=["pid_x2", "ilc"]'],  # every method: test_policy.py
         # the suite's shared force shape (conftest.FORCE_SHORT): compiled once for every test
         "force_overrides": [o for o in FORCE_SHORT[1::2] if not o.startswith("seeds=")],
@@ -61,8 +63,32 @@ def test_reproduce_tiny_writes_complete_report(tiny_report):
     assert markdown.count("armrl force-tracking") == 4
     assert "armrl one-link" in markdown and "armrl two-link" in markdown
     assert markdown.count("armrl tracking") == 2
-    assert markdown.count("armrl force") == 2
+    assert markdown.count("armrl force --config") == 2
+    # The first screen has both armrl-mode force rows and the test they are judged by; a quick
+    # report says what it shortened, where the full results are and how to rerun them in full.
+    for name in ("force-td", "force-hybrid-pi"):
+        assert f"(`{name}`) | final run passes the 10 s test on " in markdown
+    assert "mean abs(F - Fd) <= 0.1 N and mean abs(V - Vd) <= 0.5 cm/s" in markdown
+    assert "**Quick run**" in markdown and "docs/results/" in markdown
+    assert f"`armrl reproduce --out {out}`" in markdown
     assert "nan" not in markdown.lower().replace("nanmean", "")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(report.QUICK["force_seconds"]))
+def test_quick_force_rows_pass_the_10s_test_on_every_seed(name, tmp_path):
+    """`make demo`'s armrl-mode force rows: each preset at the quick report's size passes the
+    10 s test on every seed. The learner alone: its numbers do not depend on the null control
+    that the report trains beside it."""
+    seeds, seconds = report.QUICK["seeds"], report.QUICK["force_seconds"][name]
+    overrides = [f"seeds={seeds}", f"simulated_seconds={seconds}", "null_control=false"]
+    config = cfg.load(
+        cfg.ForceConfig, cfg.preset_path(name), [*overrides, "task.stiffness=[100.0]"]
+    )
+    run_force(tmp_path, config, progress=False)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    criteria = summary["stiffness"]["100"]["learner"]["criteria"]
+    assert criteria["final_pass"] == criteria["seeds"] == seeds, criteria["summary"]
 
 
 def test_to_html_renders_tables_and_escapes(tmp_path):

@@ -21,8 +21,19 @@ from armrl import config as cfg
 from armrl.runs import atomic_write_text
 from armrl.stats import fmt, section4_rows, section5_rows
 
-QUICK = {"seeds": 3, "trials": 150, "iterations": (20, 30), "force_seconds": 1500.0}
-FULL = {"seeds": 10, "trials": 3000, "iterations": (100, 180), "force_seconds": None}
+#: `armrl reproduce --quick` (`make demo`). ``force_seconds``: [s] simulated per seed of each
+#: armrl-mode force preset, long enough for its 3 seeds to pass the 10 s test (force-td first
+#: passes on all 3 after 3,000 s, force-hybrid-pi within its first 80 trials).
+QUICK = {
+    "seeds": 3,
+    "trials": 150,
+    "iterations": (20, 30),
+    "force_seconds": {"force-td": 6000.0, "force-hybrid-pi": 1500.0},
+}
+#: The full report; each force preset runs its own ``simulated_seconds``.
+FULL = {"seeds": 10, "trials": 3000, "iterations": (100, 180), "force_seconds": {}}
+#: [min] wall-clock time of the full report on 2 cores, estimated from its runs' documented times
+FULL_MINUTES = "12-15"
 
 CLAIMS = {
     "s4": "After repeated trials the SRV controller runs the 10 s trial on the 8 cm circle "
@@ -44,9 +55,7 @@ def reproduce(out: Path, quick: bool = False, progress: Callable[[str], None] = 
     started = time.perf_counter()
     sections: list[str] = []
     flag = " --quick" if quick else ""
-    caveat = (
-        "Quick run: fewer seeds and trials than the full report; indicative only." if quick else ""
-    )
+    caveat = _quick_caveat(size, out) if quick else ""
     sections.append(
         "# armrl: the paper reproduced, paper mode\n\n"
         "Song & Sun, *Control Optimization of Robotic Manipulators Using Reinforcement Learning*, "
@@ -150,7 +159,7 @@ def _learners(runs: Path, quick: bool, size: dict, progress) -> str:
         lines.append(_tracking_section(number, summary, command, name))
     force_runs = [("force-td", None), ("force-hybrid-pi", "[100.0]")]
     for name, stiffness in force_runs:
-        seconds = size.get("force_seconds")
+        seconds = size["force_seconds"].get(name)
         overrides = [f"seeds={size['seeds']}"]
         if seconds is not None:
             overrides.append(f"simulated_seconds={seconds}")
@@ -166,7 +175,7 @@ def _learners(runs: Path, quick: bool, size: dict, progress) -> str:
             f"armrl force --config configs/{name}.toml --seeds {size['seeds']} {sets} "
             f"--out {runs / name}"
         ).replace("  ", " ")
-        lines.append(_force_section(name, summary, command))
+        lines.append(_force_section(name, summary, command, config))
     return "\n".join(lines) + "\n"
 
 
@@ -206,13 +215,21 @@ def _mean_ci_text(r: dict) -> str:
     return f"{r['mean']:.3f}" + (f" ± {half:.3f}" if half is not None else "")
 
 
-def _force_section(name: str, summary: dict, command: str) -> str:
-    lines = [f"## Force tracking, armrl mode: {name}\n"]
-    lines.append("| stiffness [N/m] | learner | criteria (deterministic runs after learning) |")
-    lines.append("|---|---|---|")
+def _force_section(name: str, summary: dict, command: str, config) -> str:
+    preset = cfg.load(cfg.ForceConfig, cfg.preset_path(name))
+    lines = [
+        f"## Force tracking, armrl mode: {name}\n",
+        f"{config.seeds} seeds x {config.simulated_seconds:,.0f} simulated s per seed (the "
+        f"preset: {preset.seeds} x {preset.simulated_seconds:,.0f} s, results in "
+        f"docs/results/learners.md). The 10 s test: {_success_test()}, judged on a deterministic "
+        "run after learning.\n",
+        "| stiffness [N/m] | learner | final run passes the 10 s test | criteria |",
+        "|---|---|---|---|",
+    ]
     for k, block in summary["stiffness"].items():
         for learner, entry in block.items():
-            lines.append(f"| {k} | {learner} | {entry['criteria']['summary']} |")
+            c = entry["criteria"]
+            lines.append(f"| {k} | {learner} | {c['final_pass']}/{c['seeds']} | {c['summary']} |")
     lines.append(f"\nCommand:\n\n    {command}\n")
     lines.append(f"![{name}: force error per trial](runs/{name}/force_error_per_trial.png)")
     lines.append(f"![{name}: survival per trial](runs/{name}/survival_per_trial.png)")
@@ -306,15 +323,51 @@ def _headline(rows: list[str], runs: Path) -> str:
         "|---|---|---|",
         *rows,
     ]
-    force = runs / "force-td" / "summary.json"
-    if force.is_file():
-        block = json.loads(force.read_text())["stiffness"]["100"]["learner"]["criteria"]
+    learners = {
+        "force-td": "the TD learner alone on the same force task",
+        "force-hybrid-pi": "the TD compensator on the PI force controller",
+    }
+    for name, what in learners.items():
+        force = runs / name / "summary.json"
+        if not force.is_file():
+            continue
+        block = json.loads(force.read_text())["stiffness"]["100"]
+        c, null = block["learner"]["criteria"], block.get("null_control", {}).get("criteria")
+        base = c.get("base_force_error_N")
+        base = f"; the PI alone {base:.3f} N" if base is not None else ""
+        control = f"; null control {null['final_pass']}/{null['seeds']}" if null else ""
         lines.append(
-            f"| armrl mode: the TD learner on the same force task (`force-td`) | final run "
-            f"passes the 10 s test on {block['final_pass']}/{block['seeds']} seeds, mean "
-            f"abs(F - Fd) {block['final_force_error_N']['mean']:.3f} N | (not a paper claim) |"
+            f"| armrl mode: {what} (`{name}`) | final run passes the 10 s test on "
+            f"{c['final_pass']}/{c['seeds']} seeds{control}, mean abs(F - Fd) "
+            f"{c['final_force_error_N']['mean']:.3f} N{base} | (not a paper claim) |"
         )
+    if any((runs / name).is_dir() for name in learners):
+        lines.append(f"\nThe 10 s test of the armrl-mode rows: {_success_test()}.")
     return "\n".join(lines) + "\n"
+
+
+def _success_test() -> str:
+    """The success test of the armrl-mode force rows, in words, from its thresholds."""
+    from armrl.train import blocks as bf
+
+    return (
+        f"a {bf.TRIAL_SECONDS:g} s trial with mean abs(F - Fd) <= {bf.FORCE_OK_N:g} N and "
+        f"mean abs(V - Vd) <= {bf.SPEED_OK_CM_S:g} cm/s"
+    )
+
+
+def _quick_caveat(size: dict, out: Path) -> str:
+    """What ``--quick`` shortens, and where the full results are."""
+    first, second = size["iterations"]
+    force = ", ".join(f"{name} {s:,.0f}" for name, s in size["force_seconds"].items())
+    return (
+        f"**Quick run** (`make demo`): {size['seeds']} seeds, {size['trials']} trials per "
+        f"Section 4 run, {first} and {second} iterations in Section 5, {force} simulated s per "
+        "seed (at 100 N/m only). Its numbers are not the results: those are in docs/results/ "
+        f"({FULL['seeds']} seeds, {FULL['trials']:,} trials, {FULL['iterations'][0]} and "
+        f"{FULL['iterations'][1]} iterations, each force preset at its own size). The full "
+        f"report: `armrl reproduce --out {out}`, about {FULL_MINUTES} minutes on 2 cores."
+    )
 
 
 def _section5(number: int, name: str, summary: dict, command: str, runs: Path) -> str:
