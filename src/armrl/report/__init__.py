@@ -335,11 +335,13 @@ def _headline(rows: list[str], runs: Path) -> str:
         c, null = block["learner"]["criteria"], block.get("null_control", {}).get("criteria")
         base = c.get("base_force_error_N")
         base = f"; the PI alone {base:.3f} N" if base is not None else ""
-        control = f"; null control {null['final_pass']}/{null['seeds']}" if null else ""
+        control = (
+            f"; its null control passes on {null['final_pass']}/{null['seeds']}" if null else ""
+        )
         lines.append(
             f"| armrl mode: {what} (`{name}`) | final run passes the 10 s test on "
-            f"{c['final_pass']}/{c['seeds']} seeds{control}, mean abs(F - Fd) "
-            f"{c['final_force_error_N']['mean']:.3f} N{base} | (not a paper claim) |"
+            f"{c['final_pass']}/{c['seeds']} seeds, mean abs(F - Fd) "
+            f"{c['final_force_error_N']['mean']:.3f} N{base}{control} | (not a paper claim) |"
         )
     if any((runs / name).is_dir() for name in learners):
         lines.append(f"\nThe 10 s test of the armrl-mode rows: {_success_test()}.")
