@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from armrl.report import _mean_ci_text, method_cells
+from armrl.report.reproduce import _mean_ci_text, method_cells
 from armrl.stats import mean_ci
 
 

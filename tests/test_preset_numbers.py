@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from armrl import cli
-from armrl.report import method_cells
+from armrl.report.reproduce import method_cells
 from armrl.stats import fmt, mean_ci, section4_rows, section5_rows
 from armrl.train.evaluate import evaluation_name
 

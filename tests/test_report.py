@@ -11,9 +11,10 @@ import subprocess
 import pytest
 from conftest import FORCE_SHORT
 
-from armrl import cli, report
+from armrl import cli
 from armrl import config as cfg
 from armrl.experiments.force import run_force
+from armrl.report import reproduce as report
 
 
 @pytest.fixture(scope="module")

@@ -392,7 +392,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    from armrl.report import reproduce
+    from armrl.report.reproduce import reproduce
 
     print(f"report: {reproduce(args.out, quick=args.quick)}")
     return 0
