@@ -87,12 +87,16 @@ def test_paths_that_are_files_or_under_files(tmp_path, capsys):
     assert afile.read_text() == "mine"
 
 
-def test_no_space_left_is_one_line(tmp_path, capsys, monkeypatch):
-    def full(path, data):
-        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+@pytest.mark.parametrize("code", [errno.ENOSPC, errno.EROFS, errno.EACCES, errno.EDQUOT])
+def test_a_full_read_only_or_forbidden_disk_is_one_line(tmp_path, capsys, monkeypatch, code):
+    """The tests run as root, for whom no folder is read-only: the file system's refusal is
+    raised where a run's files are written, without the file name a write() error lacks."""
 
-    monkeypatch.setattr(runs, "atomic_write_bytes", full)
-    assert "No space left" in _one_line(capsys, ["demo", "--out", tmp_path / "o"])
+    def refused(path, data):
+        raise OSError(code, os.strerror(code))
+
+    monkeypatch.setattr(runs, "atomic_write_bytes", refused)
+    assert os.strerror(code) in _one_line(capsys, ["demo", "--out", tmp_path / "o"])
 
 
 def test_evaluations_folder_that_is_a_file(paper_run, capsys):
