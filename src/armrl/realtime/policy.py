@@ -203,6 +203,26 @@ def step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts):
     state[0] = k + 1.0
 
 
+@njit(cache=True, fastmath=False)
+def finite(obs):
+    """Whether every number of ``obs`` is finite (``np.isfinite(obs).all()`` in the kernel)."""
+    for i in range(obs.shape[0]):
+        if not math.isfinite(obs[i]):
+            return False
+    return True
+
+
+@njit(cache=True, fastmath=False)
+def act_step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts):
+    """``step`` if every measurement is finite (returns True); otherwise touches nothing and
+    returns False. One call per 1 ms step: the finiteness check costs nanoseconds here and a
+    microsecond or two as a NumPy reduction from Python."""
+    if not finite(obs):
+        return False
+    step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts)
+    return True
+
+
 def pack(policy: Policy) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, np.ndarray]:
     """The policy as the kernel's arguments: weights, layer sizes, kind, scale, params."""
     spec = policy.spec
@@ -284,11 +304,7 @@ class RealtimePolicy:
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         """The torque [N·m] for this step's observation (float64 vector, see module doc)."""
-        if self.failed or not np.isfinite(obs).all():
-            self.failed = True
-            self._torque[:] = 0.0
-            return self._torque
-        step(
+        if self.failed or not act_step(
             self._weights,
             self._sizes,
             self._kind,
@@ -299,7 +315,9 @@ class RealtimePolicy:
             self._torque,
             self._feats,
             self._acts,
-        )
+        ):
+            self.failed = True
+            self._torque[:] = 0.0
         return self._torque
 
 
@@ -423,6 +441,24 @@ def tracking_step(
     state[0] = k + 1.0
 
 
+@njit(cache=True, fastmath=False)
+def tracking_act_step(
+    code, is_pid, with_state, steps, period, dt, theta_d, u_ff, gains, z_table, y_table,
+    w_model, net, net_sizes, skip, actor, actor_sizes, scale, state, q, dq, torque, x, hidden,
+    out, err,
+):  # fmt: skip
+    """``tracking_step`` if every joint reading is finite (returns True); otherwise touches
+    nothing and returns False."""
+    if not (finite(q) and finite(dq)):
+        return False
+    tracking_step(
+        code, is_pid, with_state, steps, period, dt, theta_d, u_ff, gains, z_table, y_table,
+        w_model, net, net_sizes, skip, actor, actor_sizes, scale, state, q, dq, torque, x,
+        hidden, out, err,
+    )  # fmt: skip
+    return True
+
+
 class RealtimeTrackingPolicy:
     """A loaded tracking policy (``armrl.policy.tracking``) for a 1 kHz loop: ``act(q, dq)``
     returns the motor torques [N·m] (float64 arrays of the driven joints). With
@@ -495,11 +531,7 @@ class RealtimeTrackingPolicy:
         self.failed = False
 
     def act(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        if self.failed or not (np.isfinite(q).all() and np.isfinite(dq).all()):
-            self.failed = True
-            self._torque[:] = 0.0
-            return self._torque
-        tracking_step(
+        if self.failed or not tracking_act_step(
             *self._args,
             self._state,
             q,
@@ -509,5 +541,7 @@ class RealtimeTrackingPolicy:
             self._hidden,
             self._out,
             self._err,
-        )
+        ):
+            self.failed = True
+            self._torque[:] = 0.0
         return self._torque
