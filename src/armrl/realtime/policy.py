@@ -85,9 +85,15 @@ def _profile(params, at, t):
     n = int(params[at])
     times, values = at + 1, at + 1 + n
     tail = at + 1 + 2 * n
-    i = 0
-    while i + 1 < n and params[times + i + 1] <= t:
-        i += 1
+    # the last breakpoint at or before t (the first before it): bisection, so a long csv
+    # profile costs log2(n) steps per call, the same index as a scan of the increasing times
+    i, hi = 0, n - 1
+    while i < hi:
+        mid = (i + hi + 1) // 2
+        if params[times + mid] <= t:
+            i = mid
+        else:
+            hi = mid - 1
     value = params[values + i]
     if params[tail] > 0 and n > 1:  # linear between breakpoints, held beyond the ends
         if t <= params[times]:
