@@ -21,7 +21,8 @@ import math
 import numpy as np
 from numba import njit
 
-from armrl.realtime.policy import RealtimePolicy, _set_points
+from armrl.realtime.policy import N_OBS, RealtimePolicy, _set_points, finite
+from armrl.realtime.policy import step as policy_step
 
 #: ``hyper``: alpha, beta, gamma, lam, td_clip, noise, noise_floor, noise_slope, anneal_depth,
 #: anneal_rate, anneal_alpha (0/1), weight_clip, null_control (0/1).
@@ -184,6 +185,50 @@ def act_only(s, o, sizes, scale, hyper, x, eps, h, g, za):
         s[o[16] + i] = x[i]
 
 
+@njit(cache=True)
+def learn_act_step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts, acc):
+    """``RealtimeTDForce.step``'s part of every step: if a measurement is not finite, touches
+    nothing and returns -1; otherwise adds this step's cost (eq. 17, Fd and Vd at this step's
+    time) to the block's sum ``acc[0]`` (from the second step on), runs the policy's step
+    (``armrl.realtime.policy.step``: features, held action, base) and returns 2 if this was the
+    first step (the learner's first act follows), 1 at a later block's first step (its update
+    and act follow), else 0."""
+    if not finite(obs):
+        return -1
+    k = state[0]
+    if k > 0:
+        fd, vd = _set_points(params, k * params[1])
+        acc[0] += min(1.0, 0.5 * (abs(fd - obs[4]) + abs((vd - 100.0 * obs[5]) / 5.0)))
+    policy_step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts)
+    if k % params[0] != 0:
+        return 0
+    return 2 if k == 0 else 1
+
+
+@njit(cache=True)
+def block_step(s, o, sizes, scale, hyper, acc, period, first, sign, eps, x, feats, state,
+               torque, h, g, za):  # fmt: skip
+    """The learner at a block's first step, after ``learn_act_step``: the block's features
+    become ``x``; the first act (``first``) or the update for the block before with its mean
+    cost ``acc[0] / period`` then the act; the exploring action replaces the policy's mean in
+    ``torque`` and the held action ``state[1:3]``; the cost sum restarts. Returns 1 if the
+    update was dropped (non-finite)."""
+    for i in range(x.shape[0]):
+        x[i] = feats[i]
+    dropped = 0
+    if first:
+        act_only(s, o, sizes, scale, hyper, x, eps, h, g, za)
+    else:
+        dropped = update_and_act(s, o, sizes, scale, hyper, acc[0] / period, x, False, False,
+                                 sign, eps, True, h, g, za)  # fmt: skip
+    acc[0] = 0.0
+    for j in range(torque.shape[0]):
+        a = s[o[18] + j]
+        torque[j] += a - state[1 + j]
+        state[1 + j] = a
+    return dropped
+
+
 def pack(actor, critic, success: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The packed state (traces zero, no last act), its offsets and (n_in, hidden, n_out)."""
     (w1, b1), (w2, b2) = (tuple(np.asarray(a, np.float64) for a in layer) for layer in actor)
@@ -243,7 +288,8 @@ class RealtimeTDForce(RealtimePolicy):
         self._h, self._g, self._za = np.zeros(width), np.zeros(width), np.zeros(width)
         self._eps = np.zeros(int(self._sizes[2]))
         self._x = np.zeros(int(self._sizes[0]))
-        self._cost_sum = 0.0
+        self._period = float(int(self._params[0]))
+        self._acc = np.zeros(1)  # the block's cost sum
         self._blocks = 0
         self.dropped_updates = 0
 
@@ -260,13 +306,18 @@ class RealtimeTDForce(RealtimePolicy):
 
     def reset(self) -> None:
         super().reset()
-        self._cost_sum, self._blocks = 0.0, 0
+        self._acc[0], self._blocks = 0.0, 0
 
-    def _cost(self, obs) -> float:
-        """Eq. (17) from the measurements: min(1, (|Fd - F| + |(Vd - V) / 5|) / 2), V in cm/s,
-        Fd and Vd at this step's time (their profiles where the policy has them)."""
-        fd, vd = _set_points(self._params, self._state[0] * self._params[1])
-        return min(1.0, 0.5 * (abs(fd - obs[4]) + abs((vd - 100.0 * obs[5]) / 5.0)))
+    def warmup(self) -> None:
+        """Compile the kernels (numba caches them on disk) on copies: the state stays as it was."""
+        super().warmup()
+        state, torque, acc = self._state.copy(), self._torque.copy(), self._acc.copy()
+        feats, acts = self._feats.copy(), self._acts.copy()
+        learn_act_step(self._weights, self._sizes, self._kind, self._scale, self._params, state,
+                       np.zeros(N_OBS), torque, feats, acts, acc)  # fmt: skip
+        block_step(self._state_td.copy(), self._offsets, self._sizes, self._scale, self._hyper,
+                   acc, self._period, False, 1.0, self._eps.copy(), self._x.copy(), feats,
+                   state, torque, self._h.copy(), self._g.copy(), self._za.copy())  # fmt: skip
 
     def _draw(self) -> None:
         if self._blocks % self._hold == 0:
@@ -274,34 +325,23 @@ class RealtimeTDForce(RealtimePolicy):
 
     def step(self, obs: np.ndarray) -> np.ndarray:
         """Act and learn for this step's observation (float64, 11 numbers)."""
-        if self.failed or not np.isfinite(obs).all():
+        code = -1 if self.failed else learn_act_step(
+            self._weights, self._sizes, self._kind, self._scale, self._params, self._state, obs,
+            self._torque, self._feats, self._acts, self._acc,
+        )  # fmt: skip
+        if code < 0:
             self.failed = True
             self._torque[:] = 0.0
-            return self._torque
-        k = int(self._state[0])
-        if k > 0:
-            self._cost_sum += self._cost(obs)
-        period = int(self._params[0])
-        torque = self.act(obs)  # the policy's block logic: features, held action, base
-        if k % period == 0:
-            self._x[:] = self._feats[: self._x.size]
+        elif code:  # a block starts: draw, then update (after the first block) and act
             self._draw()
-            s, o = self._state_td, self._offsets
-            if k == 0:
-                act_only(s, o, self._sizes, self._scale, self._hyper, self._x, self._eps,
-                         self._h, self._g, self._za)  # fmt: skip
-            else:
-                self.dropped_updates += update_and_act(
-                    s, o, self._sizes, self._scale, self._hyper, self._cost_sum / period,
-                    self._x, False, False, self._sign(), self._eps, True, self._h, self._g,
-                    self._za,
-                )  # fmt: skip
-            self._cost_sum = 0.0
+            sign = self._sign() if code == 1 else 1.0
+            self.dropped_updates += block_step(
+                self._state_td, self._offsets, self._sizes, self._scale, self._hyper,
+                self._acc, self._period, code == 2, sign, self._eps, self._x, self._feats,
+                self._state, self._torque, self._h, self._g, self._za,
+            )  # fmt: skip
             self._blocks += 1
-            a = s[o[18] : o[18] + self._torque.size]
-            torque += a - self._state[1:3]  # the exploring action in place of the mean
-            self._state[1:3] = a
-        return torque
+        return self._torque
 
     def _sign(self) -> float:
         return 1.0 if self._rng.random() < 0.5 else -1.0
@@ -313,7 +353,7 @@ class RealtimeTDForce(RealtimePolicy):
         period = int(self._params[0])
         steps = int(self._state[0]) % period or period
         self.dropped_updates += update_and_act(
-            s, o, self._sizes, self._scale, self._hyper, self._cost_sum / steps, self._x,
+            s, o, self._sizes, self._scale, self._hyper, self._acc[0] / steps, self._x,
             failed, True, self._sign(), self._eps, False, self._h, self._g, self._za,
         )  # fmt: skip
         rate = self._hyper[9]
