@@ -121,7 +121,7 @@ def test_presets_are_found_by_name_and_by_path_and_earlier_names_are_not():
     for name in cfg.preset_names():
         assert cfg.config_path(name).resolve() == cfg.config_path(f"configs/{name}.toml").resolve()
         assert cfg.config_path(name) == cfg.preset_path(name)
-    for earlier in ("beyond-force-td", "force-tracking", "one-link"):  # dropped, not aliased
+    for earlier in ("force-tracking", "one-link", "two-link"):  # earlier names: dropped
         with pytest.raises(ConfigError, match="no such preset"):
             cfg.config_path(earlier)
     for name in cfg.preset_names():  # every preset names the job it runs
