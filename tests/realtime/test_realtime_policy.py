@@ -191,3 +191,39 @@ def test_numba_tracking_step_equals_the_jax_step(tmp_path, experiment):
             s = plant_step(s, jnp.asarray(expected))
             moved = max(moved, float(np.abs(np.asarray(expected)).max()))
         assert moved > 0.0, name
+
+
+@pytest.mark.parametrize(("preset", "overrides"), CASES)
+def test_kernel_features_are_the_tasks_features_by_name(tmp_path, preset, overrides):
+    """The numba kernel writes the inputs of ``armrl.tasks.force_features`` one by one: at
+    every decision of a 40-step run each named feature equals the table's (through the
+    policy's JAX step), and there are as many. A feature added to the table and not to the
+    kernel fails here, by name."""
+    from armrl.policy import force as pforce
+    from armrl.tasks import force_features as ff
+
+    loaded = _td_policy(tmp_path, preset, overrides)[2]
+    spec = loaded.spec
+    names = ff.names(ff.options_of(spec))
+    assert len(names) == ff.n_features(ff.options_of(spec)) == loaded.weights[0][0].shape[0]
+    task = ev.force_task(loaded.header, ev.task_config(loaded.header))
+    fast = RealtimePolicy(loaded)
+    state, _ = ft.reset(task)
+    pure = loaded.init_state()
+    step = jax.jit(loaded.step)
+    table = jax.jit(lambda s, o: pforce.features(spec, s, o))
+    decisions = 0
+    for k in range(40):
+        obs = policy.ForceObservation.of_task(task, state)
+        expected = np.asarray(table(pure, obs))
+        torque, pure = step(pure, obs)
+        fast._feats[:] = np.nan
+        fast.act(pack_observation(obs))
+        if k % spec.period_steps == 0:
+            decisions += 1
+            for i, name in enumerate(names):
+                tol = {"rel": 1e-9, "abs": 1e-12} if X64 else {"rel": 2e-5, "abs": 1e-6}
+                assert fast._feats[i] == pytest.approx(expected[i], **tol), name
+            assert np.isnan(fast._feats[len(names) :]).all(), "the kernel writes more inputs"
+        state, *_ = ft.step(task, state, torque)
+    assert decisions >= 2

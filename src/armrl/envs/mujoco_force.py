@@ -32,6 +32,7 @@ from gymnasium import spaces
 from armrl.envs.base import OBS_BOUND, _check_reward
 from armrl.envs.force_tracking import base_controller, check_control_period, env_task
 from armrl.tasks import force_blocks as fb
+from armrl.tasks import force_features as ff
 from armrl.tasks import force_tracking as ft
 
 
@@ -98,16 +99,19 @@ class MujocoForceTrackingEnv(gymnasium.Env):
         p, r = self.task, self.reading
         fd, vd = self._set_points()
         block_seconds = self.period_steps * float(p.plant.dt) if self.blocks else 1.0
-        rate = (r.force - self.block_start_force) / block_seconds / 20.0
-        q0 = np.asarray(p.q0, float)
-        obs = np.concatenate(
-            [
-                [fd - r.force, (vd - 100.0 * r.tangential_velocity) / 5],
-                (self.arm.q - q0) / 0.5,
-                self.arm.dq / 0.3,
-                np.clip([self.force_error_integral / 0.5, rate], -5.0, 5.0),
-            ]
+        m = ff.Measurements(
+            desired_force=fd,
+            desired_speed=vd,
+            force=r.force,
+            tangential_velocity=r.tangential_velocity,
+            q=self.arm.q,
+            q0=np.asarray(p.q0, float),
+            dq=self.arm.dq,
+            force_error_integral=self.force_error_integral,
+            force_rate=(r.force - self.block_start_force) / block_seconds,
+            time=self.steps * float(p.plant.dt),
         )
+        obs = ff.features(np, m)
         return np.clip(obs, -OBS_BOUND, OBS_BOUND).astype(np.float32)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):

@@ -11,24 +11,9 @@ Description
 Action
     Joint torque [N·m], shape (2,), held for the block; the caller scales it (``torque_scale``).
 
-Features (normalised, shape (8,) to (13,); SPEC.md's inputs plus dF/dt, ∫eF, optionally time
-and the set points)
-    ====  ===================================  =========================
-    idx   quantity                             scaling
-    ====  ===================================  =========================
-    0     force error eF = Fd - F              N
-    1     velocity error (Vd - V) / 5          (cm/s)/5
-    2, 3  theta - theta0                       / 0.5 rad
-    4, 5  dtheta                               / 0.3 rad/s
-    6     ∫eF dt over the trial                / 0.5 N·s, clipped to ±5
-    7     dF/dt over the last block            / force_rate_scale (20 N/s), ±5
-                                               (or asinh of that, ``force_rate_asinh``)
-    8     only with ``time_feature`` > 0:      exp(-t / time_feature), t [s]
-          the time since the trial's start
-    +4    only with ``set_point_lookahead``    Fd - 1, Fd(t + h) - Fd(t) [N],
-          h > 0: the set points and their      (Vd - 5) / 5, (Vd(t + h) - Vd(t)) / 5
-          change over the next h seconds       [cm/s]
-    ====  ===================================  =========================
+Features
+    ``armrl.tasks.force_features``: the table of named inputs (8 to 13: SPEC.md's inputs plus
+    dF/dt, ∫eF, optionally the time and the set points), its options fields of ``BlockTask``.
 
 Set points
     Fd and Vd are constants or ``armrl.tasks.profile`` profiles of the time in the trial; every
@@ -54,15 +39,17 @@ from armrl.control import force as force_control
 from armrl.sim import plants
 from armrl.sim.dynamics import jacobian
 from armrl.sim.surfaces import ContactReading
+from armrl.tasks import force_features as ff
 from armrl.tasks import force_tracking as ft
 
-N_FEATURES = 8
+N_FEATURES = ff.n_features()  #: the input size with the default options
 
 
 def n_features(time_feature: float = 0.0, set_point_lookahead: float = 0.0) -> int:
-    """The learner's input size: 8, plus 1 with the time-in-trial input, plus 4 with the set
-    points."""
-    return N_FEATURES + (time_feature > 0) + 4 * (set_point_lookahead > 0)
+    """The learner's input size (``armrl.tasks.force_features.n_features``)."""
+    return ff.n_features(
+        ff.FeatureOptions(time_feature=time_feature, set_point_lookahead=set_point_lookahead)
+    )
 
 
 class BlockTask(NamedTuple):
@@ -113,38 +100,29 @@ def reset(bt: BlockTask) -> tuple[BlockState, Array]:
 
 
 def features(bt: BlockTask, state: BlockState, block_seconds: float) -> Array:
-    """The normalised learner inputs of the module docstring."""
+    """The normalised learner inputs (``armrl.tasks.force_features``) of a block state."""
+    options = ff.options_of(bt)
     t = plants.elapsed(bt.task.plant, state.task.plant)
     p = ft.at_time(bt.task, t)
     r = state.reading
-    e_force = p.desired_force - r.force
-    e_speed = (p.desired_speed - 100.0 * r.tangential_velocity) / 5.0
-    rate = (r.force - state.block_start_force) / block_seconds / bt.force_rate_scale
-    if bt.force_rate_asinh:
-        rate = jnp.arcsinh(rate)
-    q = state.task.plant.q
-    parts = [
-        jnp.stack([e_force, e_speed]),
-        (q - p.q0) / 0.5,
-        state.task.plant.dq / 0.3,
-        jnp.clip(jnp.stack([state.force_error_integral / 0.5, rate]), -5, 5),
-    ]
-    if bt.time_feature > 0:
-        parts.append(jnp.exp(-t / bt.time_feature)[None])
-    if bt.set_point_lookahead > 0:
+    ahead = p
+    if ff.uses_set_points_ahead(options):
         ahead = ft.at_time(bt.task, t + bt.set_point_lookahead)
-        parts.append(
-            set_point_features(
-                p.desired_force, ahead.desired_force, p.desired_speed, ahead.desired_speed
-            )
-        )
-    return jnp.concatenate(parts)
-
-
-def set_point_features(fd, fd_ahead, vd, vd_ahead) -> Array:
-    """Fd - 1 N, Fd(t + h) - Fd(t) [N], (Vd - 5) / 5 and (Vd(t + h) - Vd(t)) / 5 [cm/s], from
-    Fd [N] and Vd [cm/s] now and h seconds ahead (the engine's and the policy's inputs)."""
-    return jnp.stack([fd - 1.0, fd_ahead - fd, (vd - 5.0) / 5.0, (vd_ahead - vd) / 5.0])
+    m = ff.Measurements(
+        desired_force=p.desired_force,
+        desired_speed=p.desired_speed,
+        force=r.force,
+        tangential_velocity=r.tangential_velocity,
+        q=state.task.plant.q,
+        q0=p.q0,
+        dq=state.task.plant.dq,
+        force_error_integral=state.force_error_integral,
+        force_rate=(r.force - state.block_start_force) / block_seconds,
+        time=t,
+        desired_force_ahead=ahead.desired_force,
+        desired_speed_ahead=ahead.desired_speed,
+    )
+    return ff.features(jnp, m, options)
 
 
 def _physics_step(bt: BlockTask, state: BlockState, torque: Array):
