@@ -43,18 +43,6 @@ def surface_model(overrides: list[str]) -> tuple[SurfaceModel, list[str]]:
     return SurfaceModel(**fields), rest
 
 
-def _end_code(plant, arm: MujocoArm) -> int:
-    q, dq = arm.q, arm.dq
-    if not (np.isfinite(q).all() and np.isfinite(dq).all()):
-        return int(ft.TrialEnd.NON_FINITE)
-    if np.any(q < np.asarray(plant.q_lower)) or np.any(q > np.asarray(plant.q_upper)):
-        return int(ft.TrialEnd.JOINT_LIMIT)
-    reach = float(np.linalg.norm(arm.tip()))
-    if not plant.reach_min <= reach <= plant.reach_max:
-        return int(ft.TrialEnd.WORKSPACE)
-    return int(ft.TrialEnd.NONE)
-
-
 def judge_step(
     task: ft.ForceTrackingParams, arm: MujocoArm, reading, out_of_contact: float, set_points=None
 ):
@@ -62,17 +50,12 @@ def judge_step(
     r, the time out of contact [s], and the ``TrialEnd`` code (a plant failure, then contact
     loss, then r = 1). ``set_points``: (Fd [N], Vd [cm/s]) at this step (none: the task's
     constants)."""
-    fd, vd = (task.desired_force, task.desired_speed) if set_points is None else set_points
+    if set_points is not None:
+        task = task._replace(desired_force=set_points[0], desired_speed=set_points[1])
     speed = 100.0 * reading.tangential_velocity
-    error = abs(fd - reading.force) + abs(vd - speed) / 5.0
-    cost = min(1.0, 0.5 * error)
-    below = reading.force < task.contact_loss_threshold
-    out_of_contact = out_of_contact + float(task.plant.dt) if below else 0.0
-    reason = _end_code(task.plant, arm)
-    if reason == ft.TrialEnd.NONE and out_of_contact > task.contact_loss_grace:
-        reason = int(ft.TrialEnd.CONTACT_LOSS)
-    if reason == ft.TrialEnd.NONE and cost >= task.failure_cost:
-        reason = int(ft.TrialEnd.REINFORCEMENT)
+    cost = float(ft.reinforcement(task, reading.force, speed, np))
+    out_of_contact = float(ft.out_of_contact(task, reading.force, out_of_contact, np))
+    reason = int(ft.end_reason(task, cost, out_of_contact, arm.failure(), np))
     return cost, out_of_contact, reason
 
 

@@ -8,6 +8,7 @@ import numpy as np
 
 from armrl.errors import ConfigError
 from armrl.mujoco.model import SurfaceModel, mjcf
+from armrl.sim import plants
 from armrl.sim.plants import OneLinkPlant, TwoLinkPlant
 from armrl.sim.surfaces import Bore, ContactReading, Disc, Line
 
@@ -162,6 +163,12 @@ class MujocoArm:
     def tip(self) -> np.ndarray:
         """Tip position [m] from MuJoCo's kinematics."""
         return self._unless_diverged(self.data.site_xpos[self._tip, :2])
+
+    def failure(self) -> int:
+        """The ``armrl.sim.plants.Failure`` code of the state (armrl's rule, on MuJoCo's
+        joints and tip)."""
+        tip = None if self.n == 1 else self.tip()
+        return int(plants.failure_code(self.plant, self.q, self.dq, tip, np))
 
     def tip_jacobian(self) -> np.ndarray:
         self._mujoco.mj_jacSite(self.model, self.data, self._jac, None, self._tip)

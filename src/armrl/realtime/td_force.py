@@ -21,7 +21,11 @@ import math
 import numpy as np
 from numba import njit
 
-from armrl.realtime.policy import RealtimePolicy, _set_points
+from armrl.realtime.policy import P_DT, P_PERIOD, RealtimePolicy, _set_points
+from armrl.tasks import force_tracking as ft
+
+#: eq. 17 reads only the set points of the task (``_cost`` sets them at each step)
+_COST_TASK = ft.ForceTrackingParams(plant=None, q0=None)
 
 #: ``hyper``: alpha, beta, gamma, lam, td_clip, noise, noise_floor, noise_slope, anneal_depth,
 #: anneal_rate, anneal_alpha (0/1), weight_clip, null_control (0/1).
@@ -265,8 +269,9 @@ class RealtimeTDForce(RealtimePolicy):
     def _cost(self, obs) -> float:
         """Eq. (17) from the measurements: min(1, (|Fd - F| + |(Vd - V) / 5|) / 2), V in cm/s,
         Fd and Vd at this step's time (their profiles where the policy has them)."""
-        fd, vd = _set_points(self._params, self._state[0] * self._params[1])
-        return min(1.0, 0.5 * (abs(fd - obs[4]) + abs((vd - 100.0 * obs[5]) / 5.0)))
+        fd, vd = _set_points(self._params, self._state[0] * self._params[P_DT])
+        now = _COST_TASK._replace(desired_force=fd, desired_speed=vd)
+        return float(ft.reinforcement(now, obs[4], 100.0 * obs[5], np))
 
     def _draw(self) -> None:
         if self._blocks % self._hold == 0:
@@ -281,7 +286,7 @@ class RealtimeTDForce(RealtimePolicy):
         k = int(self._state[0])
         if k > 0:
             self._cost_sum += self._cost(obs)
-        period = int(self._params[0])
+        period = int(self._params[P_PERIOD])
         torque = self.act(obs)  # the policy's block logic: features, held action, base
         if k % period == 0:
             self._x[:] = self._feats[: self._x.size]
@@ -310,7 +315,7 @@ class RealtimeTDForce(RealtimePolicy):
         """Close the trial: the last block's update (V' = 1 if it failed), traces cleared, the
         success average moved toward ``succeeded``."""
         s, o = self._state_td, self._offsets
-        period = int(self._params[0])
+        period = int(self._params[P_PERIOD])
         steps = int(self._state[0]) % period or period
         self.dropped_updates += update_and_act(
             s, o, self._sizes, self._scale, self._hyper, self._cost_sum / steps, self._x,

@@ -173,19 +173,27 @@ def step(plant: Plant, state: PlantState, tau: Array, noise: Array | None = None
     return PlantState(q, dq, state.k + 1)
 
 
+def failure_code(plant: Plant, q: Array, dq: Array, tip: Array | None, xp=jnp) -> Array:
+    """Failure code (``Failure``) of joint angles ``q`` [rad], rates ``dq`` [rad/s] and tip
+    position ``tip`` [m] (two-link; None for one link): non-finite, then the workspace, then
+    a joint limit. Written for any array module ``xp`` (``jax.numpy``, ``numpy``), so that a
+    plant simulated elsewhere (``armrl.mujoco``) fails by the same rule."""
+    finite = xp.all(xp.isfinite(q), axis=-1) & xp.all(xp.isfinite(dq), axis=-1)
+    lower = xp.asarray(plant.q_lower, q.dtype)
+    upper = xp.asarray(plant.q_upper, q.dtype)
+    joints_ok = xp.all((q >= lower) & (q <= upper), axis=-1)
+    code = xp.where(joints_ok, Failure.NONE, Failure.JOINT_LIMIT)
+    if tip is not None:
+        reach = xp.sqrt(xp.sum(tip * tip, axis=-1))
+        inside = (reach >= plant.reach_min) & (reach <= plant.reach_max)
+        code = xp.where(inside, code, Failure.WORKSPACE)
+    return xp.where(finite, code, Failure.NON_FINITE).astype(xp.int32)
+
+
 def failure(plant: Plant, state: PlantState) -> Array:
     """Failure code (``Failure``) of a state: non-finite, joint limit, or workspace limit."""
-    finite = jnp.all(jnp.isfinite(state.q), axis=-1) & jnp.all(jnp.isfinite(state.dq), axis=-1)
-    lower = jnp.asarray(plant.q_lower, state.q.dtype)
-    upper = jnp.asarray(plant.q_upper, state.q.dtype)
-    joints_ok = jnp.all((state.q >= lower) & (state.q <= upper), axis=-1)
-    code = jnp.where(joints_ok, Failure.NONE, Failure.JOINT_LIMIT)
-    if isinstance(plant, TwoLinkPlant):
-        tip = tip_position(plant.arm, state.q)
-        reach = jnp.sqrt(jnp.sum(tip * tip, axis=-1))
-        inside = (reach >= plant.reach_min) & (reach <= plant.reach_max)
-        code = jnp.where(inside, code, Failure.WORKSPACE)
-    return jnp.where(finite, code, Failure.NON_FINITE).astype(jnp.int32)
+    tip = tip_position(plant.arm, state.q) if isinstance(plant, TwoLinkPlant) else None
+    return failure_code(plant, state.q, state.dq, tip)
 
 
 class Observation(NamedTuple):
