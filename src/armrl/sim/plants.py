@@ -14,7 +14,8 @@ import dataclasses
 import enum
 import functools
 import math
-from typing import NamedTuple
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -26,6 +27,7 @@ from armrl.sim.dynamics import (
     clip_torque,
     forward_dynamics,
     forward_dynamics_with_tip_force,
+    jacobian,
     one_link_forward_dynamics,
     tip_position,
     tip_velocity,
@@ -217,6 +219,28 @@ def observe(plant: Plant, state: PlantState) -> Observation:
     return Observation(state.q, state.dq, tip, vel, contact, failure(plant, state))
 
 
+class PlantInterface(NamedTuple):
+    """A plant as the tasks use it: the functions that start, step and read it, and the array
+    module its states are made of. ``SIMULATED`` is armrl's own (pure JAX: jit, vmap, scan);
+    ``armrl.mujoco.plant.MujocoArm.interface()`` is MuJoCo's (NumPy, stepped on the host, each
+    state once and in order). The force task's rules (``armrl.tasks``) run unchanged on
+    either."""
+
+    initial_state: Callable  #: (plant, q0) -> PlantState at rest at q0 [rad], time 0
+    step: Callable  #: (plant, state, tau) -> PlantState one period later, tau [N·m] held
+    observe: Callable  #: (plant, state) -> Observation (joints, tip, contact, failure)
+    jacobian: Callable  #: (plant, state) -> tip Jacobian J(theta), (2, 2)
+    xp: Any = jnp  #: the array module of the states (``jax.numpy`` or ``numpy``)
+
+
+def _jacobian(plant: Plant, state: PlantState) -> Array:
+    return jacobian(plant.arm, state.q)
+
+
+def _step(plant: Plant, state: PlantState, tau: Array) -> PlantState:
+    return step(plant, state, tau)
+
+
 def simulate(
     plant: Plant, state: PlantState, torques: Array, noise: Array | None = None
 ) -> tuple[PlantState, PlantState]:
@@ -229,3 +253,7 @@ def simulate(
     # Two steps per loop iteration: the same arithmetic, and XLA then vectorises the batched
     # loop that reads a torque row per step (with one it does not: docs/benchmarks.md).
     return jax.lax.scan(body, state, (jnp.asarray(torques), noise), unroll=2)
+
+
+#: armrl's own plants (``TwoLinkPlant``, ``OneLinkPlant``) behind ``PlantInterface``.
+SIMULATED = PlantInterface(initial_state, _step, observe, _jacobian, jnp)

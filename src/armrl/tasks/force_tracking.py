@@ -87,13 +87,13 @@ class ForceTrackingParams(NamedTuple):
     speed_profile: Profile | None = None  #: [cm/s] Vd over time (none: the constant above)
 
 
-def at_time(params: ForceTrackingParams, t: Array) -> ForceTrackingParams:
+def at_time(params: ForceTrackingParams, t: Array, xp: Any = jnp) -> ForceTrackingParams:
     """The task with ``desired_force`` / ``desired_speed`` set to their profiles' values at
     ``t`` [s] (unchanged where a set point has no profile)."""
     if params.force_profile is not None:
-        params = params._replace(desired_force=profile.value(params.force_profile, t))
+        params = params._replace(desired_force=profile.value(params.force_profile, t, xp))
     if params.speed_profile is not None:
-        params = params._replace(desired_speed=profile.value(params.speed_profile, t))
+        params = params._replace(desired_speed=profile.value(params.speed_profile, t, xp))
     return params
 
 
@@ -172,18 +172,25 @@ def out_of_contact(
     return xp.where(force < params.contact_loss_threshold, previous + params.plant.dt, 0.0)
 
 
-def _readings(params: ForceTrackingParams, state: PlantState) -> tuple[Array, Array, Array]:
-    obs = plants.observe(params.plant, state)
+def _readings(
+    params: ForceTrackingParams, state: PlantState, plant: plants.PlantInterface
+) -> tuple[Array, Array, Array]:
+    obs = plant.observe(params.plant, state)
     return obs.contact.force, 100.0 * obs.contact.tangential_velocity, obs.failure
 
 
-def observation(params: ForceTrackingParams, state: TaskState) -> Array:
+def observation(
+    params: ForceTrackingParams,
+    state: TaskState,
+    plant: plants.PlantInterface = plants.SIMULATED,
+) -> Array:
     """The paper's six learner inputs (see the module docstring)."""
-    force, speed, _ = _readings(params, state.plant)
-    params = at_time(params, plants.elapsed(params.plant, state.plant))
-    return jnp.concatenate(
+    xp = plant.xp
+    force, speed, _ = _readings(params, state.plant, plant)
+    params = at_time(params, plants.elapsed(params.plant, state.plant), xp)
+    return xp.concatenate(
         [
-            jnp.stack([params.desired_force - force, (params.desired_speed - speed) / 5.0], -1),
+            xp.stack([params.desired_force - force, (params.desired_speed - speed) / 5.0], -1),
             state.plant.q,
             state.plant.dq,
         ],
@@ -191,11 +198,15 @@ def observation(params: ForceTrackingParams, state: TaskState) -> Array:
     )
 
 
-def reset(params: ForceTrackingParams, key: Array | None = None) -> tuple[TaskState, Array]:
+def reset(
+    params: ForceTrackingParams,
+    key: Array | None = None,
+    plant: plants.PlantInterface = plants.SIMULATED,
+) -> tuple[TaskState, Array]:
     """The paper's reset: theta = theta0 at rest (deterministic; ``key`` unused)."""
     del key
-    state = TaskState(plants.initial_state(params.plant, params.q0), jnp.zeros(()))
-    return state, observation(params, state)
+    state = TaskState(plant.initial_state(params.plant, params.q0), plant.xp.zeros(()))
+    return state, observation(params, state, plant)
 
 
 #: ``TrialEnd`` of each ``armrl.sim.plants.Failure`` code
@@ -217,20 +228,25 @@ def end_reason(
 
 
 def step(
-    params: ForceTrackingParams, state: TaskState, action: Array
+    params: ForceTrackingParams,
+    state: TaskState,
+    action: Array,
+    plant: plants.PlantInterface = plants.SIMULATED,
 ) -> tuple[TaskState, Array, Array, Array, StepInfo]:
-    """One control period: ``(state, obs, cost r, failed, info)``."""
-    plant_state = plants.step(params.plant, state.plant, action)
-    force, speed, plant_failure = _readings(params, plant_state)
-    now = at_time(params, plants.elapsed(params.plant, plant_state))
-    cost = reinforcement(now, force, speed)
-    out = out_of_contact(params, force, state.out_of_contact)
+    """One control period: ``(state, obs, cost r, failed, info)``, on armrl's simulator or
+    any plant behind ``armrl.sim.plants.PlantInterface`` (MuJoCo's, ``armrl.mujoco``)."""
+    xp = plant.xp
+    plant_state = plant.step(params.plant, state.plant, action)
+    force, speed, plant_failure = _readings(params, plant_state, plant)
+    now = at_time(params, plants.elapsed(params.plant, plant_state), xp)
+    cost = reinforcement(now, force, speed, xp)
+    out = out_of_contact(params, force, state.out_of_contact, xp)
     new = TaskState(plant_state, out)
-    reason = end_reason(params, cost, out, plant_failure)
-    cost = jnp.where(jnp.isfinite(cost), cost, 1.0)
+    reason = end_reason(params, cost, out, plant_failure, xp)
+    cost = xp.where(xp.isfinite(cost), cost, 1.0)
     return (
         new,
-        observation(params, new),
+        observation(params, new, plant),
         cost,
         reason != TrialEnd.NONE,
         StepInfo(force, speed, reason, now.desired_force, now.desired_speed),
