@@ -227,3 +227,26 @@ def test_kernel_features_are_the_tasks_features_by_name(tmp_path, preset, overri
             assert np.isnan(fast._feats[len(names) :]).all(), "the kernel writes more inputs"
         state, *_ = ft.step(task, state, torque)
     assert decisions >= 2
+
+
+@pytest.mark.parametrize("kind", ["td", "srv"])
+def test_kernel_mlp_is_the_networks_forward(kind):
+    """The kernels' forward pass (``_mlp`` over ``flat_layers``) is ``armrl.learn.networks``'s:
+    the TD actor's mean (tanh layers, a_max tanh out) and the SRV actor's (eqs. 9-11), for
+    one and two hidden layers."""
+    from armrl.learn import networks
+    from armrl.realtime.policy import SRV, TD, _mlp, flat_layers
+
+    rng = np.random.default_rng(3)
+    scale = np.array([1.0, 0.5])
+    for sizes in ((8, 16, 2), (6, 12, 12, 2)):
+        layers = networks.init_mlp(jax.random.key(len(sizes)), sizes, 0.8)
+        x = rng.normal(size=sizes[0])
+        if kind == "td":
+            expected = td.policy_mean(td.TDConfig(action_scale=tuple(scale)), layers, x)
+        else:
+            expected = srv.actor_mean(srv.SRVConfig(action_scale=tuple(scale)), layers, x)
+        flat, packed = flat_layers(layers)
+        out = np.zeros(2)
+        _mlp(flat, packed, TD if kind == "td" else SRV, scale, x, np.zeros(2 * max(sizes)), out)
+        np.testing.assert_allclose(out, np.asarray(expected), rtol=1e-9 if X64 else 2e-5, atol=1e-6)

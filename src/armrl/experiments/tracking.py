@@ -20,7 +20,7 @@ from armrl.control.computed_torque import REGRESSOR_PARAMETERS, regressor_parame
 from armrl.errors import ConfigError
 from armrl.experiments.force import _ci
 from armrl.experiments.paper_tracking import rms, run_alone, scaled
-from armrl.learn import fel, ilc, rls
+from armrl.learn import fel, ilc, networks, rls
 from armrl.train import iterations as bt
 
 
@@ -76,14 +76,12 @@ def tracking_policy_arrays(task, ctrl, **learned) -> dict[str, np.ndarray]:
         arrays["u_ff"] = learned["u_ff"]
     if learned.get("fel") is not None:
         p = learned["fel"]
-        for i, (w, b) in enumerate(p.net):
-            arrays[f"fel/layer{i}/w"], arrays[f"fel/layer{i}/b"] = w, b
+        arrays.update(networks.named_arrays(p.net, "fel/"))
         arrays["fel/skip"] = p.skip
     if learned.get("w") is not None:
         arrays["w"] = learned["w"]
     if learned.get("actor") is not None:
-        for i, (w, b) in enumerate(learned["actor"]):
-            arrays[f"actor/layer{i}/w"], arrays[f"actor/layer{i}/b"] = w, b
+        arrays.update(networks.named_arrays(learned["actor"], "actor/"))
     return {k: np.asarray(v) for k, v in arrays.items()}
 
 

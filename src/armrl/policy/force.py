@@ -34,7 +34,7 @@ import numpy as np
 from jax import Array
 
 from armrl.control import force as force_control
-from armrl.learn import srv, td
+from armrl.learn import networks, srv, td
 from armrl.learn.networks import MLPParams
 from armrl.sim.dynamics import ArmParams, jacobian
 from armrl.sim.surfaces import ContactReading
@@ -354,23 +354,11 @@ def from_arrays(header: dict[str, Any], arrays: dict[str, np.ndarray]) -> ForceP
     dtype = jnp.result_type(float)
 
     def mlp(prefix: str):
-        layers = sum(1 for n in arrays if n.startswith(f"{prefix}layer") and n.endswith("/w"))
-        return tuple(
-            (
-                jnp.asarray(arrays[f"{prefix}layer{i}/w"], dtype),
-                jnp.asarray(arrays[f"{prefix}layer{i}/b"], dtype),
-            )
-            for i in range(layers)
-        )
+        return networks.from_named_arrays(arrays, prefix, lambda a: jnp.asarray(a, dtype))
 
     critic = mlp("critic/") or None
     success = float(np.ravel(arrays["success"])[0]) if "success" in arrays else 0.0
     return ForcePolicy(header, mlp(""), spec_from_header(header), critic, success)
 
 
-def named_arrays(weights: MLPParams) -> dict[str, np.ndarray]:
-    return {
-        f"layer{i}/{name}": np.asarray(a)
-        for i, layer in enumerate(weights)
-        for name, a in zip(("w", "b"), layer, strict=True)
-    }
+named_arrays = networks.named_arrays

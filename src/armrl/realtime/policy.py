@@ -21,6 +21,7 @@ from numba import njit
 
 from armrl.control import force as force_control
 from armrl.errors import ConfigError
+from armrl.learn import networks
 from armrl.policy import Policy
 from armrl.tasks import force_features as ff
 from armrl.tasks import profile
@@ -41,6 +42,14 @@ def pack_observation(obs) -> np.ndarray:
             np.asarray(obs.tangent, np.float64).ravel(),
         ]
     )
+
+
+def flat_layers(layers) -> tuple[np.ndarray, np.ndarray]:
+    """An MLP's layers (``armrl.learn.networks``) as the kernels take them: W then b of each
+    layer, row-major, in one float64 vector, and the layer sizes (inputs, then each output)."""
+    flat = [np.asarray(a, np.float64).ravel() for layer in layers for a in layer]
+    sizes = [int(layers[0][0].shape[0])] + [int(w.shape[1]) for w, _ in layers]
+    return np.concatenate(flat), np.asarray(sizes, np.int64)
 
 
 @njit(cache=True, fastmath=False)
@@ -271,10 +280,7 @@ def pack(policy: Policy) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, np.nd
     profiled = spec.force_profile is not None or spec.speed_profile is not None
     if spec.kind == "srv-force" and (profiled or spec.set_point_lookahead):
         raise ConfigError("policy", spec.kind, "the paper's SRV policy takes constant set points")
-    flat, sizes = [], [int(policy.weights[0][0].shape[0])]
-    for w, b in policy.weights:
-        flat += [np.asarray(w, np.float64).ravel(), np.asarray(b, np.float64).ravel()]
-        sizes.append(int(w.shape[1]))
+    flat, sizes = flat_layers(policy.weights)
     base = spec.base
     values = {
         "period_steps": spec.period_steps,
@@ -310,8 +316,8 @@ def pack(policy: Policy) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, np.nd
             params += [float(prof.phase)]
     kind = SRV if spec.kind == "srv-force" else TD
     return (
-        np.concatenate(flat),
-        np.asarray(sizes, np.int64),
+        flat,
+        sizes,
         kind,
         np.asarray(spec.action_scale, np.float64),
         np.asarray(params, np.float64),
@@ -508,16 +514,8 @@ class RealtimeTrackingPolicy:
         ).astype(np.float64)
 
         def mlp(prefix):
-            layers = sorted(k for k in arrays if k.startswith(prefix + "/layer") and "/w" in k)
-            if not layers:
-                return np.zeros(1), np.zeros(3, np.int64)
-            ws = [
-                (arrays[f"{prefix}/layer{i}/w"], arrays[f"{prefix}/layer{i}/b"])
-                for i in range(len(layers))
-            ]
-            flat = np.concatenate([np.concatenate([w.ravel(), b.ravel()]) for w, b in ws])
-            sizes = np.asarray([ws[0][0].shape[0]] + [w.shape[1] for w, _ in ws], np.int64)
-            return flat, sizes
+            layers = networks.from_named_arrays(arrays, f"{prefix}/")
+            return flat_layers(layers) if layers else (np.zeros(1), np.zeros(3, np.int64))
 
         self._net, self._net_sizes = mlp("fel")
         self._actor, self._actor_sizes = mlp("actor")
