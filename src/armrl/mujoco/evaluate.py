@@ -64,7 +64,7 @@ def force_trial(policy, task: ft.ForceTrackingParams, steps: int, model=SurfaceM
         reason = int(info.reason)
         if arm.diverged:  # no readings to judge; the step counts as lived (below)
             break
-        reading = arm.reading()
+        reading = plant.observe(task.plant, state.plant).contact
         force, speed = float(info.force), float(info.speed)
         fd, vd = float(info.desired_force), float(info.desired_speed)
         sums += (1.0, abs(fd - force), abs(vd - speed), float(force >= task.contact_loss_threshold))

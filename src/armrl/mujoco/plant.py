@@ -168,17 +168,27 @@ class MujocoArm:
         """This arm behind armrl's plant interface (``armrl.sim.plants.PlantInterface``), so
         that a task's own reset and step run on it: states are ``PlantState`` views (NumPy) of
         MuJoCo's data, each stepped once and in order; the plant argument is the armrl plant
-        this arm was built from."""
+        this arm was built from. The reading of a state is made once (the task reads it for
+        the cost and again for the features)."""
+        read: dict[int, plants.Observation] = {}
 
         def initial_state(plant, q0) -> plants.PlantState:
             self.reset(np.asarray(q0, float))
+            read.clear()
             return self.state(0)
 
         def step(plant, state: plants.PlantState, tau) -> plants.PlantState:
             self.step(tau)
+            read.clear()
             return self.state(int(state.k) + 1)
 
         def observe(plant, state: plants.PlantState) -> plants.Observation:
+            k = int(state.k)
+            if k not in read:
+                read[k] = _observe(state)
+            return read[k]
+
+        def _observe(state: plants.PlantState) -> plants.Observation:
             diverged = self.diverged
             tip = self.tip()
             velocity = np.full(2, np.nan) if diverged else self.tip_jacobian() @ self.dq
