@@ -170,11 +170,20 @@ def test_a_damaged_checkpoint_says_how_to_go_on(tmp_path):
     assert "delete it and resume" in str(info.value)
 
 
+#: ``armrl`` as a terminal starts it: pytest-xdist's workers ignore SIGINT, and a child inherits
+#: that (Python then installs no KeyboardInterrupt handler), so the child restores the default.
+AS_FROM_A_TERMINAL = (
+    "import runpy, signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+    "sys.argv[0] = 'armrl'; runpy.run_module('armrl.cli', run_name='__main__')"
+)
+
+
 def test_ctrl_c_exits_130_with_one_line_saying_how_to_resume(tmp_path):
     run = tmp_path / "run"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "armrl.cli", "train", "--config", "force-td", "--seeds", "1",
-         "--set", "simulated_seconds=100000", "--set", "chunk_blocks=500", "--out", str(run)],
+        [sys.executable, "-c", AS_FROM_A_TERMINAL, "train", "--config", "force-td", "--seeds",
+         "1", "--set", "simulated_seconds=100000", "--set", "chunk_blocks=500", "--out",
+         str(run)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=cached_env(),
     )  # fmt: skip
     deadline = time.monotonic() + 240

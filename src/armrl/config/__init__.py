@@ -65,12 +65,14 @@ from armrl.config.tasks import (
     trajectory_joints,
 )
 from armrl.config.writing import to_toml
+from armrl.errors import ConfigError
 
 __all__ = [
     "FAMILIES",
     "PRESETS",
     "ArmConfig",
     "CompensatorConfig",
+    "ConfigError",
     "CsvProfile",
     "CsvTrajectory",
     "FieldError",
