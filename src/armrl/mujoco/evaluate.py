@@ -79,7 +79,7 @@ def tracking_errors(policy, task, compensate: bool = True) -> np.ndarray:
     """One deterministic run of a tracking policy (``armrl.policy.tracking``) on ``task``'s
     plant in MuJoCo: e(k) = theta_d(k) - theta(k) [deg] per step, recorded before each step as
     ``armrl.policy.tracking.rollout`` does. ``compensate=False``: the controller alone."""
-    from armrl.realtime.tracking import RealtimeTrackingPolicy
+    from armrl.realtime.policy import RealtimeTrackingPolicy
 
     controller = RealtimeTrackingPolicy(policy, compensate=compensate)
     controller.reset()
