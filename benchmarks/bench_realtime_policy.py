@@ -148,7 +148,7 @@ def tracking_policies(folder: Path) -> dict[str, Path]:
 
 def measure_tracking(path: Path, calls: int) -> tuple[np.ndarray, float]:
     from armrl.policy.tracking import TrackingObservation
-    from armrl.realtime.policy import RealtimeTrackingPolicy
+    from armrl.realtime.tracking import RealtimeTrackingPolicy
     from armrl.train import iterations as it
 
     loaded = policy.load(path)

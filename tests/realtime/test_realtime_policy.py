@@ -168,7 +168,7 @@ def _tracking_policies(tmp_path, experiment: int):
 @pytest.mark.parametrize("experiment", [1, 2])
 def test_numba_tracking_step_equals_the_jax_step(tmp_path, experiment):
     from armrl.policy.tracking import TrackingObservation
-    from armrl.realtime.policy import RealtimeTrackingPolicy
+    from armrl.realtime.tracking import RealtimeTrackingPolicy
 
     task, policies = _tracking_policies(tmp_path, experiment)
     plant_step = jax.jit(lambda s, a: plants.step(task.plant, s, a))

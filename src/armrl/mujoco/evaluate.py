@@ -117,7 +117,7 @@ def tracking_errors(policy, task, compensate: bool = True) -> np.ndarray:
     """One deterministic run of a tracking policy (``armrl.policy.tracking``) on ``task``'s
     plant in MuJoCo: e(k) = theta_d(k) - theta(k) [deg] per step, recorded before each step as
     ``armrl.policy.tracking.rollout`` does. ``compensate=False``: the controller alone."""
-    from armrl.realtime.policy import RealtimeTrackingPolicy
+    from armrl.realtime.tracking import RealtimeTrackingPolicy
 
     controller = RealtimeTrackingPolicy(policy, compensate=compensate)
     controller.reset()
