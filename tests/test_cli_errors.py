@@ -308,3 +308,12 @@ def test_fuzz_config_files_through_the_command(sim_run, tmp_path_factory, capsys
     before = _snapshot(sim_run)
     _one_line(capsys, ["train", "--config", path, "--out", sim_run])
     assert _snapshot(sim_run) == before
+
+
+def test_a_baseline_never_writes_over_a_folder(sim_run, capsys):
+    """``armrl baseline`` has no config to compare: it takes a new or empty folder only (it
+    refuses before training, so this costs nothing)."""
+    before = _snapshot(sim_run)
+    argv = ["baseline", "ppo", "--env", "one-link", "--seeds", "1", "--steps", "1"]
+    assert "holds files" in _one_line(capsys, [*argv, "--out", sim_run])
+    assert _snapshot(sim_run) == before

@@ -161,9 +161,6 @@ def run_baseline(
     progress: bool = True,
 ) -> dict[str, Path]:
     """Train ``algo`` on ``env_name`` for seeds 0..seeds-1; write summary.json and a figure."""
-    import sys
-
-    from armrl.runs import environment, save_figure, write_json
 
     if algo not in ALGORITHMS:
         raise ConfigError("algorithm", algo, f"allowed: {', '.join(ALGORITHMS)}")
@@ -176,6 +173,20 @@ def run_baseline(
     if not (minutes > 0 and math.isfinite(minutes)):
         raise ConfigError("--minutes", minutes, "must be a finite number > 0")
     env_kwargs = dict(env_kwargs or {})
+    from armrl.runs import claimed_new_folder
+
+    with claimed_new_folder(Path(out)):
+        return _train_and_write(
+            algo, Path(out), env_name, seeds, steps, minutes, env_kwargs, progress
+        )
+
+
+def _train_and_write(algo, out, env_name, seeds, steps, minutes, env_kwargs, progress):
+    """``run_baseline``'s work, in the folder it holds."""
+    import sys
+
+    from armrl.runs import environment, save_figure, write_json
+
     _require_sb3()
     import gymnasium
 
