@@ -123,3 +123,19 @@ def perturbed_actor(actor, seed: int):
         )
         for i, (w, b) in enumerate(actor)
     )
+
+
+#: The cheapest job that writes a whole run folder: a 50 ms ``armrl simulate``.
+SIMULATE = ["--set", "task.duration=0.05"]
+
+
+def snapshot(folder: Path) -> dict[str, bytes]:
+    """Every file of a run folder and its bytes (the writer's lock file aside): a refused
+    command must leave this unchanged."""
+    from armrl import jobs
+
+    return {
+        str(p.relative_to(folder)): p.read_bytes()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file() and p.name != jobs.LOCK
+    }

@@ -15,24 +15,14 @@ import typing
 from pathlib import Path
 
 import pytest
-from conftest import cached_env
+from conftest import SIMULATE, cached_env, snapshot
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pydantic import BaseModel
 
-from armrl import cli, jobs, runs
+from armrl import cli, runs
 from armrl import config as cfg
 from armrl.errors import ConfigError
-
-SIMULATE = ["--set", "task.duration=0.05"]
-
-
-def _snapshot(folder: Path) -> dict[str, bytes]:
-    return {
-        str(p.relative_to(folder)): p.read_bytes()
-        for p in sorted(folder.rglob("*"))
-        if p.is_file() and p.name != jobs.LOCK
-    }
 
 
 def _one_line(capsys, argv, code: int = 2) -> str:
@@ -105,9 +95,9 @@ def test_evaluations_folder_that_is_a_file(paper_run, capsys):
     if not existed:
         target.write_text("not a folder")
     try:
-        before = _snapshot(paper_run)
+        before = snapshot(paper_run)
         _one_line(capsys, ["evaluate", paper_run])
-        assert _snapshot(paper_run) == before
+        assert snapshot(paper_run) == before
     finally:
         if not existed:
             target.unlink()
@@ -148,9 +138,9 @@ def test_animate_out_a_folder_is_refused_and_a_missing_parent_is_made(paper_run,
 
 @pytest.mark.parametrize("name", ["../../x", "a/b", ".hidden", ""])
 def test_evaluation_names_stay_inside_the_run(paper_run, capsys, name):
-    before = _snapshot(paper_run)
+    before = snapshot(paper_run)
     assert "--name" in _one_line(capsys, ["evaluate", paper_run, "--name", name])
-    assert _snapshot(paper_run) == before
+    assert snapshot(paper_run) == before
 
 
 def test_a_killed_writes_temporary_file_is_removed_when_the_run_continues(tmp_path):
@@ -287,10 +277,10 @@ def test_the_fuzz_covers_every_field_but_the_tables():
 @given(case=st.sampled_from(CASES), extra=st.sampled_from(["", "seeds=1", "task.radius=0.08"]))
 def test_fuzz_bad_config_values_through_the_command(sim_run, capsys, case, extra):
     command, field, value = case
-    before = _snapshot(sim_run)
+    before = snapshot(sim_run)
     sets = ["--set", f"{field}={value}", *(["--set", extra] if extra else [])]
     err = _one_line(capsys, [*command, *sets, "--out", sim_run])
-    assert _snapshot(sim_run) == before
+    assert snapshot(sim_run) == before
     assert err.startswith("armrl: error: ")
 
 
@@ -305,15 +295,15 @@ def test_fuzz_bad_config_values_through_the_command(sim_run, capsys, case, extra
 def test_fuzz_config_files_through_the_command(sim_run, tmp_path_factory, capsys, head, body):
     path = tmp_path_factory.mktemp("fuzz") / "config.toml"
     path.write_bytes(head + body)
-    before = _snapshot(sim_run)
+    before = snapshot(sim_run)
     _one_line(capsys, ["train", "--config", path, "--out", sim_run])
-    assert _snapshot(sim_run) == before
+    assert snapshot(sim_run) == before
 
 
 def test_a_baseline_never_writes_over_a_folder(sim_run, capsys):
     """``armrl baseline`` has no config to compare: it takes a new or empty folder only (it
     refuses before training, so this costs nothing)."""
-    before = _snapshot(sim_run)
+    before = snapshot(sim_run)
     argv = ["baseline", "ppo", "--env", "one-link", "--seeds", "1", "--steps", "1"]
     assert "holds files" in _one_line(capsys, [*argv, "--out", sim_run])
-    assert _snapshot(sim_run) == before
+    assert snapshot(sim_run) == before

@@ -8,19 +8,10 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import SIMULATE, snapshot
 
 from armrl import cli, jobs
 from armrl.errors import ConfigError
-
-SIMULATE = ["--set", "task.duration=0.05"]
-
-
-def _snapshot(folder: Path) -> dict[str, bytes]:
-    return {
-        str(p.relative_to(folder)): p.read_bytes()
-        for p in sorted(folder.rglob("*"))
-        if p.is_file() and p.name != jobs.LOCK
-    }
 
 
 @pytest.fixture(scope="module")
@@ -32,12 +23,12 @@ def simulate_run(tmp_path_factory):
 
 
 def _refused(capsys, argv, run: Path, says: str) -> None:
-    before = _snapshot(run)
+    before = snapshot(run)
     assert cli.main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("armrl: error: ") and "\n" not in err, err
     assert str(run) in err and says in err, err
-    assert _snapshot(run) == before
+    assert snapshot(run) == before
 
 
 @pytest.mark.parametrize(
@@ -55,10 +46,10 @@ def test_a_run_of_another_job_or_config_is_refused(simulate_run, capsys, argv, s
 
 
 def test_the_same_job_and_config_reruns_into_its_folder(simulate_run):
-    before = _snapshot(simulate_run)
+    before = snapshot(simulate_run)
     assert cli.main(["simulate", "--out", str(simulate_run), *SIMULATE]) == 0
-    assert _snapshot(simulate_run).keys() == before.keys()
-    assert _snapshot(simulate_run)["config.toml"] == before["config.toml"]
+    assert snapshot(simulate_run).keys() == before.keys()
+    assert snapshot(simulate_run)["config.toml"] == before["config.toml"]
 
 
 def test_resume_of_an_emptied_config_is_refused_and_changes_nothing(tmp_path, capsys):

@@ -173,9 +173,9 @@ def run_baseline(
     if not (minutes > 0 and math.isfinite(minutes)):
         raise ConfigError("--minutes", minutes, "must be a finite number > 0")
     env_kwargs = dict(env_kwargs or {})
-    from armrl.runs import claimed_new_folder
+    from armrl.jobs import claimed_new
 
-    with claimed_new_folder(Path(out)):
+    with claimed_new(Path(out)):
         return _train_and_write(
             algo, Path(out), env_name, seeds, steps, minutes, env_kwargs, progress
         )

@@ -285,16 +285,11 @@ def _remove_partial_writes(out: Path) -> None:
 
 
 @contextlib.contextmanager
-def claimed(out: Path, config, field: str = "--out") -> Iterator[bool]:
-    """Hold folder ``out`` for the run of ``config``: an exclusive OS lock on ``out/.lock`` (a
-    second writer gets ``ConfigError`` at once), then ``out`` must be new, empty, or hold this
-    same job and configuration; yields whether it was new. A new folder gets its config.toml
-    first (a run killed at any point is resumable); if the job fails before writing anything
-    else, the folder is left as it was."""
-    from armrl import config as cfg
-    from armrl.runs import atomic_write_text
+def _locked(out: Path, field: str) -> Iterator[bool]:
+    """An exclusive OS lock on ``out/.lock`` for this writer (a second one gets ``ConfigError``
+    at once), the folder made where it was not; yields whether it existed before."""
+    import fcntl
 
-    out = Path(out)
     existed = out.is_dir()
     if out.exists() and not existed:
         raise ConfigError(field, str(out), "is a file, not a folder")
@@ -305,11 +300,34 @@ def claimed(out: Path, config, field: str = "--out") -> Iterator[bool]:
         raise ConfigError(field, str(out), f"cannot write there ({exc.strerror})") from None
     try:
         try:
-            import fcntl
-
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             raise ConfigError(field, str(out), "is being written by another armrl job") from None
+        yield existed
+    finally:
+        os.close(handle)
+
+
+def _forget(out: Path, existed: bool, written: tuple[str, ...] = ()) -> None:
+    """Leave ``out`` as it was before a job that failed having written only ``written``."""
+    if set(os.listdir(out)) <= {LOCK, *written}:
+        for name in (*written, LOCK):
+            (out / name).unlink(missing_ok=True)
+        if not existed:
+            out.rmdir()
+
+
+@contextlib.contextmanager
+def claimed(out: Path, config, field: str = "--out") -> Iterator[bool]:
+    """Hold folder ``out`` for the run of ``config``: ``_locked``, then ``out`` must be new,
+    empty, or hold this same job and configuration; yields whether it was new. A new folder
+    gets its config.toml first (a run killed at any point is resumable); if the job fails
+    before writing anything else, the folder is left as it was."""
+    from armrl import config as cfg
+    from armrl.runs import atomic_write_text
+
+    out = Path(out)
+    with _locked(out, field) as existed:
         held = _holds(out, config, family(config.family))
         if held is not None:
             raise ConfigError(field, str(out), held)
@@ -321,14 +339,27 @@ def claimed(out: Path, config, field: str = "--out") -> Iterator[bool]:
         try:
             yield new
         except BaseException:
-            if new and set(os.listdir(out)) <= {LOCK, "config.toml"}:
-                (out / "config.toml").unlink(missing_ok=True)
-                (out / LOCK).unlink(missing_ok=True)
-                if not existed:
-                    out.rmdir()
+            if new:
+                _forget(out, existed, ("config.toml",))
             raise
-    finally:
-        os.close(handle)
+
+
+@contextlib.contextmanager
+def claimed_new(out: Path, field: str = "--out") -> Iterator[Path]:
+    """Hold ``out`` for a writer with no config to compare with what the folder holds (``armrl
+    baseline``): ``_locked``, and nothing else in the folder, so no run is written over; if
+    the job fails before writing anything, the folder is left as it was."""
+    out = Path(out)
+    with _locked(out, field) as existed:
+        held = sorted(p.name for p in out.iterdir() if p.name != LOCK)
+        if held:
+            shown = ", ".join(held[:3]) + (", ..." if len(held) > 3 else "")
+            raise ConfigError(field, str(out), f"holds files ({shown}); choose a new folder")
+        try:
+            yield out
+        except BaseException:
+            _forget(out, existed)
+            raise
 
 
 def run(

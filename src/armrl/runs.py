@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import io
 import json
@@ -238,43 +237,3 @@ def write_run(out: Path | str, config, summary: Mapping) -> dict[str, Path]:
         "config": atomic_write_text(out / "config.toml", to_toml(config)),
         "summary": write_json(out / "summary.json", {**summary, "environment": environment()}),
     }
-
-
-@contextlib.contextmanager
-def claimed_new_folder(out: Path, field: str = "--out"):
-    """Hold ``out`` for one writer that has no config to compare with what the folder holds
-    (``armrl baseline``): an exclusive OS lock on ``out/.lock`` (a second writer gets
-    ``ConfigError`` at once), and nothing else in the folder, so no run is written over. A
-    folder it made is removed again if the job fails before writing anything."""
-    import fcntl
-
-    from armrl.errors import ConfigError
-
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise ConfigError(field, str(out), "is a file, not a folder")
-    existed = out.is_dir()
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        handle = os.open(out / ".lock", os.O_RDWR | os.O_CREAT, 0o666)
-    except OSError as exc:
-        raise ConfigError(field, str(out), f"cannot write there ({exc.strerror})") from None
-    try:
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise ConfigError(field, str(out), "is being written by another armrl job") from None
-        held = sorted(p.name for p in out.iterdir() if p.name != ".lock")
-        if held:
-            shown = ", ".join(held[:3]) + (", ..." if len(held) > 3 else "")
-            raise ConfigError(field, str(out), f"holds files ({shown}); choose a new folder")
-        try:
-            yield out
-        except BaseException:
-            if set(os.listdir(out)) <= {".lock"}:
-                (out / ".lock").unlink(missing_ok=True)
-                if not existed:
-                    out.rmdir()
-            raise
-    finally:
-        os.close(handle)
