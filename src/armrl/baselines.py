@@ -25,8 +25,6 @@ ENVS = {
     "one-link": "armrl/OneLinkTracking-v0",
     "two-link": "armrl/TwoLinkTracking-v0",
 }
-FORCE_OK_N = 0.1  #: [N] success: mean |F - Fd| of a 10 s trial at most this
-SPEED_OK_CM_S = 0.5  #: [cm/s] success: mean |V - Vd| at most this
 
 
 def _require_sb3():
@@ -61,10 +59,10 @@ def success(env_name: str, row: dict, full_blocks: int, length: int) -> bool:
     """The force task's success criterion (a full 10 s trial within 0.1 N and 0.5 cm/s)."""
     if env_name != "force-tracking":
         return False
-    return (
-        length >= full_blocks
-        and row["mean_abs_force_error_N"] <= FORCE_OK_N
-        and row["mean_abs_velocity_error_cm_s"] <= SPEED_OK_CM_S
+    from armrl.tasks.force_tracking import SUCCESS
+
+    return length >= full_blocks and bool(
+        SUCCESS.within(row["mean_abs_force_error_N"], row["mean_abs_velocity_error_cm_s"])
     )
 
 

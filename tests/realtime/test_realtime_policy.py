@@ -192,3 +192,62 @@ def test_numba_tracking_step_equals_the_jax_step(tmp_path, experiment):
             s = plant_step(s, jnp.asarray(expected))
             moved = max(moved, float(np.abs(np.asarray(expected)).max()))
         assert moved > 0.0, name
+
+
+@pytest.mark.parametrize(("preset", "overrides"), CASES)
+def test_kernel_features_are_the_tasks_features_by_name(tmp_path, preset, overrides):
+    """The numba kernel writes the inputs of ``armrl.tasks.force_features`` one by one: at
+    every decision of a 40-step run each named feature equals the table's (through the
+    policy's JAX step), and there are as many. A feature added to the table and not to the
+    kernel fails here, by name."""
+    from armrl.policy import force as pforce
+    from armrl.tasks import force_features as ff
+
+    loaded = _td_policy(tmp_path, preset, overrides)[2]
+    spec = loaded.spec
+    names = ff.names(ff.options_of(spec))
+    assert len(names) == ff.n_features(ff.options_of(spec)) == loaded.weights[0][0].shape[0]
+    task = ev.force_task(loaded.header, ev.task_config(loaded.header))
+    fast = RealtimePolicy(loaded)
+    state, _ = ft.reset(task)
+    pure = loaded.init_state()
+    step = jax.jit(loaded.step)
+    table = jax.jit(lambda s, o: pforce.features(spec, s, o))
+    decisions = 0
+    for k in range(40):
+        obs = policy.ForceObservation.of_task(task, state)
+        expected = np.asarray(table(pure, obs))
+        torque, pure = step(pure, obs)
+        fast._feats[:] = np.nan
+        fast.act(pack_observation(obs))
+        if k % spec.period_steps == 0:
+            decisions += 1
+            for i, name in enumerate(names):
+                tol = {"rel": 1e-9, "abs": 1e-12} if X64 else {"rel": 2e-5, "abs": 1e-6}
+                assert fast._feats[i] == pytest.approx(expected[i], **tol), name
+            assert np.isnan(fast._feats[len(names) :]).all(), "the kernel writes more inputs"
+        state, *_ = ft.step(task, state, torque)
+    assert decisions >= 2
+
+
+@pytest.mark.parametrize("kind", ["td", "srv"])
+def test_kernel_mlp_is_the_networks_forward(kind):
+    """The kernels' forward pass (``_mlp`` over ``flat_layers``) is ``armrl.learn.networks``'s:
+    the TD actor's mean (tanh layers, a_max tanh out) and the SRV actor's (eqs. 9-11), for
+    one and two hidden layers."""
+    from armrl.learn import networks
+    from armrl.realtime.policy import SRV, TD, _mlp, flat_layers
+
+    rng = np.random.default_rng(3)
+    scale = np.array([1.0, 0.5])
+    for sizes in ((8, 16, 2), (6, 12, 12, 2)):
+        layers = networks.init_mlp(jax.random.key(len(sizes)), sizes, 0.8)
+        x = rng.normal(size=sizes[0])
+        if kind == "td":
+            expected = td.policy_mean(td.TDConfig(action_scale=tuple(scale)), layers, x)
+        else:
+            expected = srv.actor_mean(srv.SRVConfig(action_scale=tuple(scale)), layers, x)
+        flat, packed = flat_layers(layers)
+        out = np.zeros(2)
+        _mlp(flat, packed, TD if kind == "td" else SRV, scale, x, np.zeros(2 * max(sizes)), out)
+        np.testing.assert_allclose(out, np.asarray(expected), rtol=1e-9 if X64 else 2e-5, atol=1e-6)

@@ -102,3 +102,18 @@ def test_a_trained_policy_keeps_learning_in_the_loop(tmp_path):
     assert not np.array_equal(after["V1"], before["V1"])  # the critic learned
     assert not np.array_equal(after["W2"], before["W2"])  # and the actor
     assert learner.dropped_updates == 0
+
+
+def test_the_kernels_cost_is_eq17_of_the_task():
+    """``rt.cost`` (numba, the learner's per-step cost) against the task's one definition of
+    eq. 17 (``armrl.tasks.force_tracking.reinforcement``, in NumPy), at random set points and
+    readings on both sides of the saturation at 1."""
+    from armrl.tasks import force_tracking as ft
+
+    rng = np.random.default_rng(0)
+    fd, vd = rng.uniform(0.0, 3.0, 2000), rng.uniform(-10.0, 15.0, 2000)
+    force, speed = rng.uniform(-1.0, 4.0, 2000), rng.uniform(-20.0, 20.0, 2000)
+    kernel = np.array([rt.cost(*v) for v in zip(fd, vd, force, speed, strict=True)])
+    task = ft.ForceTrackingParams(plant=None, q0=None, desired_force=fd, desired_speed=vd)
+    np.testing.assert_array_equal(kernel, ft.reinforcement(task, force, speed, np))
+    assert 0 < np.mean(kernel == 1.0) < 1

@@ -46,9 +46,14 @@ def init(params: ForceControlParams, batch_shape: tuple[int, ...] = ()) -> Force
 
 
 def update(
-    params: ForceControlParams, state: ForceControlState, contact: ContactReading, jac: Array
+    params: ForceControlParams,
+    state: ForceControlState,
+    contact: ContactReading,
+    jac: Array,
+    xp=jnp,
 ) -> tuple[Array, ForceControlState]:
-    """One control period: joint torques [N·m] from the contact reading and Jacobian J(theta)."""
+    """One control period: joint torques [N·m] from the contact reading and Jacobian J(theta)
+    (``xp``: ``jax.numpy``, or ``numpy`` on a host plant)."""
     e_force = params.desired_force - contact.force
     e_speed = params.desired_speed - contact.tangential_velocity
     state = ForceControlState(
@@ -63,4 +68,4 @@ def update(
     )
     f_tangent = params.kp_speed * e_speed + params.ki_speed * state.speed_error_integral
     f_tip = f_normal[..., None] * contact.normal + f_tangent[..., None] * contact.tangent
-    return jnp.einsum("...ji,...j->...i", jac, f_tip), state
+    return xp.einsum("...ji,...j->...i", jac, f_tip), state

@@ -21,7 +21,6 @@ Rendering
 
 from __future__ import annotations
 
-import math
 import os
 from typing import Any, ClassVar
 
@@ -32,7 +31,6 @@ from gymnasium import spaces
 from armrl.envs.base import OBS_BOUND, _check_reward
 from armrl.envs.force_tracking import base_controller, check_control_period, env_task
 from armrl.tasks import force_blocks as fb
-from armrl.tasks import force_tracking as ft
 
 
 class MujocoForceTrackingEnv(gymnasium.Env):
@@ -60,120 +58,50 @@ class MujocoForceTrackingEnv(gymnasium.Env):
         self.task = self.task_config.params()
         self.period_steps = max(1, round(control_period / 1e-3))
         self.episode_blocks = round(self.task_config.duration / (self.period_steps * 1e-3))
-        # Fd(t), Vd(t) at every physics step of an episode, computed once
-        n = self.episode_blocks * self.period_steps + 1
-        now = ft.at_time(self.task, float(self.task.plant.dt) * np.arange(n))
-        self._fd = np.broadcast_to(np.asarray(now.desired_force, float), (n,))
-        self._vd = np.broadcast_to(np.asarray(now.desired_speed, float), (n,))
         self.torque_scale = np.asarray(torque_scale, float)
         self.base = base_controller(base, self.task)
+        self.block_task = fb.BlockTask(self.task, self.base)
         self.reward_form = _check_reward(reward)
         self.render_mode = render_mode
         self.arm = MujocoArm(self.task.plant, surface_model or SurfaceModel())
+        self.plant = self.arm.interface()
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (fb.N_FEATURES,), np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.rendered_by: str | None = None
         self._renderer = None
-        self._base_step = None
-        if self.base is not None:
-            import jax
 
-            from armrl.control import force as force_control
+    # -- the task: ``armrl.tasks.force_blocks`` on the MuJoCo plant ------------------------
 
-            def base_step(state, reading, jac, fd, vd):
-                gains = self.base._replace(desired_force=fd, desired_speed=vd / 100.0)
-                return force_control.update(gains, state, reading, jac)
-
-            self._base_step = jax.jit(base_step)
-            self._base_zero = force_control.ForceControlState(np.zeros(()), np.zeros(()))
-
-    def _set_points(self) -> tuple[float, float]:
-        """(Fd [N], Vd [cm/s]) now (held after the episode's last step)."""
-        k = min(self.steps, len(self._fd) - 1)
-        return float(self._fd[k]), float(self._vd[k])
-
-    # -- the task ------------------------------------------------------------------------
-
-    def _features(self) -> np.ndarray:
-        p, r = self.task, self.reading
-        fd, vd = self._set_points()
-        block_seconds = self.period_steps * float(p.plant.dt) if self.blocks else 1.0
-        rate = (r.force - self.block_start_force) / block_seconds / 20.0
-        q0 = np.asarray(p.q0, float)
-        obs = np.concatenate(
-            [
-                [fd - r.force, (vd - 100.0 * r.tangential_velocity) / 5],
-                (self.arm.q - q0) / 0.5,
-                self.arm.dq / 0.3,
-                np.clip([self.force_error_integral / 0.5, rate], -5.0, 5.0),
-            ]
-        )
-        return np.clip(obs, -OBS_BOUND, OBS_BOUND).astype(np.float32)
+    @staticmethod
+    def _observation(features) -> np.ndarray:
+        return np.clip(features, -OBS_BOUND, OBS_BOUND).astype(np.float32)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        self.arm.reset(np.asarray(self.task.q0, float))
-        self.reading = self.arm.reading()
-        self.force_error_integral, self.out_of_contact = 0.0, 0.0
-        self.block_start_force, self.blocks, self.reason = self.reading.force, 0, 0
-        self.steps = 0
-        self.base_state = None if self.base is None else self._base_zero
-        return self._features(), {}
-
-    def _physics_step(self, torque: np.ndarray) -> tuple[float, int]:
-        p = self.task
-        tau = torque
-        if self.base is not None:
-            extra, self.base_state = self._base_step(
-                self.base_state, self.reading, self.arm.tip_jacobian(), *self._set_points()
-            )
-            tau = tau + np.asarray(extra, float)
-        self.arm.step(tau)
-        self.reading = r = self.arm.reading()
-        self.steps += 1
-        fd, vd = self._set_points()
-        self.force_error_integral += float(p.plant.dt) * (fd - r.force)
-        from armrl.mujoco.evaluate import judge_step
-
-        cost, self.out_of_contact, reason = judge_step(
-            p, self.arm, r, self.out_of_contact, (fd, vd)
-        )
-        return (cost if math.isfinite(cost) else 1.0), reason
+        self.state, features = fb.reset(self.block_task, self.plant)
+        self.reading = self.state.reading
+        self.blocks, self.reason = 0, 0
+        return self._observation(features), {}
 
     def step(self, action):
         action = np.clip(np.asarray(action, float), -1.0, 1.0)
-        torque = action * self.torque_scale
-        start = self.reading.force
-        sums = np.zeros(4)
-        live = 0
-        for _ in range(self.period_steps):
-            cost, reason = self._physics_step(torque)
-            live += 1
-            r = self.reading
-            fd, vd = self._set_points()
-            sums += (
-                cost,
-                abs(fd - r.force),
-                abs(vd - 100.0 * r.tangential_velocity),
-                float(r.force >= 0.1),
-            )
-            if reason:
-                sums[0] += self.period_steps - live  # the steps after a failure cost 1
-                break
+        self.state, features, cost, failed, info = fb.step(
+            self.block_task, self.state, action * self.torque_scale, self.period_steps, self.plant
+        )
+        self.reading = self.state.reading
         self.blocks += 1
-        self.block_start_force = start
-        self.reason = reason
-        c = sums[0] / self.period_steps
+        self.reason = int(info.reason)
+        c = float(cost)
         reward = 1.0 - c if self.reward_form == "survival" else -c
-        terminated = bool(reason)
+        terminated = bool(failed)
         truncated = not terminated and self.blocks >= self.episode_blocks
-        info = {
-            "abs_force_error": sums[1] / live,
-            "abs_speed_error": sums[2] / live,
-            "contact": sums[3] / live,
-            "reason": reason,
+        out = {
+            "abs_force_error": float(info.abs_force_error),
+            "abs_speed_error": float(info.abs_speed_error),
+            "contact": float(info.contact),
+            "reason": self.reason,
         }
-        return self._features(), float(reward), terminated, truncated, info
+        return self._observation(features), float(reward), terminated, truncated, out
 
     # -- rendering -----------------------------------------------------------------------
 

@@ -22,7 +22,7 @@ from armrl.errors import ConfigError
 from armrl.learn import td
 from armrl.stats import summary_ci
 from armrl.tasks import force_blocks as fb
-from armrl.tasks.force_tracking import TRIAL_END_REASONS, TrialEnd
+from armrl.tasks.force_tracking import TRIAL_END_REASONS, TrialEnd, median_first_success
 from armrl.train import blocks as bf
 from armrl.train import iterations as bt
 from armrl.train import programs
@@ -355,16 +355,8 @@ def _force_criteria(config, per_seed, base_row, unseen) -> dict[str, Any]:
     }
     if config.base == "none":
         firsts = [r["first_success_trial"] for r in rows]
-        found = sorted(f for f in firsts if f is not None)
-        crit["seeds_with_success"] = len(found)
-        # Seeds that never succeeded count as later than any that did (median over all seeds).
-        padded = sorted(found + [float("inf")] * (len(rows) - len(found)))
-        median = (
-            padded[len(padded) // 2]
-            if len(padded) % 2
-            else (0.5 * (padded[len(padded) // 2 - 1] + padded[len(padded) // 2]))
-        )
-        crit["median_trials_to_first_success"] = None if median == float("inf") else median
+        crit["seeds_with_success"] = sum(f is not None for f in firsts)
+        crit["median_trials_to_first_success"] = median_first_success(firsts)
         rates = [r["relapse"]["pass_rate"] for r in rows if r["relapse"]["pass_rate"] is not None]
         crit["relapse_pass_rate"] = summary_ci(rates) if rates else None
         crit["unseen_pass"] = {k: sum(x["success"] for x in v) for k, v in unseen.items()}

@@ -19,7 +19,7 @@ import numpy as np
 from armrl.control.computed_torque import REGRESSOR_PARAMETERS, regressor_parameters
 from armrl.control.joint import scaled
 from armrl.errors import ConfigError
-from armrl.learn import fel, ilc, rls
+from armrl.learn import fel, ilc, networks, rls
 from armrl.stats import summary_ci
 from armrl.tasks.trajectory_tracking import rms
 from armrl.train import iterations as bt
@@ -79,14 +79,12 @@ def tracking_policy_arrays(task, ctrl, **learned) -> dict[str, np.ndarray]:
         arrays["u_ff"] = learned["u_ff"]
     if learned.get("fel") is not None:
         p = learned["fel"]
-        for i, (w, b) in enumerate(p.net):
-            arrays[f"fel/layer{i}/w"], arrays[f"fel/layer{i}/b"] = w, b
+        arrays.update(networks.named_arrays(p.net, "fel/"))
         arrays["fel/skip"] = p.skip
     if learned.get("w") is not None:
         arrays["w"] = learned["w"]
     if learned.get("actor") is not None:
-        for i, (w, b) in enumerate(learned["actor"]):
-            arrays[f"actor/layer{i}/w"], arrays[f"actor/layer{i}/b"] = w, b
+        arrays.update(networks.named_arrays(learned["actor"], "actor/"))
     return {k: np.asarray(v) for k, v in arrays.items()}
 
 

@@ -88,3 +88,22 @@ def mlp(
         x = hidden(affine(x, w, b))
     w, b = params[-1]
     return output(affine(x, w, b))
+
+
+def named_arrays(params: MLPParams, prefix: str = "") -> dict[str, np.ndarray]:
+    """The layers as a policy file stores them: ``{prefix}layer<i>/w`` and ``.../b``."""
+    return {
+        f"{prefix}layer{i}/{name}": np.asarray(a)
+        for i, layer in enumerate(params)
+        for name, a in zip(("w", "b"), layer, strict=True)
+    }
+
+
+def from_named_arrays(arrays, prefix: str = "", convert: Callable = lambda a: a) -> MLPParams:
+    """The layers stored under ``prefix`` (``named_arrays``), each array through ``convert``;
+    ``()`` where there are none."""
+    layers = sum(1 for n in arrays if n.startswith(f"{prefix}layer") and n.endswith("/w"))
+    return tuple(
+        (convert(arrays[f"{prefix}layer{i}/w"]), convert(arrays[f"{prefix}layer{i}/b"]))
+        for i in range(layers)
+    )

@@ -43,73 +43,35 @@ def surface_model(overrides: list[str]) -> tuple[SurfaceModel, list[str]]:
     return SurfaceModel(**fields), rest
 
 
-def _end_code(plant, arm: MujocoArm) -> int:
-    q, dq = arm.q, arm.dq
-    if not (np.isfinite(q).all() and np.isfinite(dq).all()):
-        return int(ft.TrialEnd.NON_FINITE)
-    if np.any(q < np.asarray(plant.q_lower)) or np.any(q > np.asarray(plant.q_upper)):
-        return int(ft.TrialEnd.JOINT_LIMIT)
-    reach = float(np.linalg.norm(arm.tip()))
-    if not plant.reach_min <= reach <= plant.reach_max:
-        return int(ft.TrialEnd.WORKSPACE)
-    return int(ft.TrialEnd.NONE)
-
-
-def judge_step(
-    task: ft.ForceTrackingParams, arm: MujocoArm, reading, out_of_contact: float, set_points=None
-):
-    """armrl's rules after one MuJoCo step (``armrl.tasks.force_tracking.step``): eq. 17's cost
-    r, the time out of contact [s], and the ``TrialEnd`` code (a plant failure, then contact
-    loss, then r = 1). ``set_points``: (Fd [N], Vd [cm/s]) at this step (none: the task's
-    constants)."""
-    fd, vd = (task.desired_force, task.desired_speed) if set_points is None else set_points
-    speed = 100.0 * reading.tangential_velocity
-    error = abs(fd - reading.force) + abs(vd - speed) / 5.0
-    cost = min(1.0, 0.5 * error)
-    below = reading.force < task.contact_loss_threshold
-    out_of_contact = out_of_contact + float(task.plant.dt) if below else 0.0
-    reason = _end_code(task.plant, arm)
-    if reason == ft.TrialEnd.NONE and out_of_contact > task.contact_loss_grace:
-        reason = int(ft.TrialEnd.CONTACT_LOSS)
-    if reason == ft.TrialEnd.NONE and cost >= task.failure_cost:
-        reason = int(ft.TrialEnd.REINFORCEMENT)
-    return cost, out_of_contact, reason
-
-
 def force_trial(policy, task: ft.ForceTrackingParams, steps: int, model=SurfaceModel()):  # noqa: B008
     """One deterministic run of ``policy`` (an ``armrl.policy`` force policy) on ``task``'s
-    arm and surface in MuJoCo; returns the metrics row (see the module docstring)."""
+    arm and surface in MuJoCo, stepped by the task's own rules (``ft.step`` on the MuJoCo
+    plant); returns the metrics row (see the module docstring)."""
     from armrl.policy import ForceObservation
     from armrl.realtime.policy import RealtimePolicy, pack_observation
 
-    plant = task.plant
     controller = RealtimePolicy(policy)
     controller.reset()
-    arm = MujocoArm(plant, model)
-    arm.reset(np.asarray(task.q0, float))
-    dt = float(plant.dt)
-    reading = arm.reading()
+    arm = MujocoArm(task.plant, model)
+    plant = arm.interface()
+    state, _ = ft.reset(task, plant=plant)
+    reading = plant.observe(task.plant, state.plant).contact
     sums = np.zeros(4)
-    out_of_contact, reason = 0.0, int(ft.TrialEnd.NONE)
-    # Fd(t) and Vd(t) after each step, computed once (the task's profiles where it has them)
-    now = ft.at_time(task, dt * np.arange(1, steps + 1))
-    fds = np.broadcast_to(np.asarray(now.desired_force, float), (steps,))
-    vds = np.broadcast_to(np.asarray(now.desired_speed, float), (steps,))
-    for k in range(steps):
-        obs = ForceObservation.from_reading(arm.q, arm.dq, reading)
-        arm.step(controller.act(pack_observation(obs)))
+    reason = int(ft.TrialEnd.NONE)
+    for _ in range(steps):
+        obs = ForceObservation.from_reading(state.plant.q, state.plant.dq, reading)
+        state, _, _, _, info = ft.step(task, state, controller.act(pack_observation(obs)), plant)
+        reason = int(info.reason)
         if arm.diverged:  # no readings to judge; the step counts as lived (below)
-            reason = int(ft.TrialEnd.NON_FINITE)
             break
-        reading = arm.reading()
-        fd, vd = float(fds[k]), float(vds[k])
-        _, out_of_contact, reason = judge_step(task, arm, reading, out_of_contact, (fd, vd))
-        force, speed = reading.force, 100.0 * reading.tangential_velocity
+        reading = plant.observe(task.plant, state.plant).contact
+        force, speed = float(info.force), float(info.speed)
+        fd, vd = float(info.desired_force), float(info.desired_speed)
         sums += (1.0, abs(fd - force), abs(vd - speed), float(force >= task.contact_loss_threshold))
         if reason != ft.TrialEnd.NONE:
             break
     n = max(sums[0], 1.0)
-    survival = (sums[0] + arm.diverged) * dt
+    survival = (sums[0] + arm.diverged) * float(task.plant.dt)
     return np.array([survival, sums[1] / n, sums[2] / n, sums[3] / n, float(reason)])
 
 

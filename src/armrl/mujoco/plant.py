@@ -8,6 +8,7 @@ import numpy as np
 
 from armrl.errors import ConfigError
 from armrl.mujoco.model import SurfaceModel, mjcf
+from armrl.sim import plants
 from armrl.sim.plants import OneLinkPlant, TwoLinkPlant
 from armrl.sim.surfaces import Bore, ContactReading, Disc, Line
 
@@ -162,6 +163,54 @@ class MujocoArm:
     def tip(self) -> np.ndarray:
         """Tip position [m] from MuJoCo's kinematics."""
         return self._unless_diverged(self.data.site_xpos[self._tip, :2])
+
+    def interface(self) -> plants.PlantInterface:
+        """This arm behind armrl's plant interface (``armrl.sim.plants.PlantInterface``), so
+        that a task's own reset and step run on it: states are ``PlantState`` views (NumPy) of
+        MuJoCo's data, each stepped once and in order; the plant argument is the armrl plant
+        this arm was built from. The reading of a state is made once (the task reads it for
+        the cost and again for the features)."""
+        read: dict[int, plants.Observation] = {}
+
+        def initial_state(plant, q0) -> plants.PlantState:
+            self.reset(np.asarray(q0, float))
+            read.clear()
+            return self.state(0)
+
+        def step(plant, state: plants.PlantState, tau) -> plants.PlantState:
+            self.step(tau)
+            read.clear()
+            return self.state(int(state.k) + 1)
+
+        def observe(plant, state: plants.PlantState) -> plants.Observation:
+            k = int(state.k)
+            if k not in read:
+                read[k] = _observe(state)
+            return read[k]
+
+        def _observe(state: plants.PlantState) -> plants.Observation:
+            diverged = self.diverged
+            tip = self.tip()
+            velocity = np.full(2, np.nan) if diverged else self.tip_jacobian() @ self.dq
+            contact = None if self.surface is None else self.reading()
+            return plants.Observation(
+                state.q, state.dq, tip, velocity, contact, np.int32(self.failure())
+            )
+
+        def jacobian(plant, state: plants.PlantState) -> np.ndarray:
+            return self.tip_jacobian()
+
+        return plants.PlantInterface(initial_state, step, observe, jacobian, np)
+
+    def state(self, k: int) -> plants.PlantState:
+        """The arm's joint state now, as an armrl ``PlantState`` at step ``k``."""
+        return plants.PlantState(self.q, self.dq, np.int32(k))
+
+    def failure(self) -> int:
+        """The ``armrl.sim.plants.Failure`` code of the state (armrl's rule, on MuJoCo's
+        joints and tip)."""
+        tip = None if self.n == 1 else self.tip()
+        return int(plants.failure_code(self.plant, self.q, self.dq, tip, np))
 
     def tip_jacobian(self) -> np.ndarray:
         self._mujoco.mj_jacSite(self.model, self.data, self._jac, None, self._tip)

@@ -34,12 +34,12 @@ import numpy as np
 from jax import Array
 
 from armrl.control import force as force_control
-from armrl.learn import srv, td
+from armrl.learn import networks, srv, td
 from armrl.learn.networks import MLPParams
 from armrl.sim.dynamics import ArmParams, jacobian
 from armrl.sim.surfaces import ContactReading
+from armrl.tasks import force_features as ff
 from armrl.tasks import profile
-from armrl.tasks.force_blocks import set_point_features
 
 KINDS = ("td-force", "srv-force")
 
@@ -150,29 +150,45 @@ def init_state(spec: PolicySpec) -> PolicyState:
 
 
 def _td_features(spec: PolicySpec, state: PolicyState, obs: ForceObservation, integral) -> Array:
-    """``armrl.tasks.force_blocks.features`` from the measurements (the same numbers)."""
+    """``armrl.tasks.force_features.features`` from the measurements (the engine's numbers)."""
+    options = ff.options_of(spec)
     rate = jnp.where(
         state.k > 0,
         (obs.force - state.decision_force) / (spec.period_steps * spec.dt),
         0.0,
     )
-    rate = rate / spec.force_rate_scale
-    if spec.force_rate_asinh:
-        rate = jnp.arcsinh(rate)
     t = state.k * spec.dt
     fd, vd = set_points(spec, t)
-    parts = [
-        jnp.stack([fd - obs.force, (vd - 100.0 * obs.tangential_velocity) / 5.0]),
-        (obs.q - jnp.asarray(spec.q0)) / 0.5,
-        obs.dq / 0.3,
-        jnp.clip(jnp.stack([integral / 0.5, rate]), -5, 5),
-    ]
-    if spec.time_feature > 0:
-        parts.append(jnp.exp(-t / spec.time_feature)[None])
-    if spec.set_point_lookahead > 0:
+    fd_ahead, vd_ahead = fd, vd
+    if ff.uses_set_points_ahead(options):
         fd_ahead, vd_ahead = set_points(spec, t + spec.set_point_lookahead)
-        parts.append(set_point_features(fd, fd_ahead, vd, vd_ahead))
-    return jnp.concatenate(parts)
+    m = ff.Measurements(
+        desired_force=fd,
+        desired_speed=vd,
+        force=obs.force,
+        tangential_velocity=obs.tangential_velocity,
+        q=obs.q,
+        q0=jnp.asarray(spec.q0),
+        dq=obs.dq,
+        force_error_integral=integral,
+        force_rate=rate,
+        time=t,
+        desired_force_ahead=fd_ahead,
+        desired_speed_ahead=vd_ahead,
+    )
+    return ff.features(jnp, m, options)
+
+
+def _integral(spec: PolicySpec, state: PolicyState, obs: ForceObservation, fd: Array) -> Array:
+    """∫(Fd - F) dt up to this step."""
+    return state.force_error_integral + jnp.where(state.k > 0, spec.dt * (fd - obs.force), 0.0)
+
+
+def features(spec: PolicySpec, state: PolicyState, obs: ForceObservation) -> Array:
+    """A td-force policy's learner inputs at this step, from the state before it (what
+    ``step`` feeds the actor at a decision)."""
+    fd, _ = set_points(spec, state.k * spec.dt)
+    return _td_features(spec, state, obs, _integral(spec, state, obs, fd))
 
 
 def step(
@@ -196,7 +212,7 @@ def step(
         torque = srv.actor_mean(config, weights, x)
         return torque, state._replace(k=state.k + 1, action=torque)
     fd, vd = set_points(spec, state.k * spec.dt)
-    integral = state.force_error_integral + jnp.where(state.k > 0, spec.dt * (fd - obs.force), 0.0)
+    integral = _integral(spec, state, obs, fd)
     decide = state.k % spec.period_steps == 0
     config = td.TDConfig(action_scale=spec.action_scale)
     mu = td.policy_mean(config, weights, _td_features(spec, state, obs, integral))
@@ -338,23 +354,11 @@ def from_arrays(header: dict[str, Any], arrays: dict[str, np.ndarray]) -> ForceP
     dtype = jnp.result_type(float)
 
     def mlp(prefix: str):
-        layers = sum(1 for n in arrays if n.startswith(f"{prefix}layer") and n.endswith("/w"))
-        return tuple(
-            (
-                jnp.asarray(arrays[f"{prefix}layer{i}/w"], dtype),
-                jnp.asarray(arrays[f"{prefix}layer{i}/b"], dtype),
-            )
-            for i in range(layers)
-        )
+        return networks.from_named_arrays(arrays, prefix, lambda a: jnp.asarray(a, dtype))
 
     critic = mlp("critic/") or None
     success = float(np.ravel(arrays["success"])[0]) if "success" in arrays else 0.0
     return ForcePolicy(header, mlp(""), spec_from_header(header), critic, success)
 
 
-def named_arrays(weights: MLPParams) -> dict[str, np.ndarray]:
-    return {
-        f"layer{i}/{name}": np.asarray(a)
-        for i, layer in enumerate(weights)
-        for name, a in zip(("w", "b"), layer, strict=True)
-    }
+named_arrays = networks.named_arrays

@@ -33,7 +33,7 @@ import numpy as np
 from jax import Array
 
 from armrl.control import pid
-from armrl.learn import fel, td
+from armrl.learn import fel, networks, td
 from armrl.policy.header import arm_from_json, arm_to_json
 from armrl.sim import plants
 from armrl.tasks import tracking_blocks as tb
@@ -159,10 +159,7 @@ def step(
 
 
 def _mlp(arrays: dict[str, Array], prefix: str):
-    layers = sum(1 for n in arrays if n.startswith(f"{prefix}/layer") and n.endswith("/w"))
-    return tuple(
-        (arrays[f"{prefix}/layer{i}/w"], arrays[f"{prefix}/layer{i}/b"]) for i in range(layers)
-    )
+    return networks.from_named_arrays(arrays, f"{prefix}/")
 
 
 def plant_from_header(header: dict[str, Any]):

@@ -19,14 +19,15 @@ import math
 import numpy as np
 from numba import njit
 
+from armrl.control import force as force_control
 from armrl.errors import ConfigError
 from armrl.policy import Policy
+from armrl.tasks import force_features as ff
 from armrl.tasks import profile
 
 #: Hidden and output activations, as codes for the kernel.
 TD, SRV = 0, 1
 N_OBS = 11
-N_STATE = 7
 
 
 def pack_observation(obs) -> np.ndarray:
@@ -40,6 +41,14 @@ def pack_observation(obs) -> np.ndarray:
             np.asarray(obs.tangent, np.float64).ravel(),
         ]
     )
+
+
+def flat_layers(layers) -> tuple[np.ndarray, np.ndarray]:
+    """An MLP's layers (``armrl.learn.networks``) as the kernels take them: W then b of each
+    layer, row-major, in one float64 vector, and the layer sizes (inputs, then each output)."""
+    flat = [np.asarray(a, np.float64).ravel() for layer in layers for a in layer]
+    sizes = [int(layers[0][0].shape[0])] + [int(w.shape[1]) for w, _ in layers]
+    return np.concatenate(flat), np.asarray(sizes, np.int64)
 
 
 @njit(cache=True, fastmath=False)
@@ -75,7 +84,63 @@ def _mlp(weights, sizes, kind, scale, x, acts, out):
             out[j] = (1.0 - 2.0 / (1.0 + math.exp(-z))) * scale[j]
 
 
-N_PARAMS = 23  #: the fixed part of the kernel's params; the set-point profiles follow
+#: The fixed part of the kernel's ``params``, by name (``pack`` fills it from the policy's
+#: spec); the set-point profiles follow it (``_profile``).
+PARAM_FIELDS: tuple[str, ...] = (
+    "period_steps",  # [-] physics steps per learner decision
+    "dt",  # [s] physics step
+    "desired_force",  # [N] Fd
+    "desired_speed",  # [cm/s] Vd
+    "q0_1",  # [rad] start angles (the features are relative to them)
+    "q0_2",
+    "force_rate_scale",  # [N/s]
+    "force_rate_asinh",  # 0/1
+    "time_feature",  # [s] (0: no time feature)
+    "tip_force_action",  # 0/1
+    "has_base",  # 0/1
+    *(f"base_{name}" for name in force_control.ForceControlParams._fields),
+    "l1",  # [m]
+    "l2",  # [m]
+    "profiled",  # 0/1: the set points are the packed profiles
+    "set_point_lookahead",  # [s] (0: no set-point features)
+)
+N_PARAMS = len(PARAM_FIELDS)
+_AT = {name: i for i, name in enumerate(PARAM_FIELDS)}
+# The offsets the kernels read (numba takes module globals as compile-time constants).
+P_PERIOD = _AT["period_steps"]
+P_DT = _AT["dt"]
+P_FD = _AT["desired_force"]
+P_VD = _AT["desired_speed"]
+P_Q0_1 = _AT["q0_1"]
+P_Q0_2 = _AT["q0_2"]
+P_RATE_SCALE = _AT["force_rate_scale"]
+P_RATE_ASINH = _AT["force_rate_asinh"]
+P_TIME_FEATURE = _AT["time_feature"]
+P_TIP_FORCE = _AT["tip_force_action"]
+P_HAS_BASE = _AT["has_base"]
+P_BASE_FD = _AT["base_desired_force"]
+P_BASE_VD = _AT["base_desired_speed"]
+P_BASE_KP_F = _AT["base_kp_force"]
+P_BASE_KI_F = _AT["base_ki_force"]
+P_BASE_KD_N = _AT["base_kd_normal"]
+P_BASE_KP_V = _AT["base_kp_speed"]
+P_BASE_KI_V = _AT["base_ki_speed"]
+P_BASE_DT = _AT["base_dt"]
+P_L1 = _AT["l1"]
+P_L2 = _AT["l2"]
+P_PROFILED = _AT["profiled"]
+P_LOOKAHEAD = _AT["set_point_lookahead"]
+
+#: The kernel's ``state``, by name (``reset()`` zeroes it).
+STATE_FIELDS: tuple[str, ...] = (
+    "k",  # [-] physics steps since the start
+    "action_1",  # the learner's output held over the block
+    "action_2",
+    "force_error_integral",  # [N·s]
+    "decision_force",  # [N] F at the last decision (for dF/dt)
+    "base_force_error_integral",  # [N·s]
+    "base_speed_error_integral",  # [m]
+)
 
 
 @njit(cache=True, fastmath=False)
@@ -113,8 +178,8 @@ def _profile(params, at, t):
 @njit(cache=True, fastmath=False)
 def _set_points(params, t):
     """(Fd [N], Vd [cm/s]) at ``t`` [s]: the constants, or the packed profiles."""
-    if params[21] <= 0:
-        return params[2], params[3]
+    if params[P_PROFILED] <= 0:
+        return params[P_FD], params[P_VD]
     fd, at = _profile(params, N_PARAMS, t)
     vd, _ = _profile(params, at, t)
     return fd, vd
@@ -124,14 +189,13 @@ def _set_points(params, t):
 def step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts):
     """One physics step of the deterministic controller (``armrl.policy.step``).
 
-    params: period_steps, dt, Fd [N], Vd [cm/s], q0_1, q0_2, force_rate_scale, asinh (0/1),
-    time_feature [s], tip_force (0/1), has_base (0/1), base Fd, Vd [m/s], kp_f, ki_f, kd_n,
-    kp_v, ki_v, base dt, l1, l2, profiled (0/1), set-point look-ahead [s] (0: no set-point
-    features), then with profiles the Fd and Vd profiles (``_profile``). state: k, action 0,
-    action 1, ∫eF, F at the last decision, the base's ∫eF, ∫eV.
+    params: ``PARAM_FIELDS`` (read at the ``P_*`` offsets), then with profiles the Fd and Vd
+    profiles (``_profile``). state: ``STATE_FIELDS``. feats: the inputs of
+    ``armrl.tasks.force_features`` in its order (checked against it by name in
+    tests/realtime/test_realtime_policy.py).
     """
     k = state[0]
-    fd, vd = _set_points(params, k * params[1])
+    fd, vd = _set_points(params, k * params[P_DT])
     force, vt = obs[4], obs[5]
     if kind == SRV:
         feats[0] = fd - force
@@ -141,7 +205,7 @@ def step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts):
         _mlp(weights, sizes, kind, scale, feats, acts, torque)
         state[0] = k + 1.0
         return
-    period, dt = params[0], params[1]
+    period, dt = params[P_PERIOD], params[P_DT]
     integral = state[3]
     if k > 0:
         integral += dt * (fd - force)
@@ -150,23 +214,23 @@ def step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts):
         rate = 0.0
         if k > 0:
             rate = (force - state[4]) / (period * dt)
-        rate = rate / params[6]
-        if params[7] > 0:
+        rate = rate / params[P_RATE_SCALE]
+        if params[P_RATE_ASINH] > 0:
             rate = math.asinh(rate)
         feats[0] = fd - force
         feats[1] = (vd - 100.0 * vt) / 5.0
-        feats[2] = (obs[0] - params[4]) / 0.5
-        feats[3] = (obs[1] - params[5]) / 0.5
+        feats[2] = (obs[0] - params[P_Q0_1]) / 0.5
+        feats[3] = (obs[1] - params[P_Q0_2]) / 0.5
         feats[4] = obs[2] / 0.3
         feats[5] = obs[3] / 0.3
         feats[6] = min(max(integral / 0.5, -5.0), 5.0)
         feats[7] = min(max(rate, -5.0), 5.0)
         n = 8
-        if params[8] > 0:
-            feats[8] = math.exp(-(k * dt) / params[8])
+        if params[P_TIME_FEATURE] > 0:
+            feats[8] = math.exp(-(k * dt) / params[P_TIME_FEATURE])
             n = 9
-        if params[22] > 0:
-            fd_ahead, vd_ahead = _set_points(params, k * dt + params[22])
+        if params[P_LOOKAHEAD] > 0:
+            fd_ahead, vd_ahead = _set_points(params, k * dt + params[P_LOOKAHEAD])
             feats[n] = fd - 1.0
             feats[n + 1] = fd_ahead - fd
             feats[n + 2] = (vd - 5.0) / 5.0
@@ -176,32 +240,38 @@ def step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts):
     state[3] = integral
     a0, a1 = state[1], state[2]
     torque[0], torque[1] = a0, a1
-    if params[9] <= 0 and params[10] <= 0:  # joint torques alone: no Jacobian needed
+    # joint torques alone: no Jacobian needed
+    if params[P_TIP_FORCE] <= 0 and params[P_HAS_BASE] <= 0:
         state[0] = k + 1.0
         return
     q1, q2 = obs[0], obs[1]
-    l1, l2 = params[19], params[20]
+    l1, l2 = params[P_L1], params[P_L2]
     # J = [[-l1 s1 - l2 s12, -l2 s12], [l1 c1 + l2 c12, l2 c12]] (eq. 16's Jacobian)
     s1, c1 = math.sin(q1), math.cos(q1)
     s12, c12 = math.sin(q1 + q2), math.cos(q1 + q2)
     j00, j01 = -l1 * s1 - l2 * s12, -l2 * s12
     j10, j11 = l1 * c1 + l2 * c12, l2 * c12
-    if params[9] > 0:
+    if params[P_TIP_FORCE] > 0:
         fx = a0 * obs[7] + a1 * obs[9]
         fy = a0 * obs[8] + a1 * obs[10]
         torque[0] = j00 * fx + j10 * fy
         torque[1] = j01 * fx + j11 * fy
-    if params[10] > 0:
-        base_fd, base_vd = params[11], params[12]
-        if params[21] > 0:  # the base follows the profiles too
+    if params[P_HAS_BASE] > 0:
+        base_fd, base_vd = params[P_BASE_FD], params[P_BASE_VD]
+        if params[P_PROFILED] > 0:  # the base follows the profiles too
             base_fd, base_vd = fd, vd / 100.0
         e_force = base_fd - force
         e_speed = base_vd - vt
-        bdt = params[18]
+        bdt = params[P_BASE_DT]
         state[5] += bdt * e_force
         state[6] += bdt * e_speed
-        f_n = base_fd + params[13] * e_force + params[14] * state[5] - params[15] * obs[6]
-        f_t = params[16] * e_speed + params[17] * state[6]
+        f_n = (
+            base_fd
+            + params[P_BASE_KP_F] * e_force
+            + params[P_BASE_KI_F] * state[5]
+            - params[P_BASE_KD_N] * obs[6]
+        )
+        f_t = params[P_BASE_KP_V] * e_speed + params[P_BASE_KI_V] * state[6]
         fx = f_n * obs[7] + f_t * obs[9]
         fy = f_n * obs[8] + f_t * obs[10]
         torque[0] += j00 * fx + j10 * fy
@@ -235,29 +305,30 @@ def pack(policy: Policy) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, np.nd
     profiled = spec.force_profile is not None or spec.speed_profile is not None
     if spec.kind == "srv-force" and (profiled or spec.set_point_lookahead):
         raise ConfigError("policy", spec.kind, "the paper's SRV policy takes constant set points")
-    flat, sizes = [], [int(policy.weights[0][0].shape[0])]
-    for w, b in policy.weights:
-        flat += [np.asarray(w, np.float64).ravel(), np.asarray(b, np.float64).ravel()]
-        sizes.append(int(w.shape[1]))
+    flat, sizes = flat_layers(policy.weights)
     base = spec.base
-    b = [0.0] * 8 if base is None else [float(v) for v in base]
-    params = [
-        spec.period_steps,
-        spec.dt,
-        spec.desired_force,
-        spec.desired_speed,
-        *spec.q0,
-        spec.force_rate_scale,
-        float(spec.force_rate_asinh),
-        spec.time_feature,
-        float(spec.tip_force_action),
-        float(base is not None),
-        *b,
-        spec.l1,
-        spec.l2,
-        float(profiled),
-        spec.set_point_lookahead,
-    ]
+    values = {
+        "period_steps": spec.period_steps,
+        "dt": spec.dt,
+        "desired_force": spec.desired_force,
+        "desired_speed": spec.desired_speed,
+        "q0_1": spec.q0[0],
+        "q0_2": spec.q0[1],
+        "force_rate_scale": spec.force_rate_scale,
+        "force_rate_asinh": float(spec.force_rate_asinh),
+        "time_feature": spec.time_feature,
+        "tip_force_action": float(spec.tip_force_action),
+        "has_base": float(base is not None),
+        **{
+            f"base_{name}": 0.0 if base is None else float(getattr(base, name))
+            for name in force_control.ForceControlParams._fields
+        },
+        "l1": spec.l1,
+        "l2": spec.l2,
+        "profiled": float(profiled),
+        "set_point_lookahead": spec.set_point_lookahead,
+    }
+    params = [values[name] for name in PARAM_FIELDS]
     if profiled:
         for constant, prof in (
             (spec.desired_force, spec.force_profile),
@@ -270,8 +341,8 @@ def pack(policy: Policy) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, np.nd
             params += [float(prof.phase)]
     kind = SRV if spec.kind == "srv-force" else TD
     return (
-        np.concatenate(flat),
-        np.asarray(sizes, np.int64),
+        flat,
+        sizes,
         kind,
         np.asarray(spec.action_scale, np.float64),
         np.asarray(params, np.float64),
@@ -285,9 +356,9 @@ class RealtimePolicy:
     def __init__(self, policy: Policy):
         self.policy = policy
         self._weights, self._sizes, self._kind, self._scale, self._params = pack(policy)
-        self._state = np.zeros(N_STATE)
+        self._state = np.zeros(len(STATE_FIELDS))
         self._torque = np.zeros(2)
-        self._feats = np.zeros(max(int(self._sizes[0]), 13))
+        self._feats = np.zeros(max(int(self._sizes[0]), ff.MAX_FEATURES))
         self._acts = np.zeros(2 * int(self._sizes.max()))
         self.failed = False
 

@@ -21,7 +21,7 @@ import math
 import numpy as np
 from numba import njit
 
-from armrl.realtime.policy import N_OBS, RealtimePolicy, _set_points, finite
+from armrl.realtime.policy import N_OBS, P_DT, P_PERIOD, RealtimePolicy, _set_points, finite
 from armrl.realtime.policy import step as policy_step
 
 #: ``hyper``: alpha, beta, gamma, lam, td_clip, noise, noise_floor, noise_slope, anneal_depth,
@@ -186,6 +186,13 @@ def act_only(s, o, sizes, scale, hyper, x, eps, h, g, za):
 
 
 @njit(cache=True)
+def cost(fd: float, vd: float, force: float, speed_cm_s: float) -> float:
+    """Eq. (17) in the kernel: ``armrl.tasks.force_tracking.reinforcement`` at Fd [N], Vd
+    [cm/s], F [N] and V [cm/s] (tested equal to it, tests/realtime/test_realtime_td_force.py)."""
+    return min(1.0, 0.5 * (abs(fd - force) + abs((vd - speed_cm_s) / 5.0)))
+
+
+@njit(cache=True)
 def learn_act_step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts, acc):
     """``RealtimeTDForce.step``'s part of every step: if a measurement is not finite, touches
     nothing and returns -1; otherwise adds this step's cost (eq. 17, Fd and Vd at this step's
@@ -197,10 +204,10 @@ def learn_act_step(weights, sizes, kind, scale, params, state, obs, torque, feat
         return -1
     k = state[0]
     if k > 0:
-        fd, vd = _set_points(params, k * params[1])
-        acc[0] += min(1.0, 0.5 * (abs(fd - obs[4]) + abs((vd - 100.0 * obs[5]) / 5.0)))
+        fd, vd = _set_points(params, k * params[P_DT])
+        acc[0] += cost(fd, vd, obs[4], 100.0 * obs[5])
     policy_step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts)
-    if k % params[0] != 0:
+    if k % params[P_PERIOD] != 0:
         return 0
     return 2 if k == 0 else 1
 
@@ -288,7 +295,7 @@ class RealtimeTDForce(RealtimePolicy):
         self._h, self._g, self._za = np.zeros(width), np.zeros(width), np.zeros(width)
         self._eps = np.zeros(int(self._sizes[2]))
         self._x = np.zeros(int(self._sizes[0]))
-        self._period = float(int(self._params[0]))
+        self._period = float(int(self._params[P_PERIOD]))
         self._acc = np.zeros(1)  # the block's cost sum
         self._blocks = 0
         self.dropped_updates = 0
@@ -350,7 +357,7 @@ class RealtimeTDForce(RealtimePolicy):
         """Close the trial: the last block's update (V' = 1 if it failed), traces cleared, the
         success average moved toward ``succeeded``."""
         s, o = self._state_td, self._offsets
-        period = int(self._params[0])
+        period = int(self._params[P_PERIOD])
         steps = int(self._state[0]) % period or period
         self.dropped_updates += update_and_act(
             s, o, self._sizes, self._scale, self._hyper, self._acc[0] / steps, self._x,

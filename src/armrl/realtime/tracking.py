@@ -10,7 +10,8 @@ import math
 import numpy as np
 from numba import njit
 
-from armrl.realtime.policy import SRV, _mlp, finite
+from armrl.learn import networks
+from armrl.realtime.policy import SRV, _mlp, finite, flat_layers
 
 #: Compensator codes of the tracking kernel.
 _COMPENSATOR_CODES = {
@@ -167,16 +168,8 @@ class RealtimeTrackingPolicy:
         ).astype(np.float64)
 
         def mlp(prefix):
-            layers = sorted(k for k in arrays if k.startswith(prefix + "/layer") and "/w" in k)
-            if not layers:
-                return np.zeros(1), np.zeros(3, np.int64)
-            ws = [
-                (arrays[f"{prefix}/layer{i}/w"], arrays[f"{prefix}/layer{i}/b"])
-                for i in range(len(layers))
-            ]
-            flat = np.concatenate([np.concatenate([w.ravel(), b.ravel()]) for w, b in ws])
-            sizes = np.asarray([ws[0][0].shape[0]] + [w.shape[1] for w, _ in ws], np.int64)
-            return flat, sizes
+            layers = networks.from_named_arrays(arrays, f"{prefix}/")
+            return flat_layers(layers) if layers else (np.zeros(1), np.zeros(3, np.int64))
 
         self._net, self._net_sizes = mlp("fel")
         self._actor, self._actor_sizes = mlp("actor")

@@ -14,7 +14,8 @@ import dataclasses
 import enum
 import functools
 import math
-from typing import NamedTuple
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -26,6 +27,7 @@ from armrl.sim.dynamics import (
     clip_torque,
     forward_dynamics,
     forward_dynamics_with_tip_force,
+    jacobian,
     one_link_forward_dynamics,
     tip_position,
     tip_velocity,
@@ -173,19 +175,27 @@ def step(plant: Plant, state: PlantState, tau: Array, noise: Array | None = None
     return PlantState(q, dq, state.k + 1)
 
 
+def failure_code(plant: Plant, q: Array, dq: Array, tip: Array | None, xp=jnp) -> Array:
+    """Failure code (``Failure``) of joint angles ``q`` [rad], rates ``dq`` [rad/s] and tip
+    position ``tip`` [m] (two-link; None for one link): non-finite, then the workspace, then
+    a joint limit. Written for any array module ``xp`` (``jax.numpy``, ``numpy``), so that a
+    plant simulated elsewhere (``armrl.mujoco``) fails by the same rule."""
+    finite = xp.all(xp.isfinite(q), axis=-1) & xp.all(xp.isfinite(dq), axis=-1)
+    lower = xp.asarray(plant.q_lower, q.dtype)
+    upper = xp.asarray(plant.q_upper, q.dtype)
+    joints_ok = xp.all((q >= lower) & (q <= upper), axis=-1)
+    code = xp.where(joints_ok, Failure.NONE, Failure.JOINT_LIMIT)
+    if tip is not None:
+        reach = xp.sqrt(xp.sum(tip * tip, axis=-1))
+        inside = (reach >= plant.reach_min) & (reach <= plant.reach_max)
+        code = xp.where(inside, code, Failure.WORKSPACE)
+    return xp.where(finite, code, Failure.NON_FINITE).astype(xp.int32)
+
+
 def failure(plant: Plant, state: PlantState) -> Array:
     """Failure code (``Failure``) of a state: non-finite, joint limit, or workspace limit."""
-    finite = jnp.all(jnp.isfinite(state.q), axis=-1) & jnp.all(jnp.isfinite(state.dq), axis=-1)
-    lower = jnp.asarray(plant.q_lower, state.q.dtype)
-    upper = jnp.asarray(plant.q_upper, state.q.dtype)
-    joints_ok = jnp.all((state.q >= lower) & (state.q <= upper), axis=-1)
-    code = jnp.where(joints_ok, Failure.NONE, Failure.JOINT_LIMIT)
-    if isinstance(plant, TwoLinkPlant):
-        tip = tip_position(plant.arm, state.q)
-        reach = jnp.sqrt(jnp.sum(tip * tip, axis=-1))
-        inside = (reach >= plant.reach_min) & (reach <= plant.reach_max)
-        code = jnp.where(inside, code, Failure.WORKSPACE)
-    return jnp.where(finite, code, Failure.NON_FINITE).astype(jnp.int32)
+    tip = tip_position(plant.arm, state.q) if isinstance(plant, TwoLinkPlant) else None
+    return failure_code(plant, state.q, state.dq, tip)
 
 
 class Observation(NamedTuple):
@@ -209,6 +219,28 @@ def observe(plant: Plant, state: PlantState) -> Observation:
     return Observation(state.q, state.dq, tip, vel, contact, failure(plant, state))
 
 
+class PlantInterface(NamedTuple):
+    """A plant as the tasks use it: the functions that start, step and read it, and the array
+    module its states are made of. ``SIMULATED`` is armrl's own (pure JAX: jit, vmap, scan);
+    ``armrl.mujoco.plant.MujocoArm.interface()`` is MuJoCo's (NumPy, stepped on the host, each
+    state once and in order). The force task's rules (``armrl.tasks``) run unchanged on
+    either."""
+
+    initial_state: Callable  #: (plant, q0) -> PlantState at rest at q0 [rad], time 0
+    step: Callable  #: (plant, state, tau) -> PlantState one period later, tau [N·m] held
+    observe: Callable  #: (plant, state) -> Observation (joints, tip, contact, failure)
+    jacobian: Callable  #: (plant, state) -> tip Jacobian J(theta), (2, 2)
+    xp: Any = jnp  #: the array module of the states (``jax.numpy`` or ``numpy``)
+
+
+def _jacobian(plant: Plant, state: PlantState) -> Array:
+    return jacobian(plant.arm, state.q)
+
+
+def _step(plant: Plant, state: PlantState, tau: Array) -> PlantState:
+    return step(plant, state, tau)
+
+
 def simulate(
     plant: Plant, state: PlantState, torques: Array, noise: Array | None = None
 ) -> tuple[PlantState, PlantState]:
@@ -221,3 +253,7 @@ def simulate(
     # Two steps per loop iteration: the same arithmetic, and XLA then vectorises the batched
     # loop that reads a torque row per step (with one it does not: docs/benchmarks.md).
     return jax.lax.scan(body, state, (jnp.asarray(torques), noise), unroll=2)
+
+
+#: armrl's own plants (``TwoLinkPlant``, ``OneLinkPlant``) behind ``PlantInterface``.
+SIMULATED = PlantInterface(initial_state, _step, observe, _jacobian, jnp)

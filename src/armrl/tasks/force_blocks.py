@@ -11,9 +11,6 @@ Description
 Action
     Joint torque [N·m], shape (2,), held for the block; the caller scales it (``torque_scale``).
 
-Features (normalised, shape (8,) to (13,); the inputs of docs/paper-readings.md, "Force tracking,
-model-free", plus dF/dt, ∫eF, optionally time and the set points)
-    ====  ===================================  =========================
     idx   quantity                             scaling
     ====  ===================================  =========================
     0     force error eF = Fd - F              N
@@ -29,6 +26,11 @@ model-free", plus dF/dt, ∫eF, optionally time and the set points)
           h > 0: the set points and their      (Vd - 5) / 5, (Vd(t + h) - Vd(t)) / 5
           change over the next h seconds       [cm/s]
     ====  ===================================  =========================
+=======
+Features
+    ``armrl.tasks.force_features``: the table of named inputs (8 to 13: the inputs of
+    docs/paper-readings.md, "Force tracking, model-free", plus dF/dt, ∫eF, optionally the time
+    and the set points), its options fields of ``BlockTask``.
 
 Set points
     Fd and Vd are constants or ``armrl.tasks.profile`` profiles of the time in the trial; every
@@ -52,17 +54,18 @@ from jax import Array
 
 from armrl.control import force as force_control
 from armrl.sim import plants
-from armrl.sim.dynamics import jacobian
 from armrl.sim.surfaces import ContactReading
+from armrl.tasks import force_features as ff
 from armrl.tasks import force_tracking as ft
 
-N_FEATURES = 8
+N_FEATURES = ff.n_features()  #: the input size with the default options
 
 
 def n_features(time_feature: float = 0.0, set_point_lookahead: float = 0.0) -> int:
-    """The learner's input size: 8, plus 1 with the time-in-trial input, plus 4 with the set
-    points."""
-    return N_FEATURES + (time_feature > 0) + 4 * (set_point_lookahead > 0)
+    """The learner's input size (``armrl.tasks.force_features.n_features``)."""
+    return ff.n_features(
+        ff.FeatureOptions(time_feature=time_feature, set_point_lookahead=set_point_lookahead)
+    )
 
 
 class BlockTask(NamedTuple):
@@ -93,15 +96,14 @@ class BlockInfo(NamedTuple):
     speed: Array  #: [cm/s] V at the end of the block
 
 
-def _reading(params: ft.ForceTrackingParams, state: plants.PlantState) -> ContactReading:
-    return plants.observe(params.plant, state).contact
-
-
-def reset(bt: BlockTask) -> tuple[BlockState, Array]:
+def reset(
+    bt: BlockTask, plant: plants.PlantInterface = plants.SIMULATED
+) -> tuple[BlockState, Array]:
     """The paper's reset (theta = theta0 at rest); integrals and the controller state zeroed."""
-    task_state, _ = ft.reset(bt.task)
-    reading = _reading(bt.task, task_state.plant)
-    zero = jnp.zeros(())
+    xp = plant.xp
+    task_state, _ = ft.reset(bt.task, plant=plant)
+    reading = plant.observe(bt.task.plant, task_state.plant).contact
+    zero = xp.zeros(())
     state = BlockState(
         task_state,
         force_control.ForceControlState(zero, zero),
@@ -109,78 +111,68 @@ def reset(bt: BlockTask) -> tuple[BlockState, Array]:
         zero,
         reading.force,
     )
-    return state, features(bt, state, 1.0)
+    return state, features(bt, state, 1.0, xp)
 
 
-def features(bt: BlockTask, state: BlockState, block_seconds: float) -> Array:
-    """The normalised learner inputs of the module docstring."""
+def features(bt: BlockTask, state: BlockState, block_seconds: float, xp=jnp) -> Array:
+    """The normalised learner inputs (``armrl.tasks.force_features``) of a block state."""
+    options = ff.options_of(bt)
     t = plants.elapsed(bt.task.plant, state.task.plant)
-    p = ft.at_time(bt.task, t)
+    p = ft.at_time(bt.task, t, xp)
     r = state.reading
-    e_force = p.desired_force - r.force
-    e_speed = (p.desired_speed - 100.0 * r.tangential_velocity) / 5.0
-    rate = (r.force - state.block_start_force) / block_seconds / bt.force_rate_scale
-    if bt.force_rate_asinh:
-        rate = jnp.arcsinh(rate)
-    q = state.task.plant.q
-    parts = [
-        jnp.stack([e_force, e_speed]),
-        (q - p.q0) / 0.5,
-        state.task.plant.dq / 0.3,
-        jnp.clip(jnp.stack([state.force_error_integral / 0.5, rate]), -5, 5),
-    ]
-    if bt.time_feature > 0:
-        parts.append(jnp.exp(-t / bt.time_feature)[None])
-    if bt.set_point_lookahead > 0:
-        ahead = ft.at_time(bt.task, t + bt.set_point_lookahead)
-        parts.append(
-            set_point_features(
-                p.desired_force, ahead.desired_force, p.desired_speed, ahead.desired_speed
-            )
-        )
-    return jnp.concatenate(parts)
+    ahead = p
+    if ff.uses_set_points_ahead(options):
+        ahead = ft.at_time(bt.task, t + bt.set_point_lookahead, xp)
+    m = ff.Measurements(
+        desired_force=p.desired_force,
+        desired_speed=p.desired_speed,
+        force=r.force,
+        tangential_velocity=r.tangential_velocity,
+        q=state.task.plant.q,
+        q0=xp.asarray(p.q0),
+        dq=state.task.plant.dq,
+        force_error_integral=state.force_error_integral,
+        force_rate=(r.force - state.block_start_force) / block_seconds,
+        time=t,
+        desired_force_ahead=ahead.desired_force,
+        desired_speed_ahead=ahead.desired_speed,
+    )
+    return ff.features(xp, m, options)
 
 
-def set_point_features(fd, fd_ahead, vd, vd_ahead) -> Array:
-    """Fd - 1 N, Fd(t + h) - Fd(t) [N], (Vd - 5) / 5 and (Vd(t + h) - Vd(t)) / 5 [cm/s], from
-    Fd [N] and Vd [cm/s] now and h seconds ahead (the engine's and the policy's inputs)."""
-    return jnp.stack([fd - 1.0, fd_ahead - fd, (vd - 5.0) / 5.0, (vd_ahead - vd) / 5.0])
-
-
-def _physics_step(bt: BlockTask, state: BlockState, torque: Array):
+def _physics_step(bt: BlockTask, state: BlockState, torque: Array, plant: plants.PlantInterface):
+    xp = plant.xp
     p = bt.task
     profiled = p.force_profile is not None or p.speed_profile is not None
     base = state.base
     jac = None
     if bt.tip_force_action or bt.base is not None:
-        jac = jacobian(p.plant.arm, state.task.plant.q)
+        jac = plant.jacobian(p.plant, state.task.plant)
     if bt.tip_force_action:
         r = state.reading
         tip = torque[..., :1] * r.normal + torque[..., 1:2] * r.tangent
-        tau = jnp.einsum("...ji,...j->...i", jac, tip)
+        tau = xp.einsum("...ji,...j->...i", jac, tip)
     else:
         tau = torque
     if bt.base is not None:
         set_points = bt.base
         if profiled:
-            before = ft.at_time(p, plants.elapsed(p.plant, state.task.plant))
+            before = ft.at_time(p, plants.elapsed(p.plant, state.task.plant), xp)
             set_points = bt.base._replace(
                 desired_force=before.desired_force, desired_speed=before.desired_speed / 100.0
             )
-        extra, base = force_control.update(set_points, state.base, state.reading, jac)
+        extra, base = force_control.update(set_points, state.base, state.reading, jac, xp)
         tau = tau + extra
-    plant_state = plants.step(p.plant, state.task.plant, tau)
+    plant_state = plant.step(p.plant, state.task.plant, tau)
     if profiled:
-        p = ft.at_time(p, plants.elapsed(p.plant, plant_state))
-    obs = plants.observe(p.plant, plant_state)
+        p = ft.at_time(p, plants.elapsed(p.plant, plant_state), xp)
+    obs = plant.observe(p.plant, plant_state)
     reading = obs.contact
     speed = 100.0 * reading.tangential_velocity
-    cost = ft.reinforcement(p, reading.force, speed)
-    out = jnp.where(
-        reading.force < p.contact_loss_threshold, state.task.out_of_contact + p.plant.dt, 0.0
-    )
-    reason = ft.end_reason(p, cost, out, obs.failure)
-    cost = jnp.where(jnp.isfinite(cost), cost, 1.0)
+    cost = ft.reinforcement(p, reading.force, speed, xp)
+    out = ft.out_of_contact(p, reading.force, state.task.out_of_contact, xp)
+    reason = ft.end_reason(p, cost, out, obs.failure, xp)
+    cost = xp.where(xp.isfinite(cost), cost, 1.0)
     new = BlockState(
         ft.TaskState(plant_state, out),
         base,
@@ -191,33 +183,62 @@ def _physics_step(bt: BlockTask, state: BlockState, torque: Array):
     return new, cost, reason, reading.force, speed, p.desired_force, p.desired_speed
 
 
+def _step_sums(xp, threshold, cost, force, speed, fd, vd):
+    """A live step's row of the block sums: r, |eF|, |eV|, in contact, 1 (a step after the
+    failure adds ``_DEAD``: r = 1)."""
+    e_force = xp.abs(fd - force)
+    e_speed = xp.abs(vd - speed)
+    in_contact = xp.asarray(force >= threshold).astype(e_force.dtype)
+    return xp.stack([cost, e_force, e_speed, in_contact, xp.ones_like(cost)])
+
+
+_DEAD = (1.0, 0.0, 0.0, 0.0, 0.0)
+
+
 def step(
-    bt: BlockTask, state: BlockState, torque: Array, period_steps: int
+    bt: BlockTask,
+    state: BlockState,
+    torque: Array,
+    period_steps: int,
+    plant: plants.PlantInterface = plants.SIMULATED,
 ) -> tuple[BlockState, Array, Array, Array, BlockInfo]:
     """One control block: ``(state, features, block cost, failed, info)``.
 
     ``period_steps`` (static) physics steps with ``torque`` [N·m] held; the state stops changing
-    at the first failing step and the steps after it cost 1.
+    at the first failing step and the steps after it cost 1. On armrl's plants a ``lax.scan``;
+    on a host plant (NumPy, ``armrl.mujoco``) the same step in a Python loop, which stops
+    stepping the plant at the failure.
     """
+    xp = plant.xp
     p = bt.task
     start_force = state.reading.force
+    threshold = p.contact_loss_threshold
 
-    def body(carry, _):
-        s, reason, sums = carry
-        new, cost, new_reason, force, speed, fd, vd = _physics_step(bt, s, torque)
-        live = reason == ft.TrialEnd.NONE
-        s = jax.tree.map(lambda a, b: jnp.where(live, a, b), new, s)
-        e_force = jnp.abs(fd - force)
-        e_speed = jnp.abs(vd - speed)
-        in_contact = (force >= p.contact_loss_threshold).astype(e_force.dtype)
-        add = jnp.stack([cost, e_force, e_speed, in_contact, jnp.ones_like(cost)])
-        sums = sums + jnp.where(live, add, jnp.array([1.0, 0.0, 0.0, 0.0, 0.0]))
-        reason = jnp.where(live, new_reason, reason)
-        return (s, reason, sums), None
+    if xp is jnp:
 
-    init = (state, jnp.asarray(ft.TrialEnd.NONE, jnp.int32), jnp.zeros(5))
-    (state, reason, sums), _ = jax.lax.scan(body, init, None, length=period_steps)
-    live = jnp.maximum(sums[4], 1.0)
+        def body(carry, _):
+            s, reason, sums = carry
+            new, cost, new_reason, force, speed, fd, vd = _physics_step(bt, s, torque, plant)
+            live = reason == ft.TrialEnd.NONE
+            s = jax.tree.map(lambda a, b: jnp.where(live, a, b), new, s)
+            add = _step_sums(jnp, threshold, cost, force, speed, fd, vd)
+            sums = sums + jnp.where(live, add, jnp.array(_DEAD))
+            reason = jnp.where(live, new_reason, reason)
+            return (s, reason, sums), None
+
+        init = (state, jnp.asarray(ft.TrialEnd.NONE, jnp.int32), jnp.zeros(5))
+        (state, reason, sums), _ = jax.lax.scan(body, init, None, length=period_steps)
+    else:
+        reason, sums = int(ft.TrialEnd.NONE), xp.zeros(5)
+        for _ in range(period_steps):
+            if reason != ft.TrialEnd.NONE:
+                sums = sums + xp.asarray(_DEAD)
+                continue
+            state, cost, reason, force, speed, fd, vd = _physics_step(bt, state, torque, plant)
+            reason = int(reason)
+            sums = sums + _step_sums(xp, threshold, cost, force, speed, fd, vd)
+        reason = xp.asarray(reason, xp.int32)
+    live = xp.maximum(sums[4], 1.0)
     seconds = period_steps * p.plant.dt
     state = state._replace(block_start_force=start_force)
     info = BlockInfo(
@@ -229,7 +250,7 @@ def step(
         state.reading.force,
         100.0 * state.reading.tangential_velocity,
     )
-    return state, features(bt, state, seconds), sums[0] / period_steps, reason != 0, info
+    return state, features(bt, state, seconds, xp), sums[0] / period_steps, reason != 0, info
 
 
 BASES = ("none", "pi", "pid")

@@ -49,7 +49,8 @@ from __future__ import annotations
 
 import enum
 import math
-from typing import NamedTuple
+from collections.abc import Sequence
+from typing import Any, NamedTuple
 
 import jax.numpy as jnp
 from jax import Array
@@ -88,13 +89,13 @@ class ForceTrackingParams(NamedTuple):
     speed_profile: Profile | None = None  #: [cm/s] Vd over time (none: the constant above)
 
 
-def at_time(params: ForceTrackingParams, t: Array) -> ForceTrackingParams:
+def at_time(params: ForceTrackingParams, t: Array, xp: Any = jnp) -> ForceTrackingParams:
     """The task with ``desired_force`` / ``desired_speed`` set to their profiles' values at
     ``t`` [s] (unchanged where a set point has no profile)."""
     if params.force_profile is not None:
-        params = params._replace(desired_force=profile.value(params.force_profile, t))
+        params = params._replace(desired_force=profile.value(params.force_profile, t, xp))
     if params.speed_profile is not None:
-        params = params._replace(desired_speed=profile.value(params.speed_profile, t))
+        params = params._replace(desired_speed=profile.value(params.speed_profile, t, xp))
     return params
 
 
@@ -156,25 +157,43 @@ def make_params(
     )
 
 
-def reinforcement(params: ForceTrackingParams, force: Array, speed_cm_s: Array) -> Array:
-    """Eq. (17), corrected: r = min(1, ½ (|Fd - F| + |(Vd - V) / 5|)), V in cm/s."""
-    e_force = jnp.abs(params.desired_force - force)
-    e_speed = jnp.abs((params.desired_speed - speed_cm_s) / 5.0)
-    return jnp.minimum(1.0, 0.5 * (e_force + e_speed))
+def reinforcement(
+    params: ForceTrackingParams, force: Array, speed_cm_s: Array, xp: Any = jnp
+) -> Array:
+    """Eq. (17), corrected: r = min(1, ½ (|Fd - F| + |(Vd - V) / 5|)), V in cm/s (``xp``:
+    ``jax.numpy`` or ``numpy``)."""
+    e_force = xp.abs(params.desired_force - force)
+    e_speed = xp.abs((params.desired_speed - speed_cm_s) / 5.0)
+    return xp.minimum(1.0, 0.5 * (e_force + e_speed))
 
 
-def _readings(params: ForceTrackingParams, state: PlantState) -> tuple[Array, Array, Array]:
-    obs = plants.observe(params.plant, state)
+def out_of_contact(
+    params: ForceTrackingParams, force: Array, previous: Array, xp: Any = jnp
+) -> Array:
+    """The time [s] F has been below ``contact_loss_threshold``, after a step that reads
+    ``force`` [N] (``previous``: that time before the step)."""
+    return xp.where(force < params.contact_loss_threshold, previous + params.plant.dt, 0.0)
+
+
+def _readings(
+    params: ForceTrackingParams, state: PlantState, plant: plants.PlantInterface
+) -> tuple[Array, Array, Array]:
+    obs = plant.observe(params.plant, state)
     return obs.contact.force, 100.0 * obs.contact.tangential_velocity, obs.failure
 
 
-def observation(params: ForceTrackingParams, state: TaskState) -> Array:
+def observation(
+    params: ForceTrackingParams,
+    state: TaskState,
+    plant: plants.PlantInterface = plants.SIMULATED,
+) -> Array:
     """The paper's six learner inputs (see the module docstring)."""
-    force, speed, _ = _readings(params, state.plant)
-    params = at_time(params, plants.elapsed(params.plant, state.plant))
-    return jnp.concatenate(
+    xp = plant.xp
+    force, speed, _ = _readings(params, state.plant, plant)
+    params = at_time(params, plants.elapsed(params.plant, state.plant), xp)
+    return xp.concatenate(
         [
-            jnp.stack([params.desired_force - force, (params.desired_speed - speed) / 5.0], -1),
+            xp.stack([params.desired_force - force, (params.desired_speed - speed) / 5.0], -1),
             state.plant.q,
             state.plant.dq,
         ],
@@ -182,45 +201,111 @@ def observation(params: ForceTrackingParams, state: TaskState) -> Array:
     )
 
 
-def reset(params: ForceTrackingParams, key: Array | None = None) -> tuple[TaskState, Array]:
+def reset(
+    params: ForceTrackingParams,
+    key: Array | None = None,
+    plant: plants.PlantInterface = plants.SIMULATED,
+) -> tuple[TaskState, Array]:
     """The paper's reset: theta = theta0 at rest (deterministic; ``key`` unused)."""
     del key
-    state = TaskState(plants.initial_state(params.plant, params.q0), jnp.zeros(()))
-    return state, observation(params, state)
+    state = TaskState(plant.initial_state(params.plant, params.q0), plant.xp.zeros(()))
+    return state, observation(params, state, plant)
 
 
-_PLANT_TO_END = jnp.array(
-    [TrialEnd.NONE, TrialEnd.NON_FINITE, TrialEnd.JOINT_LIMIT, TrialEnd.WORKSPACE], jnp.int32
-)
+#: ``TrialEnd`` of each ``armrl.sim.plants.Failure`` code
+PLANT_TO_END = (TrialEnd.NONE, TrialEnd.NON_FINITE, TrialEnd.JOINT_LIMIT, TrialEnd.WORKSPACE)
 
 
 def end_reason(
-    params: ForceTrackingParams, cost: Array, out_of_contact: Array, plant_failure: Array
+    params: ForceTrackingParams,
+    cost: Array,
+    out_of_contact: Array,
+    plant_failure: Array,
+    xp: Any = jnp,
 ) -> Array:
     """The ``TrialEnd`` code of a step: plant failure, then contact loss, then r = 1."""
-    reason = jnp.where(cost >= params.failure_cost, TrialEnd.REINFORCEMENT, TrialEnd.NONE)
-    reason = jnp.where(out_of_contact > params.contact_loss_grace, TrialEnd.CONTACT_LOSS, reason)
-    return jnp.where(plant_failure != 0, _PLANT_TO_END[plant_failure], reason).astype(jnp.int32)
+    reason = xp.where(cost >= params.failure_cost, TrialEnd.REINFORCEMENT, TrialEnd.NONE)
+    reason = xp.where(out_of_contact > params.contact_loss_grace, TrialEnd.CONTACT_LOSS, reason)
+    plant_end = xp.asarray(PLANT_TO_END, xp.int32)[plant_failure]
+    return xp.where(plant_failure != 0, plant_end, reason).astype(xp.int32)
 
 
 def step(
-    params: ForceTrackingParams, state: TaskState, action: Array
+    params: ForceTrackingParams,
+    state: TaskState,
+    action: Array,
+    plant: plants.PlantInterface = plants.SIMULATED,
 ) -> tuple[TaskState, Array, Array, Array, StepInfo]:
-    """One control period: ``(state, obs, cost r, failed, info)``."""
-    plant_state = plants.step(params.plant, state.plant, action)
-    force, speed, plant_failure = _readings(params, plant_state)
-    now = at_time(params, plants.elapsed(params.plant, plant_state))
-    cost = reinforcement(now, force, speed)
-    out = jnp.where(
-        force < params.contact_loss_threshold, state.out_of_contact + params.plant.dt, 0.0
-    )
+    """One control period: ``(state, obs, cost r, failed, info)``, on armrl's simulator or
+    any plant behind ``armrl.sim.plants.PlantInterface`` (MuJoCo's, ``armrl.mujoco``)."""
+    xp = plant.xp
+    plant_state = plant.step(params.plant, state.plant, action)
+    force, speed, plant_failure = _readings(params, plant_state, plant)
+    now = at_time(params, plants.elapsed(params.plant, plant_state), xp)
+    cost = reinforcement(now, force, speed, xp)
+    out = out_of_contact(params, force, state.out_of_contact, xp)
     new = TaskState(plant_state, out)
-    reason = end_reason(params, cost, out, plant_failure)
-    cost = jnp.where(jnp.isfinite(cost), cost, 1.0)
+    reason = end_reason(params, cost, out, plant_failure, xp)
+    cost = xp.where(xp.isfinite(cost), cost, 1.0)
     return (
         new,
-        observation(params, new),
+        observation(params, new, plant),
         cost,
         reason != TrialEnd.NONE,
         StepInfo(force, speed, reason, now.desired_force, now.desired_speed),
     )
+
+
+# -- success ---------------------------------------------------------------------------------
+
+
+class SuccessCriterion(NamedTuple):
+    """A successful trial (SPEC.md "Section 4"): it lasts its full length and tracks within
+    both tolerances on average."""
+
+    duration: float = 10.0  #: [s] the trial's full length (the paper's 10 s)
+    force_error: float = 0.1  #: [N] largest mean |F - Fd| over the trial
+    speed_error: float = 0.5  #: [cm/s] largest mean |V - Vd| over the trial
+
+    def full(self, survival: Any, duration: float | None = None) -> Any:
+        """Whether a trial that lived ``survival`` [s] lasted ``duration`` [s] (default: the
+        criterion's), to 1 us."""
+        return survival >= (self.duration if duration is None else duration) - 1e-6
+
+    def within(self, force_error: Any, speed_error: Any) -> Any:
+        """Whether mean |F - Fd| [N] and mean |V - Vd| [cm/s] are within the tolerances."""
+        return (force_error <= self.force_error) & (speed_error <= self.speed_error)
+
+    def passes(
+        self, survival: Any, force_error: Any, speed_error: Any, duration: float | None = None
+    ) -> Any:
+        """The criterion on a trial's survival [s], mean |F - Fd| [N], mean |V - Vd| [cm/s]
+        (numbers, or NumPy / JAX arrays element-wise)."""
+        return self.full(survival, duration) & self.within(force_error, speed_error)
+
+
+SUCCESS = SuccessCriterion()
+
+
+def first_success(passed: Any) -> int | None:
+    """The index of a seed's first successful trial (None if none), from its trials' pass
+    flags in order."""
+    import numpy as np
+
+    hits = np.flatnonzero(np.asarray(passed))
+    return int(hits[0]) if hits.size else None
+
+
+def median_first_success(firsts: Sequence[int | float | None]) -> float | None:
+    """Median trials to the first success over seeds (``first_success`` per seed): a seed
+    without a success counts as later than any seed that did, so the median is None when it
+    falls on such a seed (at least half of the seeds, or the upper middle of an even count).
+
+    A lower bound where seeds are still running: give each seed without a success the trials
+    it has run plus one (``armrl.tune.sweep`` ranks runs by that)."""
+    ordered = sorted(math.inf if f is None else f for f in firsts)
+    n = len(ordered)
+    if n == 0:
+        return None
+    middle = ordered[n // 2] if n % 2 else 0.5 * (ordered[n // 2 - 1] + ordered[n // 2])
+    return None if middle == math.inf else middle

@@ -46,16 +46,16 @@ def sine(offset: float, amplitude: float, frequency: float, phase: float = 0.0) 
     return Profile((0.0,), (float(offset),), 0.0, float(amplitude), float(frequency), float(phase))
 
 
-def value(profile: Profile, t: Array) -> Array:
-    """The profile at time ``t`` [s] (any shape)."""
-    times = jnp.asarray(profile.times, dtype=float)
-    values = jnp.asarray(profile.values, dtype=float)
-    t = jnp.asarray(t, dtype=float)
-    index = jnp.clip(jnp.searchsorted(times, t, side="right") - 1, 0, values.shape[-1] - 1)
+def value(profile: Profile, t: Array, xp=jnp) -> Array:
+    """The profile at time ``t`` [s] (any shape; ``xp``: ``jax.numpy`` or ``numpy``)."""
+    times = xp.asarray(profile.times, dtype=float)
+    values = xp.asarray(profile.values, dtype=float)
+    t = xp.asarray(t, dtype=float)
+    index = xp.clip(xp.searchsorted(times, t, side="right") - 1, 0, values.shape[-1] - 1)
     held = values[index]
-    table = jnp.where(jnp.asarray(profile.linear) > 0, jnp.interp(t, times, values), held)
-    omega = 2.0 * math.pi * jnp.asarray(profile.frequency, dtype=float)
-    return table + jnp.asarray(profile.amplitude, float) * jnp.sin(omega * t + profile.phase)
+    table = xp.where(xp.asarray(profile.linear) > 0, xp.interp(t, times, values), held)
+    omega = 2.0 * math.pi * xp.asarray(profile.frequency, dtype=float)
+    return table + xp.asarray(profile.amplitude, float) * xp.sin(omega * t + profile.phase)
 
 
 def change_ahead(profile: Profile, t: Array, horizon: float) -> Array:

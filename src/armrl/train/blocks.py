@@ -39,9 +39,9 @@ from armrl.tasks import force_tracking as ft
 from armrl.tasks import profile
 from armrl.train import engine, programs
 
-FORCE_OK_N = 0.1  #: [N] success threshold on the trial's mean |F - Fd|
-SPEED_OK_CM_S = 0.5  #: [cm/s] success threshold on the trial's mean |V - Vd|
-TRIAL_SECONDS = 10.0
+FORCE_OK_N = ft.SUCCESS.force_error  #: [N] success threshold on the trial's mean |F - Fd|
+SPEED_OK_CM_S = ft.SUCCESS.speed_error  #: [cm/s] success threshold on the trial's mean |V - Vd|
+TRIAL_SECONDS = ft.SUCCESS.duration  #: [s]
 N_METRICS = 5  #: survival_s, |eF|, |eV|, contact, reason
 CHUNK_BLOCKS = 50_000  #: control blocks per compiled chunk (progress is reported between)
 
@@ -241,7 +241,9 @@ def _block(setup: ForceSetup, carry: RunCarry, learn: bool = True) -> RunCarry:
     )
     trial = carry.trial
     metrics = _write_row(carry.metrics, trial, row, end)
-    precise = timeout & (row[1] <= setup.anneal_force_error) & (row[2] <= SPEED_OK_CM_S)
+    precise = timeout & ft.SUCCESS._replace(force_error=setup.anneal_force_error).within(
+        row[1], row[2]
+    )
     signal = timeout if cfg.anneal_on == "survival" else precise  # the success test by default
     learner = _select(end, td.end_trial(cfg, learner, signal), learner)
     trial = trial + end.astype(jnp.int32)
@@ -368,21 +370,19 @@ def deterministic_trial(
 
 def full_trial(row):
     """Whether a metrics row (or rows, numpy or JAX) lasted the whole 10 s."""
-    return row[..., 0] >= TRIAL_SECONDS - 1e-6
+    return ft.SUCCESS.full(row[..., 0])
 
 
 def passes(row: Array) -> Array:
-    """The success criterion on a metrics row: 10 s, |eF| <= 0.1 N, |eV| <= 0.5 cm/s."""
-    return full_trial(row) & (row[..., 1] <= FORCE_OK_N) & (row[..., 2] <= SPEED_OK_CM_S)
+    """``armrl.tasks.force_tracking.SUCCESS`` on a metrics row (or rows)."""
+    return ft.SUCCESS.passes(row[..., 0], row[..., 1], row[..., 2])
 
 
 def first_success(metrics, trials: int):
     """Index of the first successful trial (None if none) from a (trials, N_METRICS) array."""
     import numpy as np
 
-    rows = np.asarray(metrics)[:trials]
-    ok = np.flatnonzero(np.asarray(passes(jnp.asarray(rows))))
-    return int(ok[0]) if ok.size else None
+    return ft.first_success(passes(np.asarray(metrics)[:trials]))
 
 
 def train_force(

@@ -26,9 +26,6 @@ from armrl import policy as pol
 from armrl.errors import ConfigError
 from armrl.tasks import force_tracking as ft
 
-FORCE_OK_N = 0.1  #: [N] pass threshold on the run's mean |F - Fd|
-SPEED_OK_CM_S = 0.5  #: [cm/s] pass threshold on the run's mean |V - Vd|
-
 
 def force_task(header: dict[str, Any], task) -> ft.ForceTrackingParams:
     """The ``ForceTrackingParams`` of a ``config.ForceTask`` on the policy's plant (its
@@ -96,10 +93,10 @@ def force_trial(
 def row_dict(row, duration: float) -> dict[str, Any]:
     """A metrics row as the evaluation schema."""
     row = np.asarray(row, float)
-    full = row[0] >= duration - 1e-6
+    full = bool(ft.SUCCESS.full(row[0], duration))
     code = int(ft.TrialEnd.TIMEOUT) if full else int(row[4])
     return {
-        "pass": bool(full and row[1] <= FORCE_OK_N and row[2] <= SPEED_OK_CM_S),
+        "pass": bool(ft.SUCCESS.passes(row[0], row[1], row[2], duration)),
         "survival_s": float(row[0]),
         "mean_abs_force_error_N": float(row[1]),
         "mean_abs_velocity_error_cm_s": float(row[2]),

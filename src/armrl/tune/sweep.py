@@ -206,9 +206,10 @@ def _pruner(name: str):
 def _censored_median(first: list[int | None], trials: list[int]) -> float:
     """Median over seeds of the trial of the first success, a seed without one counting as
     the trials it ran plus one (a lower bound of its first success)."""
-    return float(
-        np.median([f if f is not None else n + 1 for f, n in zip(first, trials, strict=True)])
-    )
+    from armrl.tasks.force_tracking import median_first_success
+
+    censored = [f if f is not None else n + 1 for f, n in zip(first, trials, strict=True)]
+    return float(median_first_success(censored))
 
 
 def _lookup(summary: dict, path: str) -> Any:
