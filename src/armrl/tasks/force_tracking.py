@@ -260,8 +260,8 @@ def step(
 
 
 class SuccessCriterion(NamedTuple):
-    """A successful trial (SPEC.md "Section 4"): it lasts its full length and tracks within
-    both tolerances on average."""
+    """A successful trial (docs/paper-readings.md, "Evaluation protocol"): it lasts its full
+    length and tracks within both tolerances on average."""
 
     duration: float = 10.0  #: [s] the trial's full length (the paper's 10 s)
     force_error: float = 0.1  #: [N] largest mean |F - Fd| over the trial
