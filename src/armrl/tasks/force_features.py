@@ -86,7 +86,8 @@ def _with_set_points(options: FeatureOptions) -> bool:
 
 
 class Feature(NamedTuple):
-    """One learner input: ``transform(quantity / scale)`` clipped to ±``clip``."""
+    """One learner input, or ``size`` of them (a joint vector): ``transform(quantity / scale)``
+    clipped to ±``clip``. A vector feature's inputs are named ``name`` + 1, 2, ..."""
 
     name: str
     unit: str  #: of ``quantity``
@@ -95,6 +96,7 @@ class Feature(NamedTuple):
     clip: float = math.inf
     enabled: Callable[[FeatureOptions], bool] = _always
     transform: Callable[[Any, Any, FeatureOptions], Any] | None = None  #: (xp, x, options)
+    size: int = 1  #: 1: a scalar quantity; n: a vector of n inputs
 
 
 def _rate_transform(xp, x, options: FeatureOptions):
@@ -109,23 +111,21 @@ FEATURES: tuple[Feature, ...] = (
         lambda xp, m, o: m.desired_speed - 100.0 * m.tangential_velocity,
         scale=5.0,
     ),
-    Feature("q1", "rad", lambda xp, m, o: m.q[0] - m.q0[0], scale=0.5),
-    Feature("q2", "rad", lambda xp, m, o: m.q[1] - m.q0[1], scale=0.5),
-    Feature("dq1", "rad/s", lambda xp, m, o: m.dq[0], scale=0.3),
-    Feature("dq2", "rad/s", lambda xp, m, o: m.dq[1], scale=0.3),
+    Feature("q", "rad", lambda xp, m, o: m.q - m.q0, scale=0.5, size=2),
+    Feature("dq", "rad/s", lambda xp, m, o: m.dq, scale=0.3, size=2),
     Feature(
         "force_error_integral",
         "N·s",
         lambda xp, m, o: m.force_error_integral,
         scale=0.5,
-        clip=5.0,
+        clip=5,
     ),
     Feature(
         "force_rate",
         "N/s",
         lambda xp, m, o: m.force_rate,
         scale="force_rate_scale",
-        clip=5.0,
+        clip=5,
         transform=_rate_transform,
     ),
     Feature("time", "-", lambda xp, m, o: xp.exp(-m.time / o.time_feature), enabled=_with_time),
@@ -158,7 +158,7 @@ FEATURES: tuple[Feature, ...] = (
 )
 
 #: The largest input vector any options give (buffers of the real-time kernel).
-MAX_FEATURES = len(FEATURES)
+MAX_FEATURES = sum(f.size for f in FEATURES)
 
 
 def active(options: FeatureOptions = FeatureOptions()) -> tuple[Feature, ...]:  # noqa: B008
@@ -166,14 +166,21 @@ def active(options: FeatureOptions = FeatureOptions()) -> tuple[Feature, ...]:  
     return tuple(f for f in FEATURES if f.enabled(options))
 
 
+def feature_names(feature: Feature) -> tuple[str, ...]:
+    """The names of one feature's inputs: its name, or name1 ... namen for a vector."""
+    if feature.size == 1:
+        return (feature.name,)
+    return tuple(f"{feature.name}{i + 1}" for i in range(feature.size))
+
+
 def names(options: FeatureOptions = FeatureOptions()) -> tuple[str, ...]:  # noqa: B008
     """The input names, in order."""
-    return tuple(f.name for f in active(options))
+    return tuple(n for f in active(options) for n in feature_names(f))
 
 
 def n_features(options: FeatureOptions = FeatureOptions()) -> int:  # noqa: B008
     """The learner's input size."""
-    return len(active(options))
+    return sum(f.size for f in active(options))
 
 
 def uses_set_points_ahead(options: FeatureOptions) -> bool:
@@ -181,19 +188,56 @@ def uses_set_points_ahead(options: FeatureOptions) -> bool:
     return _with_set_points(options)
 
 
-def value(xp, feature: Feature, m: Measurements, options: FeatureOptions):
-    """One feature's value (see ``Feature``)."""
+def _scaled(xp, feature: Feature, m: Measurements, options: FeatureOptions):
+    """``transform(quantity / scale)``, before the clip."""
     x = feature.quantity(xp, m, options)
     scale = getattr(options, feature.scale) if isinstance(feature.scale, str) else feature.scale
     if scale != 1.0:
         x = x / scale
     if feature.transform is not None:
         x = feature.transform(xp, x, options)
-    if feature.clip != math.inf:
-        x = xp.clip(x, -feature.clip, feature.clip)
     return x
 
 
+def _clipped(xp, x, clip: float):
+    return x if clip == math.inf else xp.clip(x, -clip, clip)
+
+
+def value(xp, feature: Feature, m: Measurements, options: FeatureOptions):
+    """One feature's value (see ``Feature``): a scalar, or shape (size,) for a vector."""
+    return _clipped(xp, _scaled(xp, feature, m, options), feature.clip)
+
+
 def features(xp, m: Measurements, options: FeatureOptions = FeatureOptions()):  # noqa: B008
-    """The normalised learner inputs (the module docstring's table), shape (n_features,)."""
-    return xp.stack([value(xp, f, m, options) for f in active(options)])
+    """The normalised learner inputs (the module docstring's table), shape (n_features,).
+
+    Evaluated in runs: consecutive scalar features switched on by the same option and sharing a
+    clip are stacked and clipped as one vector, a vector feature is one part, and the parts are
+    concatenated. The numbers are ``value``'s, feature by feature; the grouping gives the
+    compiled programs (XLA fuses, and contracts multiply-adds, by the program's shape) the
+    shape they have always had, so trained policies keep their bytes.
+    """
+    parts = []
+    run: list = []
+    run_key = None
+
+    def close():
+        if run:
+            stacked = xp.stack(run) if len(run) > 1 else xp.asarray(run[0])[None]
+            parts.append(_clipped(xp, stacked, run_key[1]))
+            run.clear()
+
+    for f in active(options):
+        x = _scaled(xp, f, m, options)
+        if f.size > 1:
+            close()
+            run_key = None
+            parts.append(_clipped(xp, x, f.clip))
+            continue
+        key = (f.enabled, f.clip)
+        if key != run_key:
+            close()
+            run_key = key
+        run.append(x)
+    close()
+    return xp.concatenate(parts)
