@@ -33,10 +33,9 @@ Learners that do not fit a per-step ``update`` are composed over runs instead:
   measured motion (RLS), not from a cost: their runs call the learner's update with those
   inside the rollout (``train.iterations``), and the runs are chained over iterations as
   ILC's are (``train.iterations.over_iterations``);
-* the TD force learner (``train.blocks``) runs ``armrl.learn.td`` in 10-20 ms blocks with two
-  options the per-step interface has no place for: an exploration draw held across blocks
-  (``noise_hold``) and an actor score accumulated over sub-steps (``actor_substeps``); it
-  calls ``td.act`` / ``td.update`` with those given, the same functions ``td_agent`` wraps.
+* the TD force learner (``train.blocks``) runs ``td_agent`` in 10-20 ms blocks, with its two
+  block options: an exploration draw held across blocks (``noise_hold``: ``act``'s ``eps``)
+  and an actor score accumulated over sub-steps (``actor_substeps``: ``Outcome.score``).
 """
 
 from __future__ import annotations
@@ -58,6 +57,8 @@ class Outcome(NamedTuple):
     obs: Any = None  #: the next observation (a learner that bootstraps reads it)
     failed: Any = False  #: the step failed (the trial's cost-to-go is its maximum)
     done: Any = False  #: the step ended the trial (failure or time-out): traces reset
+    score: Any = None  #: TD: the actor's eligibility increment where the loop acted several
+    #: times in the step (``actor_substeps``); None: the one action of the last ``act``
 
 
 class Agent(NamedTuple):
@@ -111,14 +112,22 @@ def td_agent(config: td.TDConfig, initial: td.TDState | None = None) -> Agent:
     """The TD actor-critic (``armrl.learn.td``) as an agent: ``update`` bootstraps from the
     outcome's next observation, V' = 1 where the step failed, traces reset where it ended."""
 
-    def act(state: td.TDState, x: Array, key: Array, explore: bool):
+    def act(state: td.TDState, x: Array, key: Array, explore: bool, eps: Array | None = None):
+        """``eps``: the standard normal draw to explore with (a held noise), else from ``key``."""
         if explore:
-            return td.act(config, state, x, key)
+            return td.act(config, state, x, key, eps)
         return td.act_deterministic(config, state, x), state
 
     def update(state: td.TDState, outcome: Outcome, key: Array) -> td.TDState:
         return td.update(
-            config, state, outcome.cost, outcome.obs, outcome.failed, outcome.done, key
+            config,
+            state,
+            outcome.cost,
+            outcome.obs,
+            outcome.failed,
+            outcome.done,
+            key,
+            outcome.score,
         )
 
     return Agent(

@@ -66,6 +66,7 @@ class Family:
     evaluator: str | None = EVALUATE  #: ``evaluator(run, overrides, name, plant)``
     plotter: str | None = None  #: ``plotter(run) -> {kind: path}`` (``armrl plot``)
     policy_kinds: tuple[str, ...] = ()  #: the ``kind`` of its policy files
+    criteria: str | None = None  #: ``criteria(config) -> names`` of its summary's criteria
     resumable: bool = False  #: checkpoints: ``armrl train --resume`` continues it
     label_width: int = 22  #: width of the file kinds its command prints
 
@@ -179,6 +180,7 @@ FAMILIES: dict[str, Family] = {
             options=("progress", "observe"),
             plotter="armrl.jobs:plot_force",
             policy_kinds=("td-force",),
+            criteria="armrl.experiments.force:criteria_names",
             resumable=True,
             label_width=14,
         ),

@@ -132,3 +132,33 @@ def test_every_space_file_in_configs_checks_against_its_config():
         config = words[words.index("--config") + 1]
         sets = [words[i + 1] for i, w in enumerate(words) if w == "--set"]
         assert check_against(load_space(path), config, sets).family in ("force", "tracking")
+
+
+@pytest.mark.parametrize("base", ["none", "pi"])
+def test_the_registry_criteria_are_what_a_force_run_writes(base):
+    """A sweep may optimise exactly the numeric criteria ``_force_criteria`` writes into a force
+    run's summary (the registry's ``criteria`` for the force family), for the learner alone and
+    for a hybrid."""
+    from types import SimpleNamespace
+
+    from armrl import jobs
+    from armrl.experiments import force
+
+    config = SimpleNamespace(base=base)
+    final = {"mean_abs_force_error_N": 0.05, "success": True}
+    final["mean_abs_force_error_full_trial_N"] = 0.06
+    rows = {
+        s: {"final": final, "first_success_trial": 3, "relapse": {"pass_rate": 1.0}} for s in (0, 1)
+    }
+    written = force._force_criteria(config, rows, [10.0, 0.2, 0.1, 1.0, 0.0], {})
+    # The controller alone's figures (base_*) are the same in every trial: nothing to optimise.
+    fixed = {
+        "seeds",
+        "summary",
+        "unseen_pass",
+        "base_force_error_N",
+        "base_force_error_full_trial_N",
+    }
+    numeric = set(written) - fixed
+    names = jobs.resolve(jobs.family("force").criteria)(config)
+    assert set(names) == numeric

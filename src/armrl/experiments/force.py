@@ -345,6 +345,33 @@ def draw_force_figures(out: Path, summary: dict) -> dict[str, Path]:
     }
 
 
+#: The numeric criteria of a force run (``summary.json``: stiffness / k / learner / criteria), by
+#: base: what ``_force_criteria`` writes and a sweep may optimise.
+CRITERIA = {
+    "none": (
+        "median_trials_to_first_success",
+        "seeds_with_success",
+        "final_pass",
+        "final_force_error_N",
+        "relapse_pass_rate",
+    ),
+    "hybrid": (
+        "force_error_cut",
+        "min_cut",
+        "force_error_cut_full_trial",
+        "min_cut_full_trial",
+        "final_force_error_N",
+        "final_force_error_full_trial_N",
+        "final_pass",
+    ),
+}
+
+
+def criteria_names(config) -> tuple[str, ...]:
+    """The criteria a ``ForceConfig`` run's summary holds (the registry's ``criteria``)."""
+    return CRITERIA["none" if config.base == "none" else "hybrid"]
+
+
 def _force_criteria(config, per_seed, base_row, unseen) -> dict[str, Any]:
     rows = list(per_seed.values())
     final_force = [r["final"]["mean_abs_force_error_N"] for r in rows]

@@ -31,6 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
+from armrl import agents
 from armrl.errors import ConfigError
 from armrl.learn import td
 from armrl.sim.surfaces import Bore, Line, place_bore, place_disc, place_line, start_tip
@@ -200,6 +201,7 @@ def init_carry(setup: ForceSetup, key: Array) -> RunCarry:
 
 def _block(setup: ForceSetup, carry: RunCarry, learn: bool = True) -> RunCarry:
     cfg = setup.learner
+    agent = agents.td_agent(cfg)
     key, k_act, k_learn = jax.random.split(carry.key, 3)
     eps = None
     if setup.noise_hold > 1:
@@ -207,9 +209,9 @@ def _block(setup: ForceSetup, carry: RunCarry, learn: bool = True) -> RunCarry:
         held = (last.action - last.mu) / last.sigma
         fresh = jax.random.normal(k_act, held.shape, held.dtype)
         eps = jnp.where(carry.blocks_in_trial % setup.noise_hold == 0, fresh, held)
-    action, learner = td.act(cfg, carry.learner, carry.feats, k_act, eps)
+    action, learner = agent.act(carry.learner, carry.feats, k_act, True, eps)
     if not learn:
-        action = td.act_deterministic(cfg, carry.learner, carry.feats)
+        action, _ = agent.act(carry.learner, carry.feats, k_act, False)
     task = _task(setup, carry.stiffness, carry.profile)
     if setup.actor_substeps == 1:
         block, feats, cost, failed, info = fb.step(task, carry.block, action, setup.period_steps)
@@ -222,7 +224,7 @@ def _block(setup: ForceSetup, carry: RunCarry, learn: bool = True) -> RunCarry:
     timeout = (blocks >= setup.trial_blocks) & ~failed
     end = failed | timeout
     if learn:
-        learner = td.update(cfg, learner, cost, feats, failed, end, k_learn, score)
+        learner = agent.update(learner, agents.Outcome(cost, feats, failed, end, score), k_learn)
     else:
         learner = carry.learner
     live = info.live_steps

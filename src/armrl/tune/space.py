@@ -24,29 +24,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from armrl import jobs
 from armrl.errors import ConfigError
 
 DIRECTIONS = ("minimize", "maximize")
-
-#: The criteria of a force run (``summary.json``: stiffness / k / learner / criteria), by base.
-FORCE_CRITERIA = {
-    "none": (
-        "median_trials_to_first_success",
-        "seeds_with_success",
-        "final_pass",
-        "final_force_error_N",
-        "relapse_pass_rate",
-    ),
-    "hybrid": (
-        "force_error_cut",
-        "min_cut",
-        "force_error_cut_full_trial",
-        "min_cut_full_trial",
-        "final_force_error_N",
-        "final_force_error_full_trial_N",
-        "final_pass",
-    ),
-}
 
 
 @dataclass(frozen=True)
@@ -242,14 +223,15 @@ def check_against(space: Space, config_name: str | Path, overrides: list[str]):
     for metric in space.metrics:
         if "." in metric:
             continue  # a path into summary.json: checked when the first trial ends
-        if base.family != "force":
+        job = jobs.family(base.family)
+        if job.criteria is None:
             raise ConfigError(
                 "objective.metric",
                 metric,
                 f"a {base.family} run has no criteria "
                 "block: give a dotted path into its summary.json",
             )
-        allowed = FORCE_CRITERIA["none" if base.base == "none" else "hybrid"]
+        allowed = jobs.resolve(job.criteria)(base)
         if metric not in allowed:
             raise ConfigError(
                 "objective.metric",
