@@ -162,6 +162,8 @@ def test_sqlite_sweep_writes_runs_best_and_report_then_continues(tmp_path):
 
 
 def test_unreachable_storage_fails_fast_naming_it(tmp_path):
+    """Exit 2 naming --storage, well before a connection attempt's minutes-long wait: the
+    bound allows for a loaded machine's JAX and Optuna imports (35 s seen on 2 busy cores)."""
     space = tmp_path / "space.toml"
     space.write_text(SPACE)
     started = time.monotonic()
@@ -174,7 +176,7 @@ def test_unreachable_storage_fails_fast_naming_it(tmp_path):
     assert result.returncode == 2, result.stderr
     assert "--storage" in result.stderr and "cannot open it" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
-    assert time.monotonic() - started < 30
+    assert time.monotonic() - started < 90
 
 
 def _worker(url: str, space: Path, out: Path, trials: int, study: str) -> subprocess.Popen:
