@@ -50,7 +50,8 @@ Episode End
 
 Info
     ``abs_force_error`` [N], ``abs_speed_error`` [cm/s], ``contact`` [-] over the block, and
-    ``reason`` (``armrl.tasks.force_tracking.TrialEnd`` code).
+    ``reason`` (``armrl.tasks.force_tracking.TrialEnd`` code), ``live_steps`` [-] (physics
+    steps of the block before a failure).
 
 References
     Song & Sun, Sec. 4, eqs. 13-17; docs/paper-readings.md, "What made learning work".
@@ -91,7 +92,7 @@ class ForceTrackingFuncEnv(ArmFuncEnv):
 
     n_obs = fb.N_FEATURES
     n_act = 2
-    metric_names = ("abs_force_error", "abs_speed_error", "contact", "reason")
+    metric_names = ("abs_force_error", "abs_speed_error", "contact", "reason", "live_steps")
 
     def __init__(
         self,
@@ -128,6 +129,7 @@ class ForceTrackingFuncEnv(ArmFuncEnv):
                 info.abs_speed_error,
                 info.contact,
                 info.reason.astype(info.contact.dtype),
+                info.live_steps,
             ]
         )
         return inner, obs, cost, failed, jnp.zeros((), bool), metrics

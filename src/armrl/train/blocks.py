@@ -145,33 +145,73 @@ def with_stiffness(bt: fb.BlockTask, stiffness: Array) -> fb.BlockTask:
     return bt._replace(task=p._replace(plant=p.plant.replace(surface=new)))
 
 
-def _sample_stiffness(setup: ForceSetup, key: Array) -> Array:
-    if setup.stiffness_range is None:
-        return jnp.asarray(setup.task.task.plant.surface.stiffness, float)
-    lo, hi = (math.log(k) for k in setup.stiffness_range)
+def draw_stiffness(
+    bt: fb.BlockTask, stiffness_range: tuple[float, float] | None, key: Array
+) -> Array:
+    """A trial's surface stiffness [N/m]: log-uniform in ``stiffness_range``, or the task's
+    own where there is none."""
+    if stiffness_range is None:
+        return jnp.asarray(bt.task.plant.surface.stiffness, float)
+    lo, hi = (math.log(k) for k in stiffness_range)
     return jnp.exp(jax.random.uniform(key, (), minval=lo, maxval=hi))
 
 
-def _sample_profile(setup: ForceSetup, key: Array) -> profile.Profile | None:
-    if setup.force_draw is None:
+def draw_force_profile(
+    force_draw: tuple[float, float, int, float] | None, key: Array
+) -> profile.Profile | None:
+    """A trial's stepped Fd profile (``ForceSetup.force_draw``), or None where there is none."""
+    if force_draw is None:
         return None
-    low, high, levels, min_hold = setup.force_draw
+    low, high, levels, min_hold = force_draw
     return profile.random_steps(key, low, high, levels, TRIAL_SECONDS, min_hold)
+
+
+def trial_task(
+    bt: fb.BlockTask,
+    stiffness_range: tuple[float, float] | None,
+    stiffness: Array,
+    drawn: profile.Profile | None = None,
+) -> fb.BlockTask:
+    """A trial's task: its stiffness where drawn (``stiffness_range`` given), and its drawn Fd
+    profile (the surface then re-placed so the tip starts Fd(0)/k inside)."""
+    if drawn is not None:
+        start = profile.start_value(drawn)
+        task = bt.task._replace(force_profile=drawn, desired_force=start)
+        return with_stiffness(bt._replace(task=task), stiffness)
+    if stiffness_range is None:
+        return bt
+    return with_stiffness(bt, stiffness)
+
+
+def trial_row(sums: Array, reason: Array, dt: float) -> Array:
+    """A trial's ``N_METRICS`` row from its live-step-weighted sums (|eF|, |eV|, contact, live
+    steps) and its end code: survival [s], mean |F - Fd| [N], mean |V - Vd| [cm/s], contact
+    fraction, reason."""
+    steps = jnp.maximum(sums[3], 1.0)
+    return jnp.stack(
+        [
+            sums[3] * dt,
+            sums[0] / steps,
+            sums[1] / steps,
+            sums[2] / steps,
+            reason.astype(sums.dtype),
+        ]
+    )
+
+
+def _sample_stiffness(setup: ForceSetup, key: Array) -> Array:
+    return draw_stiffness(setup.task, setup.stiffness_range, key)
+
+
+def _sample_profile(setup: ForceSetup, key: Array) -> profile.Profile | None:
+    return draw_force_profile(setup.force_draw, key)
 
 
 def _task(
     setup: ForceSetup, stiffness: Array, drawn: profile.Profile | None = None
 ) -> fb.BlockTask:
-    """The trial's task: its stiffness where drawn, and its drawn Fd profile (the surface then
-    re-placed so the tip starts Fd(0)/k inside)."""
-    bt = setup.task
-    if drawn is not None:
-        start = profile.start_value(drawn)
-        task = bt.task._replace(force_profile=drawn, desired_force=start)
-        return with_stiffness(bt._replace(task=task), stiffness)
-    if setup.stiffness_range is None:
-        return bt
-    return with_stiffness(bt, stiffness)
+    """The trial's task (``trial_task``)."""
+    return trial_task(setup.task, setup.stiffness_range, stiffness, drawn)
 
 
 def init_carry(setup: ForceSetup, key: Array) -> RunCarry:
@@ -229,16 +269,7 @@ def _block(setup: ForceSetup, carry: RunCarry, learn: bool = True) -> RunCarry:
     sums = carry.sums + jnp.stack(
         [info.abs_force_error * live, info.abs_speed_error * live, info.contact * live, live]
     )
-    steps = jnp.maximum(sums[3], 1.0)
-    row = jnp.stack(
-        [
-            sums[3] * float(setup.task.task.plant.dt),
-            sums[0] / steps,
-            sums[1] / steps,
-            sums[2] / steps,
-            info.reason.astype(sums.dtype),
-        ]
-    )
+    row = trial_row(sums, info.reason, float(setup.task.task.plant.dt))
     trial = carry.trial
     metrics = _write_row(carry.metrics, trial, row, end)
     precise = timeout & ft.SUCCESS._replace(force_error=setup.anneal_force_error).within(

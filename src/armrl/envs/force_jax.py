@@ -1,0 +1,142 @@
+"""``armrl/ForceTracking-v0`` as a gymnax-style JAX environment, for learners trained inside one
+compiled program (``armrl.train.ppo_force``).
+
+``reset(params, key) -> (obs, state)`` and ``step(params, state, action, key) -> (obs, state,
+reward, done, info)`` are pure (jit, vmap, scan). ``params`` is the nominal task (an
+``armrl.tasks.force_blocks.BlockTask``). Every rule is the Gymnasium env's: a step is
+``ForceTrackingFuncEnv``'s ``transition`` (the action clipped to [-1, 1] and scaled by
+``torque_scale``, one control block of ``armrl.tasks.force_blocks``, the trial's length),
+``observation`` (the features clipped to ±10), ``reward`` (1 - c, or -c) and ``terminal``;
+nothing is computed here that the Gymnasium env computes otherwise.
+
+What this face adds:
+
+* per-trial draws, by the training engine's own rules (``armrl.train.blocks``): a surface
+  stiffness log-uniform in ``stiffness_range`` [N/m] and a stepped Fd profile
+  (``force_draw``), drawn from the reset's key;
+* next-step-free autoreset (gymnax's): a step that ends a trial (terminated or truncated)
+  returns the fresh trial's observation and state, the ended trial's last observation in
+  ``info.final_obs``;
+* the trial's metrics row on the step that ends it (``info.trial_row``: survival [s], mean
+  |F - Fd| [N], mean |V - Vd| [cm/s], contact fraction, end code; ``armrl.train.blocks``'s
+  ``trial_row``, the TD engine's record).
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+from jax import Array
+
+from armrl.envs.base import EnvState
+from armrl.envs.force_tracking import ForceTrackingFuncEnv
+from armrl.tasks import force_blocks as fb
+from armrl.tasks.profile import Profile
+from armrl.train import blocks as bf
+
+
+class ForceJaxState(NamedTuple):
+    env: EnvState  #: the Gymnasium env's functional state
+    stiffness: Array  #: [N/m] this trial's surface stiffness
+    profile: Profile | None  #: this trial's drawn Fd profile (none: the task's Fd)
+    sums: Array  #: live-step-weighted |eF| [N], |eV| [cm/s], contact, live steps of the trial
+
+
+class ForceJaxInfo(NamedTuple):
+    terminated: Array  #: bool: the trial failed at this step
+    truncated: Array  #: bool: the trial reached its full length at this step
+    final_obs: Array  #: the observation after this step, before any autoreset
+    trial_row: Array  #: the trial's metrics row so far (complete where the step ended it)
+    cost: Array  #: [-] the block's cost c (eq. 17's block mean)
+
+
+def _select(cond: Array, a, b):
+    return jax.tree.map(lambda x, y: jnp.where(cond, x, y), a, b)
+
+
+class ForceTrackingJaxEnv:
+    """The functional env over ``func_env`` (a ``ForceTrackingFuncEnv``: task, control period,
+    torque scale, reward form), with per-trial draws of the stiffness and of Fd."""
+
+    def __init__(
+        self,
+        func_env: ForceTrackingFuncEnv,
+        stiffness_range: tuple[float, float] | None = None,
+        force_draw: tuple[float, float, int, float] | None = None,
+    ):
+        self.func_env = func_env
+        self.stiffness_range = None if stiffness_range is None else tuple(stiffness_range)
+        self.force_draw = None if force_draw is None else tuple(force_draw)
+        self.n_act = func_env.n_act
+        self.period_steps = func_env.period_steps
+        self.episode_blocks = func_env.episode_blocks
+
+    @property
+    def default_params(self) -> fb.BlockTask:
+        return self.func_env.default_params
+
+    def n_obs(self, params: fb.BlockTask | None = None) -> int:
+        """The observation's size (the features ``params`` switch on)."""
+        params = self.default_params if params is None else params
+        return fb.n_features(params.time_feature, params.set_point_lookahead)
+
+    def trial_task(self, params: fb.BlockTask, state: ForceJaxState) -> fb.BlockTask:
+        """The task of the trial ``state`` is in (its drawn stiffness and Fd)."""
+        return bf.trial_task(params, self.stiffness_range, state.stiffness, state.profile)
+
+    def reset(self, params: fb.BlockTask, key: Array) -> tuple[Array, ForceJaxState]:
+        """A new trial: the reset of the task (deterministic), its draws from ``key``."""
+        k_stiffness, k_profile = jax.random.split(key)
+        stiffness = bf.draw_stiffness(params, self.stiffness_range, k_stiffness)
+        drawn = bf.draw_force_profile(self.force_draw, k_profile)
+        task = bf.trial_task(params, self.stiffness_range, stiffness, drawn)
+        fe = self.func_env
+        env = fe.initial(None, task)
+        sums = jnp.zeros(4, env.metrics.dtype)
+        return fe.observation(env), ForceJaxState(env, stiffness, drawn, sums)
+
+    def step(
+        self, params: fb.BlockTask, state: ForceJaxState, action: Array, key: Array
+    ) -> tuple[Array, ForceJaxState, Array, Array, ForceJaxInfo]:
+        """One control block; where it ends the trial, the next trial's reset (from ``key``)."""
+        fe = self.func_env
+        task = self.trial_task(params, state)
+        env = fe.transition(state.env, action, None, task)
+        reward = fe.reward(state.env, action, env)
+        terminated = fe.terminal(env)
+        done = terminated | env.truncated
+        force_error, speed_error, contact, reason, live = (env.metrics[i] for i in range(5))
+        sums = state.sums + jnp.stack(
+            [force_error * live, speed_error * live, contact * live, live]
+        )
+        row = bf.trial_row(sums, reason, float(params.task.plant.dt))
+        obs = fe.observation(env)
+        fresh_obs, fresh = self.reset(params, key)
+        new = ForceJaxState(env, state.stiffness, state.profile, sums)
+        info = ForceJaxInfo(terminated, env.truncated, obs, row, env.cost)
+        return (
+            jnp.where(done, fresh_obs, obs),
+            _select(done, fresh, new),
+            reward,
+            done,
+            info,
+        )
+
+
+def make_env(
+    task: Any = None,
+    control_period: float = 0.02,
+    torque_scale: tuple[float, float] = (1.0, 0.5),
+    reward: str = "survival",
+    stiffness_range: tuple[float, float] | None = None,
+    force_draw: tuple[float, float, int, float] | None = None,
+    **task_fields: Any,
+) -> ForceTrackingJaxEnv:
+    """The env of ``gymnasium.make("armrl/ForceTracking-v0", task=..., control_period=...,
+    torque_scale=..., reward=..., **task_fields)`` (no base controller), in functional form."""
+    func_env = ForceTrackingFuncEnv(
+        task, control_period, torque_scale, "none", reward, **task_fields
+    )
+    return ForceTrackingJaxEnv(func_env, stiffness_range, force_draw)
