@@ -183,6 +183,24 @@ FAMILIES: dict[str, Family] = {
             label_width=14,
         ),
         Family(
+            "force-ppo",
+            "PPOForceConfig",
+            "armrl.experiments.ppo_force:run_ppo_force",
+            "force-ppo",
+            "PPO on force tracking, trained inside one compiled program",
+            "Train PPO (clipped surrogate, GAE, Adam; env copies and seeds under vmap inside one "
+            "jit) on force tracking with contact loss on, at each configured stiffness [N/m], on "
+            "armrl/ForceTracking-v0's rules; judge by the success criterion (10 s, |F - Fd| <= "
+            "0.1 N, |V - Vd| <= 0.5 cm/s) and write summary.json, figures and one ppo-force "
+            "policy per seed. Preset: force-ppo.",
+            "runs/force-ppo",
+            flags=(_SEEDS,),
+            plotter="armrl.jobs:plot_force",
+            policy_kinds=("ppo-force",),
+            resumable=True,
+            label_width=14,
+        ),
+        Family(
             "tracking",
             "TrackingConfig",
             "armrl.experiments.tracking:run_tracking",

@@ -4,6 +4,9 @@ Kinds
     ``td-force``: the TD actor-critic's actor (``armrl.learn.td``) on force tracking at a control
     block (``armrl.tasks.force_blocks``), alone or with a PI / PID force controller under it.
     ``srv-force``: the paper's SRV actor (eqs. 1, 9-11) on the force task at 1 ms.
+    ``ppo-force``: PPO's actor (``armrl.learn.ppo``: the mean, a_max tanh of a tanh network, as
+    the TD actor's) on the inputs of ``armrl/ForceTracking-v0`` (the td-force features clipped
+    to ±``armrl.envs.base.OBS_BOUND``), at a control block, no controller under it.
 
 Observation (``ForceObservation``, one per physics step, SI units)
     ======================  ======  ==============================================
@@ -34,6 +37,7 @@ import numpy as np
 from jax import Array
 
 from armrl.control import force as force_control
+from armrl.envs.base import OBS_BOUND
 from armrl.learn import networks, srv, td
 from armrl.learn.networks import MLPParams
 from armrl.sim.dynamics import ArmParams, jacobian
@@ -41,7 +45,7 @@ from armrl.sim.surfaces import ContactReading
 from armrl.tasks import force_features as ff
 from armrl.tasks import profile
 
-KINDS = ("td-force", "srv-force")
+KINDS = ("td-force", "srv-force", "ppo-force")
 
 OBSERVATION_FIELDS = {
     "q": "[rad] joint angles (2,)",
@@ -215,7 +219,10 @@ def step(
     integral = _integral(spec, state, obs, fd)
     decide = state.k % spec.period_steps == 0
     config = td.TDConfig(action_scale=spec.action_scale)
-    mu = td.policy_mean(config, weights, _td_features(spec, state, obs, integral))
+    x = _td_features(spec, state, obs, integral)
+    if spec.kind == "ppo-force":  # the Gymnasium env's observation
+        x = jnp.clip(x, -OBS_BOUND, OBS_BOUND)
+    mu = td.policy_mean(config, weights, x)
     action = jnp.where(decide, mu, state.action)
     jac = None
     if spec.tip_force_action or spec.base is not None:
