@@ -1,0 +1,89 @@
+"""PPO (armrl.learn.ppo): GAE against a hand computation, the bootstrap rules, the update."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from armrl.learn import ppo, td
+
+CFG = ppo.PPOConfig(n_inputs=3, n_actions=2, hidden=(8,), gamma=0.9, gae_lambda=0.8)
+
+
+def _rollout(T=6, E=2, seed=0):
+    rng = np.random.default_rng(seed)
+    f = lambda *s: jnp.asarray(rng.normal(size=s), jnp.float32)  # noqa: E731
+    terminated = np.zeros((T, E), bool)
+    done = np.zeros((T, E), bool)
+    terminated[2, 0] = done[2, 0] = True  # a failure
+    done[4, 1] = True  # a trial cut at its full length
+    return ppo.Transition(
+        f(T, E, 3), f(T, E, 2), f(T, E), f(T, E), f(T, E), jnp.asarray(terminated),
+        jnp.asarray(done), f(T, E, 3),
+    )  # fmt: skip
+
+
+@pytest.mark.precision
+def test_gae_is_the_backward_recursion_with_its_bootstrap_rules():
+    state = ppo.init(CFG, jax.random.key(0))
+    r = _rollout()
+    adv, ret = ppo.advantages(CFG, state.params, r)
+    v_next = np.asarray(ppo.value(state.params.critic, r.final_obs))
+    rew, val = np.asarray(r.reward), np.asarray(r.value)
+    term, done = np.asarray(r.terminated), np.asarray(r.done)
+    expected = np.zeros_like(rew)
+    for e in range(rew.shape[1]):
+        a = 0.0
+        for t in reversed(range(rew.shape[0])):
+            # a failure: no value after it; a time-out: V(x') of the last state
+            delta = rew[t, e] + CFG.gamma * v_next[t, e] * (not term[t, e]) - val[t, e]
+            a = delta + CFG.gamma * CFG.gae_lambda * (not done[t, e]) * a
+            expected[t, e] = a
+    np.testing.assert_allclose(np.asarray(adv), expected, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(np.asarray(ret), expected + val, rtol=1e-5, atol=1e-6)
+
+
+def test_the_mean_is_the_td_actors_with_unit_scale():
+    state = ppo.init(CFG, jax.random.key(1))
+    x = jnp.asarray([[0.3, -1.0, 2.0], [0.0, 0.5, -0.2]])
+    config = td.TDConfig(action_scale=(1.0, 1.0))
+    np.testing.assert_array_equal(
+        np.asarray(ppo.policy_mean(state.params.actor, x)),
+        np.asarray(td.policy_mean(config, state.params.actor, x)),
+    )
+    a, _, _ = ppo.act(CFG, state, x[0], jax.random.key(2), explore=False)
+    np.testing.assert_array_equal(
+        np.asarray(a), np.asarray(ppo.policy_mean(state.params.actor, x[0]))
+    )
+
+
+def test_log_prob_is_the_gaussian_density():
+    state = ppo.init(CFG._replace(log_std_init=-0.5), jax.random.key(3))
+    x = jnp.asarray([0.1, 0.2, 0.3])
+    a, log_prob, _ = ppo.act(CFG, state, x, jax.random.key(4))
+    mu = np.asarray(ppo.policy_mean(state.params.actor, x))
+    std = np.exp(-0.5)
+    expected = np.sum(-0.5 * ((np.asarray(a) - mu) / std) ** 2 - np.log(std * np.sqrt(2 * np.pi)))
+    assert float(log_prob) == pytest.approx(expected, rel=1e-5)
+
+
+def test_an_update_raises_the_probability_of_better_than_expected_actions():
+    config = CFG._replace(minibatches=2, epochs=4, learning_rate=1e-2)
+    state = ppo.init(config, jax.random.key(5))
+    T, E = 8, 2
+    x = jnp.tile(jnp.asarray([0.5, -0.5, 0.2]), (T, E, 1))
+    a, log_prob, v = jax.vmap(jax.vmap(lambda xi, k: ppo.act(config, state, xi, k)))(
+        x, jax.random.split(jax.random.key(6), T * E).reshape(T, E)
+    )
+    # reward the actions whose first component is above the mean, each step a trial of its own
+    mu = ppo.policy_mean(state.params.actor, x[0, 0])
+    reward = jnp.where(a[..., 0] > mu[0], 1.0, -1.0)
+    ones = jnp.ones((T, E), bool)
+    rollout = ppo.Transition(x, a, log_prob, v, reward, ones, ones, x)
+    new, parts = ppo.update(config, state, rollout, jax.random.key(7))
+    assert float(ppo.policy_mean(new.params.actor, x[0, 0])[0]) > float(mu[0])
+    assert int(new.updates) == 1 and np.all(np.isfinite(np.asarray(parts)))
+    again, _ = ppo.update(config, state, rollout, jax.random.key(7))  # same key, same numbers
+    jax.tree.map(np.testing.assert_array_equal, again.params, new.params)
