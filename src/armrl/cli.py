@@ -153,6 +153,7 @@ def build_parser() -> argparse.ArgumentParser:
     animate.add_argument("--seconds", type=float, help="animate at most this much [s]")
     animate.add_argument("--out", type=Path, help="GIF path")
     _add_family(sub, jobs.COMMANDS["force"])
+    _add_family(sub, jobs.COMMANDS["force-ppo"])
     _add_family(sub, jobs.COMMANDS["tracking"])
     baseline = sub.add_parser(
         "baseline",
