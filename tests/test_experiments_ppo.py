@@ -109,3 +109,16 @@ def test_a_killed_run_resumes_to_the_same_summary_and_policy_bytes(tmp_path):
     for seed in (0, 1):
         name = f"policies/k100/seed{seed}.policy"
         assert (victim / name).read_bytes() == (clean / name).read_bytes()
+
+
+@pytest.mark.slow
+def test_force_ppo_meets_its_goal_at_100_n_per_m(tmp_path):
+    """The preset on 10 seeds: every final deterministic run passes, mean |F - Fd| <= 0.010 N
+    (SB3 PPO's figure, docs/results/learners.md); about 5 minutes on 2 CPU cores."""
+    out = tmp_path / "force-ppo"
+    assert cli.main(["train", "--config", "force-ppo", "--out", str(out)]) == 0
+    criteria = json.loads((out / "summary.json").read_text())["stiffness"]["100"]["learner"][
+        "criteria"
+    ]
+    assert criteria["seeds_with_success"] == criteria["final_pass"] == 10
+    assert criteria["final_force_error_N"]["mean"] <= 0.010
