@@ -47,6 +47,8 @@ class Failure(enum.IntEnum):
 
 
 FAILURE_REASONS: tuple[str, ...] = tuple(f.name.lower() for f in Failure)
+# The codes as plain ints for the host loops (an IntEnum member's lookup costs microseconds).
+_OK, _NON_FINITE, _JOINT_LIMIT, _WORKSPACE = (int(f) for f in Failure)
 
 
 class PlantState(NamedTuple):
@@ -184,12 +186,12 @@ def failure_code(plant: Plant, q: Array, dq: Array, tip: Array | None, xp=jnp) -
     lower = xp.asarray(plant.q_lower, q.dtype)
     upper = xp.asarray(plant.q_upper, q.dtype)
     joints_ok = xp.all((q >= lower) & (q <= upper), axis=-1)
-    code = xp.where(joints_ok, Failure.NONE, Failure.JOINT_LIMIT)
+    code = xp.where(joints_ok, _OK, _JOINT_LIMIT)
     if tip is not None:
         reach = xp.sqrt(xp.sum(tip * tip, axis=-1))
         inside = (reach >= plant.reach_min) & (reach <= plant.reach_max)
-        code = xp.where(inside, code, Failure.WORKSPACE)
-    return xp.where(finite, code, Failure.NON_FINITE).astype(xp.int32)
+        code = xp.where(inside, code, _WORKSPACE)
+    return xp.where(finite, code, _NON_FINITE).astype(xp.int32)
 
 
 def failure(plant: Plant, state: PlantState) -> Array:

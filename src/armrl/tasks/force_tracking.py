@@ -53,6 +53,7 @@ from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import jax.numpy as jnp
+import numpy as np
 from jax import Array
 
 from armrl.sim import plants
@@ -214,6 +215,14 @@ def reset(
 
 #: ``TrialEnd`` of each ``armrl.sim.plants.Failure`` code
 PLANT_TO_END = (TrialEnd.NONE, TrialEnd.NON_FINITE, TrialEnd.JOINT_LIMIT, TrialEnd.WORKSPACE)
+# The codes as plain ints for the host loops (an IntEnum member's lookup costs microseconds).
+_NONE, _REINFORCEMENT, _CONTACT_LOSS = (
+    int(TrialEnd.NONE),
+    int(TrialEnd.REINFORCEMENT),
+    int(TrialEnd.CONTACT_LOSS),
+)
+_PLANT_TO_END = tuple(int(e) for e in PLANT_TO_END)
+_PLANT_TO_END_NP = np.asarray(_PLANT_TO_END, np.int32)
 
 
 def end_reason(
@@ -224,9 +233,10 @@ def end_reason(
     xp: Any = jnp,
 ) -> Array:
     """The ``TrialEnd`` code of a step: plant failure, then contact loss, then r = 1."""
-    reason = xp.where(cost >= params.failure_cost, TrialEnd.REINFORCEMENT, TrialEnd.NONE)
-    reason = xp.where(out_of_contact > params.contact_loss_grace, TrialEnd.CONTACT_LOSS, reason)
-    plant_end = xp.asarray(PLANT_TO_END, xp.int32)[plant_failure]
+    reason = xp.where(cost >= params.failure_cost, _REINFORCEMENT, _NONE)
+    reason = xp.where(out_of_contact > params.contact_loss_grace, _CONTACT_LOSS, reason)
+    table = _PLANT_TO_END_NP if xp is np else xp.asarray(_PLANT_TO_END, xp.int32)
+    plant_end = table[plant_failure]
     return xp.where(plant_failure != 0, plant_end, reason).astype(xp.int32)
 
 
@@ -251,7 +261,7 @@ def step(
         new,
         observation(params, new, plant),
         cost,
-        reason != TrialEnd.NONE,
+        reason != _NONE,
         StepInfo(force, speed, reason, now.desired_force, now.desired_speed),
     )
 
