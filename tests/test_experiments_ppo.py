@@ -47,6 +47,8 @@ def test_a_tiny_run_writes_its_summary_and_policies(tiny_run):
         assert row["env_steps"] == 10 * 2 * 32  # 12.8 s / 1.28 s per update
         assert row["trials"] == len(row["survival_s"]) > 0
         assert set(row["final"]) >= {"mean_abs_force_error_N", "success"}
+        # the actor after each of the 10 updates (fewer than RELAPSE_UPDATES = 20)
+        assert row["relapse"]["runs"] == 10 and 0 <= row["relapse"]["pass_rate"] <= 1
     assert set(entry["criteria"]) >= {"seeds_with_success", "final_pass", "final_force_error_N"}
     assert len(entry["unseen_stiffness"]["300"]) == 2
     for seed in (0, 1):
@@ -122,3 +124,40 @@ def test_force_ppo_meets_its_goal_at_100_n_per_m(tmp_path):
     ]
     assert criteria["seeds_with_success"] == criteria["final_pass"] == 10
     assert criteria["final_force_error_N"]["mean"] <= 0.010
+
+
+def test_the_registry_criteria_are_what_a_force_ppo_run_writes():
+    """A sweep may optimise exactly the numeric criteria ``_criteria`` writes into a force-ppo
+    run's summary (the registry's ``criteria`` for the force-ppo family); a seed without a
+    success counts as its whole budget in the median."""
+    from armrl import jobs
+    from armrl.experiments import ppo_force
+
+    final = {"mean_abs_force_error_N": 0.05, "mean_abs_velocity_error_cm_s": 0.1, "success": True}
+    rows = {
+        s: {"final": final, "simulated_s_to_first_success": t, "relapse": {"pass_rate": 1.0}}
+        for s, t in ((0, 100.0), (1, None), (2, 300.0))
+    }
+    written = ppo_force._criteria(rows, {}, 6000.0)
+    numeric = set(written) - {"seeds", "summary", "unseen_pass"}
+    names = jobs.resolve(jobs.family("force-ppo").criteria)(None)
+    assert set(names) == numeric
+    assert written["median_simulated_s_to_first_success"] == 300.0  # of 100, 300, 6000
+    assert written["seeds_with_success"] == 2 and written["relapse_pass_rate"]["mean"] == 1.0
+
+
+def test_a_sweep_of_force_ppo_accepts_its_criteria_and_names_the_others(tmp_path):
+    """`armrl sweep --config force-ppo` checks its metric against the family's criteria."""
+    from armrl.errors import ConfigError
+    from armrl.tune import space as sp
+
+    good = tmp_path / "good.toml"
+    good.write_text(
+        '[objective]\nmetric = "relapse_pass_rate"\ndirection = "maximize"\n'
+        '[params]\n"learner.learning_rate" = { low = 1e-4, high = 1e-3, log = true }\n'
+    )
+    bad = tmp_path / "bad.toml"
+    bad.write_text(good.read_text().replace("relapse_pass_rate", "median_trials_to_first_success"))
+    assert sp.check_against(sp.load_space(good), "force-ppo", []).family == "force-ppo"
+    with pytest.raises(ConfigError, match="allowed for this config: seeds_with_success"):
+        sp.check_against(sp.load_space(bad), "force-ppo", [])

@@ -199,6 +199,7 @@ FAMILIES: dict[str, Family] = {
             flags=(_SEEDS,),
             plotter="armrl.jobs:plot_force",
             policy_kinds=("ppo-force",),
+            criteria="armrl.experiments.ppo_force:criteria_names",
             resumable=True,
             label_width=14,
         ),

@@ -29,6 +29,11 @@ def test_the_same_seeds_give_the_same_numbers_in_any_chunks():
     jax.tree.map(np.testing.assert_array_equal, one._replace(key=None), two._replace(key=None))
     np.testing.assert_array_equal(jax.random.key_data(one.key), jax.random.key_data(two.key))
     assert int(one.learner.updates[0]) == 4
+    # the ring of actor snapshots: update u in slot u - 1, the last one the final actor
+    last = jax.tree.map(lambda s: s[:, 3], one.snapshots)
+    jax.tree.map(np.testing.assert_array_equal, last, one.learner.params.actor)
+    unused = jax.tree.leaves(jax.tree.map(lambda s: s[:, 4:], one.snapshots))
+    assert all(not np.any(np.asarray(w)) for w in unused)
     assert np.asarray(one.steps).tolist() == [4 * 2 * 32] * 2
     # another seed, other numbers
     w0, w1 = (np.asarray(one.learner.params.actor[0][0][i]) for i in (0, 1))

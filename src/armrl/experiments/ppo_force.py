@@ -24,6 +24,7 @@ from armrl.experiments.force import METRIC_KEYS, _end_codes, _row, task_json
 from armrl.stats import summary_ci
 from armrl.tasks import force_blocks as fb
 from armrl.tasks.force_tracking import TRIAL_END_REASONS
+from armrl.train import blocks as bf
 from armrl.train import ppo_force as pf
 from armrl.train import programs
 
@@ -140,24 +141,60 @@ def write_policies(folder: Path, config, setup: pf.PPOSetup, carry, seeds, stiff
         policy.save(Path(folder) / f"seed{seed}.policy", header, policy_arrays(params))
 
 
-def _criteria(per_seed: dict, unseen: dict) -> dict[str, Any]:
+#: The numeric criteria of a force-ppo run (``summary.json``: stiffness / k / learner /
+#: criteria): what ``_criteria`` writes and a sweep may optimise.
+CRITERIA = (
+    "seeds_with_success",
+    "simulated_s_to_first_success",
+    "median_simulated_s_to_first_success",
+    "final_pass",
+    "final_force_error_N",
+    "final_speed_error_cm_s",
+    "relapse_pass_rate",
+)
+
+
+def criteria_names(config) -> tuple[str, ...]:
+    """The criteria a ``PPOForceConfig`` run's summary holds (the registry's ``criteria``)."""
+    return CRITERIA
+
+
+def _relapse(setup: pf.PPOSetup, carry) -> list[dict[str, Any]]:
+    """Per seed, deterministic runs of the actor after each of the last ``RELAPSE_UPDATES``
+    updates (``armrl.train.ppo_force``): how many, and the share that pass."""
+    actors, filled = pf.relapse_actors(carry)
+    rows = pf.judge(setup, actors).reshape(-1, pf.RELAPSE_UPDATES, pf.N_METRICS)[:, :filled]
+    passed = np.asarray(bf.passes(rows))
+    return [{"runs": filled, "pass_rate": float(np.mean(p))} for p in passed]
+
+
+def _criteria(per_seed: dict, unseen: dict, seconds: float) -> dict[str, Any]:
+    """The run's criteria over seeds; ``median_simulated_s_to_first_success`` counts a seed
+    without a success as its whole budget ``seconds`` [s] (a lower bound of its first
+    success), so that it is a number on every run."""
     rows = list(per_seed.values())
     final_force = [r["final"]["mean_abs_force_error_N"] for r in rows]
     final_speed = [r["final"]["mean_abs_velocity_error_cm_s"] for r in rows]
     to_first = [r["simulated_s_to_first_success"] for r in rows]
     hits = [s for s in to_first if s is not None]
+    rates = [r["relapse"]["pass_rate"] for r in rows]
     crit = {
         "seeds": len(rows),
         "seeds_with_success": len(hits),
         "simulated_s_to_first_success": summary_ci(hits) if hits else None,
+        "median_simulated_s_to_first_success": float(
+            np.median([seconds if s is None else s for s in to_first])
+        ),
         "final_pass": sum(r["final"]["success"] for r in rows),
         "final_force_error_N": summary_ci(final_force),
         "final_speed_error_cm_s": summary_ci(final_speed),
+        "relapse_pass_rate": summary_ci(rates),
         "unseen_pass": {k: sum(x["success"] for x in v) for k, v in unseen.items()},
     }
     crit["summary"] = (
         f"{len(hits)}/{len(rows)} seeds succeed, final pass {crit['final_pass']}/{len(rows)}, "
-        f"final |eF| {np.mean(final_force):.4f} N, |eV| {np.mean(final_speed):.3f} cm/s"
+        f"final |eF| {np.mean(final_force):.4f} N, |eV| {np.mean(final_speed):.3f} cm/s, "
+        f"relapse {np.mean(rates):.3f}"
     )
     return crit
 
@@ -201,6 +238,7 @@ def run_ppo_force(out, config, progress: bool = True) -> dict[str, Path]:
         write_policies(out / "policies" / f"k{stiffness:g}", config, setup, carry, seeds, stiffness)
         actors = carry.learner.params.actor
         final = pf.judge(setup, actors)
+        relapse = _relapse(setup, carry)
         metrics, trials = np.asarray(carry.metrics), np.asarray(carry.trial)
         first_steps = np.asarray(carry.first_success_steps)
         first_trial = np.asarray(carry.first_success_trial)
@@ -217,6 +255,7 @@ def run_ppo_force(out, config, progress: bool = True) -> dict[str, Path]:
             row["trials"] = int(trials[i])
             row["env_steps"] = int(np.asarray(carry.steps)[i])
             row["final"] = _row(final[i])
+            row["relapse"] = relapse[i]
             row["finite_weights"] = bool(
                 all(np.isfinite(np.asarray(w[i])).all() for w in jax.tree.leaves(carry.learner))
             )
@@ -232,7 +271,7 @@ def run_ppo_force(out, config, progress: bool = True) -> dict[str, Path]:
             "wall_clock_s": wall,
             "blocks_per_s": steps / max(wall, 1e-9),
         }
-        entry["criteria"] = _criteria(per_seed, unseen)
+        entry["criteria"] = _criteria(per_seed, unseen, config.simulated_seconds)
         if progress:
             print(f"  {label}: {entry['criteria']['summary']}", file=sys.stderr)
         results[f"{stiffness:g}"] = {"learner": entry}

@@ -8,7 +8,8 @@ Per seed it records every finished trial's row (``armrl.train.blocks.trial_row``
 mean |F - Fd| [N], mean |V - Vd| [cm/s], contact fraction, end code), in the order the trials
 end (the copies' trials interleave), and the env steps taken (all copies) when the first
 successful trial ended. The budget is ``simulated_seconds`` of the seed's env time over all its
-copies: updates = ceil(seconds / (control period x num_envs x rollout_steps)).
+copies: updates = ceil(seconds / (control period x num_envs x rollout_steps)). It also keeps the
+actor after each of the last ``RELAPSE_UPDATES`` updates (a ring), for the relapse check.
 """
 
 from __future__ import annotations
@@ -24,11 +25,16 @@ from jax import Array
 
 from armrl.envs.force_jax import ForceJaxState, ForceTrackingJaxEnv
 from armrl.learn import ppo
+from armrl.learn.networks import MLPParams
 from armrl.tasks import force_blocks as fb
 from armrl.train import blocks as bf
 from armrl.train import engine, programs
 
 N_METRICS = bf.N_METRICS
+#: [updates] the relapse check runs the actor after each of the last this many updates: 20 of
+#: force-ppo's 147 (820 of its 6,000 simulated s per seed), the share of the TD learner's run
+#: that its window of 500 trials covers (``armrl.experiments.force.RELAPSE_WINDOW``)
+RELAPSE_UPDATES = 20
 
 
 class PPOSetup(NamedTuple):
@@ -61,6 +67,7 @@ class PPOCarry(NamedTuple):
     steps: Array  #: int32 env steps taken, all copies
     first_success_steps: Array  #: int32 env steps when the first success ended (-1: none)
     first_success_trial: Array  #: int32 its trial index (-1: none)
+    snapshots: MLPParams  #: the actor after update u in slot (u - 1) % RELAPSE_UPDATES
 
 
 def init_carry(setup: PPOSetup, key: Array) -> PPOCarry:
@@ -69,6 +76,8 @@ def init_carry(setup: PPOSetup, key: Array) -> PPOCarry:
     keys = jax.random.split(k_env, setup.num_envs)
     obs, env = jax.vmap(lambda k: setup.env.reset(setup.params, k))(keys)
     none = jnp.asarray(-1, jnp.int32)
+    actor = learner.params.actor
+    snapshots = jax.tree.map(lambda w: jnp.zeros((RELAPSE_UPDATES, *w.shape), w.dtype), actor)
     return PPOCarry(
         learner,
         env,
@@ -79,6 +88,7 @@ def init_carry(setup: PPOSetup, key: Array) -> PPOCarry:
         jnp.zeros((), jnp.int32),
         none,
         none,
+        snapshots,
     )
 
 
@@ -122,7 +132,9 @@ def train_update(setup: PPOSetup, carry: PPOCarry) -> PPOCarry:
         jax.random.split(k_roll, setup.rollout_steps),
     )
     learner, _ = ppo.update(setup.learner, carry.learner, rollout, k_update)
-    return carry._replace(learner=learner, key=key)
+    slot = (learner.updates - 1) % RELAPSE_UPDATES
+    snapshots = jax.tree.map(lambda s, w: s.at[slot].set(w), carry.snapshots, learner.params.actor)
+    return carry._replace(learner=learner, key=key, snapshots=snapshots)
 
 
 def train_chunk(setup: PPOSetup, carry: PPOCarry, updates: int) -> PPOCarry:
@@ -196,6 +208,14 @@ def train(
         progress=report,
     )
     return carry
+
+
+def relapse_actors(carry: PPOCarry):
+    """The snapshot actors of a carry batched over seeds, flattened to one batch (seed-major,
+    ``RELAPSE_UPDATES`` per seed), and how many slots of each seed hold an actor."""
+    filled = min(int(np.asarray(carry.learner.updates).min()), RELAPSE_UPDATES)
+    flat = jax.tree.map(lambda s: s.reshape(-1, *s.shape[2:]), carry.snapshots)
+    return flat, filled
 
 
 def judge(setup: PPOSetup, actors, params: fb.BlockTask | None = None) -> np.ndarray:
