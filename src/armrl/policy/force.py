@@ -7,8 +7,8 @@ Kinds
     ``ppo-force``: PPO's actor (``armrl.learn.ppo``: the mean, a_max tanh of a tanh network, as
     the TD actor's) on the inputs of ``armrl/ForceTracking-v0`` (the td-force features clipped
     to ±``armrl.envs.base.OBS_BOUND``), at a control block, no controller under it. The numba
-    kernel (``armrl.realtime.policy``, MuJoCo evaluations) runs it as a td-force actor, without
-    that clip: the same actions while every input is within ±10.
+    kernel (``armrl.realtime.policy``, MuJoCo evaluations) runs it as a td-force actor with the
+    same clip.
 
 Observation (``ForceObservation``, one per physics step, SI units)
     ======================  ======  ==============================================

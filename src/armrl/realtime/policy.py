@@ -20,6 +20,7 @@ import numpy as np
 from numba import njit
 
 from armrl.control import force as force_control
+from armrl.envs.base import OBS_BOUND
 from armrl.errors import ConfigError
 from armrl.policy import Policy
 from armrl.tasks import force_features as ff
@@ -103,6 +104,7 @@ PARAM_FIELDS: tuple[str, ...] = (
     "l2",  # [m]
     "profiled",  # 0/1: the set points are the packed profiles
     "set_point_lookahead",  # [s] (0: no set-point features)
+    "input_bound",  # [-] > 0: every actor input clipped to ±this (ppo-force); 0: none
 )
 N_PARAMS = len(PARAM_FIELDS)
 _AT = {name: i for i, name in enumerate(PARAM_FIELDS)}
@@ -130,6 +132,7 @@ P_L1 = _AT["l1"]
 P_L2 = _AT["l2"]
 P_PROFILED = _AT["profiled"]
 P_LOOKAHEAD = _AT["set_point_lookahead"]
+P_INPUT_BOUND = _AT["input_bound"]
 
 #: The kernel's ``state``, by name (``reset()`` zeroes it).
 STATE_FIELDS: tuple[str, ...] = (
@@ -235,6 +238,10 @@ def step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts):
             feats[n + 1] = fd_ahead - fd
             feats[n + 2] = (vd - 5.0) / 5.0
             feats[n + 3] = (vd_ahead - vd) / 5.0
+        bound = params[P_INPUT_BOUND]
+        if bound > 0:  # the Gymnasium env's observation clip (armrl.envs.base.OBS_BOUND)
+            for i in range(sizes[0]):
+                feats[i] = min(max(feats[i], -bound), bound)
         _mlp(weights, sizes, kind, scale, feats, acts, state[1:3])
         state[4] = force
     state[3] = integral
@@ -327,6 +334,7 @@ def pack(policy: Policy) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, np.nd
         "l2": spec.l2,
         "profiled": float(profiled),
         "set_point_lookahead": spec.set_point_lookahead,
+        "input_bound": OBS_BOUND if spec.kind == "ppo-force" else 0.0,
     }
     params = [values[name] for name in PARAM_FIELDS]
     if profiled:
