@@ -113,6 +113,28 @@ def test_a_killed_run_resumes_to_the_same_summary_and_policy_bytes(tmp_path):
         assert (victim / name).read_bytes() == (clean / name).read_bytes()
 
 
+@pytest.mark.parametrize(
+    "preset, stiffness",
+    [("force-ppo-randomized", "100"), ("force-ppo-profile", "300")],
+)
+def test_the_variant_presets_run_at_a_tiny_budget(tmp_path, preset, stiffness):
+    """The randomized-stiffness and profile presets through the CLI, 2 updates per seed: their
+    draws reach the env (the policy header records them) and the run writes its summary."""
+    out = tmp_path / preset
+    args = [*TINY, "--set", "simulated_seconds=2.56", "--set", "unseen_stiffness=[]"]
+    args[2] = preset
+    assert cli.main([*args, "--out", str(out)]) == 0
+    entry = json.loads((out / "summary.json").read_text())["stiffness"][stiffness]["learner"]
+    assert sorted(entry["seeds"]) == ["0", "1"]
+    header = policy.load(out / "policies" / f"k{stiffness}" / "seed0.policy").header
+    if preset == "force-ppo-randomized":
+        assert header["train_stiffness_range"] == [30.0, 1500.0]
+    else:
+        assert header["trained"]["desired_force_draw"]["segments"] == 3
+        assert header["features"]["set_point_lookahead"] == 0.2
+        assert header["task"]["desired_force"]["kind"] == "steps"
+
+
 @pytest.mark.slow
 def test_force_ppo_meets_its_goal_at_100_n_per_m(tmp_path):
     """The preset on 10 seeds: every final deterministic run passes, mean |F - Fd| <= 0.010 N

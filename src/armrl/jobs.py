@@ -194,7 +194,7 @@ FAMILIES: dict[str, Family] = {
             "jit) on force tracking with contact loss on, at each configured stiffness [N/m], on "
             "armrl/ForceTracking-v0's rules; judge by the success criterion (10 s, |F - Fd| <= "
             "0.1 N, |V - Vd| <= 0.5 cm/s) and write summary.json, figures and one ppo-force "
-            "policy per seed. Preset: force-ppo.",
+            "policy per seed. Presets: force-ppo, force-ppo-randomized, force-ppo-profile.",
             "runs/force-ppo",
             flags=(_SEEDS,),
             plotter="armrl.jobs:plot_force",
