@@ -84,8 +84,10 @@ def train_seed(
     steps: int,
     minutes: float,
     env_kwargs: dict[str, Any],
+    stop_at_success: bool = False,
 ) -> dict:
-    """Train one seed; return its summary row (lists over training episodes, then ``final``)."""
+    """Train one seed; return its summary row (lists over training episodes, then ``final``).
+    ``stop_at_success``: stop at the end of the first successful episode (benchmarks)."""
     import gymnasium
 
     import armrl.envs  # noqa: F401  (registers the ids)
@@ -117,6 +119,8 @@ def train_seed(
                     record["env_steps_to_first_success"] = int(self.num_timesteps)
                 rows.append(row)
                 episode.clear()
+                if stop_at_success and record["first_success_trial"] is not None:
+                    return False
             return time.perf_counter() < deadline
 
     model_cls = {"sac": sb3.SAC, "ppo": sb3.PPO}[algo]
