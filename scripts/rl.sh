@@ -11,4 +11,3 @@ $A evaluate runs/rl/force-ppo-profile
 $A evaluate runs/rl/force-ppo-profile --set 'task.desired_force={kind="sine", offset=1.0, amplitude=0.3, frequency=0.5}'
 $A evaluate runs/rl/force-ppo-profile --set task.desired_force=1.0
 $A evaluate runs/rl/force-ppo-profile --set task.stiffness=100
-$A train --config force-ppo --set learner.learning_rate=1e-30 --out runs/rl/force-ppo-null
