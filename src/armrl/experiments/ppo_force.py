@@ -4,6 +4,8 @@ criterion (10 s, mean |F - Fd| <= 0.1 N, mean |V - Vd| <= 0.5 cm/s) with the mea
 
 Every number in summary.json comes from a deterministic run (mean action, no exploration, no
 learning) except the per-trial training records and the first success, which are on line. The
+relapse check is a deterministic run of the actor after each of the last ``RELAPSE_UPDATES``
+updates (``armrl.train.ppo_force``). The
 summary has the force family's shape (``armrl plot`` draws its figures).
 """
 
