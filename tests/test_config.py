@@ -132,6 +132,7 @@ def test_presets_are_found_by_name_and_by_path_and_earlier_names_are_not():
             "paper-two-link",
             "force",
             "force-ppo",
+            "force-sac",
             "tracking",
         )
     with pytest.raises(ConfigError, match="no such preset"):

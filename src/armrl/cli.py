@@ -154,6 +154,7 @@ def build_parser() -> argparse.ArgumentParser:
     animate.add_argument("--out", type=Path, help="GIF path")
     _add_family(sub, jobs.COMMANDS["force"])
     _add_family(sub, jobs.COMMANDS["force-ppo"])
+    _add_family(sub, jobs.COMMANDS["force-sac"])
     _add_family(sub, jobs.COMMANDS["tracking"])
     baseline = sub.add_parser(
         "baseline",

@@ -203,6 +203,25 @@ FAMILIES: dict[str, Family] = {
             label_width=14,
         ),
         Family(
+            "force-sac",
+            "SACForceConfig",
+            "armrl.experiments.sac_force:run_sac_force",
+            "force-sac",
+            "SAC on force tracking, trained inside one compiled program",
+            "Train SAC (squashed Gaussian actor, twin critics with targets, tuned temperature, "
+            "a replay buffer in the carry; env copies and seeds under vmap inside one jit) on "
+            "force tracking with contact loss on, at each configured stiffness [N/m], on "
+            "armrl/ForceTracking-v0's rules; judge by the success criterion (10 s, |F - Fd| <= "
+            "0.1 N, |V - Vd| <= 0.5 cm/s) and write summary.json, figures and one sac-force "
+            "policy per seed. Preset: force-sac.",
+            "runs/force-sac",
+            flags=(_SEEDS,),
+            plotter="armrl.jobs:plot_force",
+            policy_kinds=("sac-force",),
+            resumable=True,
+            label_width=14,
+        ),
+        Family(
             "tracking",
             "TrackingConfig",
             "armrl.experiments.tracking:run_tracking",

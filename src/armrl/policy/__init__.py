@@ -8,7 +8,7 @@ feature scaling, the control period, the controller under it, the arm and the ta
 trained on, the armrl version, the seed) and where each array lies; ``sha256`` covers the header
 and the arrays, so a damaged file is refused (``ConfigError``, exit status 2 from the CLI).
 
-Kinds: ``td-force``, ``srv-force`` and ``ppo-force`` (``armrl.policy.force``:
+Kinds: ``td-force``, ``srv-force``, ``ppo-force`` and ``sac-force`` (``armrl.policy.force``:
 ``act(ForceObservation)``), ``tracking`` (``armrl.policy.tracking``: a PID / PD and its learned
 compensator, ``act(TrackingObservation)``). Every policy has ``act(obs) -> torque`` [N·m] with
 its own state (``reset()`` starts a run again) and the same as pure JAX functions

@@ -9,6 +9,8 @@ Kinds
     to ±``armrl.envs.base.OBS_BOUND``), at a control block, no controller under it. The numba
     kernel (``armrl.realtime.policy``, MuJoCo evaluations) runs it as a td-force actor, without
     that clip: the same actions while every input is within ±10.
+    ``sac-force``: SAC's deterministic actor (``armrl.learn.sac``: tanh of the squashed
+    Gaussian's mean, a tanh network) on the same inputs as ``ppo-force``, run the same way.
 
 Observation (``ForceObservation``, one per physics step, SI units)
     ======================  ======  ==============================================
@@ -47,7 +49,7 @@ from armrl.sim.surfaces import ContactReading
 from armrl.tasks import force_features as ff
 from armrl.tasks import profile
 
-KINDS = ("td-force", "srv-force", "ppo-force")
+KINDS = ("td-force", "srv-force", "ppo-force", "sac-force")
 
 OBSERVATION_FIELDS = {
     "q": "[rad] joint angles (2,)",
@@ -222,7 +224,7 @@ def step(
     decide = state.k % spec.period_steps == 0
     config = td.TDConfig(action_scale=spec.action_scale)
     x = _td_features(spec, state, obs, integral)
-    if spec.kind == "ppo-force":  # the Gymnasium env's observation
+    if spec.kind in ("ppo-force", "sac-force"):  # the Gymnasium env's observation
         x = jnp.clip(x, -OBS_BOUND, OBS_BOUND)
     mu = td.policy_mean(config, weights, x)
     action = jnp.where(decide, mu, state.action)
