@@ -70,7 +70,8 @@ def test_the_squashed_log_density_is_the_change_of_variables():
     # one action: the density over a in (-1, 1) integrates to 1
     a = np.linspace(-1 + 1e-7, 1 - 1e-7, 400_001)
     ua = jnp.asarray(np.arctanh(a)[:, None])
-    one = np.exp(np.asarray(sac.squashed_log_prob(jnp.asarray(mean[:1]), jnp.asarray(log_std[:1]), ua)))
+    density = sac.squashed_log_prob(jnp.asarray(mean[:1]), jnp.asarray(log_std[:1]), ua)
+    one = np.exp(np.asarray(density))
     assert np.trapezoid(one, a) == pytest.approx(1.0, abs=1e-3)
 
 

@@ -6,9 +6,9 @@ iterations is one ``jit`` of a ``fori_loop``, ``vmap``ped over seeds, run throug
 (``armrl.train.engine``: checkpoints between chunks, exact resume).
 
 An iteration is one step of every copy (Stable-Baselines3's ``train_freq`` of one step of its
-vectorised env) then ``gradient_steps`` updates, once the seed has taken more than ``learning_starts`` env
-steps (the actions of its first ``learning_starts`` steps uniform in [-1, 1], as SB3's). The buffer holds
-``buffer_size`` transitions, the oldest overwritten first.
+vectorised env) then ``gradient_steps`` updates, once the seed has taken more than
+``learning_starts`` env steps (the actions of its first ``learning_starts`` steps uniform in
+[-1, 1], as SB3's). The buffer holds ``buffer_size`` transitions, the oldest overwritten first.
 
 Per seed it records every finished trial's row (``armrl.train.blocks.trial_row``), in the order
 the trials end, and the env steps taken (all copies) when the first successful trial ended, as
