@@ -495,8 +495,9 @@ class SACLearnerConfig(_Model):
     learning_rate: float = Field(3e-4, gt=0, le=1, description="[-] Adam step")
     gamma: float = Field(0.99, gt=0, lt=1, description="[-] discount per control block")
     tau: float = Field(0.005, gt=0, le=1, description="[-] Polyak step of the target critics")
-    alpha_init: float = Field(
-        1.0, gt=0, le=100, description="[-] initial entropy temperature (tuned to -n_actions)"
+    alpha_init: float = Field(1.0, gt=0, le=100, description="[-] initial entropy temperature")
+    target_entropy: float | None = Field(
+        None, ge=-100, le=100, description="[-] entropy the temperature tunes to (none: -2)"
     )
 
     def sac_config(self, n_inputs: int):
