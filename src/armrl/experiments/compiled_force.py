@@ -1,7 +1,7 @@
-"""What the force learners trained inside one compiled program (``armrl.train.sac_force``; the
-rules of ``armrl.experiments.ppo_force``) share: the policy header, the per-seed summary rows,
-the criteria over seeds and the run itself (train at each stiffness, judge with the mean action,
-write summary.json, figures and one policy per seed).
+"""What the force learners trained inside one compiled program share (force-sac's run here;
+force-ppo's, ``armrl.experiments.ppo_force``, writes the same rules): the policy header, the
+per-seed summary rows, the criteria over seeds and the run itself (train at each stiffness,
+judge with the mean action, write summary.json, figures and one policy per seed).
 
 A learner plugs in through a ``CompiledForceLearner``: its setup at one stiffness, its training,
 its judge and its policy files. Every number in summary.json comes from a deterministic run
