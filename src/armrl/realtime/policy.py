@@ -20,9 +20,9 @@ import numpy as np
 from numba import njit
 
 from armrl.control import force as force_control
-from armrl.envs.base import OBS_BOUND
 from armrl.errors import ConfigError
 from armrl.policy import Policy
+from armrl.policy import force as force_policy
 from armrl.tasks import force_features as ff
 from armrl.tasks import profile
 
@@ -104,7 +104,7 @@ PARAM_FIELDS: tuple[str, ...] = (
     "l2",  # [m]
     "profiled",  # 0/1: the set points are the packed profiles
     "set_point_lookahead",  # [s] (0: no set-point features)
-    "input_bound",  # [-] > 0: every actor input clipped to ±this (ppo-force); 0: none
+    "input_bound",  # [-] > 0: every actor input clipped to ±this (ppo-force, sac-force); 0: none
 )
 N_PARAMS = len(PARAM_FIELDS)
 _AT = {name: i for i, name in enumerate(PARAM_FIELDS)}
@@ -334,7 +334,7 @@ def pack(policy: Policy) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, np.nd
         "l2": spec.l2,
         "profiled": float(profiled),
         "set_point_lookahead": spec.set_point_lookahead,
-        "input_bound": OBS_BOUND if spec.kind == "ppo-force" else 0.0,
+        "input_bound": force_policy.input_bound(spec.kind),
     }
     params = [values[name] for name in PARAM_FIELDS]
     if profiled:
