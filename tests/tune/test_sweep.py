@@ -11,6 +11,7 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -247,43 +248,64 @@ def test_two_workers_share_one_postgresql_study_and_a_killed_one_loses_no_trial(
     assert retried[0].user_attrs["worker"] != owner
 
 
-#: A worker that opens the study once a go file appears (argv: storage URL, go file), having
-#: imported everything first, so that all workers open it within a millisecond or so.
+#: A worker that opens one new study per round (argv: go-file prefix, then one storage URL per
+#: round): having imported everything first, it waits for round i's go file and opens that
+#: round's storage, so that all workers open it within a millisecond or so; it prints what each
+#: round gave (the study's signature, or the error on one line) and waits for the next go file.
+#: One process serves every round: starting Python and importing Optuna and SQLAlchemy's dialect
+#: is most of a worker's time, and the race is in the opening, which each round does afresh.
 OPEN_ON_GO = """
 import os, sys, time
 from armrl.tune.sweep import _optuna, open_study
 _optuna()
-url, go = sys.argv[1], sys.argv[2]
+go, urls = sys.argv[1], sys.argv[2:]
 print("ready", flush=True)
-while not os.path.exists(go):
-    time.sleep(0.0005)
-rdb, study = open_study(url, "race", ["minimize"], "signature", {"config": "c"}, 10)
-print(study.user_attrs["armrl_sweep"], flush=True)
+for i, url in enumerate(urls):
+    while not os.path.exists(f"{go}{i}"):
+        time.sleep(0.0005)
+    try:
+        rdb, study = open_study(url, "race", ["minimize"], "signature", {"config": "c"}, 10)
+        print(study.user_attrs["armrl_sweep"], flush=True)
+    except Exception as exc:
+        print(repr(exc).replace(chr(10), " "), flush=True)
 """
 
 
-def _open_together(url: str, workers: int, go: Path) -> list[tuple[int, str]]:
-    """``workers`` processes opening one new storage's study at the same instant: each imports
-    Optuna and armrl, says it is ready, then waits for ``go`` to appear."""
+def _open_together(urls: list[str], workers: int, go: Path) -> list[list[str]]:
+    """``workers`` processes opening each new storage of ``urls`` at the same instant, one
+    storage per round: each imports Optuna and armrl, says it is ready, then opens round i's
+    storage once ``go``i appears. Each round's printed lines, one per worker; a worker still
+    running after 120 s a round is killed (its missing lines fail the test)."""
     procs = [
-        subprocess.Popen([sys.executable, "-c", OPEN_ON_GO, url, str(go)], text=True,
+        subprocess.Popen([sys.executable, "-c", OPEN_ON_GO, str(go), *urls], text=True,
                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
         for _ in range(workers)
     ]  # fmt: skip
-    for p in procs:
-        assert p.stdout.readline().strip() == "ready"
-    go.touch()
-    return [(p.wait(timeout=120), p.stdout.read()) for p in procs]
+    watchdog = threading.Timer(120.0 * (len(urls) + 1), lambda: [p.kill() for p in procs])
+    watchdog.start()
+    try:
+        assert [p.stdout.readline().strip() for p in procs] == ["ready"] * workers
+        rounds = []
+        for round_ in range(len(urls)):
+            Path(f"{go}{round_}").touch()
+            rounds.append([p.stdout.readline().strip() for p in procs])
+        assert [(p.wait(), p.stdout.read()) for p in procs] == [(0, "")] * workers, rounds
+        return rounds
+    finally:
+        watchdog.cancel()
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+                p.wait()
 
 
 def test_workers_started_together_on_a_new_sqlite_file_all_open_its_study(tmp_path):
     """Creating a new SQLite study's tables at the same instant raced (``table studies already
     exists`` for one of two workers, 2 of 40 tries): every worker of 3 rounds of 4 on a new
     file must open the one study."""
-    for round_ in range(3):
-        url = f"sqlite:///{tmp_path / f'race{round_}.db'}"
-        for code, out in _open_together(url, 4, tmp_path / f"go{round_}"):
-            assert code == 0 and out.strip() == "signature", out
+    urls = [f"sqlite:///{tmp_path / f'race{round_}.db'}" for round_ in range(3)]
+    for url, outs in zip(urls, _open_together(urls, 4, tmp_path / "go"), strict=True):
+        assert outs == ["signature"] * 4, outs
         assert len(optuna.get_all_study_summaries(url)) == 1
 
 
@@ -293,12 +315,13 @@ def test_workers_started_together_on_a_new_postgresql_database_all_open_its_stud
     from sqlalchemy import create_engine, text
 
     admin = create_engine(postgres_url, isolation_level="AUTOCOMMIT")
+    urls = []
     for round_ in range(2):
         with admin.connect() as connection:
             connection.execute(text(f"CREATE DATABASE race{round_}"))
-        url = postgres_url.rsplit("/", 1)[0] + f"/race{round_}"
-        for code, out in _open_together(url, 4, tmp_path / f"go{round_}"):
-            assert code == 0 and out.strip() == "signature", out
+        urls.append(postgres_url.rsplit("/", 1)[0] + f"/race{round_}")
+    for url, outs in zip(urls, _open_together(urls, 4, tmp_path / "go"), strict=True):
+        assert outs == ["signature"] * 4, outs
         assert len(optuna.get_all_study_summaries(url)) == 1
     admin.dispose()
 
