@@ -15,7 +15,9 @@ from armrl.train import engine
 
 
 def _setup():
-    config = cfg.load(cfg.ForceConfig, "force-td")
+    # 100 recorded trials, as in the suite's force runs (conftest.FORCE_SHAPE): with 500-block
+    # chunks on 2 seeds the chunk is the program those runs compile
+    config = cfg.load(cfg.ForceConfig, "force-td", ["max_trials=100"])
     return ef.force_setup(config, 100.0)
 
 
