@@ -91,12 +91,13 @@ def test_seed_groups_cover_every_seed_once_in_equal_groups(n, size):
 
 def test_grouped_training_equals_each_group_trained_alone():
     task, config = ft.make_params("circle"), srv.SRVConfig()
-    kw = dict(chunk_steps=500, progress=None)
+    # 8 trials in 2000-step chunks of two seeds: the deterministic-training test's program
+    kw = dict(chunk_steps=2000, progress=None)
     # Three seeds in groups of two: [0, 1] and [2, 2 (padding)], run on two devices where
     # armrl.xla gave two; each group alone runs on the default device.
-    _, grouped = train(task, config, [0, 1, 2], 6, group_size=2, **kw)
-    _, first = train(task, config, [0, 1], 6, **kw)
-    _, second = train(task, config, [2, 2], 6, **kw)
+    _, grouped = train(task, config, [0, 1, 2], 8, group_size=2, **kw)
+    _, first = train(task, config, [0, 1], 8, **kw)
+    _, second = train(task, config, [2, 2], 8, **kw)
     for g, a, b in zip(grouped, first, second, strict=True):
         np.testing.assert_array_equal(g, np.concatenate([a, b[:1]]))
 
