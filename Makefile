@@ -8,6 +8,10 @@ BIN := $(VENV)/bin
 # --no-compile: Python compiles what it imports, not every module of every package (torch's
 # thousands), which is most of an install's time.
 PIP := $(BIN)/python -m pip install -q --no-compile
+# ... and caches what it compiled, for the next process: a PYTHONDONTWRITEBYTECODE in the caller's
+# environment would have every test worker and subprocess compile jax's, torch's and Optuna's
+# sources again (importing the test stack: 12.6 s of CPU without the cache, 6.6 s with it).
+unexport PYTHONDONTWRITEBYTECODE
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
