@@ -148,7 +148,8 @@ def test_zero_td_compensator_leaves_the_controller_alone():
 
 def test_every_preset_loads():
     for path in CONFIGS.glob("[ft][or]*-*.toml"):
-        model = cfg.ForceConfig if "force" in path.name else cfg.TrackingConfig
+        family = __import__("tomllib").loads(path.read_text())["family"]
+        model = cfg.family_model(family)
         loaded = cfg.load(model, path)
         assert cfg.load_dict(model, __import__("tomllib").loads(cfg.to_toml(loaded))) == loaded
 

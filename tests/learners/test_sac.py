@@ -41,7 +41,7 @@ def test_the_soft_bellman_target_is_the_hand_computation():
     mean = h @ np.asarray(p.actor[-1][0], np.float64) + np.asarray(p.actor[-1][1], np.float64)
     ws, bs = (np.asarray(a, np.float64) for a in p.log_std_head)
     log_std = np.clip(h @ ws + bs, -20.0, 2.0)
-    eps = np.asarray(jax.random.normal(key, mean.shape, jnp.float32), np.float64)
+    eps = np.asarray(jax.random.normal(key, mean.shape, jnp.result_type(float)), np.float64)
     u = mean + np.exp(log_std) * eps
     a1 = np.tanh(u)
     gauss = -0.5 * eps**2 - log_std - 0.5 * np.log(2 * np.pi)

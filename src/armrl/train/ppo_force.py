@@ -103,7 +103,7 @@ def _rollout_step(setup: PPOSetup, carry: PPOCarry, key: Array):
         carry.obs, action, log_prob, value, reward, info.terminated, done, info.final_obs
     )
     # the trials that ended, in copy order, into the buffer
-    index = carry.trial + jnp.cumsum(done) - 1
+    index = carry.trial + jnp.cumsum(done, dtype=jnp.int32) - 1
     rows = info.trial_row.astype(carry.metrics.dtype)
     metrics = carry.metrics.at[jnp.where(done, index, setup.max_trials)].set(rows, mode="drop")
     trial = carry.trial + jnp.sum(done).astype(jnp.int32)

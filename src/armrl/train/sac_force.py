@@ -110,7 +110,7 @@ def _env_step(setup: SACSetup, carry: SACCarry, key: Array) -> SACCarry:
     )
     buffer = jax.tree.map(lambda b, x: b.at[slots].set(x.astype(b.dtype)), carry.buffer, new)
     # the trials that ended, in copy order, into the records (armrl.train.ppo_force's rule)
-    index = carry.trial + jnp.cumsum(done) - 1
+    index = carry.trial + jnp.cumsum(done, dtype=jnp.int32) - 1
     rows = info.trial_row.astype(carry.metrics.dtype)
     metrics = carry.metrics.at[jnp.where(done, index, setup.max_trials)].set(rows, mode="drop")
     trial = carry.trial + jnp.sum(done).astype(jnp.int32)
