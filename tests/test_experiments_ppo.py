@@ -5,9 +5,13 @@ from __future__ import annotations
 
 import json
 
-import numpy as np
 import pytest
-from conftest import assert_a_killed_run_resumes, strip_timings
+from compiled_runs import (
+    assert_a_bad_field_exits_2_naming_it,
+    assert_the_null_control_has_its_own_rows,
+    assert_the_saved_policies_run_as_the_engine_judged,
+)
+from conftest import assert_a_killed_run_resumes
 
 from armrl import cli, policy
 
@@ -53,14 +57,7 @@ def test_a_tiny_run_writes_its_summary_and_policies(tiny_run):
 
 @pytest.mark.precision
 def test_a_saved_policys_deterministic_run_is_the_engines(tiny_run):
-    assert cli.main(["evaluate", str(tiny_run)]) == 0
-    evaluation = json.loads((tiny_run / "evaluations" / "trained.json").read_text())
-    summary = json.loads((tiny_run / "summary.json").read_text())
-    for seed, row in summary["stiffness"]["100"]["learner"]["seeds"].items():
-        got = evaluation["groups"]["k100"]["seeds"][seed]
-        for key in ("survival_s", "mean_abs_force_error_N", "mean_abs_velocity_error_cm_s"):
-            np.testing.assert_allclose(got[key], row["final"][key], rtol=1e-5, atol=1e-6)
-        assert got["pass"] == row["final"]["success"]
+    assert_the_saved_policies_run_as_the_engine_judged(tiny_run)
 
 
 @pytest.mark.parametrize(
@@ -73,11 +70,7 @@ def test_a_saved_policys_deterministic_run_is_the_engines(tiny_run):
     ],
 )
 def test_a_bad_algorithm_field_exits_2_naming_it(tmp_path, capsys, override, field):
-    out = tmp_path / "bad"
-    assert cli.main(["train", "--config", "force-ppo", "--set", override, "--out", str(out)]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith(f"armrl: error: {field}:"), err
-    assert not out.exists()
+    assert_a_bad_field_exits_2_naming_it(tmp_path, capsys, "force-ppo", override, field)
 
 
 def test_a_killed_run_resumes_to_the_same_summary_and_policy_bytes(tmp_path):
@@ -158,24 +151,11 @@ def test_a_sweep_of_force_ppo_accepts_its_criteria_and_names_the_others(tmp_path
 
 
 def test_the_null_control_writes_its_own_rows_beside_the_learners(tiny_run, tmp_path):
-    """``null_control=true``: the summary holds a ``null_control`` entry per stiffness, trained
-    on the same seeds (its policy's steps with random signs), other numbers than the learner's;
-    the learner's entry is the run's without the null control; no null-control policy."""
-    out = tmp_path / "null"
+    """``null_control=true``: its own rows (its policy's steps with random signs, per
+    minibatch), and its trials other than the learner's."""
     args = [*TINY, "--set", "simulated_seconds=12.8", "--set", "chunk_updates=5"]
-    assert cli.main([*args, "--set", "null_control=true", "--out", str(out)]) == 0
+    out = tmp_path / "null"
+    assert_the_null_control_has_its_own_rows(tiny_run, args, out, "k100-ppo-null_control.ckpt")
     block = json.loads((out / "summary.json").read_text())["stiffness"]["100"]
-    plain = json.loads((tiny_run / "summary.json").read_text())["stiffness"]["100"]
-    assert list(block) == ["learner", "null_control"] and list(plain) == ["learner"]
-    assert strip_timings(block["learner"]) == strip_timings(plain["learner"])
-    null, learner = block["null_control"], block["learner"]
-    assert sorted(null["seeds"]) == ["0", "1"] and set(null["criteria"]) == set(learner["criteria"])
-    for seed, row in null["seeds"].items():
-        assert row["env_steps"] == learner["seeds"][seed]["env_steps"]
-        assert row["survival_s"] != learner["seeds"][seed]["survival_s"]
-        assert row["final"] != learner["seeds"][seed]["final"]
-    assert sorted(p.name for p in (out / "policies" / "k100").iterdir()) == [
-        "seed0.policy",
-        "seed1.policy",
-    ]
-    assert (out / "checkpoints" / "k100-ppo-null_control.ckpt").is_file()
+    for seed, row in block["null_control"]["seeds"].items():
+        assert row["survival_s"] != block["learner"]["seeds"][seed]["survival_s"]
