@@ -294,15 +294,20 @@ def run_config(path: Path, field: str = "RUN", default: str | None = None):
         raise ConfigError(field, str(path), f"the run's config.toml is damaged ({exc})") from None
 
 
+def _held_files(out: Path) -> str:
+    """The names in ``out`` besides its lock, the first three shown ("": none)."""
+    entries = sorted(p.name for p in out.iterdir() if p.name != LOCK)
+    return ", ".join(entries[:3]) + (", ..." if len(entries) > 3 else "")
+
+
 def _holds(out: Path, config, job: Family) -> str | None:
     """What ``out`` holds that is not a run of ``config`` (None: nothing, or that run)."""
     from armrl import config as cfg
 
-    entries = sorted(p.name for p in out.iterdir() if p.name != LOCK)
-    if not entries:
+    shown = _held_files(out)
+    if not shown:
         return None
     if not (out / "config.toml").is_file():
-        shown = ", ".join(entries[:3]) + (", ..." if len(entries) > 3 else "")
         return f"holds files that are not an armrl run ({shown}); choose a new or empty folder"
     try:
         held = cfg.load_any(out / "config.toml")
@@ -392,9 +397,8 @@ def claimed_new(out: Path, field: str = "--out") -> Iterator[Path]:
     the job fails before writing anything, the folder is left as it was."""
     out = Path(out)
     with _locked(out, field) as existed:
-        held = sorted(p.name for p in out.iterdir() if p.name != LOCK)
-        if held:
-            shown = ", ".join(held[:3]) + (", ..." if len(held) > 3 else "")
+        shown = _held_files(out)
+        if shown:
             raise ConfigError(field, str(out), f"holds files ({shown}); choose a new folder")
         try:
             yield out
