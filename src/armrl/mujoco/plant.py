@@ -68,14 +68,6 @@ class MujocoArm:
             raise ConfigError("plant.substeps", plant.substeps, "MuJoCo runs one step per period")
         mujoco = _mujoco()
         contact = getattr(plant, "contact", None)
-        for name in ("sensor", "actuator"):
-            if getattr(plant, name, None) is not None:
-                raise ConfigError(
-                    f"task.{name}",
-                    "set",
-                    "MuJoCo's plant runs without the sensor and actuator "
-                    "models (armrl's simulator has them)",
-                )
         model = from_task(contact, model)
         self.plant, self.surface_model = plant, model
         #: [-, N·s/m] armrl's friction law along the surface (``armrl.sim.contact``), or None
@@ -190,18 +182,37 @@ class MujocoArm:
         that a task's own reset and step run on it: states are ``PlantState`` views (NumPy) of
         MuJoCo's data, each stepped once and in order; the plant argument is the armrl plant
         this arm was built from. The reading of a state is made once (the task reads it for
-        the cost and again for the features)."""
+        the cost and again for the features).
+
+        The plant's sensor and actuator models (``armrl.sim.sensing``) run as in armrl's
+        simulator, by the same functions and the same key stream (``plants.step``): the
+        command goes through the actuator's delay and noise before MuJoCo steps, and the
+        sensor reads MuJoCo's normal force after it."""
         read: dict[int, plants.Observation] = {}
+        models = _SensingSteps.of(self.plant)
 
         def initial_state(plant, q0, key=None) -> plants.PlantState:
             self.reset(np.asarray(q0, float))
             read.clear()
-            return self.state(0)
+            state = self.state(0)
+            if models is None:
+                return state
+            force = 0.0 if self.surface is None else float(self.reading().force)
+            return models.start(state, force, key, self.n)
 
         def step(plant, state: plants.PlantState, tau) -> plants.PlantState:
+            if models is None:
+                self.step(tau)
+                read.clear()
+                return self.state(int(state.k) + 1)
+            state, k_sensor, tau = models.command(state, tau)
             self.step(tau)
             read.clear()
-            return self.state(int(state.k) + 1)
+            new = self.state(int(state.k) + 1)._replace(
+                actuator=state.actuator, sensor=state.sensor, key=state.key
+            )
+            force = 0.0 if self.surface is None else float(self.reading().force)
+            return models.read(new, force, k_sensor)
 
         def observe(plant, state: plants.PlantState) -> plants.Observation:
             k = int(state.k)
@@ -214,8 +225,13 @@ class MujocoArm:
             tip = self.tip()
             velocity = np.full(2, np.nan) if diverged else self.tip_jacobian() @ self.dq
             contact = None if self.surface is None else self.reading()
+            true = None
+            if contact is not None and state.sensor is not None:
+                true = contact.force
+                reading = np.nan if diverged else float(state.sensor.reading)
+                contact = contact._replace(force=reading)
             return plants.Observation(
-                state.q, state.dq, tip, velocity, contact, np.int32(self.failure())
+                state.q, state.dq, tip, velocity, contact, np.int32(self.failure()), true
             )
 
         def jacobian(plant, state: plants.PlantState) -> np.ndarray:
@@ -265,6 +281,62 @@ class MujocoArm:
         depth, n, t = contact_frame(self.surface, p)
         force = max(0.0, -float(self.tip_force() @ n))
         return ContactReading(force, depth, float(v @ t), float(v @ n), n, t)
+
+
+def _command(model, actuator, key, tau):
+    """``plants.step``'s first part: the stream split (``plants.noise_keys``), the command
+    through the actuator (``sensing.actuator_step``; none: as sent)."""
+    from armrl.sim import sensing
+
+    key, k_act, k_sensor = plants.noise_keys(key)
+    if model is not None:
+        actuator, tau = sensing.actuator_step(model, actuator, tau, k_act)
+    return key, k_sensor, actuator, tau
+
+
+class _SensingSteps:
+    """The sensor and actuator steps of ``armrl.sim.sensing`` for a host-stepped plant: the
+    functions armrl's simulator calls (``plants.initial_state``, ``plants.step``), jitted once,
+    in the same order on the same key stream."""
+
+    def __init__(self, sensor, actuator) -> None:
+        import jax
+
+        from armrl.sim import sensing
+
+        self.sensor, self.actuator = sensor, actuator
+        self._sensing = sensing
+        self._command = jax.jit(_command)
+        self._sense = jax.jit(sensing.sensor_step)
+
+    @classmethod
+    def of(cls, plant) -> _SensingSteps | None:
+        sensor, actuator = getattr(plant, "sensor", None), getattr(plant, "actuator", None)
+        return None if sensor is None and actuator is None else cls(sensor, actuator)
+
+    def start(self, state: plants.PlantState, force: float, key, joints: int):
+        """``plants.initial_state``'s models: the sensor at rest on ``force`` [N], no command
+        in flight, the noise stream from ``key`` (default ``jax.random.key(0)``)."""
+        import jax
+
+        if self.sensor is not None:
+            state = state._replace(sensor=self._sensing.sensor_init(self.sensor, force))
+        if self.actuator is not None:
+            state = state._replace(actuator=self._sensing.actuator_init(self.actuator, joints))
+        return state._replace(key=jax.random.key(0) if key is None else key)
+
+    def command(self, state: plants.PlantState, tau):
+        """Split the stream as ``plants.step`` does; the torque the actuator applies now."""
+        key, k_sensor, actuator, tau = self._command(
+            self.actuator, state.actuator, state.key, np.asarray(tau, float)
+        )
+        return state._replace(actuator=actuator, key=key), k_sensor, np.asarray(tau, float)
+
+    def read(self, state: plants.PlantState, force: float, k_sensor):
+        """The sensor's step on the true normal force ``force`` [N] of the new state."""
+        if self.sensor is None:
+            return state
+        return state._replace(sensor=self._sense(self.sensor, state.sensor, force, k_sensor))
 
 
 __all__ = ["Bore", "Disc", "Line", "MujocoArm", "SurfaceModel"]

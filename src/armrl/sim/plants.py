@@ -241,15 +241,22 @@ def step(plant: Plant, state: PlantState, tau: Array, noise: Array | None = None
     return PlantState(q, dq, state.k + 1)
 
 
+def noise_keys(key: Array | None) -> tuple[Array | None, Array | None, Array | None]:
+    """A step's split of the noise stream ``key``: (the stream's next key, the actuator's key,
+    the sensor's key); all None without a stream."""
+    if key is None:
+        return None, None, None
+    key, k_act, k_sensor = jax.random.split(key, 3)
+    return key, k_act, k_sensor
+
+
 def _robot_step(
     plant: TwoLinkPlant, state: PlantState, tau: Array, noise: Array | None
 ) -> PlantState:
     """``step`` with the contact, sensor and actuator models (``armrl.sim.contact``,
     ``armrl.sim.sensing``): the command goes through the actuator, the arm and the surface
     are integrated together, the sensor reads the new state."""
-    key = k_act = k_sensor = None
-    if state.key is not None:
-        key, k_act, k_sensor = jax.random.split(state.key, 3)
+    key, k_act, k_sensor = noise_keys(state.key)
     actuator = state.actuator
     if plant.actuator is not None:
         actuator, tau = sensing.actuator_step(plant.actuator, actuator, tau, k_act)
