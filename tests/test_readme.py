@@ -48,7 +48,7 @@ def test_readme_walkthrough_runs_as_written(tmp_path, monkeypatch, capsys):
             )
             assert done.returncode == 0, done.stderr
             assert "mean |F - Fd|" in done.stdout
-    run = tmp_path / "runs" / "force-td"
+    run = tmp_path / "runs" / "force-hybrid"
     assert sorted(p.name for p in (run / "policies" / "k100").iterdir()) == [
         "seed0.policy",
         "seed1.policy",
