@@ -118,9 +118,16 @@ def save(path: str | Path, header: dict[str, Any], weights) -> Path:
     return atomic_write_bytes(path, data)
 
 
-def load(path: str | Path):
+def load(path: str | Path, safety=None):
     """A policy file as its controller; a missing, truncated or corrupted file raises
-    ``ConfigError`` naming the file."""
+    ``ConfigError`` naming the file. ``safety``: the limits of the safety layer
+    (``armrl.control.safety.SafetyLimits`` or a table of its fields; force policies only)
+    that its ``act`` and ``step`` apply, and ``armrl.realtime.policy.RealtimePolicy`` with it;
+    none: the policy's torques as they are."""
+    if safety is not None:
+        from armrl.control import safety as safety_layer
+
+        safety = safety_layer.limits_of(safety)
     name = str(path)
     try:
         raw = Path(path).read_bytes()
@@ -150,8 +157,13 @@ def load(path: str | Path):
         body = {k: v for k, v in header.items() if k != "sha256"}
         if _digest(body, list(arrays.values())) != header.get("sha256"):
             raise ConfigError("policy", name, "hash mismatch: the file is corrupted")
-        return _build(header, arrays)
+        built = _build(header, arrays)
     except ConfigError:
         raise
     except (ValueError, KeyError, TypeError, AttributeError, UnicodeDecodeError) as exc:
         raise ConfigError("policy", name, f"truncated or corrupted ({exc})") from None
+    if safety is None:
+        return built
+    if header.get("kind") not in FORCE_KINDS:
+        raise ConfigError("safety", name, "the safety layer is for force policies")
+    return built.with_safety(safety)

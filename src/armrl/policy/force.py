@@ -41,6 +41,7 @@ import numpy as np
 from jax import Array
 
 from armrl.control import force as force_control
+from armrl.control import safety as safety_layer
 from armrl.envs.base import OBS_BOUND
 from armrl.learn import networks, srv, td
 from armrl.learn.networks import MLPParams
@@ -261,10 +262,29 @@ def step(
     )
 
 
+def safe_step(
+    spec: PolicySpec,
+    weights: MLPParams,
+    limits: safety_layer.SafetyLimits,
+    state: tuple[PolicyState, safety_layer.SafetyState],
+    obs: ForceObservation,
+) -> tuple[Array, tuple[PolicyState, safety_layer.SafetyState]]:
+    """``step``, then the safety layer (``armrl.control.safety``) on its torque."""
+    policy_state, layer_state = state
+    torque, policy_state = step(spec, weights, policy_state, obs)
+    torque, layer_state = safety_layer.step(
+        limits, layer_state, torque, obs.q, obs.dq, obs.force, obs.normal_velocity,
+        obs.normal, spec.l1, spec.l2, spec.dt,
+    )  # fmt: skip
+    return torque, (policy_state, layer_state)
+
+
 @dataclass(frozen=True)
 class ForcePolicy:
     """A loaded policy: ``act(obs) -> torque`` keeps its own state (``reset()`` starts again);
-    ``init_state`` / ``step`` are the same as pure JAX functions (jit, vmap, scan)."""
+    ``init_state`` / ``step`` are the same as pure JAX functions (jit, vmap, scan). With
+    ``safety`` (``armrl.control.safety.SafetyLimits``) they run the safety layer after the
+    policy, and the state is (the policy's, the layer's)."""
 
     header: dict[str, Any]
     weights: MLPParams
@@ -272,15 +292,20 @@ class ForcePolicy:
     critic: MLPParams | None = None  #: td-force: the critic, for learning on line
     success: float = 0.0  #: td-force: the success average that anneals the exploration
     _state: list = field(default_factory=list, repr=False, compare=False)
+    safety: safety_layer.SafetyLimits | None = None  #: the safety layer's limits (none: off)
 
     @property
     def kind(self) -> str:
         return self.spec.kind
 
-    def init_state(self) -> PolicyState:
+    def init_state(self):
+        if self.safety is not None:
+            return init_state(self.spec), safety_layer.init()
         return init_state(self.spec)
 
-    def step(self, state: PolicyState, obs: ForceObservation) -> tuple[Array, PolicyState]:
+    def step(self, state, obs: ForceObservation):
+        if self.safety is not None:
+            return safe_step(self.spec, self.weights, self.safety, state, obs)
         return step(self.spec, self.weights, state, obs)
 
     def reset(self) -> None:
@@ -290,8 +315,19 @@ class ForcePolicy:
         """The torque [N·m] for this step's observation (one jitted call)."""
         if not self._state:
             self.reset()
+        if self.safety is not None:
+            run = _jitted_safe_step(self.spec, self.safety)
+            torque, self._state[0] = run(self.weights, self._state[0], obs)
+            return np.asarray(torque)
         torque, self._state[0] = _jitted_step(self.spec)(self.weights, self._state[0], obs)
         return np.asarray(torque)
+
+    def with_safety(self, safety) -> ForcePolicy:
+        """The same policy with the safety layer's limits (``SafetyLimits``, a table of its
+        fields, or None: off), checked (``ConfigError`` naming a bad field)."""
+        limits = safety_layer.limits_of(safety)
+        return ForcePolicy(self.header, self.weights, self.spec, self.critic, self.success,
+                           safety=limits)  # fmt: skip
 
     def for_task(self, **task: Any) -> ForcePolicy:
         """The same weights judged on another task: ``desired_force`` [N], ``desired_speed``
@@ -308,7 +344,9 @@ class ForcePolicy:
                     desired_force=spec.desired_force, desired_speed=spec.desired_speed / 100.0
                 )
             )
-        return ForcePolicy(self.header, self.weights, spec, self.critic, self.success)
+        return ForcePolicy(
+            self.header, self.weights, spec, self.critic, self.success, safety=self.safety
+        )
 
 
 def set_point(value: Any) -> tuple[float, profile.Profile | None]:
@@ -335,6 +373,15 @@ def _jitted_step(spec: PolicySpec):
     if spec not in _JITTED:
         _JITTED[spec] = jax.jit(lambda w, s, o: step(spec, w, s, o))
     return _JITTED[spec]
+
+
+_JITTED_SAFE: dict[tuple[PolicySpec, safety_layer.SafetyLimits], Any] = {}
+
+
+def _jitted_safe_step(spec: PolicySpec, limits: safety_layer.SafetyLimits):
+    if (spec, limits) not in _JITTED_SAFE:
+        _JITTED_SAFE[spec, limits] = jax.jit(lambda w, s, o: safe_step(spec, w, limits, s, o))
+    return _JITTED_SAFE[spec, limits]
 
 
 def spec_from_header(header: dict[str, Any]) -> PolicySpec:

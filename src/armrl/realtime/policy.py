@@ -10,6 +10,10 @@ q1, q2 [rad], dq1, dq2 [rad/s], F [N], V [m/s], v_n [m/s], n_x, n_y, t_x, t_y [-
 
 The loop's state (step count, the held learner action, ∫eF, the force at the last decision,
 the base controller's integrals) is a float64 array of 7 numbers that ``reset()`` zeroes.
+
+``RealtimePolicy(policy, safety=SafetyLimits(...))`` puts the safety layer of
+``armrl.control.safety`` (normal-force, torque and torque-rate limits, the retreat) between the
+policy and the motors, in the same numba call; without it the torques are the policy's.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ import numpy as np
 from numba import njit
 
 from armrl.control import force as force_control
+from armrl.control import safety as safety_layer
 from armrl.errors import ConfigError
 from armrl.policy import Policy
 from armrl.policy import force as force_policy
@@ -306,6 +311,64 @@ def act_step(weights, sizes, kind, scale, params, state, obs, torque, feats, act
     return True
 
 
+@njit(cache=True)
+def _nb_where(condition, a, b):
+    return a if condition else b
+
+
+@njit(cache=True)
+def _nb_maximum(a, b):
+    return a if a > b else b
+
+
+@njit(cache=True)
+def _nb_clip(x, lo, hi):
+    return min(max(x, lo), hi)
+
+
+@njit(cache=True)
+def _nb_sin(x):
+    return math.sin(x)
+
+
+@njit(cache=True)
+def _nb_cos(x):
+    return math.cos(x)
+
+
+#: The safety layer's one rule (``armrl.control.safety._rule``) on scalars, for the kernels.
+rule_numba = njit(cache=True, fastmath=False)(
+    safety_layer.bind(
+        _where=_nb_where, _maximum=_nb_maximum, _clip=_nb_clip, _sin=_nb_sin, _cos=_nb_cos
+    )
+)
+
+
+@njit(cache=True, fastmath=False)
+def apply_safety(limits, safety, params, obs, torque):
+    """The safety layer (``armrl.control.safety``, its one rule) on ``torque`` in place, for
+    this step's observation; ``limits``: its ``PACKED_FIELDS``, ``safety``: its
+    ``STATE_FIELDS``."""
+    t1, t2, out, touched, back = rule_numba(
+        limits[0], limits[1], limits[2], limits[3], limits[4], limits[5], limits[6], limits[7],
+        limits[8], limits[9], params[P_DT], params[P_L1], params[P_L2], torque[0], torque[1],
+        obs[0], obs[1], obs[2], obs[3], obs[4], obs[6], obs[7], obs[8],
+        safety[0], safety[1], safety[2], safety[3], safety[4],
+    )  # fmt: skip
+    torque[0], torque[1] = t1, t2
+    safety[0], safety[1], safety[2], safety[3], safety[4] = t1, t2, out, touched, back
+
+
+@njit(cache=True, fastmath=False)
+def safe_act_step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts,
+                  limits, safety):  # fmt: skip
+    """``act_step``, then the safety layer on its torque (``apply_safety``)."""
+    if not act_step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts):
+        return False
+    apply_safety(limits, safety, params, obs, torque)
+    return True
+
+
 def pack(policy: Policy) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, np.ndarray]:
     """The policy as the kernel's arguments: weights, layer sizes, kind, scale, params."""
     spec = policy.spec
@@ -359,10 +422,15 @@ def pack(policy: Policy) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, np.nd
 
 class RealtimePolicy:
     """A loaded policy for a 1 kHz loop: ``act(obs) -> torque`` [N·m], ``reset()`` at the
-    start of each run. Non-finite measurements give zero torque and set ``failed``."""
+    start of each run. Non-finite measurements give zero torque and set ``failed``.
+    ``safety``: ``armrl.control.safety.SafetyLimits`` or a table of its fields (none: the
+    policy's own, ``armrl.policy.load(PATH, safety=...)``, or no layer)."""
 
-    def __init__(self, policy: Policy):
+    def __init__(self, policy: Policy, safety=None):
         self.policy = policy
+        self.safety = safety_layer.limits_of(policy.safety if safety is None else safety)
+        self._limits = None if self.safety is None else safety_layer.pack(self.safety)
+        self._safety_state = np.zeros(len(safety_layer.STATE_FIELDS))
         self._weights, self._sizes, self._kind, self._scale, self._params = pack(policy)
         self._state = np.zeros(len(STATE_FIELDS))
         self._torque = np.zeros(2)
@@ -371,24 +439,27 @@ class RealtimePolicy:
         self.failed = False
 
     @classmethod
-    def load(cls, path) -> RealtimePolicy:
+    def load(cls, path, safety=None) -> RealtimePolicy:
         from armrl import policy as pol
 
-        return cls(pol.load(path))
+        return cls(pol.load(path), safety)
 
     def reset(self) -> None:
         self._state[:] = 0.0
+        self._safety_state[:] = 0.0
         self.failed = False
 
     def warmup(self) -> None:
         """Compile the kernel (numba caches it on disk) and leave the state as it was."""
-        saved = self._state.copy()
+        saved, saved_safety = self._state.copy(), self._safety_state.copy()
         self.act(np.zeros(N_OBS))
-        self._state[:] = saved
+        self._state[:], self._safety_state[:] = saved, saved_safety
         self.failed = False
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         """The torque [N·m] for this step's observation (float64 vector, see module doc)."""
+        if self._limits is not None:
+            return self._safe_act(obs)
         if self.failed or not act_step(
             self._weights,
             self._sizes,
@@ -400,6 +471,25 @@ class RealtimePolicy:
             self._torque,
             self._feats,
             self._acts,
+        ):
+            self.failed = True
+            self._torque[:] = 0.0
+        return self._torque
+
+    def _safe_act(self, obs: np.ndarray) -> np.ndarray:
+        if self.failed or not safe_act_step(
+            self._weights,
+            self._sizes,
+            self._kind,
+            self._scale,
+            self._params,
+            self._state,
+            obs,
+            self._torque,
+            self._feats,
+            self._acts,
+            self._limits,
+            self._safety_state,
         ):
             self.failed = True
             self._torque[:] = 0.0

@@ -21,7 +21,15 @@ import math
 import numpy as np
 from numba import njit
 
-from armrl.realtime.policy import N_OBS, P_DT, P_PERIOD, RealtimePolicy, _set_points, finite
+from armrl.realtime.policy import (
+    N_OBS,
+    P_DT,
+    P_PERIOD,
+    RealtimePolicy,
+    _set_points,
+    apply_safety,
+    finite,
+)
 from armrl.realtime.policy import step as policy_step
 
 #: ``hyper``: alpha, beta, gamma, lam, td_clip, noise, noise_floor, noise_slope, anneal_depth,
@@ -282,10 +290,10 @@ def hyper_vector(learner: dict) -> np.ndarray:
 class RealtimeTDForce(RealtimePolicy):
     """The TD force learner on line: ``step(obs) -> torque`` [N·m] (see the module docstring)."""
 
-    def __init__(self, policy, critic, success: float = 0.0, seed: int = 0):
+    def __init__(self, policy, critic, success: float = 0.0, seed: int = 0, safety=None):
         if policy.spec.tip_force_action or policy.kind != "td-force":
             raise ValueError("RealtimeTDForce: a td-force policy with joint-torque actions")
-        super().__init__(policy)
+        super().__init__(policy, safety)
         learner = dict(policy.header["learner"])
         self._state_td, self._offsets, self._sizes = pack(policy.weights, critic, success)
         self._hyper = hyper_vector(learner)
@@ -301,15 +309,15 @@ class RealtimeTDForce(RealtimePolicy):
         self.dropped_updates = 0
 
     @classmethod
-    def load(cls, path, seed: int = 0) -> RealtimeTDForce:
+    def load(cls, path, seed: int = 0, safety=None) -> RealtimeTDForce:
         from armrl import policy as pol
 
-        loaded = pol.load(path)
+        loaded = pol.load(path, safety)
         if loaded.critic is None:
             from armrl.errors import ConfigError
 
             raise ConfigError("policy", str(path), "holds no critic (not a td-force run's file)")
-        return cls(loaded, loaded.critic, float(loaded.success), seed)
+        return cls(loaded, loaded.critic, float(loaded.success), seed, loaded.safety)
 
     def reset(self) -> None:
         super().reset()
@@ -331,7 +339,8 @@ class RealtimeTDForce(RealtimePolicy):
             self._eps[:] = self._rng.standard_normal(self._eps.size)
 
     def step(self, obs: np.ndarray) -> np.ndarray:
-        """Act and learn for this step's observation (float64, 11 numbers)."""
+        """Act and learn for this step's observation (float64, 11 numbers); with ``safety``
+        the torque sent is the safety layer's (the learner keeps its own action)."""
         code = -1 if self.failed else learn_act_step(
             self._weights, self._sizes, self._kind, self._scale, self._params, self._state, obs,
             self._torque, self._feats, self._acts, self._acc,
@@ -348,6 +357,8 @@ class RealtimeTDForce(RealtimePolicy):
                 self._state, self._torque, self._h, self._g, self._za,
             )  # fmt: skip
             self._blocks += 1
+        if code >= 0 and self._limits is not None:  # the safety layer on what is sent
+            apply_safety(self._limits, self._safety_state, self._params, obs, self._torque)
         return self._torque
 
     def _sign(self) -> float:
