@@ -1,13 +1,16 @@
 """Per-call latency of a saved policy's frozen act in a 1 kHz loop, for every policy kind.
 
     XLA_FLAGS=--xla_cpu_multi_thread_eigen=false taskset -c 1 \
-        python benchmarks/bench_realtime_policy.py --calls 100000
+        python benchmarks/bench_realtime_policy.py --calls 100000 [--only "td + PID" ...]
 
 For each kind (TD force alone, TD on the PI and on the PID force controller, the paper's SRV,
 and each Sec. 5 compensator with its PID on experiment 1 and PD on experiment 2),
 prints median, p99, p99.9 and max over ``--calls`` calls of ``RealtimePolicy.act`` (numba), the
 simulator stepping the plant between calls (not timed), and the median of the jitted JAX
-``Policy.act`` on the same observations as the baseline of the same run.
+``Policy.act`` on the same observations as the baseline of the same run. The row
+``td + PID, safety`` is the TD-on-PID policy with the safety layer on (``SAFETY``: every limit
+of ``armrl.control.safety`` set, the force limit and the clamps binding now and then), in both
+the numba and the JAX act.
 Then ``RealtimeTDForce.step``, the TD force learner acting and learning on line.
 Goals: frozen act median <= 10 us, p99.9 <= 100 us; TD act + learn median <= 20 us,
 p99.9 <= 250 us.
@@ -28,6 +31,7 @@ import numpy as np
 
 from armrl import config as cfg
 from armrl import policy
+from armrl.control.safety import SafetyLimits
 from armrl.experiments import force as ef
 from armrl.experiments import paper_force as pf
 from armrl.learn import srv, td
@@ -35,6 +39,14 @@ from armrl.realtime.policy import RealtimePolicy, pack_observation
 from armrl.sim import plants
 from armrl.tasks import force_tracking as ft
 from armrl.train import evaluate as ev
+
+#: The safety layer's limits for the ``td + PID, safety`` row.
+SAFETY = SafetyLimits(
+    force_limit=1.05,
+    torque_limit=(0.3, 0.3),
+    torque_rate_limit=(200.0, 200.0),
+    contact_grace=0.05,
+)
 
 
 def percentiles(us: np.ndarray) -> str:
@@ -58,6 +70,7 @@ def make_policies(folder: Path) -> dict[str, Path]:
     actor = td.init(setup.learner, jax.random.key(0)).actor
     header = ef.policy_header(config, setup, config.task.stiffness[0], 0)
     files["td + PID"] = policy.save(folder / "pid.policy", header, actor)
+    files["td + PID, safety"] = files["td + PID"]
     config = cfg.load(cfg.ForceTrackingConfig, "paper-force")
     _, learner, _ = pf.build_section4(config)
     actor = srv.init(learner, jax.random.key(0)).actor
@@ -67,8 +80,8 @@ def make_policies(folder: Path) -> dict[str, Path]:
     return files
 
 
-def measure(path: Path, calls: int) -> tuple[np.ndarray, float]:
-    loaded = policy.load(path)
+def measure(path: Path, calls: int, safety: SafetyLimits | None = None) -> tuple[np.ndarray, float]:
+    loaded = policy.load(path, safety=safety)
     fast = RealtimePolicy(loaded)
     fast.warmup()
     task = ev.force_task(loaded.header, ev.task_config(loaded.header))
@@ -223,16 +236,22 @@ def measure_learning(calls: int) -> np.ndarray:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--calls", type=int, default=100_000)
+    parser.add_argument("--only", nargs="*", default=None, help="rows whose name contains one")
     args = parser.parse_args()
+    wanted = lambda name: args.only is None or any(w in name for w in args.only)  # noqa: E731
     print(
         f"jax {jax.__version__}, XLA_FLAGS={os.environ.get('XLA_FLAGS', '')!r}, "
         f"affinity {sorted(os.sched_getaffinity(0))}, {args.calls} calls per kind"
     )
-    report_learning(args.calls)
+    if wanted("td-force learning"):
+        report_learning(args.calls)
     with tempfile.TemporaryDirectory() as tmp:
-        kinds = [(n, p, measure) for n, p in make_policies(Path(tmp)).items()]
+        kinds = [
+            (n, p, lambda p, c, s=SAFETY if "safety" in n else None: measure(p, c, s))
+            for n, p in make_policies(Path(tmp)).items()
+        ]
         kinds += [(n, p, measure_tracking) for n, p in tracking_policies(Path(tmp)).items()]
-        for name, path, timer in kinds:
+        for name, path, timer in (k for k in kinds if wanted(k[0])):
             us, jax_median = timer(path, args.calls)
             ok = np.median(us) <= 10 and np.percentile(us, 99.9) <= 100
             print(

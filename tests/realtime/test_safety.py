@@ -288,3 +288,27 @@ def test_the_tip_stops_within_2_cm_when_the_surface_goes_away(hybrid):
     assert (rates <= 500.0 * (1 + 1e-9)).all()
     _, unlimited, _ = trial(None, 0.6)
     assert unlimited.max() > 0.02  # without the layer the arm runs on
+
+
+def test_the_learner_on_line_sends_the_clamped_torque_and_learns_as_without(hybrid):
+    """``RealtimeTDForce`` with a torque limit: every torque sent is the unlimited learner's,
+    clipped (the same observations, the same seed), and the learner's weights stay the same."""
+    from armrl.realtime.td_force import RealtimeTDForce
+
+    loaded = policy.load(hybrid[0])
+    rng = np.random.default_rng(4)
+    (w1, _), _ = loaded.weights
+    n_in, n_h = w1.shape
+    critic = [(rng.normal(size=(n_in, n_h)), np.zeros(n_h)), (rng.normal(size=(n_h, 1)), [0.0])]
+    free = RealtimeTDForce(loaded, critic, 0.0, seed=3)
+    limited = RealtimeTDForce(loaded, critic, 0.0, seed=3, safety={"torque_limit": 0.05})
+    clipped = 0
+    for _ in range(60):
+        obs = _obs(q=rng.uniform(0.3, 1.0, 2) * [1, -1], force=rng.uniform(0.5, 1.5))
+        want = free.step(obs).copy()
+        got = limited.step(obs)
+        np.testing.assert_array_equal(got, np.clip(want, -0.05, 0.05))
+        clipped += int(np.abs(want).max() > 0.05)
+    assert clipped > 0
+    for name, value in free.weights().items():
+        np.testing.assert_array_equal(limited.weights()[name], value, err_msg=name)
