@@ -24,10 +24,11 @@ v_n and the push direction n) and returns the torques sent to the motors:
    (tau_prev: the last step's output, 0 at the start). The result lies within both, because
    tau_prev does.
 
-An impact is beyond any torque filter's reach: a tip of effective mass Lambda_n = 1 /
-(n^T J M^-1 J^T n) [kg] that meets a wall of stiffness k at speed v presses on it with about
-v sqrt(k Lambda_n) before the first control period has passed (the paper's arm at its start pose,
-v = 5 cm/s, k = 1e5 N/m: 53 N). ``force_limit`` has to lie above that, or the approach be slower.
+The tip's momentum is beyond the force limit's reach: a tip of effective mass Lambda_n = 1 /
+(n^T J M^-1 J^T n) [kg] that meets a wall of stiffness k at speed v presses on it with
+v sqrt(k Lambda_n) where nothing else acts (the paper's arm at its start pose, v = 5 cm/s,
+k = 1e5 N/m: 53 N). The damping c_n takes some of that off; keep ``force_limit`` above it, or
+approach slower.
 
 The rule is written once (``_rule``, on scalars) and bound twice: to scalar helpers for numba
 (``armrl.realtime.policy.rule_numba``, in the real-time kernels) and to ``jax.numpy`` (``step``:
