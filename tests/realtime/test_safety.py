@@ -133,6 +133,7 @@ def test_retreat_after_contact_lost_for_longer_than_the_grace():
     assert state[4] == 1.0 and not np.allclose(out, torque)
 
 
+@pytest.mark.precision
 def test_the_numba_and_jax_bindings_agree_field_by_field():
     rng = np.random.default_rng(1)
     limits = SafetyLimits(

@@ -156,40 +156,44 @@ def _scalars(limits: SafetyLimits) -> tuple[float, ...]:
     )
 
 
+# The rule's scalar helpers, jax.numpy's here; ``bind`` gives the rule other ones.
+_where, _maximum, _clip, _sin, _cos = jnp.where, jnp.maximum, jnp.clip, jnp.sin, jnp.cos
+
+
 def _rule(fmax, kf, cn, threshold, grace, damping, tmax1, tmax2, rmax1, rmax2,
           dt, l1, l2, tau1, tau2, q1, q2, dq1, dq2, force, vn, nx, ny,
           prev1, prev2, out, touched, retreating):  # fmt: skip
     """The layer's step on scalars (module docstring, 1-4): ``(tau1, tau2, out, touched,
     retreating)``. Its helpers (``_where``, ``_maximum``, ``_clip``, ``_sin``, ``_cos``) are
-    bound per backend."""
-    s1, c1 = _sin(q1), _cos(q1)  # noqa: F821
-    s12, c12 = _sin(q1 + q2), _cos(q1 + q2)  # noqa: F821
+    module globals: jax.numpy's, or a backend's through ``bind``."""
+    s1, c1 = _sin(q1), _cos(q1)
+    s12, c12 = _sin(q1 + q2), _cos(q1 + q2)
     j00, j01 = -l1 * s1 - l2 * s12, -l2 * s12
     j10, j11 = l1 * c1 + l2 * c12, l2 * c12
     # 1. contact memory
     in_contact = force >= threshold
-    touched = _where(in_contact, 1.0, touched)  # noqa: F821
-    out = _where(in_contact, 0.0, out + dt)  # noqa: F821
-    retreating = _where((touched > 0.5) & (out > grace), 1.0, retreating)  # noqa: F821
+    touched = _where(in_contact, 1.0, touched)
+    out = _where(in_contact, 0.0, out + dt)
+    retreating = _where((touched > 0.5) & (out > grace), 1.0, retreating)
     # 2. normal-force limit: p = n . J^-T tau_c, cut to p_max along n
     det = j00 * j11 - j01 * j10
-    inv = det / _maximum(det * det, SINGULAR * SINGULAR)  # noqa: F821
+    inv = det / _maximum(det * det, SINGULAR * SINGULAR)
     fx = (j11 * tau1 - j10 * tau2) * inv
     fy = (j00 * tau2 - j01 * tau1) * inv
     push = nx * fx + ny * fy
     cap = (1.0 + kf) * fmax - kf * force - cn * vn
-    cut = _maximum(push - cap, 0.0)  # noqa: F821
+    cut = _maximum(push - cap, 0.0)
     t1 = tau1 - cut * (j00 * nx + j10 * ny)
     t2 = tau2 - cut * (j01 * nx + j11 * ny)
     # 3. retreat: tau = -J^T D J dq
     vx = j00 * dq1 + j01 * dq2
     vy = j10 * dq1 + j11 * dq2
     back = retreating > 0.5
-    t1 = _where(back, -damping * (j00 * vx + j10 * vy), t1)  # noqa: F821
-    t2 = _where(back, -damping * (j01 * vx + j11 * vy), t2)  # noqa: F821
+    t1 = _where(back, -damping * (j00 * vx + j10 * vy), t1)
+    t2 = _where(back, -damping * (j01 * vx + j11 * vy), t2)
     # 4. torque rate, then torque
-    t1 = _clip(_clip(t1, prev1 - rmax1 * dt, prev1 + rmax1 * dt), -tmax1, tmax1)  # noqa: F821
-    t2 = _clip(_clip(t2, prev2 - rmax2 * dt, prev2 + rmax2 * dt), -tmax2, tmax2)  # noqa: F821
+    t1 = _clip(_clip(t1, prev1 - rmax1 * dt, prev1 + rmax1 * dt), -tmax1, tmax1)
+    t2 = _clip(_clip(t2, prev2 - rmax2 * dt, prev2 + rmax2 * dt), -tmax2, tmax2)
     return t1, t2, out, touched, retreating
 
 
@@ -198,10 +202,6 @@ def bind(**helpers) -> types.FunctionType:
     kernels bind scalar helpers, ``armrl.realtime.policy.rule_numba``)."""
     scope = {**_rule.__globals__, **helpers}
     return types.FunctionType(_rule.__code__, scope, "_rule", _rule.__defaults__)
-
-
-_rule_jax = bind(_where=jnp.where, _maximum=jnp.maximum, _clip=jnp.clip, _sin=jnp.sin,
-                 _cos=jnp.cos)  # fmt: skip
 
 
 def step(
@@ -220,7 +220,7 @@ def step(
     """One step of the layer in JAX: ``(torque [N·m], state)`` from the commanded ``torque``,
     q [rad], dq [rad/s], F [N], v_n [m/s] and n, for links ``l1``, ``l2`` [m] and the control
     period ``dt`` [s]."""
-    t1, t2, out, touched, back = _rule_jax(
+    t1, t2, out, touched, back = _rule(
         *_scalars(limits), dt, l1, l2, torque[0], torque[1], q[0], q[1], dq[0], dq[1],
         force, normal_velocity, normal[0], normal[1],
         state.torque[0], state.torque[1], state.out_of_contact, state.touched, state.retreating,
