@@ -19,7 +19,8 @@ from armrl.control.safety import SafetyLimits
 from armrl.errors import ConfigError
 from armrl.experiments import force as ef
 from armrl.learn import td
-from armrl.realtime.policy import RealtimePolicy, apply_safety, pack_observation
+from armrl.realtime.policy import RealtimePolicy, pack_observation
+from armrl.realtime.safety import apply_safety
 from armrl.sim import dynamics as dyn
 from armrl.sim import surfaces
 from armrl.tasks import force_tracking as ft
@@ -37,13 +38,9 @@ def _jacobian(q):
 
 def _kernel(limits, obs, torque, state=None):
     """The numba binding on one step: (torque, state) after it."""
-    params = np.zeros(64)
-    from armrl.realtime.policy import P_DT, P_L1, P_L2
-
-    params[P_DT], params[P_L1], params[P_L2] = DT, L1, L2
     state = np.zeros(len(safety.STATE_FIELDS)) if state is None else np.array(state, float)
     out = np.array(torque, np.float64)
-    apply_safety(safety.pack(limits), state, params, np.asarray(obs, np.float64), out)
+    apply_safety(safety.pack(limits), state, np.asarray(obs, np.float64), out, DT, L1, L2)
     return out, state
 
 

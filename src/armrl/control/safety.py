@@ -31,7 +31,7 @@ k = 1e5 N/m: 53 N). The damping c_n takes some of that off; keep ``force_limit``
 approach slower.
 
 The rule is written once (``_rule``, on scalars) and bound twice: to scalar helpers for numba
-(``armrl.realtime.policy.rule_numba``, in the real-time kernels) and to ``jax.numpy`` (``step``:
+(``armrl.realtime.safety.rule_numba``, in the real-time kernels) and to ``jax.numpy`` (``step``:
 a policy's JAX ``act`` and ``step``). With every limit at its default the layer returns the
 commanded torques unchanged.
 """
@@ -199,7 +199,7 @@ def _rule(fmax, kf, cn, threshold, grace, damping, tmax1, tmax2, rmax1, rmax2,
 
 def bind(**helpers) -> types.FunctionType:
     """``_rule`` with its helpers bound: the same code object with other globals (the numba
-    kernels bind scalar helpers, ``armrl.realtime.policy.rule_numba``)."""
+    kernels bind scalar helpers, ``armrl.realtime.safety.rule_numba``)."""
     scope = {**_rule.__globals__, **helpers}
     return types.FunctionType(_rule.__code__, scope, "_rule", _rule.__defaults__)
 

@@ -28,6 +28,7 @@ from armrl.control import safety as safety_layer
 from armrl.errors import ConfigError
 from armrl.policy import Policy
 from armrl.policy import force as force_policy
+from armrl.realtime.safety import apply_safety
 from armrl.tasks import force_features as ff
 from armrl.tasks import profile
 
@@ -311,61 +312,13 @@ def act_step(weights, sizes, kind, scale, params, state, obs, torque, feats, act
     return True
 
 
-@njit(cache=True)
-def _nb_where(condition, a, b):
-    return a if condition else b
-
-
-@njit(cache=True)
-def _nb_maximum(a, b):
-    return a if a > b else b
-
-
-@njit(cache=True)
-def _nb_clip(x, lo, hi):
-    return min(max(x, lo), hi)
-
-
-@njit(cache=True)
-def _nb_sin(x):
-    return math.sin(x)
-
-
-@njit(cache=True)
-def _nb_cos(x):
-    return math.cos(x)
-
-
-#: The safety layer's one rule (``armrl.control.safety._rule``) on scalars, for the kernels.
-rule_numba = njit(cache=True, fastmath=False)(
-    safety_layer.bind(
-        _where=_nb_where, _maximum=_nb_maximum, _clip=_nb_clip, _sin=_nb_sin, _cos=_nb_cos
-    )
-)
-
-
-@njit(cache=True, fastmath=False)
-def apply_safety(limits, safety, params, obs, torque):
-    """The safety layer (``armrl.control.safety``, its one rule) on ``torque`` in place, for
-    this step's observation; ``limits``: its ``PACKED_FIELDS``, ``safety``: its
-    ``STATE_FIELDS``."""
-    t1, t2, out, touched, back = rule_numba(
-        limits[0], limits[1], limits[2], limits[3], limits[4], limits[5], limits[6], limits[7],
-        limits[8], limits[9], params[P_DT], params[P_L1], params[P_L2], torque[0], torque[1],
-        obs[0], obs[1], obs[2], obs[3], obs[4], obs[6], obs[7], obs[8],
-        safety[0], safety[1], safety[2], safety[3], safety[4],
-    )  # fmt: skip
-    torque[0], torque[1] = t1, t2
-    safety[0], safety[1], safety[2], safety[3], safety[4] = t1, t2, out, touched, back
-
-
 @njit(cache=True, fastmath=False)
 def safe_act_step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts,
                   limits, safety):  # fmt: skip
-    """``act_step``, then the safety layer on its torque (``apply_safety``)."""
+    """``act_step``, then the safety layer on its torque (``armrl.realtime.safety``)."""
     if not act_step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts):
         return False
-    apply_safety(limits, safety, params, obs, torque)
+    apply_safety(limits, safety, obs, torque, params[P_DT], params[P_L1], params[P_L2])
     return True
 
 

@@ -24,13 +24,15 @@ from numba import njit
 from armrl.realtime.policy import (
     N_OBS,
     P_DT,
+    P_L1,
+    P_L2,
     P_PERIOD,
     RealtimePolicy,
     _set_points,
-    apply_safety,
     finite,
 )
 from armrl.realtime.policy import step as policy_step
+from armrl.realtime.safety import apply_safety
 
 #: ``hyper``: alpha, beta, gamma, lam, td_clip, noise, noise_floor, noise_slope, anneal_depth,
 #: anneal_rate, anneal_alpha (0/1), weight_clip, null_control (0/1).
@@ -358,7 +360,9 @@ class RealtimeTDForce(RealtimePolicy):
             )  # fmt: skip
             self._blocks += 1
         if code >= 0 and self._limits is not None:  # the safety layer on what is sent
-            apply_safety(self._limits, self._safety_state, self._params, obs, self._torque)
+            p = self._params
+            apply_safety(self._limits, self._safety_state, obs, self._torque, p[P_DT], p[P_L1],
+                         p[P_L2])  # fmt: skip
         return self._torque
 
     def _sign(self) -> float:
