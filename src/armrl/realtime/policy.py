@@ -10,6 +10,10 @@ q1, q2 [rad], dq1, dq2 [rad/s], F [N], V [m/s], v_n [m/s], n_x, n_y, t_x, t_y [-
 
 The loop's state (step count, the held learner action, ∫eF, the force at the last decision,
 the base controller's integrals) is a float64 array of 7 numbers that ``reset()`` zeroes.
+
+``RealtimePolicy(policy, safety=SafetyLimits(...))`` puts the safety layer of
+``armrl.control.safety`` (normal-force, torque and torque-rate limits, the retreat) between the
+policy and the motors, in the same numba call; without it the torques are the policy's.
 """
 
 from __future__ import annotations
@@ -20,9 +24,11 @@ import numpy as np
 from numba import njit
 
 from armrl.control import force as force_control
+from armrl.control import safety as safety_layer
 from armrl.errors import ConfigError
 from armrl.policy import Policy
 from armrl.policy import force as force_policy
+from armrl.realtime.safety import apply_safety
 from armrl.tasks import force_features as ff
 from armrl.tasks import profile
 
@@ -306,6 +312,16 @@ def act_step(weights, sizes, kind, scale, params, state, obs, torque, feats, act
     return True
 
 
+@njit(cache=True, fastmath=False)
+def safe_act_step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts,
+                  limits, safety):  # fmt: skip
+    """``act_step``, then the safety layer on its torque (``armrl.realtime.safety``)."""
+    if not act_step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts):
+        return False
+    apply_safety(limits, safety, obs, torque, params[P_DT], params[P_L1], params[P_L2])
+    return True
+
+
 def pack(policy: Policy) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, np.ndarray]:
     """The policy as the kernel's arguments: weights, layer sizes, kind, scale, params."""
     spec = policy.spec
@@ -359,10 +375,15 @@ def pack(policy: Policy) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, np.nd
 
 class RealtimePolicy:
     """A loaded policy for a 1 kHz loop: ``act(obs) -> torque`` [N·m], ``reset()`` at the
-    start of each run. Non-finite measurements give zero torque and set ``failed``."""
+    start of each run. Non-finite measurements give zero torque and set ``failed``.
+    ``safety``: ``armrl.control.safety.SafetyLimits`` or a table of its fields (none: the
+    policy's own, ``armrl.policy.load(PATH, safety=...)``, or no layer)."""
 
-    def __init__(self, policy: Policy):
+    def __init__(self, policy: Policy, safety=None):
         self.policy = policy
+        self.safety = safety_layer.limits_of(policy.safety if safety is None else safety)
+        self._limits = None if self.safety is None else safety_layer.pack(self.safety)
+        self._safety_state = np.zeros(len(safety_layer.STATE_FIELDS))
         self._weights, self._sizes, self._kind, self._scale, self._params = pack(policy)
         self._state = np.zeros(len(STATE_FIELDS))
         self._torque = np.zeros(2)
@@ -371,24 +392,27 @@ class RealtimePolicy:
         self.failed = False
 
     @classmethod
-    def load(cls, path) -> RealtimePolicy:
+    def load(cls, path, safety=None) -> RealtimePolicy:
         from armrl import policy as pol
 
-        return cls(pol.load(path))
+        return cls(pol.load(path), safety)
 
     def reset(self) -> None:
         self._state[:] = 0.0
+        self._safety_state[:] = 0.0
         self.failed = False
 
     def warmup(self) -> None:
         """Compile the kernel (numba caches it on disk) and leave the state as it was."""
-        saved = self._state.copy()
+        saved, saved_safety = self._state.copy(), self._safety_state.copy()
         self.act(np.zeros(N_OBS))
-        self._state[:] = saved
+        self._state[:], self._safety_state[:] = saved, saved_safety
         self.failed = False
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         """The torque [N·m] for this step's observation (float64 vector, see module doc)."""
+        if self._limits is not None:
+            return self._safe_act(obs)
         if self.failed or not act_step(
             self._weights,
             self._sizes,
@@ -400,6 +424,25 @@ class RealtimePolicy:
             self._torque,
             self._feats,
             self._acts,
+        ):
+            self.failed = True
+            self._torque[:] = 0.0
+        return self._torque
+
+    def _safe_act(self, obs: np.ndarray) -> np.ndarray:
+        if self.failed or not safe_act_step(
+            self._weights,
+            self._sizes,
+            self._kind,
+            self._scale,
+            self._params,
+            self._state,
+            obs,
+            self._torque,
+            self._feats,
+            self._acts,
+            self._limits,
+            self._safety_state,
         ):
             self.failed = True
             self._torque[:] = 0.0
