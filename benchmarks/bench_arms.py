@@ -4,8 +4,9 @@
                                     [--integrator rk4]
 
 For each arm in configs/arms/ (zero torque from random states, 1 ms steps): armrl's
-``forward_dynamics`` vmapped over ``--arms`` arms in one compiled ``lax.scan`` (RK4, or
-semi-implicit Euler: dq += dt ddq, q += dt dq), against MuJoCo stepping one arm on one thread
+``forward_dynamics`` on ``--arms`` arms at once, batch axis last (``armrl.sim.arms.lanes``:
+states of shape (n, arms)), in one compiled ``lax.scan`` (RK4, or semi-implicit Euler:
+dq += dt ddq, q += dt dq), against MuJoCo stepping one arm on one thread
 with the same integrator (``RK4``, or ``Euler``: semi-implicit, the damping implicit), in a C
 loop (``mujoco.rollout`` with one ``MjData``, one thread) and from a Python loop of
 ``mj_step``. MuJoCo's constraints are switched off (armrl's dynamics have none; joint limits
@@ -29,6 +30,7 @@ import numpy as np
 
 import armrl.xla  # noqa: F401  (armrl's XLA option before JAX starts)
 from armrl.sim import arms
+from armrl.sim.arms import lanes
 from armrl.sim.trig import sincos
 
 ARMS = Path(__file__).resolve().parents[1] / "configs" / "arms"
@@ -48,10 +50,10 @@ def best(f, repeats: int = 3) -> float:
 
 @functools.partial(jax.jit, static_argnames=("steps", "integrator"))
 def simulate(arm: arms.Arm, q, dq, steps: int, integrator: str):
-    """``steps`` zero-torque steps of every arm in the batch (q, dq: (arms, n))."""
+    """``steps`` zero-torque steps of every arm in the batch (q, dq: (n, arms))."""
 
     def accel(q, dq):
-        return arms.forward_dynamics(arm, q, dq, jnp.zeros_like(q), sincos=sincos)
+        return lanes.forward_dynamics(arm, q, dq, jnp.zeros_like(q), sincos=sincos)
 
     def euler(y, _):
         q, dq = y
@@ -79,7 +81,7 @@ def bench_arm(name: str, tip: str, n_arms: int, steps: int, mj_steps: int, integ
     rng = np.random.default_rng(0)
     q0 = rng.uniform(-1.0, 1.0, (n_arms, arm.dof))
     dq0 = rng.uniform(-1.0, 1.0, (n_arms, arm.dof))
-    q, dq = jnp.asarray(q0), jnp.asarray(dq0)
+    q, dq = jnp.asarray(q0.T), jnp.asarray(dq0.T)
     t0 = time.perf_counter()
     jax.block_until_ready(simulate(arm, q, dq, steps, integrator))
     compile_s = time.perf_counter() - t0
