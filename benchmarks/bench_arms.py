@@ -5,12 +5,14 @@
 
 For each arm in configs/arms/ (zero torque from random states, 1 ms steps): armrl's
 ``forward_dynamics`` on ``--arms`` arms at once, batch axis last (``armrl.sim.arms.lanes``:
-states of shape (n, arms)), in one compiled ``lax.scan`` (RK4, or semi-implicit Euler:
-dq += dt ddq, q += dt dq), against MuJoCo stepping one arm on one thread
-with the same integrator (``RK4``, or ``Euler``: semi-implicit, the damping implicit), in a C
-loop (``mujoco.rollout`` with one ``MjData``, one thread) and from a Python loop of
-``mj_step``. MuJoCo's constraints are switched off (armrl's dynamics have none; joint limits
-would cost MuJoCo a little). armrl computes in JAX's default float type (float32 unless
+states of shape (n, arms)), in one compiled ``lax.scan`` (RK4, its four stages a scan of their
+own, or semi-implicit Euler: dq += dt ddq, q += dt dq), against MuJoCo stepping one arm on one
+thread with the same integrator (``RK4``, or ``Euler``: semi-implicit, the damping implicit), in a
+C loop (``mujoco.rollout`` with one ``MjData``, one thread) and from a Python loop of
+``mj_step``. armrl's program is compiled with ``armrl.xla.wide_vectors()`` (AVX-512 where the
+CPU has it); "compile" is the first call's seconds (tracing and XLA). The three are timed in
+turns, best of ``ROUNDS``. MuJoCo's constraints are switched off (armrl's dynamics have none;
+joint limits would cost MuJoCo a little). armrl computes in JAX's default float type (float32 unless
 ``JAX_ENABLE_X64=1``) with armrl's polynomial sin/cos; MuJoCo in float64. Goal: the batch at
 >= 10x MuJoCo's single-thread arm-steps/s for every arm.
 """
@@ -28,7 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-import armrl.xla  # noqa: F401  (armrl's XLA option before JAX starts)
+import armrl.xla  # armrl's XLA option before JAX starts; wide_vectors
 from armrl.sim import arms
 from armrl.sim.arms import lanes
 from armrl.sim.trig import sincos
@@ -37,6 +39,8 @@ ARMS = Path(__file__).resolve().parents[1] / "configs" / "arms"
 FILES = {"paper-two-link.xml": "tip", "planar3.xml": "tip", "ur5e.xml": "flange",
          "panda.xml": "flange"}  # fmt: skip
 DT = 1e-3  #: [s] step
+ROUNDS = 5  #: timed rounds, each of armrl, MuJoCo's C loop and mj_step from Python; best kept
+RK4 = ((0.0, 1 / 6), (0.5, 2 / 6), (0.5, 2 / 6), (1.0, 1 / 6))  #: (c_i, b_i) of classical RK4
 
 
 def best(f, repeats: int = 3) -> float:
@@ -48,7 +52,6 @@ def best(f, repeats: int = 3) -> float:
     return min(times)
 
 
-@functools.partial(jax.jit, static_argnames=("steps", "integrator"))
 def simulate(arm: arms.Arm, q, dq, steps: int, integrator: str):
     """``steps`` zero-torque steps of every arm in the batch (q, dq: (n, arms))."""
 
@@ -60,14 +63,17 @@ def simulate(arm: arms.Arm, q, dq, steps: int, integrator: str):
         dq = dq + DT * accel(q, dq)
         return (q + DT * dq, dq), None
 
-    def rk4(y, _):
-        q, dq = y
-        k1q, k1v = dq, accel(q, dq)
-        k2q, k2v = dq + 0.5 * DT * k1v, accel(q + 0.5 * DT * k1q, dq + 0.5 * DT * k1v)
-        k3q, k3v = dq + 0.5 * DT * k2v, accel(q + 0.5 * DT * k2q, dq + 0.5 * DT * k2v)
-        k4q, k4v = dq + DT * k3v, accel(q + DT * k3q, dq + DT * k3v)
-        q = q + DT / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
-        return (q, dq + DT / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)), None
+    def rk4(y, _):  # the four stages k = f(y + c dt k_prev) as a scan: f compiled once
+        def stage(carry, tableau):
+            (total_q, total_v), (k_q, k_v) = carry
+            at, weight = tableau[0], tableau[1]
+            q, dq = y[0] + at * DT * k_q, y[1] + at * DT * k_v
+            k_q, k_v = dq, accel(q, dq)
+            return ((total_q + weight * k_q, total_v + weight * k_v), (k_q, k_v)), None
+
+        zeros = (jnp.zeros_like(y[0]), jnp.zeros_like(y[1]))
+        (total, _), _ = jax.lax.scan(stage, (zeros, zeros), jnp.asarray(RK4, y[0].dtype))
+        return (y[0] + DT * total[0], y[1] + DT * total[1]), None
 
     body = rk4 if integrator == "rk4" else euler
     return jax.lax.scan(body, (q, dq), None, length=steps)[0]
@@ -82,11 +88,13 @@ def bench_arm(name: str, tip: str, n_arms: int, steps: int, mj_steps: int, integ
     q0 = rng.uniform(-1.0, 1.0, (n_arms, arm.dof))
     dq0 = rng.uniform(-1.0, 1.0, (n_arms, arm.dof))
     q, dq = jnp.asarray(q0.T), jnp.asarray(dq0.T)
+    run = jax.jit(
+        functools.partial(simulate, steps=steps, integrator=integrator),
+        compiler_options=armrl.xla.wide_vectors(),
+    )
     t0 = time.perf_counter()
-    jax.block_until_ready(simulate(arm, q, dq, steps, integrator))
+    final = np.asarray(jax.block_until_ready(run(arm, q, dq))[0])
     compile_s = time.perf_counter() - t0
-    t_jax = best(lambda: jax.block_until_ready(simulate(arm, q, dq, steps, integrator)))
-    final = np.asarray(simulate(arm, q, dq, steps, integrator)[0])
     assert np.isfinite(final).all()
 
     model = arms.compile_file(ARMS / name)
@@ -108,8 +116,12 @@ def bench_arm(name: str, tip: str, n_arms: int, steps: int, mj_steps: int, integ
     control = np.zeros((1, mj_steps, model.nu))
     one = [mujoco.MjData(model)]
     rollout.rollout(model, one, initial, control)
-    t_c = best(lambda: rollout.rollout(model, one, initial, control))
-    t_py = best(python_loop)
+    times: dict[str, list[float]] = {"jax": [], "c": [], "py": []}
+    for _ in range(ROUNDS):  # interleaved, so that a change of the machine's load hits all three
+        times["jax"].append(best(lambda: jax.block_until_ready(run(arm, q, dq)), 1))
+        times["c"].append(best(lambda: rollout.rollout(model, one, initial, control), 1))
+        times["py"].append(best(python_loop, 1))
+    t_jax, t_c, t_py = (min(times[k]) for k in ("jax", "c", "py"))
     return {
         "arm": f"{name} (n={arm.dof})",
         "armrl": n_arms * steps / t_jax,
