@@ -154,7 +154,7 @@ def main() -> None:
     for name, tip in FILES.items():
         r = bench_arm(name, tip, args.arms, args.steps, args.mujoco_steps, args.integrator)
         print(
-            f"{r['arm']:24s} {r['armrl'] / 1e6:12.2f} M {r['mujoco_c'] / 1e6:12.3f} M "
+            f"{r['arm']:24s} {r['armrl'] / 1e6:12.3f} M {r['mujoco_c'] / 1e6:12.3f} M "
             f"{r['mujoco_py'] / 1e6:13.3f} M {r['armrl'] / r['mujoco_c']:9.1f} "
             f"{r['armrl'] / r['mujoco_py']:9.1f} {r['compile']:7.1f}s",
             flush=True,

@@ -26,6 +26,7 @@ import pytest
 from armrl.errors import ConfigError
 from armrl.sim import arms
 from armrl.sim import dynamics as two_link
+from armrl.sim.arms import lanes
 
 mujoco = pytest.importorskip("mujoco")
 
@@ -195,6 +196,53 @@ def test_random_chain_matches_mujoco(rng, tmp_path):
     assert np.all(arm.stiffness > 0) and np.all(arm.armature > 0)
     q, dq, tau = random_states(arm, rng)
     assert_matches(ours(arm, q, dq, tau), mujoco_reference(path, "tip", q, dq, tau))
+
+
+@jax.jit
+def _batch_last(arm, q, dq, tau):
+    """Every function of ``armrl.sim.arms.lanes`` on states (n, B), moved back to (B, ...)."""
+    front = functools.partial(jnp.moveaxis, source=-1, destination=0)
+    return {
+        "M": front(lanes.mass_matrix(arm, q)),
+        "bias": front(lanes.bias_torques(arm, q, dq)),
+        "qacc": front(lanes.forward_dynamics(arm, q, dq, tau)),
+        "tau": front(lanes.inverse_dynamics(arm, q, dq, tau)),
+        "passive": front(lanes.passive_torques(arm, q, dq)),
+        "tip": front(lanes.tip_position(arm, q)),
+        "jac": front(lanes.tip_jacobian(arm, q)),
+        "kinetic": lanes.kinetic_energy(arm, q, dq),
+        "potential": lanes.potential_energy(arm, q),
+    }
+
+
+@jax.jit
+def _batch_first(arm, q, dq, tau):
+    return {
+        "M": arms.mass_matrix(arm, q),
+        "bias": arms.bias_torques(arm, q, dq),
+        "qacc": arms.forward_dynamics(arm, q, dq, tau),
+        "tau": arms.inverse_dynamics(arm, q, dq, tau),
+        "passive": arms.passive_torques(arm, q, dq),
+        "tip": arms.tip_position(arm, q),
+        "jac": arms.tip_jacobian(arm, q),
+        "kinetic": arms.kinetic_energy(arm, q, dq),
+        "potential": arms.potential_energy(arm, q),
+    }
+
+
+def test_batch_last_functions_equal_the_public_ones(rng, tmp_path):
+    """``armrl.sim.arms.lanes`` (states (n, B), the batch axis last) equals the public functions
+    (states (B, n)) field by field, on a random three-joint chain (springs, armature, damping)."""
+    path = tmp_path / "random-chain.xml"
+    path.write_text(random_chain_mjcf(rng, joints=3), encoding="utf-8")
+    arm = arms.load(path, tip="tip")
+    q, dq, tau = random_states(arm, rng, 8)
+    last = _batch_last(arm, q.T, dq.T, tau.T)
+    first = _batch_first(arm, q, dq, tau)
+    assert set(last) == set(first)
+    for key in first:
+        assert last[key].shape == first[key].shape, key
+        assert rel_error(last[key], first[key]) <= 1e-14, key
 
 
 def test_urdf_arm_matches_pinocchio(rng):

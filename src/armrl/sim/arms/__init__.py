@@ -3,6 +3,9 @@ JAX: ``load(path, tip=NAME) -> Arm`` (``model``) and the functions of ``dynamics
 
     arm = load("configs/arms/ur5e.xml", tip="flange")
     ddq = forward_dynamics(arm, q, dq, tau)        # q, dq, tau: (..., n)
+
+``armrl.sim.arms.lanes`` has the same functions on states with the batch axis last, (n, B): the
+recursions themselves, which the functions here call.
 """
 
 from armrl.sim.arms.dynamics import (
