@@ -1,20 +1,21 @@
 """Batched ``armrl.sim.arms`` against MuJoCo's ``mj_step`` on the same arm file, same machine.
 
     python benchmarks/bench_arms.py [--arms 1024] [--steps 1000] [--mujoco-steps 2000]
-                                    [--integrator rk4]
+                                    [--integrator rk4] [--group 128]
 
 For each arm in configs/arms/ (zero torque from random states, 1 ms steps): armrl's
-``forward_dynamics`` on ``--arms`` arms at once, batch axis last (``armrl.sim.arms.lanes``:
-states of shape (n, arms)), in one compiled ``lax.scan`` (RK4, its four stages a scan of their
-own, or semi-implicit Euler: dq += dt ddq, q += dt dq), against MuJoCo stepping one arm on one
-thread with the same integrator (``RK4``, or ``Euler``: semi-implicit, the damping implicit), in a
-C loop (``mujoco.rollout`` with one ``MjData``, one thread) and from a Python loop of
-``mj_step``. armrl's program is compiled with ``armrl.xla.wide_vectors()`` (AVX-512 where the
-CPU has it); "compile" is the first call's seconds (tracing and XLA). The three are timed in
-turns, best of ``ROUNDS``. MuJoCo's constraints are switched off (armrl's dynamics have none;
-joint limits would cost MuJoCo a little). armrl computes in JAX's default float type (float32 unless
-``JAX_ENABLE_X64=1``) with armrl's polynomial sin/cos; MuJoCo in float64. Goal: the batch at
->= 10x MuJoCo's single-thread arm-steps/s for every arm.
+``forward_dynamics`` on ``--arms`` arms, batch axis last (``armrl.sim.arms.lanes``: states of
+shape (n, group)), ``--group`` arms at a time, each group in one compiled ``lax.scan`` (RK4, its
+four stages a scan of their own, or semi-implicit Euler: dq += dt ddq, q += dt dq), against
+MuJoCo stepping one arm on one thread with the same integrator (``RK4``, or ``Euler``:
+semi-implicit, the damping implicit), in a C loop (``mujoco.rollout`` with one ``MjData``, one
+thread) and from a Python loop of ``mj_step``. armrl's program is compiled with
+``armrl.xla.wide_vectors()`` (AVX-512 where the CPU has it); "compile" is the first call's
+seconds (tracing and XLA). The three are timed in turns, best of ``ROUNDS``. MuJoCo's
+constraints are switched off (armrl's dynamics have none; joint limits would cost MuJoCo a
+little). armrl computes in JAX's default float type (float32 unless ``JAX_ENABLE_X64=1``) with
+armrl's polynomial sin/cos; MuJoCo in float64. Goal: the batch at >= 10x MuJoCo's single-thread
+arm-steps/s for every arm.
 """
 
 from __future__ import annotations
@@ -39,6 +40,10 @@ ARMS = Path(__file__).resolve().parents[1] / "configs" / "arms"
 FILES = {"paper-two-link.xml": "tip", "planar3.xml": "tip", "ur5e.xml": "flange",
          "panda.xml": "flange"}  # fmt: skip
 DT = 1e-3  #: [s] step
+#: Arms per group: the batch is stepped in groups of this many lanes, one group after another, so
+#: that one group's arrays stay in the core's cache (1024 lanes at once spill it: the Panda ran
+#: about 2.7x slower as one group of 1024 than as eight of 128, A/B in one process).
+GROUP = 128
 ROUNDS = 5  #: timed rounds, each of armrl, MuJoCo's C loop and mj_step from Python; best kept
 RK4 = ((0.0, 1 / 6), (0.5, 2 / 6), (0.5, 2 / 6), (1.0, 1 / 6))  #: (c_i, b_i) of classical RK4
 
@@ -79,7 +84,24 @@ def simulate(arm: arms.Arm, q, dq, steps: int, integrator: str):
     return jax.lax.scan(body, (q, dq), None, length=steps)[0]
 
 
-def bench_arm(name: str, tip: str, n_arms: int, steps: int, mj_steps: int, integrator: str):
+def grouped(arm: arms.Arm, q, dq, steps: int, integrator: str, group: int):
+    """``simulate`` on the arms in groups of ``group`` lanes, one group after another
+    (``lax.map``): states (n, arms) -> (arms / group, n, group) and back."""
+    n, total = q.shape
+
+    def split(x):
+        return x.reshape(n, total // group, group).swapaxes(0, 1)
+
+    def one(y):
+        return simulate(arm, y[0], y[1], steps, integrator)
+
+    out = jax.lax.map(one, (split(q), split(dq)))
+    return tuple(x.swapaxes(0, 1).reshape(n, total) for x in out)
+
+
+def bench_arm(
+    name: str, tip: str, n_arms: int, steps: int, mj_steps: int, integrator: str, group: int
+):
     import mujoco
     from mujoco import rollout
 
@@ -89,7 +111,7 @@ def bench_arm(name: str, tip: str, n_arms: int, steps: int, mj_steps: int, integ
     dq0 = rng.uniform(-1.0, 1.0, (n_arms, arm.dof))
     q, dq = jnp.asarray(q0.T), jnp.asarray(dq0.T)
     run = jax.jit(
-        functools.partial(simulate, steps=steps, integrator=integrator),
+        functools.partial(grouped, steps=steps, integrator=integrator, group=group),
         compiler_options=armrl.xla.wide_vectors(),
     )
     t0 = time.perf_counter()
@@ -139,12 +161,16 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=1000)
     parser.add_argument("--mujoco-steps", type=int, default=2000)
     parser.add_argument("--integrator", choices=("rk4", "euler"), default="rk4")
+    parser.add_argument("--group", type=int, default=GROUP, help="lanes per group (see GROUP)")
     args = parser.parse_args()
+    if args.group < 1 or args.arms % args.group:
+        parser.error(f"--group {args.group}: must be >= 1 and divide --arms {args.arms}")
     dtype = jnp.zeros(()).dtype
     print(
         f"jax {jax.__version__}, mujoco {mujoco.__version__}, {platform.processor() or '?'}, "
         f"{os.cpu_count()} cpus, load {os.getloadavg()[0]:.1f}; {args.integrator} at 1 ms, "
-        f"{args.steps} steps (MuJoCo {args.mujoco_steps}), armrl in {dtype}, {args.arms} arms",
+        f"{args.steps} steps (MuJoCo {args.mujoco_steps}), armrl in {dtype}, {args.arms} arms "
+        f"in groups of {args.group}",
         flush=True,
     )
     head = (f"{'arm':24s} {'armrl batch':>14s} {'mujoco C loop':>14s} {'mj_step Python':>15s} "
@@ -152,7 +178,9 @@ def main() -> None:
     print(head)
     print(f"{'':24s} {'arm-steps/s':>14s} {'steps/s':>14s} {'steps/s':>15s}")
     for name, tip in FILES.items():
-        r = bench_arm(name, tip, args.arms, args.steps, args.mujoco_steps, args.integrator)
+        r = bench_arm(
+            name, tip, args.arms, args.steps, args.mujoco_steps, args.integrator, args.group
+        )
         print(
             f"{r['arm']:24s} {r['armrl'] / 1e6:12.3f} M {r['mujoco_c'] / 1e6:12.3f} M "
             f"{r['mujoco_py'] / 1e6:13.3f} M {r['armrl'] / r['mujoco_c']:9.1f} "
