@@ -10,7 +10,9 @@ operation then runs over ``B`` contiguous lanes, which XLA's CPU backend vectori
 vectorise the small trailing axes of a function written for one state and vmapped). Each
 recursion over the joints is a ``lax.scan``: its body, one joint, is compiled once whatever the
 number of joints, and what one joint passes to the next is stored once (fused straight-line code
-would recompute a body pose once per use along the chain).
+would recompute a body pose once per use along the chain). A large batch runs faster in groups
+of about 128 arms, one after another (``lax.map`` over ``(groups, n, 128)``): one group's
+per-joint arrays stay in the core's cache, 1024 lanes' do not (benchmarks/bench_arms.py).
 
 Conventions are MuJoCo's. Every quantity is in the world frame, spatial vectors at the world
 origin, motion ``(w, v)`` (angular velocity, velocity of the body point at the origin) and force
