@@ -1,0 +1,131 @@
+"""An arm read from a file, pressing on a 3D surface, stepped by MuJoCo (``mj_step``), under the
+task-space controller (``armrl.control.task_space``): the check of ``armrl.sim.arm_plant``.
+
+The file is compiled exactly as ``armrl.sim.arms.load`` compiles it (``arms.compile_file``),
+with the plant's period and integrator, MuJoCo's constraints off (joint limits, contacts: the
+arm's dynamics only, as in ``armrl.sim.arms``) and the motors idle: the controller's torque,
+clipped to the arm's torque limits, is a joint force (``qfrc_applied``). The surface is armrl's
+law (``armrl.sim.surfaces3d.contact_force``, the same function) evaluated by MuJoCo at every
+stage of its integrator from MuJoCo's tip position ``site_xpos`` and velocity ``J qvel``
+(``mj_jacSite``), and added to the joint forces as J^T f in MuJoCo's passive-force callback
+(``mujoco.set_mjcb_passive``, set only while a trial runs). What differs from armrl's
+simulator is then MuJoCo's own dynamics and integrator.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from armrl.control import task_space as ts
+from armrl.control.task_space_loop import ArmTrace
+from armrl.sim import arms
+from armrl.sim import surfaces3d as s3
+from armrl.sim.arm_plant import ArmPlant
+
+INTEGRATORS = {"rk4": "mjINT_RK4", "semi_implicit_euler": "mjINT_EULER"}
+
+
+class MujocoArmPlant:
+    """The file's arm in MuJoCo with ``plant``'s surface, contact model, period and
+    integrator (``plant.arm`` must be ``arms.load(path, tip)``)."""
+
+    def __init__(self, path: str | Path, tip: str, plant: ArmPlant) -> None:
+        import mujoco
+
+        if plant.substeps != 1:
+            raise ValueError("plant.substeps: MuJoCo runs one step per period")
+        self._mujoco = mujoco
+        self.plant = plant
+        self.model = arms.compile_file(path)
+        self.model.opt.timestep = float(plant.dt)
+        self.model.opt.integrator = getattr(mujoco.mjtIntegrator, INTEGRATORS[plant.integrator])
+        self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+        self.data = mujoco.MjData(self.model)
+        site = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, tip)
+        self._site = site
+        self._body = (
+            -1 if site >= 0 else mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, tip)
+        )
+        self._jac = np.zeros((3, self.model.nv))
+        self._dofs = np.array([self.model.jnt_dofadr[j] for j in range(self.model.njnt)])
+        self._qpos = np.array([self.model.jnt_qposadr[j] for j in range(self.model.njnt)])
+        self._law = jax.jit(lambda p, v: s3.contact_force(plant.surface, p, v, plant.contact))
+        self._path = jax.jit(lambda p: s3.path_frame(plant.surface, p)[0])
+        limits = np.asarray(plant.arm.torque_range, float)
+        self._low, self._high = limits[:, 0], limits[:, 1]
+        self.force = 0.0  #: [N] the normal force at the last evaluation
+
+    def _tip(self) -> tuple[np.ndarray, np.ndarray]:
+        m, d = self.model, self.data
+        if self._site >= 0:
+            self._mujoco.mj_jacSite(m, d, self._jac, None, self._site)
+            return d.site_xpos[self._site].copy(), self._jac[:, self._dofs]
+        self._mujoco.mj_jacBody(m, d, self._jac, None, self._body)
+        return d.xpos[self._body].copy(), self._jac[:, self._dofs]
+
+    def _passive(self, _model, d) -> None:  # MuJoCo calls it with (model, data)
+        p, jac = self._tip()
+        c = self._law(p, jac @ d.qvel[self._dofs])
+        self.force = float(c.force)
+        d.qfrc_passive[self._dofs] += jac.T @ np.asarray(c.tip_force, float)
+
+    def reset(self, q0: np.ndarray, dq0: np.ndarray | None = None) -> None:
+        """At joint angles ``q0`` [rad] and rates ``dq0`` (default 0), the sensors read."""
+        self._mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[self._qpos] = np.asarray(q0, float)
+        if dq0 is not None:
+            self.data.qvel[self._dofs] = np.asarray(dq0, float)
+        self._mujoco.set_mjcb_passive(self._passive)
+        try:
+            self._mujoco.mj_forward(self.model, self.data)
+        finally:
+            self._mujoco.set_mjcb_passive(None)
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Joint angles [rad] and rates [rad/s]."""
+        return self.data.qpos[self._qpos].copy(), self.data.qvel[self._dofs].copy()
+
+    def step(self, tau: np.ndarray) -> np.ndarray:
+        """One ``mj_step`` with the motor torque ``tau`` [N·m] clipped (returned) and held; the
+        sensors (``force``, ``reading``) then read the new state."""
+        mujoco, m, d = self._mujoco, self.model, self.data
+        tau = np.clip(np.asarray(tau, float), self._low, self._high)
+        d.qfrc_applied[self._dofs] = tau
+        mujoco.set_mjcb_passive(self._passive)
+        try:
+            mujoco.mj_step(m, d)
+            mujoco.mj_forward(m, d)  # the sensors at the new state
+        finally:
+            mujoco.set_mjcb_passive(None)
+        return tau
+
+    def reading(self) -> tuple[s3.Contact3D, float, np.ndarray]:
+        """The contact, the distance from the path [m] and the tip [m] at the current state."""
+        p, jac = self._tip()
+        return self._law(p, jac @ self.data.qvel[self._dofs]), float(self._path(p)), p
+
+    def trial(
+        self, params: ts.TaskSpaceParams, q0: np.ndarray, steps: int, posture=None
+    ) -> ArmTrace:
+        """``control.task_space_loop.trial`` in MuJoCo: the same controller (jitted ``act``) from
+        the state read before each step, its torque held over one ``mj_step``."""
+        arm, surface = self.plant.arm, self.plant.surface
+        posture = np.asarray(q0 if posture is None else posture, float)
+        act = jax.jit(lambda c, q, dq, f: ts.act(params, c, arm, surface, q, dq, f, posture))
+        ctrl = ts.init(params)
+        rows = {name: [] for name in ArmTrace._fields}
+        self.reset(q0)
+        for _ in range(steps):
+            q, dq = self.state()
+            tau, ctrl = act(ctrl, q, dq, self.force)
+            rows["torque"].append(self.step(tau))
+            c, e_path, p = self.reading()
+            rows["q"].append(self.state()[0])
+            rows["tip"].append(p)
+            rows["force"].append(float(c.force))
+            rows["tangential_velocity"].append(float(c.tangential_velocity))
+            rows["path_error"].append(e_path)
+        return ArmTrace(**{k: np.asarray(v) for k, v in rows.items()})

@@ -1,0 +1,86 @@
+"""armrl.sim.arm_plant (an arm from a file on a 3D surface, RK4 at 1 ms) against MuJoCo's
+``mj_step`` on the same file with the same surface law (``armrl.mujoco.arm``): the state after a
+few steps in contact, from a moving start, with the torque clipped at the arm's limits."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from armrl.sim import arm_plant as ap
+from armrl.sim import arms
+from armrl.sim import surfaces3d as s3
+from armrl.sim.contact import ContactModel
+
+pytest.importorskip("mujoco")
+from armrl.mujoco.arm import MujocoArmPlant
+
+ARMS = Path(__file__).resolve().parents[2] / "configs" / "arms"
+STEPS = 20
+
+
+def _setup(name: str, tip: str, q0, surface_kind: str):
+    arm = arms.load(ARMS / name, tip=tip)
+    q0 = np.asarray(q0, float)
+    p = np.asarray(arms.tip_position(arm, jnp.asarray(q0)))
+    if surface_kind == "plane":  # a tilted table under the tip, 4 mm deep at the start
+        surface = s3.place_plane(p, normal=(0.3, 0.0, -1.0), stiffness=5000.0, desired_force=20.0)
+    else:  # a bore about y (the planar arm's plane is xz), the tip pushing outward
+        surface = s3.place_cylinder(
+            p, push=(1.0, 0.0, -1.0), axis=(0.0, 1.0, 0.0), stiffness=5000.0, desired_force=20.0
+        )
+    model = ContactModel(damping=20.0, friction=0.2, viscous_friction=2.0)
+    return ap.ArmPlant(arm, surface, model), q0
+
+
+@pytest.mark.precision
+@pytest.mark.parametrize("surface_kind", ["plane", "bore"])
+def test_planar3_steps_as_mujoco(surface_kind):
+    """20 RK4 steps in contact (damping and friction on, a torque past the limits) from a
+    moving start: q, dq equal MuJoCo's to 1e-9 (float64) or 1e-4 (float32), relative."""
+    plant, q0 = _setup("planar3.xml", "tip", [0.3, 0.6, 0.6], surface_kind)
+    _compare(plant, q0, "planar3.xml", "tip")
+
+
+@pytest.mark.slow
+@pytest.mark.precision
+@pytest.mark.parametrize(
+    "name, q0",
+    [
+        ("ur5e.xml", [0.0, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0]),
+        ("panda.xml", [0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4]),
+    ],
+)
+def test_six_and_seven_joint_arms_step_as_mujoco(name, q0):
+    plant, q0 = _setup(name, "flange", q0, "plane")
+    _compare(plant, np.asarray(q0), name, "flange")
+
+
+def _compare(plant: ap.ArmPlant, q0: np.ndarray, name: str, tip: str) -> None:
+    n = q0.shape[0]
+    dq0 = 0.2 * np.sin(np.arange(1, n + 1))
+    # gravity held plus a push past the torque limits on the first joint
+    tau = np.asarray(arms.bias_torques(plant.arm, jnp.asarray(q0), jnp.zeros(n)))
+    tau = tau + np.where(np.arange(n) == 0, 1e3, 0.0)
+    run = jax.jit(
+        lambda s: jax.lax.scan(lambda s, _: (ap.step(plant, s, tau), s.q), s, None, STEPS)[0]
+    )
+    state = run(ap.initial_state(plant, q0, dq0))
+    mj = MujocoArmPlant(ARMS / name, tip, plant)
+    mj.reset(q0, dq0)
+    for _ in range(STEPS):
+        mj.step(tau)
+    q_mj, dq_mj = mj.state()
+    x64 = state.q.dtype == jnp.float64
+    rtol = 1e-9 if x64 else 1e-4
+    assert state.q.dtype == jnp.result_type(float)
+    assert mj.force > 0.0  # in contact at the end
+    for ours, ref in ((state.q, q_mj), (state.dq, dq_mj)):
+        err = np.max(np.abs(np.asarray(ours, float) - ref)) / np.max(np.abs(ref))
+        assert err <= rtol, err
+    # the clip: the first joint's torque at its limit
+    assert np.asarray(ap.clip_motor(plant, jnp.asarray(tau)))[0] == plant.arm.torque_range[0, 1]
