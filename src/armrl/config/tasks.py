@@ -65,8 +65,55 @@ class ArmConfig(_Model):
         None, gt=0, le=1e6, description="[N·m] motor 2 limit (at most 1e6); none: unlimited"
     )
 
+    #: an arm from a file (``armrl.sim.arms``): the paper's numbers above are then unused
+    model: str | None = Field(
+        None, description="an MJCF .xml or URDF .urdf file; none: the paper's"
+    )
+    tip: str | None = Field(None, description="the file's site or body that touches the surface")
+    q0_deg: tuple[Angle, ...] | None = Field(
+        None, description="[deg] the file arm's start posture, one angle a joint; none: its qpos0"
+    )
+
+    @model_validator(mode="after")
+    def _file_arm(self):
+        """``model`` and ``tip`` together; the file loads (``armrl.sim.arms.load``) with that
+        tip; ``q0_deg`` only with a model, one angle per joint."""
+        if self.model is None:
+            for name in ("tip", "q0_deg"):
+                if getattr(self, name) is not None:
+                    raise FieldError(name, getattr(self, name), "needs arm.model (a file)")
+            return self
+        if self.tip is None:
+            raise FieldError("tip", None, "an arm from a file needs its tip: a site or body name")
+        arm = self.file_arm()
+        if self.q0_deg is not None and len(self.q0_deg) != arm.dof:
+            raise FieldError("q0_deg", list(self.q0_deg), f"needs {arm.dof} angles, one a joint")
+        return self
+
+    @model_serializer(mode="wrap")
+    def _omit_file_arm(self, handler):
+        """A dump leaves out the file fields while they are unset (run files stay as they
+        were)."""
+        data = handler(self)
+        for name in ("model", "tip", "q0_deg"):
+            if getattr(self, name) is None:
+                data.pop(name, None)
+        return data
+
+    def file_arm(self):
+        """The ``armrl.sim.arms.Arm`` of ``model`` (a ``FieldError`` naming ``model`` or
+        ``tip`` when it does not load)."""
+        from armrl.errors import ConfigError
+        from armrl.sim import arms
+
+        try:
+            return arms.load(self.model, tip=self.tip)
+        except ConfigError as err:
+            field = "tip" if str(err.field).endswith(": tip") else "model"
+            raise FieldError(field, err.value, f"{err.field}: {err.allowed}") from None
+
     def params(self) -> ArmParams:
-        values = self.model_dump()
+        values = self.model_dump(exclude={"model", "tip", "q0_deg"})
         for name in ("tau_max1", "tau_max2"):
             values[name] = math.inf if values[name] is None else values[name]
         return ArmParams(**values)
@@ -245,9 +292,17 @@ class ForceTask(_Model):
     ):
         """The task's ``armrl.tasks.force_tracking.ForceTrackingParams`` on a plant of period
         ``dt`` [s] (``stiffness`` [N/m] in place of the table's, where given)."""
+        from armrl.errors import ConfigError
         from armrl.sim.plants import TwoLinkPlant
         from armrl.tasks import force_tracking as ft
 
+        if self.arm.model is not None:
+            raise ConfigError(
+                "task.arm.model",
+                self.arm.model,
+                "this job runs the paper's two-link arm; an arm from a file runs in "
+                "armrl.sim.arm_plant (armrl.control.task_space_loop.from_task), not yet a job",
+            )
         plant = TwoLinkPlant(
             arm=self.arm.params(),
             dt=dt,

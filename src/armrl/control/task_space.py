@@ -17,16 +17,18 @@ and the joint torques
     tau = J^T f + J_w^T m + c(q, dq) + g(q) + (I - J_a^T J_a^+T) tau_p
 
     c + g   = arms.bias_torques(arm, q, dq)                 (gravity and Coriolis from the model)
-    m       = kp_o (a x n) - kd_o P w                       (orientation, arms of >= 6 joints)
+    m       = kp_o (a x a_d) - kd_o P w                     (orientation, arms of >= 6 joints)
     tau_p   = kp_q (q_p - q) - kd_q dq                      (posture, in the null space)
 
 Orientation: on an arm of six or more joints the tool axis a (the tip body's z axis) is turned
-toward the push direction n (the tool stays perpendicular to the surface); the rotation about
-a is left free. ``w = J_w dq`` is the tip body's angular velocity and P = I - a a^T, so the
-moment m acts only across a; J_w is the tip body's rotational Jacobian, from the translational
-Jacobians of three points of the tip body (``arms.tip_jacobian`` with the tip moved by a unit
-along each body axis r_i): v_i - v = w x r_i, so J_w = ½ sum_i [r_i]x (J_i - J). On fewer
-joints there is no orientation term (a planar arm cannot hold one while it moves on a path).
+toward a_d: the push direction n on a plane or a sphere (the tool perpendicular to the face),
+the axis on a cylinder (the tool along the bore or pipe, its side on the wall; the sense of
+the axis nearer a). The rotation about a is left free: ``w = J_w dq`` is the tip body's
+angular velocity and P = I - a a^T, so the moment m acts only across a. J_w is the tip body's
+rotational Jacobian, from the translational Jacobians of three points of the tip body
+(``arms.tip_jacobian`` with the tip moved by a unit along each body axis r_i): v_i - v = w x r_i,
+so J_w = ½ sum_i [r_i]x (J_i - J). On fewer joints there is no orientation term (a planar arm
+cannot hold one while it moves on a path).
 
 Posture: J_a stacks the rows the task uses (J; and P J_w with orientation), J_a^+ = J_a^T
 (J_a J_a^T + lambda² I)^-1 its damped pseudo-inverse, so the posture torque acts in the
@@ -144,7 +146,11 @@ def act(
         across = jnp.eye(3, dtype=jac.dtype) - a[..., :, None] * a[..., None, :]
         jac_across = across @ jac_w
         w = jnp.einsum("...ij,...j->...i", jac_across, dq)
-        moment = params.kp_orient * jnp.cross(a, n) - params.kd_orient * w
+        target = n
+        if isinstance(surface, s3.Cylinder):  # along the axis, the sense nearest the tool's
+            axis = jnp.asarray(surface.axis, jac.dtype)
+            target = jnp.where(jnp.sum(a * axis, -1, keepdims=True) >= 0, axis, -axis)
+        moment = params.kp_orient * jnp.cross(a, target) - params.kd_orient * w
         tau = tau + jnp.einsum("...ji,...j->...i", jac_across, moment)
         task = jnp.concatenate([jac, jac_across], -2)
     lam = params.damping_ls

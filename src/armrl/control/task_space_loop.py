@@ -80,3 +80,53 @@ def tracking_errors(
         float(np.mean(np.abs(path))),
         bool(np.any(force <= 0.0)),
     )
+
+
+def from_task(task, stiffness: float | None = None, dt: float = 1e-3):
+    """The arm plant, start posture [rad] and controller set points of a force task's config
+    (``armrl.config.ForceTask``) whose ``[task.arm]`` names a file (``model``, ``tip``,
+    ``q0_deg``): ``surface = "line"`` is a table under the tip (push -z) with the path along
+    +x (``direction = "cw"``: -x), ``"circle"``/``"bore"`` a bore about the vertical axis
+    through the base (the tip pushing outward, away from the base) and ``"disc"`` the pipe
+    there (pushing toward the base), both of ``radius``; stiffness, Fd, Vd, damping and
+    friction from the task (constant set points only; a surface with mass is planar only)."""
+    from armrl.errors import ConfigError
+    from armrl.sim import arms
+    from armrl.sim import surfaces3d as s3
+
+    if task.arm.model is None:
+        raise ConfigError("task.arm.model", None, "names no file: the paper's arm is TwoLinkPlant")
+    for name in ("desired_force", "desired_speed"):
+        if not isinstance(getattr(task, name), (int, float)):
+            raise ConfigError(f"task.{name}", "a profile", "an arm from a file takes a number")
+    contact = task.contact.model()
+    if contact is not None and contact.massive:
+        raise ConfigError(
+            "task.contact.surface_mass",
+            task.contact.surface_mass,
+            "an arm from a file presses a surface without mass (0)",
+        )
+    arm = task.arm.file_arm()
+    q0 = arm.qpos0 if task.arm.q0_deg is None else np.radians(np.asarray(task.arm.q0_deg))
+    q0 = jnp.asarray(q0, jnp.result_type(float))
+    tip = arms.tip_position(arm, q0)
+    k = float(task.stiffness if stiffness is None else stiffness)
+    fd, sign = float(task.desired_force), task.direction_sign
+    if task.surface == "line":
+        surface = s3.place_plane(tip, stiffness=k, desired_force=fd, direction=sign)
+    else:
+        side = -1.0 if task.surface == "disc" else 1.0
+        outward = jnp.asarray([tip[0], tip[1], 0.0])
+        surface = s3.place_cylinder(
+            tip,
+            push=side * outward,
+            radius=task.radius,
+            stiffness=k,
+            desired_force=fd,
+            side=side,
+            direction=sign,
+        )
+    params = ts.TaskSpaceParams(
+        desired_force=fd, desired_speed=float(task.desired_speed) / 100.0, dt=dt
+    )
+    return arm_plant.ArmPlant(arm, surface, contact, dt=dt), q0, params

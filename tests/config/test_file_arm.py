@@ -1,0 +1,71 @@
+"""``[task.arm] model``/``tip``/``q0_deg``: an arm from a file for the task-space plant. Bad
+input is one ConfigError naming the field; unset, the fields leave the paper's arm and the
+run files as they were; ``control.task_space_loop.from_task`` builds the plant."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from armrl import config
+from armrl.config import reading
+from armrl.errors import ConfigError
+
+pytest.importorskip("mujoco")
+
+UR5E = str(Path(__file__).resolve().parents[2] / "configs" / "arms" / "ur5e.xml")
+HOME = [0.0, -90.0, 90.0, -90.0, -90.0, 0.0]  #: [deg] the UR5e's home posture, tool down
+PAPER_FIELDS = ["l1", "l2", "m1", "m2", "m_load", "b1", "b2", "tau_max1", "tau_max2"]
+
+
+@pytest.mark.parametrize(
+    "arm, field, value",
+    [
+        ({"model": "nope.xml", "tip": "flange"}, "arm.model", "nope.xml"),
+        ({"model": UR5E, "tip": "nosuch"}, "arm.tip", "nosuch"),
+        ({"model": UR5E}, "arm.tip", None),
+        ({"tip": "flange"}, "arm.tip", "flange"),
+        ({"model": UR5E, "tip": "flange", "q0_deg": [0.0, 1.0]}, "arm.q0_deg", [0.0, 1.0]),
+    ],
+)
+def test_bad_file_arm_is_one_error_naming_the_field(arm, field, value):
+    with pytest.raises(ConfigError) as err:
+        reading.load_dict(config.ForceTask, {"arm": arm})
+    assert err.value.field == field
+    assert err.value.value == value
+    assert "\n" not in str(err.value)
+
+
+def test_unset_the_paper_arm_and_its_dump_are_unchanged():
+    task = config.ForceTask()
+    assert list(task.model_dump()["arm"]) == PAPER_FIELDS
+    assert task.arm.params() == config.ForceTask().arm.params()
+
+
+def test_a_two_link_job_refuses_a_file_arm():
+    task = reading.load_dict(config.ForceTask, {"arm": {"model": UR5E, "tip": "flange"}})
+    with pytest.raises(ConfigError) as err:
+        task.params()
+    assert err.value.field == "task.arm.model"
+
+
+@pytest.mark.parametrize("surface", ["line", "bore", "disc"])
+def test_from_task_places_the_surface_at_the_desired_force(surface):
+    from armrl.control import task_space_loop as loop
+    from armrl.sim import arm_plant as ap
+
+    data = {
+        "surface": surface,
+        "stiffness": 5000.0,
+        "desired_force": 10.0,
+        "desired_speed": 4.0,
+        "arm": {"model": UR5E, "tip": "flange", "q0_deg": HOME},
+    }
+    task = reading.load_dict(config.ForceTask, data)
+    plant, q0, params = loop.from_task(task)
+    np.testing.assert_allclose(q0, np.radians(HOME), atol=1e-6)
+    assert (params.desired_force, params.desired_speed) == (10.0, pytest.approx(0.04))
+    contact = ap.observe(plant, ap.initial_state(plant, q0)).contact
+    np.testing.assert_allclose(contact.force, 10.0, rtol=1e-4)
