@@ -66,10 +66,13 @@ def _compare(plant: ap.ArmPlant, q0: np.ndarray, name: str, tip: str) -> None:
     # gravity held plus a push past the torque limits on the first joint
     tau = np.asarray(arms.bias_torques(plant.arm, jnp.asarray(q0), jnp.zeros(n)))
     tau = tau + np.where(np.arange(n) == 0, 1e3, 0.0)
+    # the plant and the torque are arguments, not constants XLA would fold into the program
     run = jax.jit(
-        lambda s: jax.lax.scan(lambda s, _: (ap.step(plant, s, tau), s.q), s, None, STEPS)[0]
+        lambda plant, s, tau: jax.lax.scan(
+            lambda s, _: (ap.step(plant, s, tau), None), s, None, STEPS
+        )[0]
     )
-    state = run(ap.initial_state(plant, q0, dq0))
+    state = run(plant, ap.initial_state(plant, q0, dq0), jnp.asarray(tau, jnp.result_type(float)))
     mj = MujocoArmPlant(ARMS / name, tip, plant)
     mj.reset(q0, dq0)
     for _ in range(STEPS):

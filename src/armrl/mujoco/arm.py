@@ -25,6 +25,9 @@ from armrl.sim import arms
 from armrl.sim import surfaces3d as s3
 from armrl.sim.arm_plant import ArmPlant
 
+#: the controller, compiled once per arm and surface type (its numbers are arguments)
+_act = jax.jit(ts.act)
+
 INTEGRATORS = {"rk4": "mjINT_RK4", "semi_implicit_euler": "mjINT_EULER"}
 
 
@@ -114,13 +117,12 @@ class MujocoArmPlant:
         the state read before each step, its torque held over one ``mj_step``."""
         arm, surface = self.plant.arm, self.plant.surface
         posture = np.asarray(q0 if posture is None else posture, float)
-        act = jax.jit(lambda c, q, dq, f: ts.act(params, c, arm, surface, q, dq, f, posture))
         ctrl = ts.init(params)
         rows = {name: [] for name in ArmTrace._fields}
         self.reset(q0)
         for _ in range(steps):
             q, dq = self.state()
-            tau, ctrl = act(ctrl, q, dq, self.force)
+            tau, ctrl = _act(params, ctrl, arm, surface, q, dq, self.force, posture)
             rows["torque"].append(self.step(tau))
             c, e_path, p = self.reading()
             rows["q"].append(self.state()[0])
