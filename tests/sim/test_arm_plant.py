@@ -4,6 +4,7 @@ few steps in contact, from a moving start, with the torque clipped at the arm's 
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import jax
@@ -11,8 +12,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from armrl.control import force
 from armrl.sim import arm_plant as ap
-from armrl.sim import arms
+from armrl.sim import arms, plants, surfaces
 from armrl.sim import surfaces3d as s3
 from armrl.sim.contact import ContactModel
 
@@ -87,3 +89,42 @@ def _compare(plant: ap.ArmPlant, q0: np.ndarray, name: str, tip: str) -> None:
         assert err <= rtol, err
     # the clip: the first joint's torque at its limit
     assert np.asarray(ap.clip_motor(plant, jnp.asarray(tau)))[0] == plant.arm.torque_range[0, 1]
+
+
+@pytest.mark.precision
+@pytest.mark.parametrize("kind", ["line", "circle", "disc"])
+def test_the_paper_arm_as_a_file_on_a_3d_surface_is_the_planar_plant(kind):
+    """configs/arms/paper-two-link.xml in ArmPlant, on the planar surface made 3D
+    (``surfaces3d.from_planar``), under the paper's force controller (``control.force``)
+    through ``arm_plant.INTERFACE``: the same forces and speeds as the analytic two-link plant
+    (``plants.TwoLinkPlant``, eqs. 13-15) on the planar surface, both RK4, for 300 ms
+    (float64: 1e-9 of Fd; float32: 1e-3)."""
+    dtype = jnp.result_type(float)
+    q0 = jnp.radians(jnp.array([45.0, -45.0], dtype))
+    two_link = plants.TwoLinkPlant(integrator="rk4")
+    planar = surfaces.place_surface(kind, surfaces.start_tip(two_link.arm, q0), 100.0)
+    file_arm = arms.load(ARMS / "paper-two-link.xml", tip="tip")
+    params = force.ForceControlParams()
+
+    ours = _force_loop(ap.INTERFACE, ap.ArmPlant(file_arm, s3.from_planar(planar)), params, q0)
+    ref = _force_loop(plants.SIMULATED, two_link.replace(surface=planar), params, q0)
+    atol = 1e-9 if dtype == jnp.float64 else 1e-3
+    assert float(jnp.min(ref.force)) > 0.5  # pressing all along
+    np.testing.assert_allclose(ours.force, ref.force, atol=atol * params.desired_force)
+    np.testing.assert_allclose(ours.tangential_velocity, ref.tangential_velocity, atol=atol)
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _force_loop(interface, plant, params, q0):
+    """300 steps of ``control.force`` on ``plant`` through ``interface``: the contact readings."""
+
+    def body(carry, _):
+        state, ctrl = carry
+        obs = interface.observe(plant, state)
+        tau, ctrl = force.update(params, ctrl, obs.contact, interface.jacobian(plant, state))
+        state = interface.step(plant, state, tau)
+        return (state, ctrl), interface.observe(plant, state).contact
+
+    ctrl = jax.tree.map(lambda x: x.astype(q0.dtype), force.init(params))
+    start = (interface.initial_state(plant, q0), ctrl)
+    return jax.lax.scan(body, start, None, 300)[1]

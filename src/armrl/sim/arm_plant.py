@@ -27,7 +27,8 @@ from armrl.sim import arms
 from armrl.sim import surfaces3d as s3
 from armrl.sim.contact import ContactModel
 from armrl.sim.integrators import integrate
-from armrl.sim.plants import Failure, PlantState
+from armrl.sim.plants import Failure, Observation, PlantInterface, PlantState
+from armrl.sim.surfaces import ContactReading
 
 
 class ArmPlant:
@@ -123,3 +124,29 @@ def observe(plant: ArmPlant, state: PlantState) -> ArmObservation:
     v = jnp.einsum("...ij,...j->...i", arms.tip_jacobian(plant.arm, state.q), state.dq)
     c = None if plant.surface is None else s3.contact_force(plant.surface, p, v, plant.contact)
     return ArmObservation(state.q, state.dq, p, v, c, failure(plant, state))
+
+
+def observation(plant: ArmPlant, state: PlantState) -> Observation:
+    """``observe`` as ``armrl.sim.plants.Observation`` (the contact a ``ContactReading`` with
+    3D n and t), what the force task's rules and ``armrl.control.force`` read."""
+    obs = observe(plant, state)
+    c = obs.contact
+    reading = None
+    if c is not None:
+        reading = ContactReading(
+            c.force, c.penetration, c.tangential_velocity, c.normal_velocity, c.normal, c.tangent
+        )
+    return Observation(obs.q, obs.dq, obs.tip, obs.tip_velocity, reading, obs.failure)
+
+
+def _initial_state(plant: ArmPlant, q0: Array, key: Array | None = None) -> PlantState:
+    del key  # no sensor or actuator noise model
+    return initial_state(plant, q0)
+
+
+def _jacobian(plant: ArmPlant, state: PlantState) -> Array:
+    return arms.tip_jacobian(plant.arm, state.q)
+
+
+#: ``ArmPlant`` behind ``armrl.sim.plants.PlantInterface`` (the Jacobian 3 x n).
+INTERFACE = PlantInterface(_initial_state, step, observation, _jacobian, jnp)
