@@ -5,6 +5,7 @@ table with a circle path, a table tilted by 17 degrees (the tool axis turns towa
 normal on the 6- and 7-joint arms) and a bore (the tool along its axis).
 
     python scripts/task_space_trials.py --seconds 2 [--arms ur5e.xml panda.xml] [--no-mujoco]
+        [--param kp_orient=10 ...]
 """
 
 from __future__ import annotations
@@ -55,8 +56,10 @@ def main() -> None:
     parser.add_argument("--surfaces", nargs="+", default=kinds, choices=kinds)
     parser.add_argument("--stiffness", type=float, default=5000.0, help="[N/m]")
     parser.add_argument("--no-mujoco", action="store_true")
+    parser.add_argument("--param", nargs="*", default=[], help="controller gains: NAME=VALUE")
     args = parser.parse_args()
-    params = ts.TaskSpaceParams()
+    gains = {k: float(v) for k, v in (item.split("=") for item in args.param)}
+    params = ts.TaskSpaceParams()._replace(**gains)
     steps = round(args.seconds / params.dt)
     print(
         f"Fd {params.desired_force} N, Vd {params.desired_speed} m/s, k {args.stiffness} N/m, "
@@ -64,7 +67,7 @@ def main() -> None:
     )
     print(
         f"{'arm':12} {'surface':13} {'plant':7} {'|F-Fd| N':>9} {'%Fd':>5} {'|V-Vd| mm/s':>11} "
-        f"{'%Vd':>5} {'path mm':>8} {'lost':>5} {'s':>6}"
+        f"{'%Vd':>5} {'path mm':>8} {'lost':>5} {'axis deg':>7} {'s':>6}"
     )
     for name in args.arms:
         tip, q0 = SETUPS[name]
@@ -86,11 +89,18 @@ def main() -> None:
                 traces.append(("mujoco", mj, time.perf_counter() - start))
             for plant_name, tr, seconds in traces:
                 e = loop.tracking_errors(params, tr.force, tr.tangential_velocity, tr.path_error)
+                q_end = jnp.asarray(tr.q[-1], q0.dtype)
+                tip_end = arms.tip_position(arm, q_end)
+                rot, _ = ts.tool_frame(arm, q_end, arms.tip_jacobian(arm, q_end), tip_end)
+                _, n_end, _ = s3.contact_frame(surface, tip_end)
+                if isinstance(surface, s3.Cylinder):
+                    n_end = surface.axis * jnp.sign(jnp.dot(rot[:, 2], surface.axis))
+                tilt = float(jnp.degrees(jnp.arccos(jnp.clip(jnp.dot(rot[:, 2], n_end), -1, 1))))
                 print(
                     f"{name:12} {kind:13} {plant_name:7} {e.force:9.4f} "
                     f"{100 * e.force / params.desired_force:5.2f} {1e3 * e.speed:11.3f} "
                     f"{100 * e.speed / params.desired_speed:5.2f} {1e3 * e.path:8.4f} "
-                    f"{e.contact_lost!s:>5} {seconds:6.1f}",
+                    f"{e.contact_lost!s:>5} {tilt:7.2f} {seconds:6.1f}",
                     flush=True,
                 )
 

@@ -58,8 +58,8 @@ class TaskSpaceParams(NamedTuple):
     ki_speed: float = 1000.0  #: [N/m] integral gain on the speed error
     kp_path: float = 2000.0  #: [N/m] stiffness toward the path, along b
     kd_path: float = 100.0  #: [N·s/m] damping along b
-    kp_orient: float = 30.0  #: [N·m/rad] stiffness turning the tool axis toward n
-    kd_orient: float = 2.0  #: [N·m·s/rad] angular damping across the tool axis
+    kp_orient: float = 5.0  #: [N·m/rad] stiffness turning the tool axis toward a_d
+    kd_orient: float = 1.0  #: [N·m·s/rad] angular damping across the tool axis
     kp_posture: float = 10.0  #: [N·m/rad] posture stiffness (null space)
     kd_posture: float = 2.0  #: [N·m·s/rad] posture damping (null space)
     damping_ls: float = 0.01  #: [m] lambda of the damped pseudo-inverse
