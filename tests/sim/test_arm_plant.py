@@ -128,3 +128,15 @@ def _force_loop(interface, plant, params, q0):
     ctrl = jax.tree.map(lambda x: x.astype(q0.dtype), force.init(params))
     start = (interface.initial_state(plant, q0), ctrl)
     return jax.lax.scan(body, start, None, 300)[1]
+
+
+def test_failure_codes_from_the_files_joint_ranges():
+    """planar3's joints are limited to +-2.9 rad (its file): past one, JOINT_LIMIT; NaN wins."""
+    plant = ap.ArmPlant(arms.load(ARMS / "planar3.xml", tip="tip"))
+    q = jnp.array([[0.3, 0.6, 0.6], [0.3, 3.0, 0.6], [jnp.nan, 3.0, 0.6]])
+    codes = ap.failure(plant, ap.initial_state(plant, q))
+    assert codes.tolist() == [
+        plants.Failure.NONE,
+        plants.Failure.JOINT_LIMIT,
+        plants.Failure.NON_FINITE,
+    ]
