@@ -41,7 +41,9 @@ def test_bad_file_arm_is_one_error_naming_the_field(arm, field, value):
 def test_unset_the_paper_arm_and_its_dump_are_unchanged():
     task = config.ForceTask()
     assert list(task.model_dump()["arm"]) == PAPER_FIELDS
-    assert task.arm.params() == config.ForceTask().arm.params()
+    from armrl.sim.dynamics import ArmParams
+
+    assert task.arm.params() == ArmParams()  # the paper's arm (Sec. 4)
 
 
 def test_a_two_link_job_refuses_a_file_arm():
