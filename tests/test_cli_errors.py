@@ -199,13 +199,14 @@ BAD = {
     bool: ['"maybe"', "2", "[true]", "1.0"],
     "literal": ['"no-such-choice"', "7", "[1]"],
     "list": ['"text"', "{a = 1}", "[nan]", "[1e39]", '["x"]'],
+    str: ['"no/such/arm.xml"', "1.5", "true", "[1]"],  # task.arm.model, .tip: a file, a name
 }
 
 
 def _kind(annotation) -> str | type | None:
     origin = typing.get_origin(annotation)
     args = [a for a in typing.get_args(annotation) if a is not type(None)]
-    if annotation in (float, int, bool):
+    if annotation in (float, int, bool, str):
         return annotation
     if origin is typing.Literal:
         return "literal"
@@ -219,6 +220,8 @@ def _kind(annotation) -> str | type | None:
             return float
         if "list" in kinds and kinds <= {"list", None}:
             return "list"
+        if kinds == {str}:  # str | None
+            return str
     return None
 
 

@@ -113,6 +113,16 @@ class ArmConfig(_Model):
             raise FieldError(field, err.value, f"{err.field}: {err.allowed}") from None
 
     def params(self) -> ArmParams:
+        """The paper's two-link arm (every job runs it; a file arm is refused here)."""
+        if self.model is not None:
+            from armrl.errors import ConfigError
+
+            raise ConfigError(
+                "task.arm.model",
+                self.model,
+                "this job runs the paper's two-link arm; an arm from a file runs in "
+                "armrl.sim.arm_plant (armrl.control.task_space_loop.from_task), not yet a job",
+            )
         values = self.model_dump(exclude={"model", "tip", "q0_deg"})
         for name in ("tau_max1", "tau_max2"):
             values[name] = math.inf if values[name] is None else values[name]
@@ -292,17 +302,9 @@ class ForceTask(_Model):
     ):
         """The task's ``armrl.tasks.force_tracking.ForceTrackingParams`` on a plant of period
         ``dt`` [s] (``stiffness`` [N/m] in place of the table's, where given)."""
-        from armrl.errors import ConfigError
         from armrl.sim.plants import TwoLinkPlant
         from armrl.tasks import force_tracking as ft
 
-        if self.arm.model is not None:
-            raise ConfigError(
-                "task.arm.model",
-                self.arm.model,
-                "this job runs the paper's two-link arm; an arm from a file runs in "
-                "armrl.sim.arm_plant (armrl.control.task_space_loop.from_task), not yet a job",
-            )
         plant = TwoLinkPlant(
             arm=self.arm.params(),
             dt=dt,
