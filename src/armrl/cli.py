@@ -120,6 +120,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="armrl (default) or mujoco: the same arm and surface in MuJoCo, an independent "
         "simulator (force policies; --set mujoco.friction=0.2 etc. change its surface model)",
     )
+    evaluate.add_argument(
+        "--suite",
+        metavar="NAME",
+        help="judge every policy and the conventional controller alone on a held-out suite "
+        "of tasks (a name in armrl/suites/, or a suite file): RUN/evaluations/suite-NAME.json "
+        "and .md",
+    )
     plot = sub.add_parser(
         "plot",
         help="redraw a run's figures from its files",
@@ -276,6 +283,19 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
+    if args.suite is not None:
+        result = jobs.evaluate_suite(args.run, args.suite, args.overrides, args.name, args.plant)
+        for group, block in result["groups"].items():
+            s = block["summary"]
+            passed = ", ".join(f"{v:.0%}" for v in s["pass_fraction_per_seed"].values())
+            print(
+                f"{group}: {s['tasks']} tasks; tasks passed per seed {passed}; median |F - Fd| "
+                f"{s['median_abs_force_error_N']:.4f} N, controller alone "
+                f"{s['controller_alone_median_abs_force_error_N']:.4f} N (passes "
+                f"{s['controller_alone_pass_fraction']:.0%})"
+            )
+        print(f"tables: {result['file']}, {result['markdown']}")
+        return 0
     result = jobs.evaluate(args.run, args.overrides, args.name, args.plant)
     for group, block in result["groups"].items():
         if block["kind"] == "tracking":

@@ -450,6 +450,21 @@ def evaluate(run_folder: Path, overrides: list[str], name: str | None, plant: st
     return resolve(evaluator)(run_folder, overrides, name, plant)
 
 
+def evaluate_suite(
+    run_folder: Path, suite: str, overrides: list[str], name: str | None, plant: str
+) -> dict:
+    """``armrl evaluate RUN --suite NAME``: ``armrl.train.suite.evaluate_suite``."""
+    from armrl.train.suite import evaluate_suite as run_suite
+
+    if overrides:
+        raise ConfigError("--set", overrides[0], "a suite sets its own tasks; leave out --set")
+    if name is not None:
+        raise ConfigError("--name", name, "a suite's tables are named for it (suite-NAME)")
+    if not Path(run_folder).is_dir():
+        raise ConfigError("RUN", str(run_folder), "no such run folder")
+    return run_suite(Path(run_folder), suite, plant)
+
+
 def plot(run_folder: Path) -> dict[str, Path]:
     """``armrl plot``: redraw a run's figures with its family's plotter."""
     config = run_config(run_folder, default="paper-force")

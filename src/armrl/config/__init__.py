@@ -11,6 +11,7 @@ tables), ``rl`` (the compiled learners, PPO and SAC, and their force families), 
 """
 
 from armrl.config.base import FieldError
+from armrl.config.distribution import DistributionConfig, SuiteConfig
 from armrl.config.families import (
     FAMILIES,
     CompensatorConfig,
@@ -87,6 +88,7 @@ __all__ = [
     "ContactConfig",
     "CsvProfile",
     "CsvTrajectory",
+    "DistributionConfig",
     "FieldError",
     "ForceConfig",
     "ForceControlConfig",
@@ -111,6 +113,7 @@ __all__ = [
     "SimulateConfig",
     "SineProfile",
     "StepsProfile",
+    "SuiteConfig",
     "Surface",
     "TDLearnerConfig",
     "TrackingCaseConfig",

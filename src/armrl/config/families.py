@@ -8,6 +8,7 @@ from typing import Literal, get_args
 from pydantic import Field, model_validator
 
 from armrl.config.base import FieldError, _Model
+from armrl.config.distribution import DistributionConfig
 from armrl.config.rl import PPOForceConfig, SACForceConfig
 from armrl.config.tasks import (
     ForceControlConfig,
@@ -204,6 +205,11 @@ class ForceConfig(ForceTrainingRules):
         max_length=2,
         description="[N/m] draw each training trial's k log-uniformly here (none: train at k)",
     )
+    train_distribution: DistributionConfig | None = Field(
+        None,
+        description="draw each training trial's task from these ranges and lists (none: the "
+        "[task]; armrl.config.distribution)",
+    )
     anneal_force_error: float = Field(
         0.1,
         gt=0,
@@ -233,6 +239,19 @@ class ForceConfig(ForceTrainingRules):
         "chunks (the numbers do not depend on it)",
     )
     learner: TDLearnerConfig = TDLearnerConfig()
+
+    @model_validator(mode="after")
+    def _one_draw(self):
+        if self.train_distribution is not None:
+            for name in ("train_stiffness_range", "train_desired_force"):
+                if getattr(self, name) is not None:
+                    raise FieldError(
+                        name,
+                        getattr(self, name),
+                        "give it in [train_distribution] instead (stiffness, desired_force): "
+                        "one draw per trial",
+                    )
+        return self
 
 
 #: Methods of `armrl tracking` (armrl.train.iterations); the default runs them all.

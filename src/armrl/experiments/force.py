@@ -134,6 +134,7 @@ def force_setup(config, stiffness: float, null_control: bool = False) -> bf.Forc
         config.noise_hold,
         config.set_point_lookahead,
         None if draw is None else (draw.low, draw.high, draw.segments, draw.min_hold),
+        None if config.train_distribution is None else config.train_distribution.spec(),
     )
 
 
@@ -197,10 +198,18 @@ def force_policy_header(
             "desired_force_draw": None
             if config.train_desired_force is None
             else config.train_desired_force.model_dump(),
+            **_distribution_entry(config),
         },
         "observation": OBSERVATION_FIELDS,
         "action": "[N·m] joint torques (2,)",
     }
+
+
+def _distribution_entry(config) -> dict[str, Any]:
+    """The header's record of a training distribution (nothing where there is none: the
+    files of a run without one stay as they were)."""
+    drawn = getattr(config, "train_distribution", None)
+    return {} if drawn is None else {"distribution": drawn.model_dump(exclude_none=True)}
 
 
 def policy_header(config, setup: bf.ForceSetup, stiffness: float, seed: int) -> dict[str, Any]:

@@ -42,7 +42,7 @@ import jax.numpy as jnp
 from jax import Array
 
 from armrl.sim import dynamics as dyn
-from armrl.sim.surfaces import Bore, Disc, Line, Surface, contact_frame
+from armrl.sim.surfaces import Bore, Disc, Line, Surface, Switched, contact_frame, pick
 
 V_SMOOTH = 1e-3  #: [m/s] tangential speed over which Coulomb friction rises to mu F (tanh)
 TOUCH = 1e-6  #: [m] the tip counts as at the surface's face within this of it (float32: a tip
@@ -69,6 +69,9 @@ ContactModel = jax.tree_util.register_dataclass(
 
 def curvature(surface: Surface, p: Array) -> Array:
     """kappa [1/m]: d²d/dt² = n . a + kappa v_t² on ``surface`` at tip position ``p``."""
+    if isinstance(surface, Switched):
+        each = (surface.line, surface.bore, surface.disc)
+        return pick(surface.kind, tuple(curvature(s, p) for s in each))
     if isinstance(surface, Line):
         return jnp.zeros(p.shape[:-1], p.dtype)
     offset = p - surface.center

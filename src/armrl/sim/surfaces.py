@@ -57,10 +57,57 @@ class Disc(NamedTuple):
     direction: float = 1.0  #: [-] +1: counter-clockwise about the centre; -1: clockwise
 
 
-Surface = Line | Bore | Disc
+class Switched(NamedTuple):
+    """One of the three surfaces, picked at run time: ``kind`` 0 is ``line``, 1 ``bore``, 2
+    ``disc`` (``SWITCHED_KINDS``). Every law evaluates the three and selects the picked one's
+    values, so a drawn kind is data (a per-trial draw inside a compiled program, a ``vmap``
+    over tasks of several kinds) and gives the values of the fixed surface it picks."""
+
+    kind: Array  #: [-] int32 index into ``SWITCHED_KINDS``
+    line: Line
+    bore: Bore
+    disc: Disc
+
+    @property
+    def stiffness(self) -> Array:
+        """[N/m] the picked surface's k."""
+        return pick(self.kind, (self.line.stiffness, self.bore.stiffness, self.disc.stiffness))
+
+    @property
+    def direction(self) -> Array:
+        """[-] the picked surface's travel direction."""
+        return pick(self.kind, (self.line.direction, self.bore.direction, self.disc.direction))
+
+    def fixed(self) -> Line | Bore | Disc:
+        """The picked surface itself (``kind`` a concrete number: on the host)."""
+        return (self.line, self.bore, self.disc)[int(self.kind)]
+
+
+Surface = Line | Bore | Disc | Switched
 
 #: Names accepted wherever a path is chosen by name (configs, CLI).
 SURFACE_KINDS = {"line": Line, "circle": Bore, "bore": Bore, "disc": Disc}
+#: ``Switched.kind`` of each surface name
+SWITCHED_KINDS = {"line": 0, "circle": 1, "bore": 1, "disc": 2}
+
+
+def pick(kind: Array, options: tuple) -> Array:
+    """``options[kind]`` element-wise for arrays of the same shape or of ``kind``'s shape plus
+    trailing axes (a vector per kind)."""
+    kind = jnp.asarray(kind)
+    out = jnp.asarray(options[-1])
+    for index in range(len(options) - 2, -1, -1):
+        value = jnp.asarray(options[index])
+        k = jnp.reshape(kind, kind.shape + (1,) * (max(value.ndim, out.ndim) - kind.ndim))
+        out = jnp.where(k == index, value, out)
+    return out
+
+
+def _picked(surface: Switched, law, *args) -> tuple:
+    """``law(s, *args)`` of the surface that ``surface.kind`` picks, each output selected."""
+    outputs = [law(s, *args) for s in (surface.line, surface.bore, surface.disc)]
+    return tuple(pick(surface.kind, values) for values in zip(*outputs, strict=True))
+
 
 _TINY = 1e-12
 
@@ -77,6 +124,8 @@ def contact_frame(surface: Surface, p: Array) -> tuple[Array, Array, Array]:
     contact), so a controller can use it before the tip touches.
     """
     p = jnp.asarray(p)
+    if isinstance(surface, Switched):
+        return _picked(surface, contact_frame, p)
     if isinstance(surface, Line):
         n = jnp.broadcast_to(jnp.asarray(surface.normal, p.dtype), p.shape)
         depth = jnp.sum((p - surface.point) * n, axis=-1)
@@ -113,6 +162,8 @@ def tip_force(surface: Surface, x: Array, y: Array) -> tuple[Array, Array]:
     The same law as ``contact_frame``/``normal_force``, written on components so the simulator's
     hot path (``dynamics.forward_dynamics_with_tip_force``) fuses into few operations.
     """
+    if isinstance(surface, Switched):
+        return _picked(surface, tip_force, x, y)
     if isinstance(surface, Line):
         nx, ny = surface.normal[..., 0], surface.normal[..., 1]
         depth = (x - surface.point[..., 0]) * nx + (y - surface.point[..., 1]) * ny
@@ -230,6 +281,24 @@ def place_surface(
         )
     placer = place_bore if SURFACE_KINDS[kind] is Bore else place_disc
     return placer(tip, radius, stiffness, desired_force, direction)
+
+
+def place_switched(
+    kind: Array,
+    tip: Array,
+    stiffness: float | Array = 100.0,
+    desired_force: float | Array = 1.0,
+    direction: float = 1.0,
+    radius: float | Array = 0.08,
+) -> Switched:
+    """``place_surface`` of each kind at the start ``tip``, the one used picked by ``kind``
+    (``SWITCHED_KINDS``); every argument may be traced."""
+    return Switched(
+        jnp.asarray(kind, jnp.int32),
+        place_line(tip, stiffness=stiffness, desired_force=desired_force, direction=direction),
+        place_bore(tip, radius, stiffness, desired_force, direction),
+        place_disc(tip, radius, stiffness, desired_force, direction),
+    )
 
 
 def start_tip(arm: ArmParams, q0: Array) -> Array:

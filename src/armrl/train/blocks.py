@@ -22,7 +22,6 @@ Success: a 10 s trial with mean |F - Fd| <= 0.1 N and mean
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import NamedTuple
 
@@ -35,6 +34,7 @@ from armrl import agents
 from armrl.errors import ConfigError
 from armrl.learn import td
 from armrl.sim.surfaces import Bore, Line, place_bore, place_disc, place_line, start_tip
+from armrl.tasks import distribution as dist
 from armrl.tasks import force_blocks as fb
 from armrl.tasks import force_tracking as ft
 from armrl.tasks import profile
@@ -61,6 +61,8 @@ class ForceSetup(NamedTuple):
     noise_hold: int = 1  #: blocks that share one exploration draw (from each trial's start)
     force_draw: tuple[float, float, int, float] | None = None  #: per-trial stepped Fd: [N] low,
     #: high, levels, [s] min hold (``profile.random_steps``); none: the task's Fd
+    #: each trial's task drawn from this (``armrl.tasks.distribution``); none: the task's
+    distribution: dist.Distribution | None = None
 
     @property
     def trial_blocks(self) -> int:
@@ -79,6 +81,7 @@ class RunCarry(NamedTuple):
     key: Array
     stiffness: Array  #: [N/m] this trial's surface stiffness (randomised runs)
     profile: profile.Profile | None = None  #: this trial's drawn Fd profile (``force_draw``)
+    drawn: dist.Draw | None = None  #: this trial's drawn task values (``distribution``)
 
 
 def make_setup(
@@ -97,11 +100,21 @@ def make_setup(
     noise_hold: int = 1,
     set_point_lookahead: float = 0.0,
     force_draw: tuple[float, float, int, float] | None = None,
+    distribution: dist.Distribution | None = None,
 ) -> ForceSetup:
     """The run of one task (default: ``ft.make_params`` at 100 N/m with contact loss after
-    0.1 s; ``armrl.config.ForceTask.params`` builds it from a config's ``[task]``)."""
+    0.1 s; ``armrl.config.ForceTask.params`` builds it from a config's ``[task]``), or of a
+    task drawn per trial from ``distribution`` around it (``armrl.tasks.distribution``)."""
     if task is None:
         task = ft.make_params(contact_loss_grace=0.1)
+    if distribution is not None:
+        if stiffness_range is not None or force_draw is not None:
+            raise ConfigError(
+                "train.distribution",
+                "set",
+                "draws every field itself: leave out train_stiffness_range and train_desired_force",
+            )
+        task = dist.with_models(task, distribution)
     controller = fb.base_controller(base, task)
     bt = fb.BlockTask(
         task,
@@ -129,6 +142,7 @@ def make_setup(
         actor_substeps=actor_substeps,
         noise_hold=noise_hold,
         force_draw=force_draw,
+        distribution=distribution,
     )
 
 
@@ -153,8 +167,7 @@ def draw_stiffness(
     own where there is none."""
     if stiffness_range is None:
         return jnp.asarray(bt.task.plant.surface.stiffness, float)
-    lo, hi = (math.log(k) for k in stiffness_range)
-    return jnp.exp(jax.random.uniform(key, (), minval=lo, maxval=hi))
+    return dist.draw_number(dist.Range(*stiffness_range, log=True), key)
 
 
 def draw_force_profile(
@@ -164,7 +177,8 @@ def draw_force_profile(
     if force_draw is None:
         return None
     low, high, levels, min_hold = force_draw
-    return profile.random_steps(key, low, high, levels, TRIAL_SECONDS, min_hold)
+    steps = dist.SetPointDraw(low, high, ("steps",), levels, min_hold, duration=TRIAL_SECONDS)
+    return dist.draw_set_point(steps, key)
 
 
 def trial_task(
@@ -208,10 +222,23 @@ def _sample_profile(setup: ForceSetup, key: Array) -> profile.Profile | None:
     return draw_force_profile(setup.force_draw, key)
 
 
+def _sample_task(setup: ForceSetup, key: Array, salt: int) -> dist.Draw | None:
+    """A trial's task values from ``fold_in(key, salt)`` (none without a distribution: no
+    draw, the program without one unchanged)."""
+    if setup.distribution is None:
+        return None
+    return dist.draw(setup.distribution, jax.random.fold_in(key, salt))
+
+
 def _task(
-    setup: ForceSetup, stiffness: Array, drawn: profile.Profile | None = None
+    setup: ForceSetup,
+    stiffness: Array,
+    drawn: profile.Profile | None = None,
+    values: dist.Draw | None = None,
 ) -> fb.BlockTask:
-    """The trial's task (``trial_task``)."""
+    """The trial's task (``trial_task``; with a distribution, ``dist.trial_params``)."""
+    if values is not None:
+        return setup.task._replace(task=dist.trial_params(setup.task.task, values))
     return trial_task(setup.task, setup.stiffness_range, stiffness, drawn)
 
 
@@ -229,7 +256,10 @@ def init_carry(setup: ForceSetup, key: Array) -> RunCarry:
     learner = td.init(setup.learner, k_learner)
     stiffness = _sample_stiffness(setup, jax.random.fold_in(k_run, 1 << 20))
     drawn = _sample_profile(setup, jax.random.fold_in(k_run, 1 << 21))
-    block, feats = fb.reset(_task(setup, stiffness, drawn), key=_noise_key(setup, k_run, 1 << 22))
+    values = _sample_task(setup, k_run, 1 << 23)
+    block, feats = fb.reset(
+        _task(setup, stiffness, drawn, values), key=_noise_key(setup, k_run, 1 << 22)
+    )
     n_snap = setup.max_trials // setup.snapshot_every + 1
     snapshots = jax.tree.map(lambda w: jnp.zeros((n_snap, *w.shape), w.dtype), learner.actor)
     snapshots = jax.tree.map(lambda s, w: s.at[0].set(w), snapshots, learner.actor)
@@ -245,6 +275,7 @@ def init_carry(setup: ForceSetup, key: Array) -> RunCarry:
         k_run,
         stiffness,
         drawn,
+        values,
     )
 
 
@@ -261,7 +292,7 @@ def _block(setup: ForceSetup, carry: RunCarry, learn: bool = True) -> RunCarry:
     action, learner = agent.act(carry.learner, carry.feats, k_act, True, eps)
     if not learn:
         action, _ = agent.act(carry.learner, carry.feats, k_act, False)
-    task = _task(setup, carry.stiffness, carry.profile)
+    task = _task(setup, carry.stiffness, carry.profile, carry.drawn)
     if setup.actor_substeps == 1:
         block, feats, cost, failed, info = fb.step(task, carry.block, action, setup.period_steps)
         score = None
@@ -301,8 +332,11 @@ def _block(setup: ForceSetup, carry: RunCarry, learn: bool = True) -> RunCarry:
     if carry.profile is not None:
         drawn = _sample_profile(setup, jax.random.fold_in(k_learn, 11))
         next_profile = _select(end, drawn, carry.profile)
+    next_values = carry.drawn
+    if carry.drawn is not None:
+        next_values = _select(end, _sample_task(setup, k_learn, 17), carry.drawn)
     fresh, fresh_feats = fb.reset(
-        _task(setup, next_stiffness, next_profile),
+        _task(setup, next_stiffness, next_profile, next_values),
         key=_noise_key(setup, k_learn, 13),
     )
     block = _select(end, fresh, block)
@@ -319,6 +353,7 @@ def _block(setup: ForceSetup, carry: RunCarry, learn: bool = True) -> RunCarry:
         key,
         next_stiffness,
         next_profile,
+        next_values,
     )
 
 
@@ -400,7 +435,7 @@ def deterministic_trial(
     """One 10 s trial with the mean action, no learning: the ``N_METRICS`` row (ended or not)."""
     s = setup._replace(task=task) if task is not None else setup
     # Judged on the given surface only; one trial, so buffers of one row suffice.
-    s = s._replace(stiffness_range=None, max_trials=1, force_draw=None)
+    s = s._replace(stiffness_range=None, max_trials=1, force_draw=None, distribution=None)
     learner = td.init(s.learner, jax.random.key(0))._replace(actor=actor)
     carry = init_carry(s, jax.random.key(0))._replace(learner=learner)
 
