@@ -19,7 +19,7 @@ from armrl.tasks import distribution as dist
 from armrl.tasks import force_tracking as ft
 from armrl.tasks import profile
 
-SPEC = dist.Distribution(
+WIDE = dist.Distribution(
     surface=dist.Choices((0, 1, 2)),
     radius=dist.Range(0.05, 0.12),
     stiffness=dist.Range(30.0, 3000.0, log=True),
@@ -37,11 +37,11 @@ SPEC = dist.Distribution(
 @pytest.fixture(scope="module")
 def batch():
     keys = jax.random.split(jax.random.key(7), 400)
-    return jax.jit(jax.vmap(lambda k: dist.draw(SPEC, k)))(keys)
+    return jax.jit(jax.vmap(lambda k: dist.draw(WIDE, k)))(keys)
 
 
 def test_a_draw_is_the_same_for_the_same_key_and_differs_for_another():
-    draw = jax.jit(lambda k: dist.draw(SPEC, k))
+    draw = jax.jit(lambda k: dist.draw(WIDE, k))
     one = draw(jax.random.key(3))
     again = draw(jax.random.key(3))
     other = draw(jax.random.key(4))
@@ -49,14 +49,14 @@ def test_a_draw_is_the_same_for_the_same_key_and_differs_for_another():
         np.testing.assert_array_equal(a, b)
     assert float(one.stiffness) != float(other.stiffness)
     # A field's value does not depend on which other fields are drawn (fold_in per field).
-    alone = dist.draw(dist.Distribution(stiffness=SPEC.stiffness), jax.random.key(3))
+    alone = dist.draw(dist.Distribution(stiffness=WIDE.stiffness), jax.random.key(3))
     assert float(alone.stiffness) == float(one.stiffness)
     assert alone.surface is None and alone.desired_force is None
 
 
 def test_every_drawn_value_lies_within_its_range(batch):
     for name in ("radius", "surface_mass", "surface_damping", "sensor_noise", "q1_deg", "q2_deg"):
-        r = getattr(SPEC, name)
+        r = getattr(WIDE, name)
         x = np.asarray(getattr(batch, name))
         assert x.min() >= r.low and x.max() <= r.high, name
         assert x.max() - x.min() > 0.8 * (r.high - r.low), name  # spread over the range
@@ -138,7 +138,7 @@ def test_a_drawn_task_starts_pressed_at_its_fd(batch):
     """Every trial's surface is re-placed for its kind, radius, k, Fd(0) and start angles: at
     the reset the tip lies Fd(0) / k inside it, so the spring's force k d is Fd(0) (the true
     force on a massless surface; a surface with mass adds m d''(0))."""
-    base = dist.with_models(ft.make_params(contact_loss_grace=0.1), SPEC)
+    base = dist.with_models(ft.make_params(contact_loss_grace=0.1), WIDE)
     some = jax.tree.map(lambda x: x[:16], batch)
 
     def start(d):
@@ -154,8 +154,8 @@ def test_a_drawn_task_starts_pressed_at_its_fd(batch):
 
 
 def test_the_corners_are_each_end_of_each_field():
-    corners = dict(dist.corners(SPEC))
-    n = sum(len(f.values) if isinstance(f, dist.Choices) else 2 for f in SPEC if f is not None)
+    corners = dict(dist.corners(WIDE))
+    n = sum(len(f.values) if isinstance(f, dist.Choices) else 2 for f in WIDE if f is not None)
     assert len(corners) == 1 + n + 2
     assert float(corners["stiffness=low"].stiffness) == 30.0
     assert float(corners["all=high"].radius) == pytest.approx(0.12)
@@ -240,3 +240,40 @@ def test_a_general_run_trains_and_its_suite_table_is_written(tmp_path):
     assert all(set(t["seeds"]) == {"0", "1"} for t in tasks)
     assert "controller_alone" in tasks[0]
     assert (run / "evaluations" / "suite-small.md").read_text().count("| corner:") == 7
+
+
+def test_a_drawn_task_is_the_task_its_values_configure():
+    """trial_params of drawn values gives the ForceTask those values configure (an
+    independent path: the config's make_params)."""
+    spec = cfg.load_any("force-td-general").train_distribution.spec()
+    base = cfg.load_any("force-td-general").task.params(100.0)
+    d = dict(dist.corners(spec))["surface=disc"]
+    task = dist.trial_params(dist.with_models(base, spec), d)
+    same = cfg.load_dict(
+        cfg.ForceTask,
+        {
+            "surface": "disc",
+            "radius": float(d.radius),
+            "stiffness": float(d.stiffness),
+            "desired_force": float(d.desired_force.values[0]),
+            "desired_speed": float(d.desired_speed.values[0]),
+            "q0_deg": [float(d.q1_deg), float(d.q2_deg)],
+            "contact": {
+                "surface_mass": float(d.surface_mass),
+                "surface_damping": float(d.surface_damping),
+                "friction": float(d.friction),
+            },
+            "sensor": {"noise": float(d.sensor_noise)},
+        },
+    ).params()
+    placed = jax.tree.leaves(task.plant.surface.fixed())
+    for a, b in zip(placed, jax.tree.leaves(same.plant.surface), strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-7)
+    for name in ("mass", "damping", "friction"):
+        assert float(getattr(task.plant.contact, name)) == pytest.approx(
+            getattr(same.plant.contact, name)
+        )
+    assert task.plant.contact.massive and same.plant.contact.massive
+    assert float(task.plant.sensor.noise) == pytest.approx(same.plant.sensor.noise)
+    np.testing.assert_allclose(task.q0, same.q0, rtol=1e-6)
+    assert float(task.desired_force) == pytest.approx(same.desired_force)

@@ -109,11 +109,7 @@ def make_setup(
         task = ft.make_params(contact_loss_grace=0.1)
     if distribution is not None:
         if stiffness_range is not None or force_draw is not None:
-            raise ConfigError(
-                "train.distribution",
-                "set",
-                "draws every field itself: leave out train_stiffness_range and train_desired_force",
-            )
+            raise ConfigError("train_distribution", "set", "draws k and Fd itself: one draw")
         task = dist.with_models(task, distribution)
     controller = fb.base_controller(base, task)
     bt = fb.BlockTask(
@@ -223,19 +219,13 @@ def _sample_profile(setup: ForceSetup, key: Array) -> profile.Profile | None:
 
 
 def _sample_task(setup: ForceSetup, key: Array, salt: int) -> dist.Draw | None:
-    """A trial's task values from ``fold_in(key, salt)`` (none without a distribution: no
-    draw, the program without one unchanged)."""
+    """A trial's task values from ``fold_in(key, salt)`` (none: no distribution, no draw)."""
     if setup.distribution is None:
         return None
     return dist.draw(setup.distribution, jax.random.fold_in(key, salt))
 
 
-def _task(
-    setup: ForceSetup,
-    stiffness: Array,
-    drawn: profile.Profile | None = None,
-    values: dist.Draw | None = None,
-) -> fb.BlockTask:
+def _task(setup: ForceSetup, stiffness: Array, drawn=None, values=None) -> fb.BlockTask:
     """The trial's task (``trial_task``; with a distribution, ``dist.trial_params``)."""
     if values is not None:
         return setup.task._replace(task=dist.trial_params(setup.task.task, values))
@@ -257,9 +247,8 @@ def init_carry(setup: ForceSetup, key: Array) -> RunCarry:
     stiffness = _sample_stiffness(setup, jax.random.fold_in(k_run, 1 << 20))
     drawn = _sample_profile(setup, jax.random.fold_in(k_run, 1 << 21))
     values = _sample_task(setup, k_run, 1 << 23)
-    block, feats = fb.reset(
-        _task(setup, stiffness, drawn, values), key=_noise_key(setup, k_run, 1 << 22)
-    )
+    task = _task(setup, stiffness, drawn, values)
+    block, feats = fb.reset(task, key=_noise_key(setup, k_run, 1 << 22))
     n_snap = setup.max_trials // setup.snapshot_every + 1
     snapshots = jax.tree.map(lambda w: jnp.zeros((n_snap, *w.shape), w.dtype), learner.actor)
     snapshots = jax.tree.map(lambda s, w: s.at[0].set(w), snapshots, learner.actor)
