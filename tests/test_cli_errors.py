@@ -267,7 +267,8 @@ def _skipped(model, prefix: str = "") -> set[str]:
 
 def test_the_fuzz_covers_every_field_but_the_tables():
     assert {kind for command, model in JOBS for _, kind in _fields(model)} == set(BAD)
-    assert set().union(*(_skipped(m) for _, m in JOBS)) == {"trajectory", "train_desired_force"}
+    tables = {"trajectory", "train_desired_force", "train_distribution"}
+    assert set().union(*(_skipped(m) for _, m in JOBS)) == tables
     assert len({(tuple(c), f) for c, f, _ in CASES}) >= 140  # (job, field) pairs
 
 
