@@ -10,8 +10,8 @@ fields replaced (``distribution.trial_params``).
 Every policy of the run and the conventional controller alone (the damped PID force
 controller, ``armrl.control.force``) run one deterministic trial on every task, the whole
 suite as one ``vmap`` over tasks (a drawn surface kind is data: ``armrl.sim.surfaces.Switched``).
-``--plant mujoco`` runs the same tasks one by one in MuJoCo, without the sensor and actuator
-models (MuJoCo's plant has none; the table says which fields it left out).
+``--plant mujoco`` runs the same tasks one by one in MuJoCo (its surface, sensor and actuator
+models from the same fields).
 
 Written: ``RUN/evaluations/suite-NAME[-plant].json`` and ``.md``: per task its values, per seed
 pass, mean |F - Fd| [N], mean |V - Vd| [cm/s] and end reason, and the controller alone's.
@@ -131,9 +131,8 @@ def _suite_program(spec: pol.PolicySpec, steps: int):
 
 
 def _host_rows(host, policies, base, draws, steps, model) -> tuple[np.ndarray, list[str]]:
-    """rows[policy, task] on a host plant (MuJoCo), task by task; the fields it leaves out."""
+    """rows[policy, task] on a host plant (MuJoCo), task by task."""
     n = jax.tree.leaves(draws)[0].shape[0]
-    left_out = [name for name in ("sensor", "actuator") if getattr(base.plant, name) is not None]
     rows = np.zeros((len(policies), n, 5))
     for i in range(n):
         d = jax.tree.map(lambda x, i=i: np.asarray(x[i]), draws)
@@ -141,7 +140,7 @@ def _host_rows(host, policies, base, draws, steps, model) -> tuple[np.ndarray, l
         surface = task.plant.surface
         if isinstance(surface, Switched):
             surface = surface.fixed()
-        task = task._replace(plant=task.plant.replace(surface=surface, sensor=None, actuator=None))
+        task = task._replace(plant=task.plant.replace(surface=surface))
         on = {
             "desired_force": _host_profile(task.force_profile),
             "desired_speed": _host_profile(task.speed_profile),
@@ -149,7 +148,7 @@ def _host_rows(host, policies, base, draws, steps, model) -> tuple[np.ndarray, l
         }
         for j, p in enumerate(policies):
             rows[j, i] = host.force_trial(p.for_task(**on), task, steps, model)
-    return rows, left_out
+    return rows
 
 
 def _host_profile(p: profile.Profile) -> profile.Profile:
@@ -205,16 +204,15 @@ def evaluate_suite(run: Path, name: str, plant: str = "armrl") -> dict[str, Any]
         base = dist.as_profiles(dist.with_models(ev.force_task(header, task_cfg), spec))
         steps = max(1, round(task_cfg.duration / float(base.plant.dt)))
         pspec = policies[0].spec
-        left_out: list[str] = []
         if host is None:
             weights = jax.tree.map(lambda *ws: jnp.stack(ws), *[p.weights for p in policies])
             rows = np.asarray(_suite_program(pspec, steps)(weights, base, draws))
             alone_w = jax.tree.map(lambda w: w[:1], weights)
             alone = np.asarray(_suite_program(alone_spec(pspec), steps)(alone_w, base, draws))[0]
         else:
-            rows, left_out = _host_rows(host, policies, base, draws, steps, model)
+            rows = _host_rows(host, policies, base, draws, steps, model)
             zero = [pol.ForcePolicy(p.header, p.weights, alone_spec(p.spec)) for p in policies[:1]]
-            alone = _host_rows(host, zero, base, draws, steps, model)[0][0]
+            alone = _host_rows(host, zero, base, draws, steps, model)[0]
         seeds = [str(p.header["trained"]["seed"]) for p in policies]
         tasks = []
         for i, task_name in enumerate(names):
@@ -231,7 +229,6 @@ def evaluate_suite(run: Path, name: str, plant: str = "armrl") -> dict[str, Any]
         result["groups"][group] = {
             "kind": header["kind"],
             "trained_task": task_cfg.model_dump(),
-            "left_out": left_out,
             "tasks": tasks,
             "summary": summary(tasks, seeds),
         }
@@ -298,8 +295,6 @@ def to_markdown(result: dict[str, Any]) -> str:
             "controller alone passes and a seed fails: "
             f"{s['tasks_controller_passes_and_a_seed_fails']}.",
         ]
-        if block["left_out"]:
-            lines.append(f"Left out on this plant: {', '.join(block['left_out'])}.")
         lines += [
             "",
             "| task | values | pass | mean abs(F - Fd) [N] | mean abs(V - Vd) [cm/s] | "
