@@ -45,6 +45,34 @@ def init(params: ForceControlParams, batch_shape: tuple[int, ...] = ()) -> Force
     return ForceControlState(zero, zero)
 
 
+def push_and_drive(params, state, force: Array, tangential_velocity: Array, normal_velocity: Array):
+    """The tip force's two components, along the push direction n and the travel tangent t,
+    from the normal force F [N] and the tip's velocity along t and n [m/s], and the error
+    integrals one period on:
+
+        eF = Fd - F,  eV = Vd - v_t
+        fn = Fd + kp_f eF + ki_f ∫eF dt - kd_n v_n
+        ft = kp_v eV + ki_v ∫eV dt
+
+    ``params``: the gains and set points of ``ForceControlParams`` (or any with its fields:
+    ``armrl.control.task_space``); ``state``: a state with its two integrals.
+    Returns (fn, ft, the state with the integrals updated)."""
+    e_force = params.desired_force - force
+    e_speed = params.desired_speed - tangential_velocity
+    state = state._replace(
+        force_error_integral=state.force_error_integral + params.dt * e_force,
+        speed_error_integral=state.speed_error_integral + params.dt * e_speed,
+    )
+    f_normal = (
+        params.desired_force
+        + params.kp_force * e_force
+        + params.ki_force * state.force_error_integral
+        - params.kd_normal * normal_velocity
+    )
+    f_tangent = params.kp_speed * e_speed + params.ki_speed * state.speed_error_integral
+    return f_normal, f_tangent, state
+
+
 def update(
     params: ForceControlParams,
     state: ForceControlState,
@@ -54,18 +82,8 @@ def update(
 ) -> tuple[Array, ForceControlState]:
     """One control period: joint torques [N·m] from the contact reading and Jacobian J(theta)
     (``xp``: ``jax.numpy``, or ``numpy`` on a host plant)."""
-    e_force = params.desired_force - contact.force
-    e_speed = params.desired_speed - contact.tangential_velocity
-    state = ForceControlState(
-        state.force_error_integral + params.dt * e_force,
-        state.speed_error_integral + params.dt * e_speed,
+    f_normal, f_tangent, state = push_and_drive(
+        params, state, contact.force, contact.tangential_velocity, contact.normal_velocity
     )
-    f_normal = (
-        params.desired_force
-        + params.kp_force * e_force
-        + params.ki_force * state.force_error_integral
-        - params.kd_normal * contact.normal_velocity
-    )
-    f_tangent = params.kp_speed * e_speed + params.ki_speed * state.speed_error_integral
     f_tip = f_normal[..., None] * contact.normal + f_tangent[..., None] * contact.tangent
     return xp.einsum("...ji,...j->...i", jac, f_tip), state

@@ -12,7 +12,8 @@ With eF = Fd - F [N], eV = Vd - v . t [m/s] and e the tip's distance from the pa
     fb = kp_b e - kd_b (v . b)                              (stay on the path)
     f  = fn n + ft t + fb b
 
-and the joint torques
+(fn and ft: ``armrl.control.force.push_and_drive``, the planar controller's law) and the joint
+torques
 
     tau = J^T f + J_w^T m + c(q, dq) + g(q) + (I - J_a^T J_a^+T) tau_p
 
@@ -44,6 +45,7 @@ from typing import NamedTuple
 import jax.numpy as jnp
 from jax import Array
 
+from armrl.control import force as force_control
 from armrl.sim import arms
 from armrl.sim import surfaces3d as s3
 
@@ -123,19 +125,9 @@ def act(
     v = jnp.einsum("...ij,...j->...i", jac, dq)
     _, n, t = s3.contact_frame(surface, p)
     e_path, b = s3.path_frame(surface, p)
-    e_force = params.desired_force - force
-    e_speed = params.desired_speed - jnp.sum(v * t, -1)
-    state = TaskSpaceState(
-        state.force_error_integral + params.dt * e_force,
-        state.speed_error_integral + params.dt * e_speed,
+    f_n, f_t, state = force_control.push_and_drive(
+        params, state, force, jnp.sum(v * t, -1), jnp.sum(v * n, -1)
     )
-    f_n = (
-        params.desired_force
-        + params.kp_force * e_force
-        + params.ki_force * state.force_error_integral
-        - params.kd_normal * jnp.sum(v * n, -1)
-    )
-    f_t = params.kp_speed * e_speed + params.ki_speed * state.speed_error_integral
     f_b = params.kp_path * e_path - params.kd_path * jnp.sum(v * b, -1)
     f_tip = f_n[..., None] * n + f_t[..., None] * t + f_b[..., None] * b
     tau = jnp.einsum("...ji,...j->...i", jac, f_tip) + arms.bias_torques(arm, q, dq)
