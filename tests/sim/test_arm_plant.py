@@ -40,7 +40,7 @@ def _setup(name: str, tip: str, q0, surface_kind: str):
 
 
 @pytest.mark.precision
-@pytest.mark.parametrize("surface_kind", ["plane", "bore"])
+@pytest.mark.parametrize("surface_kind", ["plane", pytest.param("bore", marks=pytest.mark.slow)])
 def test_planar3_steps_as_mujoco(surface_kind):
     """20 RK4 steps in contact (damping and friction on, a torque past the limits) from a
     moving start: q, dq equal MuJoCo's to 1e-9 (float64) or 1e-4 (float32), relative."""
@@ -92,7 +92,14 @@ def _compare(plant: ap.ArmPlant, q0: np.ndarray, name: str, tip: str) -> None:
 
 
 @pytest.mark.precision
-@pytest.mark.parametrize("kind", ["line", "circle", "disc"])
+@pytest.mark.parametrize(
+    "kind",
+    [
+        "line",
+        pytest.param("circle", marks=pytest.mark.slow),
+        pytest.param("disc", marks=pytest.mark.slow),
+    ],
+)
 def test_the_paper_arm_as_a_file_on_a_3d_surface_is_the_planar_plant(kind):
     """configs/arms/paper-two-link.xml in ArmPlant, on the planar surface made 3D
     (``surfaces3d.from_planar``), under the paper's force controller (``control.force``)
