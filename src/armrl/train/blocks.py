@@ -449,7 +449,6 @@ def passes(row: Array) -> Array:
 
 def first_success(metrics, trials: int):
     """Index of the first successful trial (None if none) from a (trials, N_METRICS) array."""
-    import numpy as np
 
     return ft.first_success(passes(np.asarray(metrics)[:trials]))
 
@@ -468,16 +467,7 @@ def train_force(
     """Learn on every seed for ``seconds`` of simulated time through the engine (chunks of
     ``chunk_blocks`` blocks, checkpointed after each where ``checkpoint`` is given; then
     ``observe(carry, done, blocks)`` where given); returns the final carry (batched)."""
-    from armrl.progress import Progress
-
     blocks = max(1, round(seconds / (setup.period_steps * float(setup.task.task.plant.dt))))
-    keys = jax.vmap(jax.random.key)(jnp.asarray(seeds, dtype=jnp.uint32))
-    init = programs.program(
-        setup, "init", lambda: jax.jit(jax.vmap(lambda k: init_carry(setup, k)))
-    )
-    carry = init(keys)
-    bar = Progress(blocks, "blocks", label) if progress else None
-
     groups = engine.device_groups(len(seeds))  # several accelerators: seeds shard over them
 
     def chunk_of(n: int):
@@ -488,19 +478,17 @@ def train_force(
             return compiled
         return lambda carry: engine.run_grouped(compiled, carry, groups)
 
-    def report(carry, host, done):
-        if bar is not None:
-            trials = np.asarray(carry.trial)
-            bar(done, f"trials {int(trials.min())}-{int(trials.max())}")
-        if observe is not None:
-            observe(carry, done, blocks)
-
-    carry, _, _ = engine.run(
-        carry,
-        engine.fixed_chunks(chunk_of, blocks, min(chunk_blocks, blocks)),
-        lambda carry, done: done >= blocks,
+    return engine.train_seeds(
+        setup,
+        init_carry,
+        chunk_of,
+        seeds,
+        blocks,
+        chunk_blocks,
+        unit="blocks",
+        label=label,
+        progress=progress,
         checkpoint=checkpoint,
         run_id=run_id,
-        progress=report,
+        observe=observe,
     )
-    return carry

@@ -97,15 +97,7 @@ def train(
     """``loop`` on every seed for ``seconds`` of simulated time per seed, in chunks of
     ``chunk`` units (checkpointed after each where ``checkpoint`` is given); returns the final
     carry (batched over seeds). The numbers do not depend on ``chunk``."""
-    from armrl.progress import Progress
-
     total = loop.units(setup, seconds)
-    keys = jax.vmap(jax.random.key)(jnp.asarray(seeds, dtype=jnp.uint32))
-    init = programs.program(
-        setup, "init", lambda: jax.jit(jax.vmap(lambda k: loop.init_carry(setup, k)))
-    )
-    carry = init(keys)
-    bar = Progress(total, loop.unit, label) if progress else None
 
     def chunk_of(n: int):
         return programs.program(
@@ -114,20 +106,19 @@ def train(
             lambda: jax.jit(jax.vmap(lambda c: loop.train_chunk(setup, c, n))),
         )
 
-    def report(carry, host, done):
-        if bar is not None:
-            trials = np.asarray(carry.trial)
-            bar(done, f"trials {int(trials.min())}-{int(trials.max())}")
-
-    carry, _, _ = engine.run(
-        carry,
-        engine.fixed_chunks(chunk_of, total, min(chunk, total)),
-        lambda carry, done: done >= total,
+    return engine.train_seeds(
+        setup,
+        loop.init_carry,
+        chunk_of,
+        seeds,
+        total,
+        chunk,
+        unit=loop.unit,
+        label=label,
+        progress=progress,
         checkpoint=checkpoint,
         run_id=run_id,
-        progress=report,
     )
-    return carry
 
 
 def deterministic_trial(setup: CompiledSetup, actor, params: fb.BlockTask | None = None) -> Array:

@@ -80,6 +80,55 @@ def fixed_chunks(
     return advance
 
 
+def train_seeds(
+    setup: Any,
+    init_carry: Callable[[Any, Any], Any],
+    chunk_of: Callable[[int], Callable[[Any], Any]],
+    seeds: list[int],
+    total: int,
+    chunk: int,
+    *,
+    unit: str,
+    label: str,
+    progress: bool,
+    checkpoint: Path | None = None,
+    run_id: str = "",
+    observe: Callable[[Any, int, int], None] | None = None,
+) -> Any:
+    """A learner's run on every seed of ``seeds``: the carry from ``init_carry(setup, key)``
+    (compiled once per ``setup``), then ``run`` in ``fixed_chunks`` of ``chunk`` units
+    (``chunk_of(n)``: the compiled n-unit chunk) to ``total`` units, checkpointed after each
+    chunk where ``checkpoint`` is given, with a progress bar of the seeds' finished trials
+    (the carry's ``trial``) where ``progress`` and ``observe(carry, done, total)`` where given.
+    Returns the final carry (batched over seeds)."""
+    from armrl.progress import Progress
+    from armrl.train import programs
+
+    keys = jax.vmap(jax.random.key)(jnp.asarray(seeds, dtype=jnp.uint32))
+    init = programs.program(
+        setup, "init", lambda: jax.jit(jax.vmap(lambda k: init_carry(setup, k)))
+    )
+    carry = init(keys)
+    bar = Progress(total, unit, label) if progress else None
+
+    def report(carry, host, done):
+        if bar is not None:
+            trials = np.asarray(carry.trial)
+            bar(done, f"trials {int(trials.min())}-{int(trials.max())}")
+        if observe is not None:
+            observe(carry, done, total)
+
+    carry, _, _ = run(
+        carry,
+        fixed_chunks(chunk_of, total, min(chunk, total)),
+        lambda carry, done: done >= total,
+        checkpoint=checkpoint,
+        run_id=run_id,
+        progress=report,
+    )
+    return carry
+
+
 #: [-] most seeds in one vmapped batch. A scan over a wide batch runs far slower per seed
 #: (32 seeds: about 2x the cost of 8), so wider runs go through the same chunk group by group.
 SEEDS_PER_GROUP = 8
