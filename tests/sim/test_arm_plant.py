@@ -39,17 +39,25 @@ def _setup(name: str, tip: str, q0, surface_kind: str):
     return ap.ArmPlant(arm, surface, model), q0
 
 
-@pytest.mark.precision
+@pytest.fixture
+def float64():
+    """The agreement checks run once, in float64 (their subject is agreement to 1e-9; float32
+    would check 1e-4 of the same computation)."""
+    with jax.enable_x64(True):
+        yield
+
+
+@pytest.mark.usefixtures("float64")
 @pytest.mark.parametrize("surface_kind", ["plane", pytest.param("bore", marks=pytest.mark.slow)])
 def test_planar3_steps_as_mujoco(surface_kind):
     """20 RK4 steps in contact (damping and friction on, a torque past the limits) from a
-    moving start: q, dq equal MuJoCo's to 1e-9 (float64) or 1e-4 (float32), relative."""
+    moving start: q, dq equal MuJoCo's to 1e-9, relative."""
     plant, q0 = _setup("planar3.xml", "tip", [0.3, 0.6, 0.6], surface_kind)
     _compare(plant, q0, "planar3.xml", "tip")
 
 
 @pytest.mark.slow
-@pytest.mark.precision
+@pytest.mark.usefixtures("float64")
 @pytest.mark.parametrize(
     "name, q0",
     [
@@ -80,9 +88,8 @@ def _compare(plant: ap.ArmPlant, q0: np.ndarray, name: str, tip: str) -> None:
     for _ in range(STEPS):
         mj.step(tau)
     q_mj, dq_mj = mj.state()
-    x64 = state.q.dtype == jnp.float64
-    rtol = 1e-9 if x64 else 1e-4
-    assert state.q.dtype == jnp.result_type(float)
+    rtol = 1e-9
+    assert state.q.dtype == jnp.float64
     assert mj.force > 0.0  # in contact at the end
     for ours, ref in ((state.q, q_mj), (state.dq, dq_mj)):
         err = np.max(np.abs(np.asarray(ours, float) - ref)) / np.max(np.abs(ref))
@@ -91,7 +98,7 @@ def _compare(plant: ap.ArmPlant, q0: np.ndarray, name: str, tip: str) -> None:
     assert np.asarray(ap.clip_motor(plant, jnp.asarray(tau)))[0] == plant.arm.torque_range[0, 1]
 
 
-@pytest.mark.precision
+@pytest.mark.usefixtures("float64")
 @pytest.mark.parametrize(
     "kind",
     [
@@ -104,10 +111,9 @@ def test_the_paper_arm_as_a_file_on_a_3d_surface_is_the_planar_plant(kind):
     """configs/arms/paper-two-link.xml in ArmPlant, on the planar surface made 3D
     (``surfaces3d.from_planar``), under the paper's force controller (``control.force``)
     through ``arm_plant.INTERFACE``: the same forces and speeds as the analytic two-link plant
-    (``plants.TwoLinkPlant``, eqs. 13-15) on the planar surface, both RK4, for 300 ms
-    (float64: 1e-9 of Fd; float32: 1e-3)."""
-    dtype = jnp.result_type(float)
-    q0 = jnp.radians(jnp.array([45.0, -45.0], dtype))
+    (``plants.TwoLinkPlant``, eqs. 13-15) on the planar surface, both RK4, for 300 ms, to
+    1e-9 of Fd."""
+    q0 = jnp.radians(jnp.array([45.0, -45.0], jnp.float64))
     two_link = plants.TwoLinkPlant(integrator="rk4")
     planar = surfaces.place_surface(kind, surfaces.start_tip(two_link.arm, q0), 100.0)
     file_arm = arms.load(ARMS / "paper-two-link.xml", tip="tip")
@@ -115,7 +121,7 @@ def test_the_paper_arm_as_a_file_on_a_3d_surface_is_the_planar_plant(kind):
 
     ours = _force_loop(ap.INTERFACE, ap.ArmPlant(file_arm, s3.from_planar(planar)), params, q0)
     ref = _force_loop(plants.SIMULATED, two_link.replace(surface=planar), params, q0)
-    atol = 1e-9 if dtype == jnp.float64 else 1e-3
+    atol = 1e-9
     assert float(jnp.min(ref.force)) > 0.5  # pressing all along
     np.testing.assert_allclose(ours.force, ref.force, atol=atol * params.desired_force)
     np.testing.assert_allclose(ours.tangential_velocity, ref.tangential_velocity, atol=atol)

@@ -382,7 +382,18 @@ def _rk4_energy_drift(arm: arms.Arm, q0, dq0, dt: float, steps: int) -> tuple[fl
     return float(jnp.abs(energy - energy0).max()), float(kinetic.max())
 
 
-@pytest.mark.parametrize("name", sorted(SHIPPED))
+#: The chains with the most joints, an MJCF and a URDF, in ``make test``; the other three behind
+#: ``slow`` (each arm compiles its own 500-step RK4 program, 8-12 s of CPU; the dynamics of
+#: every shipped arm are checked against MuJoCo in test_shipped_arm_matches_mujoco).
+ENERGY_ARMS = [
+    pytest.param(name, marks=())
+    if name in ("panda.xml", "planar3.urdf")
+    else pytest.param(name, marks=pytest.mark.slow)
+    for name in sorted(SHIPPED)
+]
+
+
+@pytest.mark.parametrize("name", ENERGY_ARMS)
 def test_energy_is_conserved_without_damping(name, rng):
     """0.5 s at 1 ms, 8 states per arm: the drift is below 1e-7 of the kinetic energy; with the
     file's damping (where it has some) the energy falls by far more."""

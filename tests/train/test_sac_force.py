@@ -3,6 +3,8 @@ chunks; the replay buffer is circular and holds the env's transitions."""
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import numpy as np
 
@@ -26,9 +28,17 @@ ITERATIONS = 40  # 80 transitions into a buffer of 50: it wraps
 SECONDS = ITERATIONS * SETUP.block_seconds * SETUP.num_envs
 
 
+@functools.cache
+def _train(iterations: int, chunk: int):
+    """Seeds 0 and 1 for ``iterations`` in chunks of ``chunk``: both tests run the chunk
+    programs of 40, 15 and 10 iterations, each compiled once."""
+    seconds = iterations * SETUP.block_seconds * SETUP.num_envs
+    return compiled.train(sf.LOOP, SETUP, [0, 1], seconds, "", False, chunk=chunk)
+
+
 def test_the_same_seeds_give_the_same_numbers_in_any_chunks():
-    one = compiled.train(sf.LOOP, SETUP, [0, 1], SECONDS, "", False, chunk=40)
-    two = compiled.train(sf.LOOP, SETUP, [0, 1], SECONDS, "", False, chunk=15)  # 15, 15 and 10
+    one = _train(ITERATIONS, 40)
+    two = _train(ITERATIONS, 15)  # 15, 15 and 10
     jax.tree.map(np.testing.assert_array_equal, one._replace(key=None), two._replace(key=None))
     np.testing.assert_array_equal(jax.random.key_data(one.key), jax.random.key_data(two.key))
     assert np.asarray(one.steps).tolist() == [80, 80]
@@ -41,10 +51,8 @@ def test_the_same_seeds_give_the_same_numbers_in_any_chunks():
 
 def test_the_buffer_is_circular_and_holds_the_envs_transitions():
     # transition t = 2 i + c (iteration i, copy c) goes to slot t % 50
-    filled = compiled.train(
-        sf.LOOP, SETUP, [3], 25 * SETUP.block_seconds * SETUP.num_envs, "", False
-    )
-    wrapped = compiled.train(sf.LOOP, SETUP, [3], SECONDS, "", False)
+    filled = _train(25, 15)  # 15 and 10
+    wrapped = _train(ITERATIONS, 40)
     a, b = (jax.tree.map(lambda x: np.asarray(x[0]), c.buffer) for c in (filled, wrapped))
     # slots 30-49 still hold transitions 30-49; slots 0-29 now hold 50-79
     jax.tree.map(lambda x, y: np.testing.assert_array_equal(x[30:], y[30:]), a, b)
