@@ -127,6 +127,39 @@ def test_the_paper_arm_as_a_file_on_a_3d_surface_is_the_planar_plant(kind):
     np.testing.assert_allclose(ours.tangential_velocity, ref.tangential_velocity, atol=atol)
 
 
+#: The planar contact model's surface with mass (``armrl.sim.contact``), damping and friction
+WITH_MASS = ContactModel(0.2, 5.0, 0.2, 1.0, massive=True)
+
+
+@pytest.mark.usefixtures("float64")
+@pytest.mark.parametrize(
+    "kind",
+    [
+        "circle",
+        pytest.param("line", marks=pytest.mark.slow),
+        pytest.param("disc", marks=pytest.mark.slow),
+    ],
+)
+def test_a_surface_with_mass_on_the_paper_arm_as_a_file_is_the_planar_plants(kind):
+    """The surface with mass (0.2 kg, 5 N·s/m, friction 0.2 and 1 N·s/m): ArmPlant's 3D
+    formulation (e = dqᵀ ∂²d/∂q² dq by forward-mode differentiation, Sherman-Morrison on
+    M + m u gᵀ) against ``armrl.sim.contact``'s planar closed form (e = n . dJ/dt dq + kappa
+    v_t², the 2 x 2 system solved directly), under the paper's force controller for 300 ms
+    from 2 mm out of contact: the same forces and speeds to 1e-9 of Fd."""
+    q0 = jnp.radians(jnp.array([45.0, -45.0], jnp.float64))
+    two_link = plants.TwoLinkPlant(integrator="rk4", contact=WITH_MASS)
+    tip = surfaces.start_tip(two_link.arm, q0)
+    planar = surfaces.place_surface(kind, tip, 100.0, desired_force=-0.2)  # 2 mm away
+    file_arm = arms.load(ARMS / "paper-two-link.xml", tip="tip")
+    params = force.ForceControlParams()
+    plant3d = ap.ArmPlant(file_arm, s3.from_planar(planar), WITH_MASS)
+    ours = _force_loop(ap.INTERFACE, plant3d, params, q0)
+    ref = _force_loop(plants.SIMULATED, two_link.replace(surface=planar), params, q0)
+    assert float(ref.force[0]) == 0.0 and float(jnp.max(ref.force)) > 0.2  # reaches, presses
+    np.testing.assert_allclose(ours.force, ref.force, atol=1e-9 * params.desired_force)
+    np.testing.assert_allclose(ours.tangential_velocity, ref.tangential_velocity, atol=1e-9)
+
+
 @functools.partial(jax.jit, static_argnums=0)
 def _force_loop(interface, plant, params, q0):
     """300 steps of ``control.force`` on ``plant`` through ``interface``: the contact readings."""
@@ -153,3 +186,11 @@ def test_failure_codes_from_the_files_joint_ranges():
         plants.Failure.JOINT_LIMIT,
         plants.Failure.NON_FINITE,
     ]
+
+
+def test_mujocos_arm_from_a_file_refuses_a_surface_with_mass():
+    from armrl.errors import ConfigError
+
+    plant, _ = _setup("planar3.xml", "tip", [0.3, 0.6, 0.6], "plane")
+    with pytest.raises(ConfigError, match="task.contact.surface_mass"):
+        MujocoArmPlant(ARMS / "planar3.xml", "tip", plant.replace(contact=WITH_MASS))

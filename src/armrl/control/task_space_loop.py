@@ -44,7 +44,7 @@ def trial(
         carry: tuple[PlantState, ts.TaskSpaceState], _: None
     ) -> tuple[tuple[PlantState, ts.TaskSpaceState], ArmTrace]:
         state, ctrl = carry
-        force = arm_plant.contact(plant, state.q, state.dq).force
+        force = arm_plant.true_force(plant, state)
         tau, ctrl = ts.act(
             params, ctrl, plant.arm, plant.surface, state.q, state.dq, force, posture
         )
@@ -88,8 +88,8 @@ def from_task(task, stiffness: float | None = None, dt: float = 1e-3):
     ``q0_deg``): ``surface = "line"`` is a table under the tip (push -z) with the path along
     +x (``direction = "cw"``: -x), ``"circle"``/``"bore"`` a bore about the vertical axis
     through the base (the tip pushing outward, away from the base) and ``"disc"`` the pipe
-    there (pushing toward the base), both of ``radius``; stiffness, Fd, Vd, damping and
-    friction from the task (constant set points only; a surface with mass is planar only)."""
+    there (pushing toward the base), both of ``radius``; stiffness, Fd, Vd and the surface's
+    mass, damping and friction from the task (constant set points only)."""
     from armrl.errors import ConfigError
     from armrl.sim import arms
     from armrl.sim import surfaces3d as s3
@@ -100,12 +100,6 @@ def from_task(task, stiffness: float | None = None, dt: float = 1e-3):
         if not isinstance(getattr(task, name), (int, float)):
             raise ConfigError(f"task.{name}", "a profile", "an arm from a file takes a number")
     contact = task.contact.model()
-    if contact is not None and contact.massive:
-        raise ConfigError(
-            "task.contact.surface_mass",
-            task.contact.surface_mass,
-            "an arm from a file presses a surface without mass (0)",
-        )
     arm = task.arm.file_arm()
     q0 = arm.qpos0 if task.arm.q0_deg is None else np.radians(np.asarray(task.arm.q0_deg))
     q0 = jnp.asarray(q0, jnp.result_type(float))

@@ -21,6 +21,7 @@ import numpy as np
 
 from armrl.control import task_space as ts
 from armrl.control.task_space_loop import ArmTrace
+from armrl.errors import ConfigError
 from armrl.sim import arms
 from armrl.sim import surfaces3d as s3
 from armrl.sim.arm_plant import ArmPlant
@@ -40,6 +41,12 @@ class MujocoArmPlant:
 
         if plant.substeps != 1:
             raise ValueError("plant.substeps: MuJoCo runs one step per period")
+        if plant.contact is not None and plant.contact.massive:
+            raise ConfigError(
+                "task.contact.surface_mass",
+                float(plant.contact.mass),
+                "MuJoCo's arm from a file presses a surface without mass (0) here",
+            )
         self._mujoco = mujoco
         self.plant = plant
         self.model = arms.compile_file(path)

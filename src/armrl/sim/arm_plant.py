@@ -7,10 +7,30 @@ The arm's rigid-body dynamics with the contact force through the transposed tip 
 
 with p = tip_position(q), v = J(q) dq and f the surface's force on the tip
 (``surfaces3d.contact_force``: F = max(k d + c dd/dt, 0) along -n plus friction), re-evaluated
-at every integrator stage. The motor torque ``tau_m`` is clipped to the arm's torque limits
-(``Arm.torque_range``) and held over the period (zero-order hold). ``step(plant, state, tau)``
-advances one period ``dt`` (1 ms) with ``armrl.sim.integrators`` (RK4 by default); states are
-``armrl.sim.plants.PlantState`` (q, dq and the step count). Pure functions of their arguments:
+at every integrator stage.
+
+A surface with mass m (``ContactModel.mass > 0``) moves along n with its own state (s, ds/dt),
+as ``armrl.sim.contact``'s planar surface: while the tip is at the face (d >= s) and pushes,
+the two move together and
+
+    F = k d + c dd/dt + m d²d/dt²,   d²d/dt² = g . ddq + e,   g = J^T n,   e = dqᵀ (∂²d/∂q²) dq
+
+(d(q) the penetration of the tip at q; e by forward-mode differentiation of the surface's d
+along the arm's kinematics, so every surface and arm has its curvature and dJ/dt terms exactly).
+With friction u = g + mu tanh(|v_s| / V_SMOOTH) J^T v_s / |v_s|, the arm and the surface solve
+
+    (M + m u gᵀ) ddq = r - b_v J^T v_s - u (k d + c dd/dt + m e)
+
+(r: the right-hand side of free motion) by Sherman-Morrison: ddq = z - y m (g . z) / (1 + m g .
+y), z and y the free arm's M⁻¹ of the right-hand side and of u. Where that F would pull or the
+tip is off the face, the two part: F = 0 and m d²s/dt² = -k s - c ds/dt; a tip that catches up
+with the face (d >= s after a step) takes it along (s, ds/dt = d, dd/dt).
+
+The motor torque ``tau_m`` is clipped to the arm's torque limits (``Arm.torque_range``) and
+held over the period (zero-order hold). ``step(plant, state, tau)`` advances one period ``dt``
+(1 ms) with ``armrl.sim.integrators`` (RK4 by default); states are
+``armrl.sim.plants.PlantState`` (q, dq, the step count and, with mass, the surface's s, ds/dt
+and F). Pure functions of their arguments:
 ``jit``, ``vmap``, ``grad``, float32 and float64.
 """
 
@@ -25,18 +45,18 @@ from jax import Array
 
 from armrl.sim import arms
 from armrl.sim import surfaces3d as s3
-from armrl.sim.contact import ContactModel
+from armrl.sim.contact import TOUCH, ContactModel
 from armrl.sim.integrators import integrate
 from armrl.sim.plants import Failure, Observation, PlantInterface, PlantState
 from armrl.sim.surfaces import ContactReading
 
 
 class ArmPlant:
-    """An ``arms.Arm`` with an optional 3D surface (and its damping and friction)."""
+    """An ``arms.Arm`` with an optional 3D surface (and its mass, damping and friction)."""
 
     arm: arms.Arm
     surface: s3.Surface3D | None = None  #: contact surface; None: free motion
-    contact: ContactModel | None = None  #: damping and friction of the surface (no mass)
+    contact: ContactModel | None = None  #: mass, damping and friction of the surface
     dt: float = 1e-3  #: [s] control period
     substeps: int = 1  #: physics sub-steps per period (static)
     integrator: str = "rk4"  #: ``armrl.sim.integrators`` method (static)
@@ -53,11 +73,22 @@ ArmPlant = jax.tree_util.register_dataclass(
 )
 
 
+def _massive(plant: ArmPlant) -> bool:
+    return plant.surface is not None and plant.contact is not None and plant.contact.massive
+
+
 def initial_state(plant: ArmPlant, q0: Array, dq0: Array | None = None) -> PlantState:
-    """At joint angles ``q0`` [rad] (rates ``dq0``, default 0), time 0."""
+    """At joint angles ``q0`` [rad] (rates ``dq0``, default 0), time 0; a surface with mass
+    rests where the tip presses it (s = max(d, 0)), its F at zero torque."""
     q0 = jnp.asarray(q0, dtype=jnp.result_type(float))
     dq0 = jnp.zeros_like(q0) if dq0 is None else jnp.asarray(dq0, q0.dtype)
-    return PlantState(q0, dq0, jnp.zeros(q0.shape[:-1], jnp.int32))
+    state = PlantState(q0, dq0, jnp.zeros(q0.shape[:-1], jnp.int32))
+    if not _massive(plant):
+        return state
+    d, rate = penetration(plant, q0, dq0)
+    d = jnp.maximum(d, 0.0)
+    c = massive_dynamics(plant, q0, dq0, jnp.zeros_like(q0), d, rate)
+    return state._replace(surface=jnp.stack([d, jnp.where(c.touching, rate, 0.0), c.force], -1))
 
 
 def clip_motor(plant: ArmPlant, tau: Array) -> Array:
@@ -66,11 +97,73 @@ def clip_motor(plant: ArmPlant, tau: Array) -> Array:
     return jnp.clip(tau, limits[..., 0], limits[..., 1])
 
 
-def contact(plant: ArmPlant, q: Array, dq: Array) -> s3.Contact3D:
-    """The contact at joint state (q, dq): force, penetration, frame, force on the tip."""
+def contact(plant: ArmPlant, q: Array, dq: Array, force: Array | None = None) -> s3.Contact3D:
+    """The contact at joint state (q, dq): force, penetration, frame, force on the tip (with a
+    surface of mass: its F, ``force``, from the plant state)."""
     p = arms.tip_position(plant.arm, q)
     v = jnp.einsum("...ij,...j->...i", arms.tip_jacobian(plant.arm, q), dq)
-    return s3.contact_force(plant.surface, p, v, plant.contact)
+    return s3.contact_force(plant.surface, p, v, plant.contact, force)
+
+
+def true_force(plant: ArmPlant, state: PlantState) -> Array:
+    """The normal force F [N] between the tip and the surface at ``state``."""
+    if _massive(plant):
+        return state.surface[..., 2]
+    return contact(plant, state.q, state.dq).force
+
+
+def penetration(plant: ArmPlant, q: Array, dq: Array) -> tuple[Array, Array]:
+    """The tip's penetration d [m] and its rate dd/dt [m/s] at joint state (q, dq)."""
+    depth, rate = jax.jvp(lambda x: _depth(plant, x), (q,), (dq,))
+    return depth, rate
+
+
+def _depth(plant: ArmPlant, q: Array) -> Array:
+    return s3.contact_frame(plant.surface, arms.tip_position(plant.arm, q))[0]
+
+
+class MassiveContact(NamedTuple):
+    """The arm and a surface with mass at one state (module docstring)."""
+
+    ddq: Array  #: [rad/s²] joint accelerations
+    dds: Array  #: [m/s²] the surface's acceleration d²s/dt²
+    force: Array  #: [N] F (0 while apart)
+    touching: Array  #: [-] the tip at the face (d >= s)
+
+
+def massive_dynamics(
+    plant: ArmPlant, q: Array, dq: Array, tau_held: Array, s: Array, ds: Array
+) -> MassiveContact:
+    """The module docstring's accelerations and F with a surface of mass at joint state (q, dq)
+    [rad, rad/s], held torque ``tau_held`` [N·m] and surface state (s, ds/dt) [m, m/s]."""
+    arm, model, k = plant.arm, plant.contact, plant.surface.stiffness
+    jac = arms.tip_jacobian(arm, q)
+    v = jnp.einsum("...ij,...j->...i", jac, dq)
+    _, n, _ = s3.contact_frame(plant.surface, arms.tip_position(arm, q))
+
+    def rate(x: Array) -> Array:
+        return jax.jvp(lambda y: _depth(plant, y), (x,), (dq,))[1]
+
+    (depth, d_rate), (_, e) = jax.jvp(lambda x: (_depth(plant, x), rate(x)), (q,), (dq,))
+    v_s, speed = s3.slip(v, n)
+    joint = lambda f: jnp.einsum("...ji,...j->...i", jac, f)  # noqa: E731  J^T f
+    g = joint(n)
+    u = g + (s3.friction_coefficient(model, speed)[..., None] * joint(v_s))
+    m, c = model.mass, model.damping
+    base = k * depth + c * d_rate
+    free_rhs = tau_held - arms.bias_torques(arm, q, dq) + arms.passive_torques(arm, q, dq)
+    held_rhs = free_rhs - model.viscous_friction * joint(v_s) - u * (base + m * e)[..., None]
+    columns = jnp.stack([free_rhs, held_rhs, u], axis=-1)
+    free, z, y = jnp.moveaxis(jnp.linalg.solve(arms.mass_matrix(arm, q), columns), -1, 0)
+    gz, gy = jnp.sum(g * z, -1), jnp.sum(g * y, -1)
+    held = z - (m * gz / (1.0 + m * gy))[..., None] * y
+    d_acc = jnp.sum(g * held, -1) + e
+    force = base + m * d_acc
+    touching = depth >= s - TOUCH
+    together = touching & (force >= 0.0)
+    ddq = jnp.where(together[..., None], held, free)
+    dds = jnp.where(together, d_acc, -(k * s + c * ds) / m)
+    return MassiveContact(ddq, dds, jnp.where(together, force, 0.0), touching)
 
 
 def accelerations(plant: ArmPlant, q: Array, dq: Array, tau_held: Array) -> Array:
@@ -88,6 +181,8 @@ def accelerations(plant: ArmPlant, q: Array, dq: Array, tau_held: Array) -> Arra
 def step(plant: ArmPlant, state: PlantState, tau: Array) -> PlantState:
     """One control period with the motor torque ``tau`` [N·m] clipped and held."""
     tau_held = clip_motor(plant, jnp.asarray(tau, state.q.dtype))
+    if _massive(plant):
+        return _massive_step(plant, state, tau_held)
     q, dq = integrate(
         lambda q, dq: accelerations(plant, q, dq, tau_held),
         state.q,
@@ -97,6 +192,26 @@ def step(plant: ArmPlant, state: PlantState, tau: Array) -> PlantState:
         plant.integrator,
     )
     return PlantState(q, dq, state.k + 1)
+
+
+def _massive_step(plant: ArmPlant, state: PlantState, tau_held: Array) -> PlantState:
+    """``step`` with a surface of mass: the arm and the surface (s, ds/dt) integrated together,
+    then the catch and the new F (``armrl.sim.plants``' planar step, the same order)."""
+    n = state.q.shape[-1]
+
+    def accel(x: Array, dx: Array) -> Array:
+        c = massive_dynamics(plant, x[..., :n], dx[..., :n], tau_held, x[..., n], dx[..., n])
+        return jnp.concatenate([c.ddq, c.dds[..., None]], axis=-1)
+
+    x = jnp.concatenate([state.q, state.surface[..., :1]], axis=-1)
+    dx = jnp.concatenate([state.dq, state.surface[..., 1:2]], axis=-1)
+    x, dx = integrate(accel, x, dx, plant.dt, plant.substeps, plant.integrator)
+    q, dq, s, ds = x[..., :n], dx[..., :n], x[..., n], dx[..., n]
+    d, rate = penetration(plant, q, dq)
+    caught = d >= s - TOUCH  # the tip at the face takes it along
+    s, ds = jnp.where(caught, d, s), jnp.where(caught, rate, ds)
+    force = massive_dynamics(plant, q, dq, tau_held, s, ds).force
+    return PlantState(q, dq, state.k + 1, jnp.stack([s, ds, force], axis=-1))
 
 
 def failure(plant: ArmPlant, state: PlantState) -> Array:
@@ -122,7 +237,10 @@ class ArmObservation(NamedTuple):
 def observe(plant: ArmPlant, state: PlantState) -> ArmObservation:
     p = arms.tip_position(plant.arm, state.q)
     v = jnp.einsum("...ij,...j->...i", arms.tip_jacobian(plant.arm, state.q), state.dq)
-    c = None if plant.surface is None else s3.contact_force(plant.surface, p, v, plant.contact)
+    c = None
+    if plant.surface is not None:
+        force = state.surface[..., 2] if _massive(plant) else None
+        c = s3.contact_force(plant.surface, p, v, plant.contact, force)
     return ArmObservation(state.q, state.dq, p, v, c, failure(plant, state))
 
 

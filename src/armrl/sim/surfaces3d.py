@@ -183,12 +183,38 @@ class Contact3D(NamedTuple):
     tangent: Array  #: [-] (..., 3) travel tangent t
 
 
+def slip(v: Array, n: Array) -> tuple[Array, Array]:
+    """The tip's slip velocity in the face v_s = v - (v . n) n [m/s] and its smoothed speed
+    |v_s| [m/s] (never 0: the friction's direction v_s / |v_s| is defined at rest)."""
+    v_s = v - _dot(v, n)[..., None] * n
+    return v_s, jnp.sqrt(_dot(v_s, v_s) + V_SMOOTH * V_SMOOTH * 1e-6)
+
+
+def friction_coefficient(model: ContactModel, speed: Array) -> Array:
+    """mu tanh(|v_s| / V_SMOOTH) / |v_s| [s/m]: the Coulomb friction is this times F v_s (and
+    the viscous friction b_v v_s)."""
+    return model.friction * jnp.tanh(speed / V_SMOOTH) / speed
+
+
+def tip_force(model: ContactModel, force: Array, n: Array, v: Array) -> Array:
+    """f = -F n + f_s [N] of the module docstring at normal force ``force`` (friction only
+    while F > 0)."""
+    v_s, speed = slip(v, n)
+    coefficient = friction_coefficient(model, speed) * force + model.viscous_friction
+    return -force[..., None] * n - jnp.where(force > 0, coefficient, 0.0)[..., None] * v_s
+
+
 def contact_force(
-    surface: Surface3D, p: Array, v: Array, model: ContactModel | None = None
+    surface: Surface3D,
+    p: Array,
+    v: Array,
+    model: ContactModel | None = None,
+    force: Array | None = None,
 ) -> Contact3D:
     """The force law of the module docstring at tip position ``p`` [m] and velocity ``v``
-    [m/s]; ``model`` (``armrl.sim.contact.ContactModel``, without mass) adds the surface's
-    damping and friction, None: the pure spring F = k max(d, 0)."""
+    [m/s]; ``model`` (``armrl.sim.contact.ContactModel``) adds the surface's damping and
+    friction, None: the pure spring F = k max(d, 0). A surface with mass has its own state:
+    its F comes from that state (``force``, ``armrl.sim.arm_plant``)."""
     depth, n, t = contact_frame(surface, p)
     rate = _dot(v, n)
     inside = depth > 0.0
@@ -196,16 +222,12 @@ def contact_force(
         force = surface.stiffness * jnp.maximum(depth, 0.0)
         f_tip = -force[..., None] * n
     else:
-        if model.massive:
-            raise ValueError("contact.mass: a surface with mass is planar only; use mass = 0")
-        force = jnp.where(
-            inside, jnp.maximum(surface.stiffness * depth + model.damping * rate, 0), 0
-        )
-        slip = v - rate[..., None] * n
-        speed = jnp.sqrt(_dot(slip, slip) + V_SMOOTH * V_SMOOTH * 1e-6)
-        friction = model.friction * force * jnp.tanh(speed / V_SMOOTH)
-        friction = jnp.where(force > 0, friction + model.viscous_friction * speed, 0.0)
-        f_tip = -force[..., None] * n - (friction / speed)[..., None] * slip
+        if model.massive and force is None:
+            raise ValueError("contact.mass: a surface with mass: pass its state's force")
+        if force is None:
+            spring = surface.stiffness * depth + model.damping * rate
+            force = jnp.where(inside, jnp.maximum(spring, 0), 0)
+        f_tip = tip_force(model, force, n, v)
     return Contact3D(force, depth, rate, _dot(v, t), f_tip, n, t)
 
 
