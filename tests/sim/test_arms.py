@@ -517,3 +517,13 @@ def test_unreadable_file(tmp_path, name, text):
 def test_missing_file(tmp_path):
     with pytest.raises(ConfigError, match="no such file"):
         arms.load(tmp_path / "nowhere.xml", tip="tip")
+
+
+def test_mass_solve_is_the_inverse_of_the_mass_matrix(rng):
+    """``arms.mass_solve``'s columns against NumPy's solve with ``mass_matrix`` (float64)."""
+    arm = arms.load(ARMS / "panda.xml", tip="flange")
+    q, _, _ = random_states(arm, rng, 4)
+    b = rng.normal(size=(4, arm.dof, 3))
+    x = np.asarray(arms.mass_solve(arm, jnp.asarray(q), jnp.asarray(b)))
+    expected = np.linalg.solve(np.asarray(arms.mass_matrix(arm, jnp.asarray(q))), b)
+    assert rel_error(x, expected) <= RTOL

@@ -251,3 +251,19 @@ class SuiteConfig(_Model):
     seed: int = Field(ge=MIN_SUITE_SEED, le=2**31 - 1, description="[-] the suite's key")
     tasks: int = Field(50, ge=1, le=100_000, description="[-] drawn tasks")
     corners: bool = Field(True, description="also judge the distribution's corners")
+
+
+def check_one_draw(config) -> None:
+    """A training config draws its trials' k and Fd once: from ``train_distribution`` or from
+    ``train_stiffness_range`` / ``train_desired_force``, never both (FieldError naming the
+    second)."""
+    if getattr(config, "train_distribution", None) is None:
+        return
+    for name in ("train_stiffness_range", "train_desired_force"):
+        if getattr(config, name, None) is not None:
+            raise FieldError(
+                name,
+                getattr(config, name),
+                "give it in [train_distribution] instead (stiffness, desired_force): "
+                "one draw per trial",
+            )

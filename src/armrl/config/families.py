@@ -8,7 +8,7 @@ from typing import Literal, get_args
 from pydantic import Field, model_validator
 
 from armrl.config.base import FieldError, _Model
-from armrl.config.distribution import DistributionConfig
+from armrl.config.distribution import DistributionConfig, check_one_draw
 from armrl.config.rl import PPOForceConfig, SACForceConfig
 from armrl.config.tasks import (
     ForceControlConfig,
@@ -242,15 +242,7 @@ class ForceConfig(ForceTrainingRules):
 
     @model_validator(mode="after")
     def _one_draw(self):
-        if self.train_distribution is not None:
-            for name in ("train_stiffness_range", "train_desired_force"):
-                if getattr(self, name) is not None:
-                    raise FieldError(
-                        name,
-                        getattr(self, name),
-                        "give it in [train_distribution] instead (stiffness, desired_force): "
-                        "one draw per trial",
-                    )
+        check_one_draw(self)
         return self
 
 

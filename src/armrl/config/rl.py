@@ -10,6 +10,7 @@ from typing import Annotated, Literal
 from pydantic import Field, model_validator
 
 from armrl.config.base import FieldError, _Model
+from armrl.config.distribution import DistributionConfig, check_one_draw
 from armrl.config.tasks import (
     ForceTrainingRules,
     RandomStepsConfig,
@@ -55,6 +56,11 @@ class CompiledForceConfig(ForceTrainingRules):
     train_desired_force: RandomStepsConfig | None = Field(
         None, description="draw each training trial's Fd as random steps (none: desired_force)"
     )
+    train_distribution: DistributionConfig | None = Field(
+        None,
+        description="draw each training trial's task from these ranges and lists (none: the "
+        "[task]; armrl.config.distribution)",
+    )
     set_point_lookahead: float = Field(
         0.0, ge=0, le=10, description="[s] > 0: the policy also sees Fd, Vd and their change"
     )
@@ -67,6 +73,11 @@ class CompiledForceConfig(ForceTrainingRules):
     null_control: bool = Field(
         False, description="also run the null control (the policy's steps, random signs)"
     )
+
+    @model_validator(mode="after")
+    def _one_draw(self):
+        check_one_draw(self)
+        return self
 
 
 class PPOLearnerConfig(CompiledLearnerConfig):

@@ -13,7 +13,9 @@ What this face adds:
 
 * per-trial draws, by the training engine's own rules (``armrl.train.blocks``): a surface
   stiffness log-uniform in ``stiffness_range`` [N/m] and a stepped Fd profile
-  (``force_draw``), drawn from the reset's key;
+  (``force_draw``), or the whole task from a ``distribution`` (``armrl.tasks.distribution``:
+  surface kind and geometry, set points, contact and sensor models, start angles), drawn
+  from the reset's key;
 * next-step-free autoreset (gymnax's): a step that ends a trial (terminated or truncated)
   returns the fresh trial's observation and state, the ended trial's last observation in
   ``info.final_obs``;
@@ -32,6 +34,7 @@ from jax import Array
 
 from armrl.envs.base import EnvState
 from armrl.envs.force_tracking import ForceTrackingFuncEnv
+from armrl.tasks import distribution as dist
 from armrl.tasks import force_blocks as fb
 from armrl.tasks.profile import Profile
 from armrl.train import blocks as bf
@@ -42,6 +45,7 @@ class ForceJaxState(NamedTuple):
     stiffness: Array  #: [N/m] this trial's surface stiffness
     profile: Profile | None  #: this trial's drawn Fd profile (none: the task's Fd)
     sums: Array  #: live-step-weighted |eF| [N], |eV| [cm/s], contact, live steps of the trial
+    drawn: dist.Draw | None = None  #: this trial's drawn task values (``distribution``)
 
 
 class ForceJaxInfo(NamedTuple):
@@ -58,17 +62,22 @@ def _select(cond: Array, a, b):
 
 class ForceTrackingJaxEnv:
     """The functional env over ``func_env`` (a ``ForceTrackingFuncEnv``: task, control period,
-    torque scale, reward form), with per-trial draws of the stiffness and of Fd."""
+    torque scale, reward form), with per-trial draws of the stiffness and of Fd, or of the
+    whole task from ``distribution``."""
 
     def __init__(
         self,
         func_env: ForceTrackingFuncEnv,
         stiffness_range: tuple[float, float] | None = None,
         force_draw: tuple[float, float, int, float] | None = None,
+        distribution: dist.Distribution | None = None,
     ):
+        if distribution is not None and (stiffness_range is not None or force_draw is not None):
+            raise ValueError("train_distribution: draws k and Fd itself: one draw")
         self.func_env = func_env
         self.stiffness_range = None if stiffness_range is None else tuple(stiffness_range)
         self.force_draw = None if force_draw is None else tuple(force_draw)
+        self.distribution = distribution
         self.n_act = func_env.n_act
         self.period_steps = func_env.period_steps
         self.episode_blocks = func_env.episode_blocks
@@ -83,7 +92,11 @@ class ForceTrackingJaxEnv:
         return fb.n_features(params.time_feature, params.set_point_lookahead)
 
     def trial_task(self, params: fb.BlockTask, state: ForceJaxState) -> fb.BlockTask:
-        """The task of the trial ``state`` is in (its drawn stiffness and Fd)."""
+        """The task of the trial ``state`` is in (its drawn stiffness and Fd, or its draw from
+        the distribution: ``dist.trial_params`` on ``params`` with the models it needs)."""
+        if self.distribution is not None:
+            base = dist.with_models(params.task, self.distribution)
+            return params._replace(task=dist.trial_params(base, state.drawn))
         return bf.trial_task(params, self.stiffness_range, state.stiffness, state.profile)
 
     def reset(self, params: fb.BlockTask, key: Array) -> tuple[Array, ForceJaxState]:
@@ -92,13 +105,17 @@ class ForceTrackingJaxEnv:
         k_stiffness, k_profile = jax.random.split(key)
         stiffness = bf.draw_stiffness(params, self.stiffness_range, k_stiffness)
         drawn = bf.draw_force_profile(self.force_draw, k_profile)
-        task = bf.trial_task(params, self.stiffness_range, stiffness, drawn)
+        values = None
+        if self.distribution is not None:
+            values = dist.draw(self.distribution, jax.random.fold_in(key, 5))
+        state = ForceJaxState(None, stiffness, drawn, None, values)
+        task = self.trial_task(params, state)
         fe = self.func_env
-        plant = params.task.plant
+        plant = task.task.plant
         noisy = plant.sensor is not None or plant.actuator is not None
         env = fe.initial(jax.random.fold_in(key, 3) if noisy else None, task)
         sums = jnp.zeros(4, env.metrics.dtype)
-        return fe.observation(env), ForceJaxState(env, stiffness, drawn, sums)
+        return fe.observation(env), state._replace(env=env, sums=sums)
 
     def step(
         self, params: fb.BlockTask, state: ForceJaxState, action: Array, key: Array
@@ -117,7 +134,7 @@ class ForceTrackingJaxEnv:
         row = bf.trial_row(sums, reason, float(params.task.plant.dt))
         obs = fe.observation(env)
         fresh_obs, fresh = self.reset(params, key)
-        new = ForceJaxState(env, state.stiffness, state.profile, sums)
+        new = state._replace(env=env, sums=sums)
         info = ForceJaxInfo(terminated, env.truncated, obs, row, env.cost)
         return (
             jnp.where(done, fresh_obs, obs),
@@ -135,6 +152,7 @@ def make_env(
     reward: str = "survival",
     stiffness_range: tuple[float, float] | None = None,
     force_draw: tuple[float, float, int, float] | None = None,
+    distribution: dist.Distribution | None = None,
     **task_fields: Any,
 ) -> ForceTrackingJaxEnv:
     """The env of ``gymnasium.make("armrl/ForceTracking-v0", task=..., control_period=...,
@@ -142,4 +160,4 @@ def make_env(
     func_env = ForceTrackingFuncEnv(
         task, control_period, torque_scale, "none", reward, **task_fields
     )
-    return ForceTrackingJaxEnv(func_env, stiffness_range, force_draw)
+    return ForceTrackingJaxEnv(func_env, stiffness_range, force_draw, distribution)

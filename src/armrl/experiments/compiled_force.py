@@ -79,9 +79,11 @@ def block_task(config, stiffness: float) -> fb.BlockTask:
 
 def force_env(config, stiffness: float) -> ForceTrackingJaxEnv:
     """The training env of a compiled force config at one stiffness [N/m]: its task, control
-    period, torque scale, the survival reward, and its stiffness and Fd draws."""
+    period, torque scale, the survival reward, and its stiffness and Fd draws (or its
+    ``train_distribution``)."""
     k_range = config.train_stiffness_range
     draw = config.train_desired_force
+    spread = config.train_distribution
     return make_env(
         task_json(config.task, stiffness),
         config.control_period,
@@ -89,6 +91,7 @@ def force_env(config, stiffness: float) -> ForceTrackingJaxEnv:
         "survival",
         None if k_range is None else tuple(k_range),
         None if draw is None else (draw.low, draw.high, draw.segments, draw.min_hold),
+        None if spread is None else spread.spec(),
     )
 
 

@@ -97,22 +97,32 @@ def optimizer(config: PPOConfig) -> optax.GradientTransformation:
     )
 
 
-def _orthogonal_mlp(key: Array, sizes: tuple[int, ...], out_gain: float) -> MLPParams:
+def _orthogonal_mlp(
+    key: Array, sizes: tuple[int, ...], out_gain: float, after: Array
+) -> MLPParams:
+    """Orthogonal weights (QR of a normal draw), one layer after the other: each layer's key
+    passes an ``optimization_barrier`` with the weights before it (``after``, then the previous
+    layer's). The values are the same; the order is forced because XLA's CPU runtime can run
+    two independent QR factorisations on its thread pool at once, each waiting for pool
+    threads the other holds (a hang seen with a batch of seeds on 2 cores)."""
     keys = jax.random.split(key, len(sizes) - 1)
     layers = []
     for i, (k, n_in, n_out) in enumerate(zip(keys, sizes[:-1], sizes[1:], strict=True)):
         gain = out_gain if i == len(sizes) - 2 else math.sqrt(2.0)
+        k, _ = jax.lax.optimization_barrier((k, after))
         w = jax.nn.initializers.orthogonal(gain)(k, (n_in, n_out), jnp.result_type(float))
         layers.append((w, jnp.zeros(n_out, w.dtype)))
+        after = w
     return tuple(layers)
 
 
 def init(config: PPOConfig, key: Array) -> PPOState:
     k_actor, k_critic = jax.random.split(key)
     sizes = (config.n_inputs, *config.hidden)
+    actor = _orthogonal_mlp(k_actor, (*sizes, config.n_actions), 0.01, jnp.zeros(()))
     params = PPOParams(
-        _orthogonal_mlp(k_actor, (*sizes, config.n_actions), 0.01),
-        _orthogonal_mlp(k_critic, (*sizes, 1), 1.0),
+        actor,
+        _orthogonal_mlp(k_critic, (*sizes, 1), 1.0, actor[-1][0]),
         jnp.full(config.n_actions, config.log_std_init, jnp.result_type(float)),
     )
     return PPOState(params, optimizer(config).init(params), jnp.zeros((), jnp.int32))

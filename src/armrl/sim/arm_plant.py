@@ -154,7 +154,7 @@ def massive_dynamics(
     free_rhs = tau_held - arms.bias_torques(arm, q, dq) + arms.passive_torques(arm, q, dq)
     held_rhs = free_rhs - model.viscous_friction * joint(v_s) - u * (base + m * e)[..., None]
     columns = jnp.stack([free_rhs, held_rhs, u], axis=-1)
-    free, z, y = jnp.moveaxis(jnp.linalg.solve(arms.mass_matrix(arm, q), columns), -1, 0)
+    free, z, y = jnp.moveaxis(arms.mass_solve(arm, q, columns), -1, 0)
     gz, gy = jnp.sum(g * z, -1), jnp.sum(g * y, -1)
     held = z - (m * gz / (1.0 + m * gy))[..., None] * y
     d_acc = jnp.sum(g * held, -1) + e

@@ -75,6 +75,22 @@ def forward_dynamics(
     return _unlanes(ddq, q.shape[:-1])
 
 
+def mass_solve(
+    arm: Arm, q: Array, columns: Array, sincos: SinCos = xla_sincos
+) -> Array:
+    """x = (M(q) + diag(armature))⁻¹ b for each column b of ``columns`` (..., n, k): the
+    forward dynamics' own solve (Cholesky, unrolled over the joints), shape ``(..., n, k)``."""
+    (q,) = _floats(q)
+    columns = jnp.asarray(columns, q.dtype)
+    batch = q.shape[:-1]
+    mass = lanes.mass_matrix(arm, _lanes(q), sincos)
+    out = [
+        _unlanes(lanes.solve_spd(mass, _lanes(columns[..., j])), batch)
+        for j in range(columns.shape[-1])
+    ]
+    return jnp.stack(out, axis=-1)
+
+
 def inverse_dynamics(
     arm: Arm, q: Array, dq: Array, ddq: Array, sincos: SinCos = xla_sincos
 ) -> Array:
