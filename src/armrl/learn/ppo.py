@@ -97,9 +97,7 @@ def optimizer(config: PPOConfig) -> optax.GradientTransformation:
     )
 
 
-def _orthogonal_mlp(
-    key: Array, sizes: tuple[int, ...], out_gain: float, after: Array
-) -> MLPParams:
+def _orthogonal_mlp(key: Array, sizes: tuple[int, ...], out_gain: float, after: Array) -> MLPParams:
     """Orthogonal weights (QR of a normal draw), one layer after the other: each layer's key
     passes an ``optimization_barrier`` with the weights before it (``after``, then the previous
     layer's). The values are the same; the order is forced because XLA's CPU runtime can run

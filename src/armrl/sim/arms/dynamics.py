@@ -75,9 +75,7 @@ def forward_dynamics(
     return _unlanes(ddq, q.shape[:-1])
 
 
-def mass_solve(
-    arm: Arm, q: Array, columns: Array, sincos: SinCos = xla_sincos
-) -> Array:
+def mass_solve(arm: Arm, q: Array, columns: Array, sincos: SinCos = xla_sincos) -> Array:
     """x = (M(q) + diag(armature))⁻¹ b for each column b of ``columns`` (..., n, k): the
     forward dynamics' own solve (Cholesky, unrolled over the joints), shape ``(..., n, k)``."""
     (q,) = _floats(q)
