@@ -120,8 +120,8 @@ class ArmConfig(_Model):
             raise ConfigError(
                 "task.arm.model",
                 self.model,
-                "this job runs the paper's two-link arm; an arm from a file runs in "
-                "armrl.sim.arm_plant (armrl.control.task_space_loop.from_task), not yet a job",
+                "this job runs the paper's two-link arm; an arm from a file trains in the "
+                'force job (family = "force", base = "pid" or "pi")',
             )
         values = self.model_dump(exclude={"model", "tip", "q0_deg"})
         for name in ("tau_max1", "tau_max2"):
@@ -287,6 +287,24 @@ class ForceTask(_Model):
             if getattr(self, name) == type(getattr(self, name))():
                 data.pop(name, None)
         return data
+
+    def file_arm_params(self, stiffness: float | None = None, dt: float = 1e-3):
+        """The task's ``ForceTrackingParams`` on an arm from a file: its
+        ``armrl.sim.arm_plant.ArmPlant`` (RK4 at ``dt`` [s]) and surface
+        (``armrl.control.task_space_loop.from_task``), Fd [N] and Vd [cm/s] constants."""
+        from armrl.control import task_space_loop
+        from armrl.tasks import force_tracking as ft
+
+        grace = self.contact_loss_grace
+        plant, q0, _ = task_space_loop.from_task(self, stiffness, dt)
+        return ft.ForceTrackingParams(
+            plant=plant,
+            q0=q0,
+            desired_force=float(self.desired_force),
+            desired_speed=float(self.desired_speed),
+            contact_loss_grace=math.inf if grace is None else grace,
+            failure_cost=self.failure_cost,
+        )
 
     @property
     def direction_sign(self) -> float:

@@ -22,6 +22,7 @@ from armrl.errors import ConfigError
 from armrl.learn import td
 from armrl.stats import summary_ci
 from armrl.tasks import force_blocks as fb
+from armrl.tasks import force_tracking as ft
 from armrl.tasks.force_tracking import TRIAL_END_REASONS, TrialEnd, median_first_success
 from armrl.train import blocks as bf
 from armrl.train import iterations as bt
@@ -36,10 +37,15 @@ METRIC_KEYS = (
 RELAPSE_WINDOW = 500  #: [trials] the relapse check looks at the last this many trials
 
 
-def _row(metrics: np.ndarray, desired_force: float = 1.0) -> dict[str, Any]:
+def _row(metrics: np.ndarray, setup: bf.ForceSetup | None = None) -> dict[str, Any]:
+    """A metrics row as the summary's schema, judged by the setup's criterion (default: the
+    paper's set points, ``ft.SUCCESS``, Fd = 1 N)."""
+    success, desired_force = ft.SUCCESS, 1.0
+    if setup is not None:
+        success, desired_force = setup.success, float(setup.task.task.desired_force)
     row = {k: float(metrics[i]) for i, k in enumerate(METRIC_KEYS)}
     row["end_reason"] = TRIAL_END_REASONS[int(_end_codes(metrics[None])[0])]
-    row["success"] = bool(bf.passes(jnp.asarray(metrics)))
+    row["success"] = bool(bf.passes(jnp.asarray(metrics), success))
     row["mean_abs_force_error_full_trial_N"] = full_trial_force_error(metrics, desired_force)
     return row
 
@@ -90,7 +96,8 @@ def _relapse(setup: bf.ForceSetup, carry, seed_index: int) -> dict[str, Any]:
     padded = slots + [slots[-1]] * (RELAPSE_WINDOW // every + 1 - len(slots))
     actors = jax.tree.map(lambda s: s[seed_index, jnp.asarray(padded)], carry.snapshots)
     rows = _deterministic(setup, actors)[: len(slots)]
-    return {"runs": len(slots), "pass_rate": float(np.mean(np.asarray(bf.passes(rows))))}
+    rate = float(np.mean(np.asarray(bf.passes(rows, setup.success))))
+    return {"runs": len(slots), "pass_rate": rate}
 
 
 #: Fields of a ``ForceConfig`` that ``force_setup`` does not read: a run's length, its
@@ -115,11 +122,16 @@ def force_setup(config, stiffness: float, null_control: bool = False) -> bf.Forc
     (``armrl.train.programs``)."""
     k_range = config.train_stiffness_range
     draw = config.train_desired_force
+    file_arm = config.task.arm.model is not None
     return bf.make_setup(
         config.base,
-        config.task.params(stiffness),
+        config.task.file_arm_params(stiffness) if file_arm else config.task.params(stiffness),
         config.learner.td_config(
-            fb.n_features(config.time_feature, config.set_point_lookahead),
+            fb.n_features(
+                config.time_feature,
+                config.set_point_lookahead,
+                contact_frame=file_arm,
+            ),
             null_control=null_control,
         ),
         config.control_period,
@@ -164,7 +176,6 @@ def force_policy_header(
     where the learner has one (the TD learner)."""
     from armrl import __version__
     from armrl.policy import OBSERVATION_FIELDS
-    from armrl.policy.header import arm_to_json
 
     plant = task.task.plant
     k_range = config.train_stiffness_range
@@ -188,8 +199,7 @@ def force_policy_header(
         },
         "base": base,
         "base_name": base_name,
-        "arm": arm_to_json(plant.arm),
-        "plant": {"integrator": plant.integrator, "substeps": plant.substeps, "trig": plant.trig},
+        **_arm_entries(config.task, plant),
         "task": task_json(config.task, stiffness),
         "train_stiffness_range": None if k_range is None else list(k_range),
         "trained": {
@@ -201,8 +211,22 @@ def force_policy_header(
             **_distribution_entry(config),
         },
         "observation": OBSERVATION_FIELDS,
-        "action": "[N·m] joint torques (2,)",
+        "action": "[N] tip force along n, t (2,)"
+        if fb.is_file_arm(task.task)
+        else "[N·m] joint torques (2,)",
     }
+
+
+def _arm_entries(task_config, plant) -> dict[str, Any]:
+    """The header's ``arm`` and ``plant``: the paper arm's numbers, or an arm file's path,
+    sha256, tip and joint count (``armrl.policy.header.file_arm_to_json``)."""
+    from armrl.policy.header import arm_to_json, file_arm_to_json
+
+    if task_config.arm.model is None:
+        integration = {"integrator": plant.integrator, "substeps": plant.substeps}
+        return {"arm": arm_to_json(plant.arm), "plant": integration | {"trig": plant.trig}}
+    arm = file_arm_to_json(task_config.arm.model, task_config.arm.tip, plant.arm.dof)
+    return {"arm": arm, "plant": {"integrator": plant.integrator, "substeps": plant.substeps}}
 
 
 def _distribution_entry(config) -> dict[str, Any]:
@@ -309,9 +333,9 @@ def run_force(out, config, progress: bool = True, observe=None) -> dict[str, Pat
                 n = min(int(trials[i]), setup.max_trials)
                 row = {k: metrics[i, :n, j].tolist() for j, k in enumerate(METRIC_KEYS)}
                 row["end_reason"] = _end_codes(metrics[i, :n]).tolist()
-                row["first_success_trial"] = bf.first_success(metrics[i], n)
+                row["first_success_trial"] = bf.first_success(metrics[i], n, setup.success)
                 row["trials"] = int(trials[i])
-                row["final"] = _row(final[i])
+                row["final"] = _row(final[i], setup)
                 row["relapse"] = _relapse(setup, carry, i) if config.base == "none" else None
                 row["finite_weights"] = bool(
                     bt.finite_weights(jax.tree.map(lambda w, i=i: w[i], carry.learner))
@@ -322,10 +346,10 @@ def run_force(out, config, progress: bool = True, observe=None) -> dict[str, Pat
                 for k in config.unseen_stiffness:
                     other = force_setup(config, k, null).task
                     rows = _deterministic(setup, carry.learner.actor, other)
-                    unseen[f"{k:g}"] = [_row(r) for r in rows]
+                    unseen[f"{k:g}"] = [_row(r, setup) for r in rows]
             block[name] = {
                 "seeds": per_seed,
-                "base_alone": _row(base_row),
+                "base_alone": _row(base_row, setup),
                 "unseen_stiffness": unseen,
                 "wall_clock_s": wall,
                 "blocks_per_s": carry.trial.shape[0]
@@ -333,7 +357,9 @@ def run_force(out, config, progress: bool = True, observe=None) -> dict[str, Pat
                 / max(wall, 1e-9),
             }
             first = [r["first_success_trial"] for r in per_seed.values()]
-            block[name]["criteria"] = _force_criteria(config, per_seed, base_row, unseen)
+            block[name]["criteria"] = _force_criteria(
+                config, per_seed, base_row, unseen, float(setup.task.task.desired_force)
+            )
             if progress:
                 print(
                     f"  {label}: first successes {first}, "
@@ -413,7 +439,7 @@ def criteria_names(config) -> tuple[str, ...]:
     return CRITERIA["none" if config.base == "none" else "hybrid"]
 
 
-def _force_criteria(config, per_seed, base_row, unseen) -> dict[str, Any]:
+def _force_criteria(config, per_seed, base_row, unseen, desired_force=1.0) -> dict[str, Any]:
     rows = list(per_seed.values())
     final_force = [r["final"]["mean_abs_force_error_N"] for r in rows]
     crit: dict[str, Any] = {
@@ -440,7 +466,7 @@ def _force_criteria(config, per_seed, base_row, unseen) -> dict[str, Any]:
         crit["force_error_cut"] = summary_ci(cuts)
         crit["min_cut"] = float(min(cuts))
         # The same cut with every row judged on the full 10 s (steps after the end: |eF| = Fd).
-        base_full = full_trial_force_error(base_row)
+        base_full = full_trial_force_error(base_row, desired_force)
         full = [r["final"]["mean_abs_force_error_full_trial_N"] for r in rows]
         cuts_full = [1.0 - f / base_full for f in full]
         crit["base_force_error_full_trial_N"] = base_full

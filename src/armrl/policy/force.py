@@ -409,7 +409,9 @@ def spec_from_header(header: dict[str, Any]) -> PolicySpec:
         force_rate_asinh=bool(feats.get("force_rate_asinh", False)),
         time_feature=float(feats.get("time_feature", 0.0)),
         tip_force_action=bool(feats.get("tip_force_action", False)),
-        base=None if base is None else force_control.ForceControlParams(**base),
+        # an arm file's base is the task-space controller, run by the training engine's
+        # blocks there (``armrl.train.evaluate.file_arm_rows``), not by this planar step
+        base=None if base is None or "sha256" in arm else force_control.ForceControlParams(**base),
         l1=float(arm.get("l1", 0.4)),
         l2=float(arm.get("l2", 0.3)),
     )

@@ -1,5 +1,6 @@
 """Header fields shared by every policy kind: the arm as JSON (an unlimited torque, inf, is
-written as null, since JSON has no infinity)."""
+written as null, since JSON has no infinity); an arm from a file as its path, sha256, tip and
+joint count, and the check that a policy meets the arm it was trained on."""
 
 from __future__ import annotations
 
@@ -15,3 +16,47 @@ def arm_to_json(arm: ArmParams) -> dict[str, Any]:
 
 def arm_from_json(fields: dict[str, Any]) -> ArmParams:
     return ArmParams(**{k: math.inf if v is None else v for k, v in fields.items()})
+
+
+def file_sha256(path: str) -> str:
+    """The sha256 of a file's bytes (hex)."""
+    import hashlib
+    from pathlib import Path
+
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def file_arm_to_json(model: str, tip: str, joints: int) -> dict[str, Any]:
+    """The header's record of an arm from a file: its path, sha256, tip and joint count."""
+    return {"model": str(model), "sha256": file_sha256(model), "tip": tip, "joints": int(joints)}
+
+
+def check_file_arm(trained: dict[str, Any], model: str | None, joints: int | None) -> None:
+    """A ``ConfigError`` (exit 2) unless the arm file ``model`` (``joints`` joints) is the one
+    the policy was trained on (``trained``: its header's ``arm``): the same joint count and
+    the same sha256."""
+    from armrl.errors import ConfigError
+
+    if "sha256" not in trained:
+        if model is not None:
+            raise ConfigError("task.arm.model", model, "this policy was trained on the paper's arm")
+        return
+    if model is None:
+        raise ConfigError(
+            "task.arm.model", None, f"this policy was trained on the arm file {trained['model']}"
+        )
+    if joints != trained["joints"]:
+        raise ConfigError(
+            "task.arm.model",
+            model,
+            f"has {joints} joints; the policy was trained on {trained['joints']} "
+            f"({trained['model']})",
+        )
+    digest = file_sha256(model)
+    if digest != trained["sha256"]:
+        raise ConfigError(
+            "task.arm.model",
+            model,
+            f"sha256 {digest[:12]}... differs from the trained arm file's "
+            f"{trained['sha256'][:12]}... ({trained['model']})",
+        )

@@ -53,7 +53,8 @@ import jax.numpy as jnp
 from jax import Array
 
 from armrl.control import force as force_control
-from armrl.sim import plants
+from armrl.control import task_space as ts
+from armrl.sim import arm_plant, plants
 from armrl.sim.surfaces import ContactReading
 from armrl.tasks import force_features as ff
 from armrl.tasks import force_tracking as ft
@@ -61,21 +62,33 @@ from armrl.tasks import force_tracking as ft
 N_FEATURES = ff.n_features()  #: the input size with the default options
 
 
-def n_features(time_feature: float = 0.0, set_point_lookahead: float = 0.0) -> int:
+def n_features(
+    time_feature: float = 0.0, set_point_lookahead: float = 0.0, contact_frame: bool = False
+) -> int:
     """The learner's input size (``armrl.tasks.force_features.n_features``)."""
     return ff.n_features(
-        ff.FeatureOptions(time_feature=time_feature, set_point_lookahead=set_point_lookahead)
+        ff.FeatureOptions(
+            time_feature=time_feature,
+            set_point_lookahead=set_point_lookahead,
+            contact_frame=contact_frame,
+        )
     )
 
 
 class BlockTask(NamedTuple):
+    """A block task; on an arm from a file (``task.plant`` an ``armrl.sim.arm_plant.ArmPlant``)
+    the conventional controller is the task-space one (``armrl.control.task_space``, its
+    posture the reset angles) and the action a tip force (``tip_force_action``)."""
+
     task: ft.ForceTrackingParams
-    base: force_control.ForceControlParams | None = None  #: conventional controller, or none
+    #: conventional controller, or none
+    base: force_control.ForceControlParams | ts.TaskSpaceParams | None = None
     force_rate_scale: float = 20.0  #: [N/s] dF/dt feature scaling
     tip_force_action: bool = False  #: the action is a tip force [N] (along n, t) through J^T
     force_rate_asinh: bool = False  #: dF/dt feature asinh(dF/dt / scale): fine near 0, log past it
     time_feature: float = 0.0  #: [s] > 0: a 9th input exp(-t / this), t the time in the trial
     set_point_lookahead: float = 0.0  #: [s] > 0: Fd, Vd and their change over this horizon
+    contact_frame: bool = False  #: the inputs in the contact frame (``force_features``)
 
 
 class BlockState(NamedTuple):
@@ -137,6 +150,7 @@ def features(bt: BlockTask, state: BlockState, block_seconds: float, xp=jnp) -> 
         time=t,
         desired_force_ahead=ahead.desired_force,
         desired_speed_ahead=ahead.desired_speed,
+        normal_velocity=r.normal_velocity,
     )
     return ff.features(xp, m, options)
 
@@ -162,7 +176,10 @@ def _physics_step(bt: BlockTask, state: BlockState, torque: Array, plant: plants
             set_points = bt.base._replace(
                 desired_force=before.desired_force, desired_speed=before.desired_speed / 100.0
             )
-        extra, base = force_control.update(set_points, state.base, state.reading, jac, xp)
+        if isinstance(bt.base, ts.TaskSpaceParams):
+            extra, base = _task_space(set_points, state, p)
+        else:
+            extra, base = force_control.update(set_points, state.base, state.reading, jac, xp)
         tau = tau + extra
     plant_state = plant.step(p.plant, state.task.plant, tau)
     if profiled:
@@ -184,6 +201,24 @@ def _physics_step(bt: BlockTask, state: BlockState, torque: Array, plant: plants
     # The metrics judge the true force; the learner and the controller see the sensor's.
     force = reading.force if obs.true_force is None else obs.true_force
     return new, cost, reason, force, speed, p.desired_force, p.desired_speed
+
+
+def _task_space(params: ts.TaskSpaceParams, state: BlockState, task: ft.ForceTrackingParams):
+    """The task-space controller's torque on a file arm (posture: the reset angles) from the
+    sensed normal force, its integrals kept in the block state's ``base``."""
+    plant_state = state.task.plant
+    ctrl = ts.TaskSpaceState(*state.base)
+    tau, ctrl = ts.act(
+        params,
+        ctrl,
+        task.plant.arm,
+        task.plant.surface,
+        plant_state.q,
+        plant_state.dq,
+        state.reading.force,
+        jnp.asarray(task.q0, plant_state.q.dtype),
+    )
+    return tau, force_control.ForceControlState(*ctrl)
 
 
 def _step_sums(xp, threshold, cost, force, speed, fd, vd):
@@ -259,14 +294,44 @@ def step(
 BASES = ("none", "pi", "pid")
 
 
+#: [N·m/rad, N·m·s/rad] the task-space controller's posture gains on an arm from a file. The
+#: damping torque is held over the 1 ms period, so it is stable on a joint of inertia M_jj only
+#: while kd dt / M_jj < 2: the UR5e's wrist 3 (M_66 = 2.6e-4 kg·m²) spins past its range in
+#: 0.33 s at the default kd = 2 (a ratio of 7.7); kd = 0.2 gives 0.78.
+FILE_ARM_POSTURE = (1.0, 0.2)
+
+
+def is_file_arm(task: ft.ForceTrackingParams) -> bool:
+    """Whether the task's plant is an arm from a file (``armrl.sim.arm_plant.ArmPlant``)."""
+    return isinstance(task.plant, arm_plant.ArmPlant)
+
+
+def plant_interface(task: ft.ForceTrackingParams) -> plants.PlantInterface:
+    """The ``PlantInterface`` armrl simulates the task's plant with: the file arm's
+    (``arm_plant.INTERFACE``) or the paper arm's (``plants.SIMULATED``)."""
+    return arm_plant.INTERFACE if is_file_arm(task) else plants.SIMULATED
+
+
 def base_controller(
     base: str, task: ft.ForceTrackingParams | None = None
 ) -> force_control.ForceControlParams | None:
     """``none``; ``pid``: the damped design (docs/paper-readings.md, "Force tracking,
     conventional"); ``pi``: its PI-only variant (no -80 v_n); its set points the ``task``'s
-    Fd(0), Vd(0) where given (a profile's are read each step)."""
+    Fd(0), Vd(0) where given (a profile's are read each step). On an arm from a file the
+    task-space controller (``armrl.control.task_space``, ``pi``: no -kd_n v_n)."""
     if base == "none":
         return None
+    if task is not None and is_file_arm(task):
+        if base not in ("pi", "pid"):
+            raise ValueError(f"base: {base!r} is not one of {', '.join(BASES)}")
+        params = ts.TaskSpaceParams(
+            desired_force=task.desired_force,
+            desired_speed=task.desired_speed / 100.0,
+            kp_posture=FILE_ARM_POSTURE[0],
+            kd_posture=FILE_ARM_POSTURE[1],
+            dt=task.plant.dt,
+        )
+        return params._replace(kd_normal=0.0) if base == "pi" else params
     if base == "pid":
         params = force_control.ForceControlParams()
     elif base == "pi":

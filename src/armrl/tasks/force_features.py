@@ -18,6 +18,10 @@ Features (normalised; value = transform(quantity / scale), clipped to ±clip)
     speed_error            cm/s        Vd - V                     5
     q1, q2                 rad         theta - theta0             0.5
     dq1, dq2               rad/s       dtheta                     0.3
+    normal_velocity        cm/s        v . n, the tip's velocity  1
+                                       along the normal, in place
+                                       of q and dq with
+                                       ``contact_frame``
     force_error_integral   N·s         ∫eF dt over the trial      0.5       5
     force_rate             N/s         dF/dt over the last block  force_    5
                                        (asinh of the scaled       rate_
@@ -49,11 +53,20 @@ class FeatureOptions(NamedTuple):
     force_rate_asinh: bool = False  #: dF/dt feature asinh(dF/dt / scale)
     time_feature: float = 0.0  #: [s] > 0: the input exp(-t / this), t the time in the trial
     set_point_lookahead: float = 0.0  #: [s] > 0: Fd, Vd and their change over this horizon
+    #: the inputs in the contact frame only: the tip's normal velocity in place of the joints'
+    #: angles and rates (an arm of any joint count; ``armrl.sim.arm_plant``)
+    contact_frame: bool = False
+
+
+_DEFAULTS = FeatureOptions()
 
 
 def options_of(source: Any) -> FeatureOptions:
-    """The ``FeatureOptions`` of anything with fields of those names."""
-    return FeatureOptions(*(getattr(source, name) for name in FeatureOptions._fields))
+    """The ``FeatureOptions`` of anything with fields of those names (a field it lacks: the
+    default)."""
+    return FeatureOptions(
+        *(getattr(source, name, getattr(_DEFAULTS, name)) for name in FeatureOptions._fields)
+    )
 
 
 class Measurements(NamedTuple):
@@ -71,6 +84,7 @@ class Measurements(NamedTuple):
     time: Any  #: [s] since the trial's start
     desired_force_ahead: Any = None  #: [N] Fd(t + h) (set-point features only)
     desired_speed_ahead: Any = None  #: [cm/s] Vd(t + h) (set-point features only)
+    normal_velocity: Any = None  #: [m/s] tip velocity along the surface normal (contact frame)
 
 
 def _always(options: FeatureOptions) -> bool:
@@ -83,6 +97,14 @@ def _with_time(options: FeatureOptions) -> bool:
 
 def _with_set_points(options: FeatureOptions) -> bool:
     return options.set_point_lookahead > 0
+
+
+def _joint_space(options: FeatureOptions) -> bool:
+    return not options.contact_frame
+
+
+def _contact_frame(options: FeatureOptions) -> bool:
+    return options.contact_frame
 
 
 class Feature(NamedTuple):
@@ -111,8 +133,14 @@ FEATURES: tuple[Feature, ...] = (
         lambda xp, m, o: m.desired_speed - 100.0 * m.tangential_velocity,
         scale=5.0,
     ),
-    Feature("q", "rad", lambda xp, m, o: m.q - m.q0, scale=0.5, size=2),
-    Feature("dq", "rad/s", lambda xp, m, o: m.dq, scale=0.3, size=2),
+    Feature("q", "rad", lambda xp, m, o: m.q - m.q0, scale=0.5, size=2, enabled=_joint_space),
+    Feature("dq", "rad/s", lambda xp, m, o: m.dq, scale=0.3, size=2, enabled=_joint_space),
+    Feature(
+        "normal_velocity",
+        "cm/s",
+        lambda xp, m, o: 100.0 * m.normal_velocity,
+        enabled=_contact_frame,
+    ),
     Feature(
         "force_error_integral",
         "N·s",

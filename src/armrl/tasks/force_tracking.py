@@ -308,7 +308,22 @@ class SuccessCriterion(NamedTuple):
         return self.full(survival, duration) & self.within(force_error, speed_error)
 
 
-SUCCESS = SuccessCriterion()
+#: [-] the success tolerances as a fraction of the set points: mean |F - Fd| <= this x Fd and
+#: mean |V - Vd| <= this x |Vd|
+SUCCESS_FRACTION = 0.1
+
+
+def success_for(desired_force: float, desired_speed: float) -> SuccessCriterion:
+    """The criterion that scales with the task: tolerances ``SUCCESS_FRACTION`` of Fd [N]
+    and of |Vd| [cm/s] (at the paper's Fd = 1 N, Vd = 5 cm/s: 0.1 N and 0.5 cm/s)."""
+    return SuccessCriterion(
+        force_error=SUCCESS_FRACTION * float(desired_force),
+        speed_error=SUCCESS_FRACTION * abs(float(desired_speed)),
+    )
+
+
+#: The criterion of the paper's set points (every planar task is judged by it)
+SUCCESS = success_for(1.0, 5.0)
 
 
 def first_success(passed: Any) -> int | None:

@@ -17,7 +17,12 @@ Two options depart from the one fresh Gaussian action per block of docs/paper-re
   the block's a - mu held (no preset uses it).
 
 Success: a 10 s trial with mean |F - Fd| <= 0.1 N and mean
-|V - Vd| <= 0.5 cm/s, contact-loss failure on.
+|V - Vd| <= 0.5 cm/s, contact-loss failure on; on an arm from a file, 10% of its Fd and Vd
+(``ForceSetup.success``, ``armrl.tasks.force_tracking.success_for``).
+
+An arm from a file (``[task.arm] model``) runs the same loop on its ``armrl.sim.arm_plant``
+plant (``ForceSetup.plant``): the task-space controller as the base, the action a tip force
+along n and t through J^T, the inputs in the contact frame (``armrl.tasks.force_blocks``).
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ from jax import Array
 from armrl import agents
 from armrl.errors import ConfigError
 from armrl.learn import td
+from armrl.sim import plants
 from armrl.sim.surfaces import Bore, Line, place_bore, place_disc, place_line, start_tip
 from armrl.tasks import distribution as dist
 from armrl.tasks import force_blocks as fb
@@ -63,6 +69,10 @@ class ForceSetup(NamedTuple):
     #: high, levels, [s] min hold (``profile.random_steps``); none: the task's Fd
     #: each trial's task drawn from this (``armrl.tasks.distribution``); none: the task's
     distribution: dist.Distribution | None = None
+    #: the task's plant as armrl simulates it (``fb.plant_interface``)
+    plant: plants.PlantInterface = plants.SIMULATED
+    #: what a successful trial is (``ft.success_for`` the task's set points on a file arm)
+    success: ft.SuccessCriterion = ft.SUCCESS
 
     @property
     def trial_blocks(self) -> int:
@@ -111,15 +121,19 @@ def make_setup(
         if stiffness_range is not None or force_draw is not None:
             raise ConfigError("train_distribution", "set", "draws k and Fd itself: one draw")
         task = dist.with_models(task, distribution)
+    file_arm = fb.is_file_arm(task)
+    if file_arm:
+        _file_arm_options(base, stiffness_range, force_draw, distribution)
     controller = fb.base_controller(base, task)
     bt = fb.BlockTask(
         task,
         controller,
         force_rate_scale,
-        tip_force_action,
+        tip_force_action or file_arm,
         force_rate_asinh,
         time_feature,
         set_point_lookahead,
+        contact_frame=file_arm,
     )
     steps = max(1, round(period / float(task.plant.dt)))
     if noise_hold < 1:
@@ -139,7 +153,23 @@ def make_setup(
         noise_hold=noise_hold,
         force_draw=force_draw,
         distribution=distribution,
+        plant=fb.plant_interface(task),
+        success=ft.success_for(task.desired_force, task.desired_speed) if file_arm else ft.SUCCESS,
     )
+
+
+def _file_arm_options(base, stiffness_range, force_draw, distribution) -> None:
+    """An arm from a file learns on the task-space controller, its actions tip forces and its
+    inputs in the contact frame, at the task's own stiffness and set points."""
+    if base not in ("pi", "pid"):
+        raise ConfigError("base", base, "an arm from a file needs its controller: pi or pid")
+    for name, value in (
+        ("train_stiffness_range", stiffness_range),
+        ("train_desired_force", force_draw),
+        ("train_distribution", distribution),
+    ):
+        if value is not None:
+            raise ConfigError(name, "set", "an arm from a file trains on its task as given")
 
 
 def with_stiffness(bt: fb.BlockTask, stiffness: Array) -> fb.BlockTask:
@@ -236,7 +266,7 @@ def _noise_key(setup: ForceSetup, key: Array, salt: int) -> Array | None:
     """``fold_in(key, salt)`` where the plant has a sensor or actuator model (each trial its
     own noise), else None (no draw: the program without them is unchanged)."""
     plant = setup.task.task.plant
-    if plant.sensor is None and plant.actuator is None:
+    if getattr(plant, "sensor", None) is None and getattr(plant, "actuator", None) is None:
         return None
     return jax.random.fold_in(key, salt)
 
@@ -248,7 +278,7 @@ def init_carry(setup: ForceSetup, key: Array) -> RunCarry:
     drawn = _sample_profile(setup, jax.random.fold_in(k_run, 1 << 21))
     values = _sample_task(setup, k_run, 1 << 23)
     task = _task(setup, stiffness, drawn, values)
-    block, feats = fb.reset(task, key=_noise_key(setup, k_run, 1 << 22))
+    block, feats = fb.reset(task, setup.plant, key=_noise_key(setup, k_run, 1 << 22))
     n_snap = setup.max_trials // setup.snapshot_every + 1
     snapshots = jax.tree.map(lambda w: jnp.zeros((n_snap, *w.shape), w.dtype), learner.actor)
     snapshots = jax.tree.map(lambda s, w: s.at[0].set(w), snapshots, learner.actor)
@@ -283,7 +313,9 @@ def _block(setup: ForceSetup, carry: RunCarry, learn: bool = True) -> RunCarry:
         action, _ = agent.act(carry.learner, carry.feats, k_act, False)
     task = _task(setup, carry.stiffness, carry.profile, carry.drawn)
     if setup.actor_substeps == 1:
-        block, feats, cost, failed, info = fb.step(task, carry.block, action, setup.period_steps)
+        block, feats, cost, failed, info = fb.step(
+            task, carry.block, action, setup.period_steps, setup.plant
+        )
         score = None
     else:
         block, feats, cost, failed, info, score = _substep_block(
@@ -303,7 +335,7 @@ def _block(setup: ForceSetup, carry: RunCarry, learn: bool = True) -> RunCarry:
     row = trial_row(sums, info.reason, float(setup.task.task.plant.dt))
     trial = carry.trial
     metrics = _write_row(carry.metrics, trial, row, end)
-    precise = timeout & ft.SUCCESS._replace(force_error=setup.anneal_force_error).within(
+    precise = timeout & setup.success._replace(force_error=setup.anneal_force_error).within(
         row[1], row[2]
     )
     signal = timeout if cfg.anneal_on == "survival" else precise  # the success test by default
@@ -326,6 +358,7 @@ def _block(setup: ForceSetup, carry: RunCarry, learn: bool = True) -> RunCarry:
         next_values = _select(end, _sample_task(setup, k_learn, 17), carry.drawn)
     fresh, fresh_feats = fb.reset(
         _task(setup, next_stiffness, next_profile, next_values),
+        setup.plant,
         key=_noise_key(setup, k_learn, 13),
     )
     block = _select(end, fresh, block)
@@ -374,7 +407,7 @@ def _substep_block(
     for i in range(setup.actor_substeps):
         if i:
             action = td.policy_mean(cfg, learner.actor, x) + noise
-        new, new_x, c, f, inf = fb.step(task, block, action, sub)
+        new, new_x, c, f, inf = fb.step(task, block, action, sub, setup.plant)
         live = ~failed
         inc = td.actor_score(cfg, learner.actor, x, jnp.where(live, direction, 0.0))
         score = inc if score is None else jax.tree.map(jnp.add, score, inc)
@@ -442,15 +475,16 @@ def full_trial(row):
     return ft.SUCCESS.full(row[..., 0])
 
 
-def passes(row: Array) -> Array:
-    """``armrl.tasks.force_tracking.SUCCESS`` on a metrics row (or rows)."""
-    return ft.SUCCESS.passes(row[..., 0], row[..., 1], row[..., 2])
+def passes(row: Array, success: ft.SuccessCriterion = ft.SUCCESS) -> Array:
+    """``success`` (default ``armrl.tasks.force_tracking.SUCCESS``; a setup's own:
+    ``ForceSetup.success``) on a metrics row (or rows)."""
+    return success.passes(row[..., 0], row[..., 1], row[..., 2])
 
 
-def first_success(metrics, trials: int):
+def first_success(metrics, trials: int, success: ft.SuccessCriterion = ft.SUCCESS):
     """Index of the first successful trial (None if none) from a (trials, N_METRICS) array."""
 
-    return ft.first_success(passes(np.asarray(metrics)[:trials]))
+    return ft.first_success(passes(np.asarray(metrics)[:trials], success))
 
 
 def train_force(

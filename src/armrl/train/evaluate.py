@@ -8,6 +8,10 @@ engine's deterministic trial (tested to 1e-6).
 
 Per seed: pass (the full duration, mean |F - Fd| <= 0.1 N, mean |V - Vd| <= 0.5 cm/s),
 survival [s], mean |F - Fd| [N], mean |V - Vd| [cm/s], contact fraction and the end reason.
+
+A policy trained on an arm from a file (its header's ``arm`` names the file and its sha256) is
+judged by the training engine's deterministic 10 s trial on that arm (``file_arm_block``),
+its criterion 10% of Fd and Vd; another arm file (other sha256 or joint count) is refused.
 """
 
 from __future__ import annotations
@@ -108,13 +112,13 @@ def force_trial(
     return row, trace
 
 
-def row_dict(row, duration: float) -> dict[str, Any]:
-    """A metrics row as the evaluation schema."""
+def row_dict(row, duration: float, success: ft.SuccessCriterion = ft.SUCCESS) -> dict[str, Any]:
+    """A metrics row as the evaluation schema, judged by ``success``."""
     row = np.asarray(row, float)
-    full = bool(ft.SUCCESS.full(row[0], duration))
+    full = bool(success.full(row[0], duration))
     code = int(ft.TrialEnd.TIMEOUT) if full else int(row[4])
     return {
-        "pass": bool(ft.SUCCESS.passes(row[0], row[1], row[2], duration)),
+        "pass": bool(success.passes(row[0], row[1], row[2], duration)),
         "survival_s": float(row[0]),
         "mean_abs_force_error_N": float(row[1]),
         "mean_abs_velocity_error_cm_s": float(row[2]),
@@ -297,6 +301,62 @@ def evaluate_tracking(
     return tracking_block(policies, name, task, base, lambda p, t: rms_deg(tracking_errors(p, t)))
 
 
+def file_arm_setup(header: dict[str, Any], task_cfg):
+    """The training engine's setup of a policy trained on an arm from a file
+    (``armrl.train.blocks.make_setup`` from its header), on the task ``task_cfg``; a
+    ``ConfigError`` unless the task's arm file is the trained one (sha256 and joint count)."""
+    from armrl.learn import td
+    from armrl.policy.header import check_file_arm
+    from armrl.train import blocks as bf
+
+    joints = None if task_cfg.arm.model is None else task_cfg.arm.file_arm().dof
+    check_file_arm(header["arm"], task_cfg.arm.model, joints)
+    learner = {k: tuple(v) if isinstance(v, list) else v for k, v in header["learner"].items()}
+    feats = header["features"]
+    dt = float(header["physics_dt_s"])
+    return bf.make_setup(
+        header["base_name"],
+        task_cfg.file_arm_params(dt=dt),
+        td.TDConfig(**learner),
+        float(header["control_period_s"]),
+        max_trials=1,
+        force_rate_scale=float(feats["force_rate_scale"]),
+        force_rate_asinh=bool(feats["force_rate_asinh"]),
+        time_feature=float(feats["time_feature"]),
+        noise_hold=int(header.get("noise_hold", 1)),
+        set_point_lookahead=float(feats["set_point_lookahead"]),
+    )
+
+
+def file_arm_block(policies: list, task_cfg) -> dict[str, Any]:
+    """Every seed's deterministic 10 s trial (``armrl.train.blocks.deterministic_trial``: the
+    engine's blocks, the task-space controller as the base) of policies trained on an arm from
+    a file, and the controller alone (the actor's zero output), judged by the task's criterion
+    (``ForceSetup.success``)."""
+    from armrl.learn import td
+    from armrl.train import blocks as bf
+
+    setup = file_arm_setup(policies[0].header, task_cfg)
+    actors = jax.tree.map(lambda *ws: jnp.stack(ws), *[p.weights for p in policies])
+    untrained = td.init(setup.learner, jax.random.key(0)).actor  # outputs zero
+    actors = jax.tree.map(lambda a, u: jnp.concatenate([a, u[None]]), actors, untrained)
+    rows = np.asarray(jax.jit(jax.vmap(lambda a: bf.deterministic_trial(setup, a)))(actors))
+    seeds = {
+        str(p.header["trained"]["seed"]): row_dict(r, bf.TRIAL_SECONDS, setup.success)
+        for p, r in zip(policies, rows[:-1], strict=True)
+    }
+    return {
+        "task": task_cfg.model_dump(),
+        "kind": policies[0].header["kind"],
+        "seeds": seeds,
+        "passed": sum(s["pass"] for s in seeds.values()),
+        "mean_abs_force_error_N": float(
+            np.mean([s["mean_abs_force_error_N"] for s in seeds.values()])
+        ),
+        "conventional_controller": row_dict(rows[-1], bf.TRIAL_SECONDS, setup.success),
+    }
+
+
 def evaluate_run(
     run: Path,
     overrides: list[str] | tuple[str, ...] = (),
@@ -324,6 +384,11 @@ def evaluate_run(
             result["groups"][group] = evaluate_tracking(policies, overrides, plant)
             continue
         task_cfg = task_config(header, overrides)
+        if "sha256" in header.get("arm", {}):
+            if host is not None:
+                raise ConfigError("--plant", plant, "an arm from a file is judged on armrl's")
+            result["groups"][group] = file_arm_block(policies, task_cfg)
+            continue
         task = force_task(header, task_cfg)
         changed = {
             "desired_force": task_cfg.desired_force,

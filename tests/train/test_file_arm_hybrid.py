@@ -1,0 +1,168 @@
+"""The TD compensator on the task-space controller of an arm from a file: the block task on
+``armrl.sim.arm_plant`` through the plant interface, inputs in the contact frame, a tip-force
+action; its presets, policy headers (the arm file and its sha256) and the refusal of another
+arm file."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from armrl import config
+from armrl.config import reading
+from armrl.errors import ConfigError
+from armrl.tasks import force_features as ff
+from armrl.tasks import force_tracking as ft
+
+pytest.importorskip("mujoco")
+
+ROOT = Path(__file__).resolve().parents[2]
+ARMS = ROOT / "configs" / "arms"
+PLANAR3_Q0_DEG = list(np.degrees([0.3, 0.6, 0.6]))  #: tests/controllers/test_task_space.py's
+
+
+def planar3_task(**changes):
+    data = {
+        "surface": "line",
+        "stiffness": 5000.0,
+        "desired_force": 10.0,
+        "desired_speed": 5.0,
+        "arm": {"model": str(ARMS / "planar3.xml"), "tip": "tip", "q0_deg": PLANAR3_Q0_DEG},
+    } | changes
+    return reading.load_dict(config.ForceTask, data)
+
+
+def test_contact_frame_inputs_replace_the_joints():
+    planar = ff.names()
+    assert planar[:6] == ("force_error", "speed_error", "q1", "q2", "dq1", "dq2")
+    names = ff.names(ff.FeatureOptions(contact_frame=True))
+    assert names == (
+        "force_error",
+        "speed_error",
+        "normal_velocity",
+        "force_error_integral",
+        "force_rate",
+    )
+    m = ff.Measurements(2.0, 5.0, 1.5, 0.04, None, None, None, 0.1, 3.0, 0.0, normal_velocity=-2e-3)
+    x = ff.features(np, m, ff.FeatureOptions(contact_frame=True))
+    # eF = 0.5 N; (5 - 4) / 5; 100 v_n [cm/s]; ∫eF / 0.5; dF/dt / 20
+    np.testing.assert_allclose(x, [0.5, 0.2, -0.2, 0.2, 0.15], rtol=1e-12)
+
+
+def test_success_scales_with_the_set_points():
+    assert ft.SUCCESS == ft.SuccessCriterion()  # the paper's 0.1 N and 0.5 cm/s
+    c = ft.success_for(10.0, -4.0)
+    assert (c.force_error, c.speed_error) == (pytest.approx(1.0), pytest.approx(0.4))
+    assert c.passes(10.0, 0.99, 0.39) and not c.passes(10.0, 1.01, 0.1)
+
+
+@pytest.mark.parametrize("name, joints", [("force-hybrid-ur5e", 6), ("force-hybrid-panda", 7)])
+def test_presets_build_the_task_space_hybrid(name, joints, monkeypatch):
+    from armrl.control import task_space as ts
+    from armrl.experiments import force
+    from armrl.sim import arm_plant
+
+    monkeypatch.chdir(ROOT)  # the presets name configs/arms/ from the repository root
+    cfg = config.load_any(config.preset_path(name))
+    setup = force.force_setup(cfg, cfg.task.stiffness[0])
+    assert setup.plant is arm_plant.INTERFACE
+    assert isinstance(setup.task.base, ts.TaskSpaceParams)
+    assert setup.task.tip_force_action and setup.task.contact_frame
+    assert setup.task.task.plant.arm.dof == joints
+    assert setup.learner.n_inputs == 6  # the five contact-frame inputs and the time
+    fd, vd = cfg.task.desired_force, cfg.task.desired_speed
+    assert setup.success == ft.success_for(fd, vd)
+
+
+def test_file_arm_refuses_planar_only_options():
+    from armrl.train import blocks as bf
+
+    task = planar3_task().file_arm_params()
+    with pytest.raises(ConfigError) as err:
+        bf.make_setup("none", task)
+    assert err.value.field == "base"
+    with pytest.raises(ConfigError) as err:
+        bf.make_setup("pid", task, stiffness_range=(1e3, 1e4))
+    assert err.value.field == "train_stiffness_range"
+
+
+def test_a_policy_refuses_another_arm_file(tmp_path):
+    from armrl.policy.header import check_file_arm, file_arm_to_json
+
+    ur5e = str(ARMS / "ur5e.xml")
+    trained = file_arm_to_json(ur5e, "flange", 6)
+    check_file_arm(trained, ur5e, 6)  # the same file
+    edited = tmp_path / "ur5e.xml"
+    edited.write_text((ARMS / "ur5e.xml").read_text() + "\n<!-- edited -->\n")
+    cases = [(str(edited), 6, "sha256"), (str(ARMS / "panda.xml"), 7, "7 joints"), (None, None, "")]
+    for model, joints, words in cases:
+        with pytest.raises(ConfigError) as err:
+            check_file_arm(trained, model, joints)
+        assert err.value.field == "task.arm.model" and "\n" not in str(err.value)
+        assert words in str(err.value)
+    with pytest.raises(ConfigError):  # a paper-arm policy on a file arm
+        check_file_arm({"l1": 0.4}, ur5e, 6)
+
+
+@pytest.mark.slow
+def test_zero_compensator_is_the_task_space_controller_alone():
+    """The block task's physics steps with a zero tip-force action give the closed loop of
+    ``control.task_space_loop.trial`` (an independent loop over the same plant and controller)
+    step for step."""
+    import jax
+    import jax.numpy as jnp
+
+    from armrl.control import task_space_loop as loop
+    from armrl.tasks import force_blocks as fb
+    from armrl.train import blocks as bf
+
+    task = planar3_task()
+    setup = bf.make_setup("pid", task.file_arm_params(), period=0.02)
+    state, _ = fb.reset(setup.task, setup.plant)
+
+    def run(state):
+        def body(s, _):
+            s, _, _, _, info = fb.step(setup.task, s, jnp.zeros(2), 20, setup.plant)
+            return s, info.force
+
+        return jax.lax.scan(body, state, None, length=10)[1]
+
+    forces = jax.jit(run)(state)
+    plant, q0, params = loop.from_task(task)
+    trace = jax.jit(lambda: loop.trial(params, plant, q0, 200))()
+    np.testing.assert_allclose(forces, trace.force[19::20], rtol=1e-5)
+
+
+@pytest.mark.slow
+def test_tiny_ur5e_run_evaluates_and_refuses_another_arm(tmp_path, monkeypatch, capsys):
+    from armrl import cli
+    from armrl import policy as pol
+
+    monkeypatch.chdir(ROOT)
+    out = tmp_path / "run"
+    tiny = ["seeds=1", "simulated_seconds=0.2", "max_trials=2", "null_control=false"]
+    args = ["train", "--config", "force-hybrid-ur5e", "--out", str(out)]
+    assert cli.main([*args, *[a for t in tiny for a in ("--set", t)]]) == 0
+    header = pol.load(out / "policies" / "k5000" / "seed0.policy").header
+    assert header["arm"]["model"] == "configs/arms/ur5e.xml" and header["arm"]["joints"] == 6
+    digest = __import__("hashlib").sha256((ARMS / "ur5e.xml").read_bytes()).hexdigest()
+    assert header["arm"]["sha256"] == digest
+    capsys.readouterr()
+    assert cli.main(["evaluate", str(out)]) == 0
+    result = json.loads(next((out / "evaluations").glob("*.json")).read_text())
+    block = result["groups"]["k5000"]
+    row = block["seeds"]["0"]
+    assert math.isfinite(row["mean_abs_force_error_N"])
+    assert block["conventional_controller"]["survival_s"] == pytest.approx(10.0)
+    edited = tmp_path / "ur5e.xml"
+    shutil.copy(ARMS / "ur5e.xml", edited)
+    edited.write_text(edited.read_text() + "\n<!-- edited -->\n")
+    capsys.readouterr()
+    assert cli.main(["evaluate", str(out), "--set", f"task.arm.model={edited}"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "sha256" in err[0], err
