@@ -133,8 +133,8 @@ def test_zero_compensator_is_the_task_space_controller_alone():
         return jax.lax.scan(body, state, None, length=10)[1]
 
     forces = jax.jit(run)(state)
-    plant, q0, params = loop.from_task(task)
-    trace = jax.jit(lambda: loop.trial(params, plant, q0, 200))()
+    plant, q0, _ = loop.from_task(task)
+    trace = jax.jit(lambda: loop.trial(setup.task.base, plant, q0, 200))()
     np.testing.assert_allclose(forces, trace.force[19::20], rtol=1e-5)
 
 
