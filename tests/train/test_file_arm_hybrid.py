@@ -166,3 +166,32 @@ def test_tiny_ur5e_run_evaluates_and_refuses_another_arm(tmp_path, monkeypatch, 
     assert cli.main(["evaluate", str(out), "--set", f"task.arm.model={edited}"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "sha256" in err[0], err
+
+
+@pytest.mark.slow
+def test_mujoco_on_the_same_file_agrees_with_armrl():
+    """A compensator with random weights on planar3, its 10 s deterministic trial in armrl's
+    engine and in MuJoCo on the same file (``armrl.mujoco.arm.policy_trial``, an independent
+    host loop over MuJoCo's dynamics): the same survival and end, errors within 2%, and both
+    differ from the controller alone (the compensator acts in both)."""
+    import jax
+    import jax.numpy as jnp
+
+    from armrl.learn import td
+    from armrl.mujoco import evaluate as mj_evaluate
+    from armrl.train import blocks as bf
+
+    task = planar3_task()
+    setup = bf.make_setup("pid", task.file_arm_params(), td.TDConfig(n_inputs=5))
+    hidden, out = td.init(setup.learner, jax.random.key(3)).actor
+    w = 0.2 * jax.random.normal(jax.random.key(4), out[0].shape)
+    actor = (hidden, (w, out[1] + 0.1))
+    alone = td.init(setup.learner, jax.random.key(0)).actor
+    judge = jax.jit(lambda a: bf.deterministic_trial(setup, a))
+    ours, base = np.asarray(judge(actor)), np.asarray(judge(alone))
+    theirs = mj_evaluate.file_arm_trial(setup, actor, task)
+    # planar3 leaves its reach along the line at about 3.7 s (r = 1) under both, as alone
+    assert theirs[0] == pytest.approx(ours[0], abs=2e-3) and theirs[4] == ours[4]
+    np.testing.assert_allclose(theirs[1:3], ours[1:3], rtol=0.02)
+    assert abs(ours[1] - base[1]) > 0.2 * base[1] or abs(ours[2] - base[2]) > 0.2 * base[2]
+    assert jnp.all(jnp.isfinite(jnp.asarray(ours)))

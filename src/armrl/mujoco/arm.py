@@ -131,3 +131,80 @@ class MujocoArmPlant:
             rows["tangential_velocity"].append(float(c.tangential_velocity))
             rows["path_error"].append(e_path)
         return ArmTrace(**{k: np.asarray(v) for k, v in rows.items()})
+
+
+def policy_trial(mj: MujocoArmPlant, setup, actor) -> np.ndarray:
+    """``armrl.train.blocks.deterministic_trial`` in MuJoCo: one 10 s trial of a TD
+    compensator trained on this arm (``setup``: its ``armrl.train.blocks.ForceSetup``, the
+    task-space controller its base) with the mean action, from rest at the task's q0.
+
+    Each control block the actor reads the inputs (``armrl.tasks.force_features``, in the
+    contact frame) and returns a tip force a (along n, t) held over the block; each 1 ms step
+    the torque ``ts.act(...) + J^T (a_n n + a_t t)`` from the state and force read before it
+    is held over one ``mj_step``. The task's rules are armrl's (eq. 17's r, contact loss,
+    non-finite state, the joint ranges); the row is ``blocks.trial_row``'s: survival [s],
+    mean |F - Fd| [N], mean |V - Vd| [cm/s], contact fraction, end code."""
+    from armrl.learn import td
+    from armrl.sim.plants import Failure
+    from armrl.tasks import force_features as ff
+    from armrl.tasks import force_tracking as ft
+
+    bt = setup.task
+    task, params = bt.task, bt.base
+    options = ff.options_of(bt)
+    mean = jax.jit(lambda x: td.policy_mean(setup.learner, actor, x))
+    dt = float(task.plant.dt)
+    fd, vd = float(task.desired_force), float(task.desired_speed)
+    arm, surface = mj.plant.arm, mj.plant.surface
+    ranges = np.asarray(arm.joint_range, float)
+    q0 = np.asarray(task.q0, float)
+    mj.reset(q0)
+    ctrl = ts.init(params)
+    c = mj.reading()[0]
+    integral, out, block_start, k = 0.0, 0.0, float(c.force), 0
+    sums, reason = np.zeros(4), int(ft.TrialEnd.NONE)
+    for _ in range(setup.trial_blocks):
+        q, dq = mj.state()
+        seconds = 1.0 if k == 0 else setup.period_steps * dt  # as ``fb.reset`` and ``fb.step``
+        m = ff.Measurements(
+            desired_force=fd,
+            desired_speed=vd,
+            force=float(c.force),
+            tangential_velocity=float(c.tangential_velocity),
+            q=q,
+            q0=q0,
+            dq=dq,
+            force_error_integral=integral,
+            force_rate=(float(c.force) - block_start) / seconds,
+            time=k * dt,
+            normal_velocity=float(c.normal_velocity),
+        )
+        a = np.asarray(mean(ff.features(np, m, options)), float)
+        block_start = float(c.force)
+        for _ in range(setup.period_steps):
+            q, dq = mj.state()
+            _, jac = mj._tip()
+            tip = a[0] * np.asarray(c.normal, float) + a[1] * np.asarray(c.tangent, float)
+            tau, ctrl = _act(params, ctrl, arm, surface, q, dq, c.force, q0)
+            mj.step(np.asarray(tau, float) + jac.T @ tip)
+            k += 1
+            c = mj.reading()[0]
+            force, speed = float(c.force), 100.0 * float(c.tangential_velocity)
+            cost = float(ft.reinforcement(task, force, speed, np))
+            out = float(ft.out_of_contact(task, force, out, np))
+            q, dq = mj.state()
+            failure = Failure.NONE
+            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))):
+                failure = Failure.NON_FINITE
+            elif np.any((q < ranges[:, 0]) | (q > ranges[:, 1])):
+                failure = Failure.JOINT_LIMIT
+            reason = int(ft.end_reason(task, cost, out, int(failure), np))
+            integral += dt * (fd - force)
+            in_contact = float(force >= task.contact_loss_threshold)
+            sums += [abs(fd - force), abs(vd - speed), in_contact, 1.0]
+            if reason:
+                break
+        if reason:
+            break
+    n = max(sums[3], 1.0)
+    return np.array([sums[3] * dt, sums[0] / n, sums[1] / n, sums[2] / n, float(reason)])

@@ -92,3 +92,13 @@ def tracking_errors(policy, task, compensate: bool = True) -> np.ndarray:
         errors[k] = theta_d[k] - np.degrees(q)
         arm.step(controller.act(q, arm.dq))
     return errors
+
+
+def file_arm_trial(setup, actor, task_cfg) -> np.ndarray:
+    """A compensator trained on an arm from a file, judged in MuJoCo on the same file
+    (``armrl.mujoco.arm.policy_trial``; the surface is armrl's law there, so the
+    ``mujoco.*`` surface fields do not apply): the metrics row."""
+    from armrl.mujoco.arm import MujocoArmPlant, policy_trial
+
+    mj = MujocoArmPlant(task_cfg.arm.model, task_cfg.arm.tip, setup.task.task.plant)
+    return policy_trial(mj, setup, actor)

@@ -10,8 +10,9 @@ Per seed: pass (the full duration, mean |F - Fd| <= 0.1 N, mean |V - Vd| <= 0.5 
 survival [s], mean |F - Fd| [N], mean |V - Vd| [cm/s], contact fraction and the end reason.
 
 A policy trained on an arm from a file (its header's ``arm`` names the file and its sha256) is
-judged by the training engine's deterministic 10 s trial on that arm (``file_arm_block``),
-its criterion 10% of Fd and Vd; another arm file (other sha256 or joint count) is refused.
+judged by the training engine's deterministic 10 s trial on that arm (``file_arm_block``; in
+MuJoCo, ``armrl.mujoco.arm.policy_trial`` on the same file), its criterion 10% of Fd and Vd;
+another arm file (other sha256 or joint count) is refused.
 """
 
 from __future__ import annotations
@@ -328,19 +329,23 @@ def file_arm_setup(header: dict[str, Any], task_cfg):
     )
 
 
-def file_arm_block(policies: list, task_cfg) -> dict[str, Any]:
+def file_arm_block(policies: list, task_cfg, host=None) -> dict[str, Any]:
     """Every seed's deterministic 10 s trial (``armrl.train.blocks.deterministic_trial``: the
-    engine's blocks, the task-space controller as the base) of policies trained on an arm from
-    a file, and the controller alone (the actor's zero output), judged by the task's criterion
-    (``ForceSetup.success``)."""
+    engine's blocks, the task-space controller as the base; on a host plant its
+    ``file_arm_trial``) of policies trained on an arm from a file, and the controller alone
+    (the actor's zero output), judged by the task's criterion (``ForceSetup.success``)."""
     from armrl.learn import td
     from armrl.train import blocks as bf
 
     setup = file_arm_setup(policies[0].header, task_cfg)
-    actors = jax.tree.map(lambda *ws: jnp.stack(ws), *[p.weights for p in policies])
     untrained = td.init(setup.learner, jax.random.key(0)).actor  # outputs zero
-    actors = jax.tree.map(lambda a, u: jnp.concatenate([a, u[None]]), actors, untrained)
-    rows = np.asarray(jax.jit(jax.vmap(lambda a: bf.deterministic_trial(setup, a)))(actors))
+    if host is not None:
+        each = [p.weights for p in policies] + [untrained]
+        rows = np.stack([host.file_arm_trial(setup, a, task_cfg) for a in each])
+    else:
+        actors = jax.tree.map(lambda *ws: jnp.stack(ws), *[p.weights for p in policies])
+        actors = jax.tree.map(lambda a, u: jnp.concatenate([a, u[None]]), actors, untrained)
+        rows = np.asarray(jax.jit(jax.vmap(lambda a: bf.deterministic_trial(setup, a)))(actors))
     seeds = {
         str(p.header["trained"]["seed"]): row_dict(r, bf.TRIAL_SECONDS, setup.success)
         for p, r in zip(policies, rows[:-1], strict=True)
@@ -385,9 +390,7 @@ def evaluate_run(
             continue
         task_cfg = task_config(header, overrides)
         if "sha256" in header.get("arm", {}):
-            if host is not None:
-                raise ConfigError("--plant", plant, "an arm from a file is judged on armrl's")
-            result["groups"][group] = file_arm_block(policies, task_cfg)
+            result["groups"][group] = file_arm_block(policies, task_cfg, host)
             continue
         task = force_task(header, task_cfg)
         changed = {
