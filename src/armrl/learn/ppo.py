@@ -97,18 +97,28 @@ def optimizer(config: PPOConfig) -> optax.GradientTransformation:
     )
 
 
+def _orthogonal(key: Array, n_in: int, n_out: int, gain: float, one: Array) -> Array:
+    """``jax.nn.initializers.orthogonal(gain)(key, (n_in, n_out))`` written out (the sign-fixed
+    Q of the QR of a normal draw, jax.random.orthogonal's), the draw times ``one``."""
+    dtype = jnp.result_type(float)
+    z = one.astype(dtype) * jax.random.normal(key, (max(n_in, n_out), min(n_in, n_out)), dtype)
+    q, r = jnp.linalg.qr(z)
+    x = q * jnp.expand_dims(jnp.sign(jnp.diagonal(r)), -2)
+    return jnp.array(gain, dtype) * (x.T if n_in < n_out else x)
+
+
 def _orthogonal_mlp(key: Array, sizes: tuple[int, ...], out_gain: float, after: Array) -> MLPParams:
-    """Orthogonal weights (QR of a normal draw), one layer after the other: each layer's key
-    passes an ``optimization_barrier`` with the weights before it (``after``, then the previous
-    layer's). The values are the same; the order is forced because XLA's CPU runtime can run
-    two independent QR factorisations on its thread pool at once, each waiting for pool
-    threads the other holds (a hang seen with a batch of seeds on 2 cores)."""
+    """Orthogonal weights, one layer after the other: each layer's normal draw is multiplied
+    by 1 + 0 * (the sum of the weights before it: ``after``, then the previous layer's),
+    exactly 1 for finite weights, so the values are jax.nn.initializers.orthogonal's. The
+    data dependency orders the QR factorisations: XLA's CPU runtime can run independent ones
+    at once on its thread pool, each then waiting for pool threads the other holds (a hang
+    seen with a batch of seeds on 2 cores)."""
     keys = jax.random.split(key, len(sizes) - 1)
     layers = []
     for i, (k, n_in, n_out) in enumerate(zip(keys, sizes[:-1], sizes[1:], strict=True)):
         gain = out_gain if i == len(sizes) - 2 else math.sqrt(2.0)
-        k, _ = jax.lax.optimization_barrier((k, after))
-        w = jax.nn.initializers.orthogonal(gain)(k, (n_in, n_out), jnp.result_type(float))
+        w = _orthogonal(k, n_in, n_out, gain, 1.0 + 0.0 * jnp.sum(after))
         layers.append((w, jnp.zeros(n_out, w.dtype)))
         after = w
     return tuple(layers)
