@@ -163,8 +163,9 @@ def test_the_corners_are_each_end_of_each_field():
     assert int(corners["surface=disc"].surface) == 2
 
 
-def test_the_distribution_table_reads_and_refuses_bad_fields():
-    config = cfg.load_any("force-td-general")
+@pytest.mark.parametrize("preset", ["force-td-general", "force-ppo-general"])
+def test_the_distribution_table_reads_and_refuses_bad_fields(preset):
+    config = cfg.load_any(preset)
     spec = config.train_distribution.spec()
     assert spec.stiffness == dist.Range(30.0, 3000.0, True)
     assert spec.surface == dist.Choices((1, 0, 2))
@@ -181,7 +182,7 @@ def test_the_distribution_table_reads_and_refuses_bad_fields():
     }
     for override, field in bad.items():
         with pytest.raises(ConfigError) as err:
-            cfg.load_any("force-td-general", [override])
+            cfg.load_any(preset, [override])
         assert field in err.value.field or field in str(err.value), (override, str(err.value))
 
 

@@ -64,6 +64,46 @@ def test_reset_draws_the_stiffness_and_the_force_profile_from_the_key():
     assert float(again.stiffness) == float(k[7])
 
 
+def test_reset_draws_the_whole_task_from_a_distribution():
+    """With ``distribution`` each reset draws the task (``armrl.tasks.distribution.draw`` of
+    ``fold_in(key, 5)``) and the trial runs on ``dist.trial_params`` of that draw: the
+    surface kind, stiffness, Vd and surface mass vary over keys, the plant's sensor and
+    surface-mass models are there, and the same key gives the same trial."""
+    from armrl import config as cfg
+    from armrl.tasks import distribution as dist
+
+    spread = cfg.load_dict(
+        cfg.DistributionConfig,
+        {
+            "surface": {"choices": ["circle", "line", "disc"]},
+            "stiffness": {"low": 30.0, "high": 3000.0, "log": True},
+            "desired_speed": {"low": 2.0, "high": 8.0},
+            "contact": {"surface_mass": {"low": 0.02, "high": 1.0}},
+            "sensor": {"noise": {"low": 0.0, "high": 0.05}},
+        },
+    ).spec()
+    env = force_jax.make_env(contact_loss_grace=0.1, distribution=spread)
+    params = env.default_params
+    keys = jax.random.split(jax.random.key(5), 32)
+    _, states = jax.vmap(lambda k: env.reset(params, k))(keys)
+    drawn = states.drawn
+    assert set(np.asarray(drawn.surface).tolist()) == {0, 1, 2}
+    k = np.asarray(drawn.stiffness)
+    assert k.min() >= 30.0 and k.max() <= 3000.0 and np.ptp(np.log(k)) > 2.0
+    assert np.ptp(np.asarray(drawn.surface_mass)) > 0.3
+    # the trial's task is the draw's, with the models it needs
+    one = jax.tree.map(lambda x: x[7], states)
+    task = env.trial_task(params, one).task
+    expected = dist.trial_params(dist.with_models(params.task, spread), one.drawn)
+    assert task.plant.contact.massive and task.plant.sensor is not None
+    assert float(task.plant.contact.mass) == float(expected.plant.contact.mass)
+    assert float(task.plant.surface.stiffness) == pytest.approx(float(k[7]))
+    _, again = env.reset(params, keys[7])
+    assert float(again.drawn.stiffness) == float(k[7])
+    with pytest.raises(ValueError, match="one draw"):
+        force_jax.make_env(stiffness_range=(30.0, 300.0), distribution=spread)
+
+
 def test_a_step_that_ends_a_trial_resets_it():
     env = force_jax.make_env(contact_loss_grace=0.1)
     params = env.default_params
