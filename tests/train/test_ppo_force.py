@@ -41,6 +41,19 @@ def test_the_same_seeds_give_the_same_numbers_in_any_chunks():
     assert not np.array_equal(w0, w1)
 
 
+def test_seed_groups_give_each_seed_its_groups_numbers():
+    """``seeds_per_group=1`` on 2 seeds: two groups of one (run on JAX's devices in turn),
+    each seed's carry that of its own one-seed run, put back in seed order."""
+    grouped = compiled.train(pf.LOOP, SETUP, [0, 1], SECONDS, "", False, seeds_per_group=1)
+    assert compiled.seed_index(3, 1).tolist() == [[0], [1], [2]]
+    assert compiled.seed_index(10, 5).tolist() == [list(range(5)), list(range(5, 10))]
+    assert compiled.seed_index(3).tolist() == [[0, 1, 2]]
+    for i, seed in enumerate([0, 1]):
+        alone = compiled.train(pf.LOOP, SETUP, [seed], SECONDS, "", False)
+        mine = jax.tree.map(lambda x, i=i: x[i : i + 1], grouped._replace(key=None))
+        jax.tree.map(np.testing.assert_array_equal, mine, alone._replace(key=None))
+
+
 def test_the_recorded_trials_are_the_envs_trials():
     carry = compiled.train(pf.LOOP, SETUP, [3], SECONDS, "", False)
     n = int(carry.trial[0])

@@ -59,6 +59,13 @@ class CompiledForceConfig(ForceTrainingRules):
         0.0, ge=0, le=10, description="[s] > 0: the policy also sees Fd, Vd and their change"
     )
     seeds: int = Field(10, ge=1, le=1000, description="[-] seeds 0..N-1")
+    seeds_per_group: int = Field(
+        0,
+        ge=0,
+        le=1000,
+        description="[-] > 0: train the seeds in equal groups of at most this many, run "
+        "concurrently on the CPU's cores (0: one group); a seed's numbers depend on it",
+    )
     simulated_seconds: float = Field(
         6000.0, gt=0, le=1e7, description="[s] learning budget per seed, all its env copies"
     )

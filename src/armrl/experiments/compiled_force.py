@@ -219,6 +219,7 @@ def train_and_judge(
         checkpoint=out / "checkpoints" / f"k{stiffness:g}-{name}.ckpt",
         run_id=f"{run_id}/{label}",
         chunk=learner.chunk(config),
+        seeds_per_group=config.seeds_per_group,
     )
     jax.block_until_ready(carry)
     wall = time.perf_counter() - t0

@@ -24,6 +24,7 @@ KIND = "ppo-force"
 #: Fields of a ``PPOForceConfig`` that ``ppo_setup`` does not read.
 RUN_ONLY_FIELDS = {
     "seeds": True,
+    "seeds_per_group": True,
     "simulated_seconds": True,
     "chunk_updates": True,
     "unseen_stiffness": True,

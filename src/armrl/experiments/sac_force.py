@@ -20,6 +20,7 @@ KIND = "sac-force"
 #: Fields of a ``SACForceConfig`` that ``sac_setup`` does not read.
 RUN_ONLY_FIELDS = {
     "seeds": True,
+    "seeds_per_group": True,
     "simulated_seconds": True,
     "chunk_iterations": True,
     "unseen_stiffness": True,

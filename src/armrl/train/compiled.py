@@ -7,7 +7,8 @@ A learner plugs in with a ``CompiledLoop``: ``init_carry(setup, key)`` the carry
 ``units(setup, seconds)`` the units in a budget of simulated seconds per seed. ``train`` runs the
 loop on every seed: ``init_carry`` and chunks of ``train_chunk`` are each one ``jit`` of a
 ``vmap`` over seeds, run through the engine (``armrl.train.engine``: checkpoints between
-chunks, exact resume).
+chunks, exact resume); with ``seeds_per_group`` the seeds run in equal groups, concurrently on
+JAX's devices (one per CPU core).
 
 The setup (static) meets ``CompiledSetup``: the env (``armrl.envs.force_jax``), the nominal task,
 the env copies per seed and the trials recorded per seed. The carry holds the trial records
@@ -93,18 +94,22 @@ def train(
     checkpoint: Path | None = None,
     run_id: str = "",
     chunk: int = 10,
+    seeds_per_group: int = 0,
 ):
     """``loop`` on every seed for ``seconds`` of simulated time per seed, in chunks of
     ``chunk`` units (checkpointed after each where ``checkpoint`` is given); returns the final
-    carry (batched over seeds). The numbers do not depend on ``chunk``."""
+    carry (batched over seeds). The numbers do not depend on ``chunk``.
+
+    ``seeds_per_group`` > 0 cuts the seeds into equal groups of at most that many
+    (``engine.seed_groups``), each chunk run group by group, concurrently on JAX's devices
+    (``engine.run_grouped``; ``armrl.xla`` gives the CPU one per core); 0 runs them as one
+    group. A seed's numbers depend on its group's size, never on the machine."""
     total = loop.units(setup, seconds)
+    index = seed_index(len(seeds), seeds_per_group)
 
     def chunk_of(n: int):
-        return programs.program(
-            setup,
-            ("chunk", n),
-            lambda: jax.jit(jax.vmap(lambda c: loop.train_chunk(setup, c, n))),
-        )
+        program = chunk_program(loop, setup, n)
+        return lambda carry: engine.run_grouped(program, carry, index)
 
     return engine.train_seeds(
         setup,
@@ -118,6 +123,20 @@ def train(
         progress=progress,
         checkpoint=checkpoint,
         run_id=run_id,
+    )
+
+
+def seed_index(n_seeds: int, seeds_per_group: int = 0) -> np.ndarray:
+    """The seed positions of each group (``engine.seed_groups``) for ``seeds_per_group`` > 0,
+    one group of all ``n_seeds`` for 0."""
+    return engine.seed_groups(n_seeds, seeds_per_group or n_seeds)
+
+
+def chunk_program(loop: CompiledLoop, setup: CompiledSetup, n: int):
+    """The compiled n-unit chunk of ``loop``, vmapped over a batch of seeds (one per setup and
+    length)."""
+    return programs.program(
+        setup, ("chunk", n), lambda: jax.jit(jax.vmap(lambda c: loop.train_chunk(setup, c, n)))
     )
 
 
