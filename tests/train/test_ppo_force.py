@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import jax
 import numpy as np
+import pytest
 
 from armrl.envs import force_jax
 from armrl.learn import ppo
@@ -41,6 +42,7 @@ def test_the_same_seeds_give_the_same_numbers_in_any_chunks():
     assert not np.array_equal(w0, w1)
 
 
+@pytest.mark.slow
 def test_seed_groups_give_each_seed_its_groups_numbers():
     """``seeds_per_group=1`` on 2 seeds: two groups of one (run on JAX's devices in turn),
     each seed's carry that of its own one-seed run, put back in seed order."""
