@@ -71,3 +71,17 @@ def test_from_task_places_the_surface_at_the_desired_force(surface):
     assert (params.desired_force, params.desired_speed) == (10.0, pytest.approx(0.04))
     contact = ap.observe(plant, ap.initial_state(plant, q0)).contact
     np.testing.assert_allclose(contact.force, 10.0, rtol=1e-4)
+
+
+def test_a_bare_arm_file_name_finds_the_shipped_arm_from_any_folder(tmp_path, monkeypatch):
+    """``[task.arm] model = "ur5e.xml"`` (the presets') loads from a folder without that file;
+    a file of that name in the working folder is the user's and wins."""
+    from armrl.sim import arms
+
+    monkeypatch.chdir(tmp_path)
+    assert arms.find("ur5e.xml") == arms.SHIPPED / "ur5e.xml"
+    loaded = config.load_any("force-hybrid-ur5e")
+    assert loaded.task.arm.file_arm().dof == 6
+    (tmp_path / "ur5e.xml").write_text("<mujoco/>")
+    assert arms.find("ur5e.xml").resolve() == tmp_path / "ur5e.xml"
+    assert str(arms.find("nosuch.xml")) == "nosuch.xml"  # as given: load names it missing

@@ -21,9 +21,10 @@ def arm_from_json(fields: dict[str, Any]) -> ArmParams:
 def file_sha256(path: str) -> str:
     """The sha256 of a file's bytes (hex)."""
     import hashlib
-    from pathlib import Path
 
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    from armrl.sim.arms import find
+
+    return hashlib.sha256(find(path).read_bytes()).hexdigest()
 
 
 def file_arm_to_json(model: str, tip: str, joints: int) -> dict[str, Any]:

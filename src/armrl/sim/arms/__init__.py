@@ -20,12 +20,14 @@ from armrl.sim.arms.dynamics import (
     tip_jacobian,
     tip_position,
 )
-from armrl.sim.arms.model import Arm, compile_file, load
+from armrl.sim.arms.model import SHIPPED, Arm, compile_file, find, load
 
 __all__ = [
+    "SHIPPED",
     "Arm",
     "bias_torques",
     "compile_file",
+    "find",
     "forward_dynamics",
     "inverse_dynamics",
     "kinetic_energy",

@@ -68,14 +68,30 @@ class Arm(NamedTuple):
         return int(np.shape(self.hinge)[-1])
 
 
+#: The arm files shipped with armrl (``configs/arms`` in the repository): a bare file name
+#: that is not a file in the working folder names one of these (``find``).
+SHIPPED = Path(__file__).resolve().parents[2] / "arms"
+
+
+def find(path: str | Path) -> Path:
+    """``path`` as given where it is a file, else the shipped arm of that name (a bare name
+    such as ``"ur5e.xml"``: ``SHIPPED``), else ``path`` as given (``load`` then says no such
+    file)."""
+    path = Path(path)
+    if not path.is_file() and path.name == str(path) and (SHIPPED / path).is_file():
+        return SHIPPED / path
+    return path
+
+
 def compile_file(path: str | Path) -> Any:
-    """The ``mujoco.MjModel`` of an MJCF or URDF file, compiled as ``load`` compiles it.
+    """The ``mujoco.MjModel`` of an MJCF or URDF file (``find``), compiled as ``load`` compiles
+    it.
 
     Raises ``ConfigError`` naming the file when it is missing or MuJoCo cannot compile it.
     """
     import mujoco
 
-    path = Path(path)
+    path = find(path)
     if not path.is_file():
         raise ConfigError(str(path), str(path), "no such file (an MJCF .xml or a URDF .urdf)")
     try:
@@ -151,7 +167,7 @@ def load(path: str | Path, tip: str) -> Arm:
     """
     import mujoco
 
-    path = Path(path)
+    path = find(path)
     model = compile_file(path)
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)  # data.qpos is qpos0
