@@ -116,3 +116,16 @@ def test_the_null_controls_policy_steps_are_the_learners_with_a_random_sign():
         assert np.linalg.norm(leaves[0]) > 0
         signs.add(float(sign))
     assert signs == {-1.0, 1.0}
+
+
+@pytest.mark.parametrize(("n_in", "n_out"), [(12, 64), (64, 64), (64, 2)])
+def test_the_ordered_orthogonal_init_is_jaxs_orthogonal_initializer(n_in, n_out):
+    """``ppo._orthogonal`` (the draw times the ordering factor, exactly 1) gives
+    ``jax.nn.initializers.orthogonal``'s weights bit for bit, also with the factor computed
+    from finite weights."""
+    key = jax.random.key(7)
+    expected = jax.nn.initializers.orthogonal(2.0)(key, (n_in, n_out), jnp.result_type(float))
+    one = 1.0 + 0.0 * jnp.sum(jnp.linspace(-3.0, 3.0, 50))
+    for factor in (jnp.asarray(1.0), one):
+        got = jax.jit(lambda k, f: ppo._orthogonal(k, n_in, n_out, 2.0, f))(key, factor)
+        np.testing.assert_array_equal(np.asarray(got), np.asarray(expected))
