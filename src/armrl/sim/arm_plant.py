@@ -44,6 +44,7 @@ import jax.numpy as jnp
 from jax import Array
 
 from armrl.sim import arms
+from armrl.sim import contact as contact_model
 from armrl.sim import surfaces3d as s3
 from armrl.sim.contact import TOUCH, ContactModel
 from armrl.sim.integrators import integrate
@@ -122,18 +123,9 @@ def _depth(plant: ArmPlant, q: Array) -> Array:
     return s3.contact_frame(plant.surface, arms.tip_position(plant.arm, q))[0]
 
 
-class MassiveContact(NamedTuple):
-    """The arm and a surface with mass at one state (module docstring)."""
-
-    ddq: Array  #: [rad/s²] joint accelerations
-    dds: Array  #: [m/s²] the surface's acceleration d²s/dt²
-    force: Array  #: [N] F (0 while apart)
-    touching: Array  #: [-] the tip at the face (d >= s)
-
-
 def massive_dynamics(
     plant: ArmPlant, q: Array, dq: Array, tau_held: Array, s: Array, ds: Array
-) -> MassiveContact:
+) -> contact_model.Contact:
     """The module docstring's accelerations and F with a surface of mass at joint state (q, dq)
     [rad, rad/s], held torque ``tau_held`` [N·m] and surface state (s, ds/dt) [m, m/s]."""
     arm, model, k = plant.arm, plant.contact, plant.surface.stiffness
@@ -158,12 +150,7 @@ def massive_dynamics(
     gz, gy = jnp.sum(g * z, -1), jnp.sum(g * y, -1)
     held = z - (m * gz / (1.0 + m * gy))[..., None] * y
     d_acc = jnp.sum(g * held, -1) + e
-    force = base + m * d_acc
-    touching = depth >= s - TOUCH
-    together = touching & (force >= 0.0)
-    ddq = jnp.where(together[..., None], held, free)
-    dds = jnp.where(together, d_acc, -(k * s + c * ds) / m)
-    return MassiveContact(ddq, dds, jnp.where(together, force, 0.0), touching)
+    return contact_model.with_mass(model, k, base, d_acc, depth, s, ds, held, free)
 
 
 def accelerations(plant: ArmPlant, q: Array, dq: Array, tau_held: Array) -> Array:

@@ -147,12 +147,7 @@ def dynamics(
         inv = 1.0 / (a11 * a22 - a12 * a21)
         held = _pair((a22 * b1 - a12 * b2) * inv, (a11 * b2 - a21 * b1) * inv)
         d_acc = g1 * held[..., 0] + g2 * held[..., 1] + e
-        force = base + m * d_acc
-        touching = depth >= s - TOUCH
-        together = touching & (force >= 0.0)
-        ddq = jnp.where(together[..., None], held, free)
-        dds = jnp.where(together, d_acc, -(k * s + c * ds) / m)
-        return Contact(ddq, dds, jnp.where(together, force, 0.0), touching)
+        return with_mass(model, k, base, d_acc, depth, s, ds, held, free)
     touching = depth > 0.0
     force = jnp.where(touching, jnp.maximum(base, 0.0), 0.0)
     pressed = force > 0.0
@@ -160,6 +155,31 @@ def dynamics(
     b2 = r2 - jnp.where(pressed, bv * h2 + u2 * force, 0.0)
     ddq = dyn._solve(m11, m12, m22, b1, b2)
     return Contact(ddq, jnp.zeros_like(force), force, touching)
+
+
+def with_mass(
+    model: ContactModel,
+    k: Array,
+    base: Array,
+    d_acc: Array,
+    depth: Array,
+    s: Array,
+    ds: Array,
+    held: Array,
+    free: Array,
+) -> Contact:
+    """The surface with mass (module docstring) given the arm's accelerations moving with it
+    (``held``) and apart from it (``free``) [rad/s²] and d²d/dt² with it (``d_acc``) [m/s²]:
+    while the tip is at the face (d >= s) and F = k d + c dd/dt + m d²d/dt² >= 0 (``base``: k d
+    + c dd/dt [N]) the two move together; else F = 0 and m d²s/dt² = -k s - c ds/dt. Every
+    plant with a surface of mass (this module's planar arm, ``armrl.sim.arm_plant``) ends here."""
+    m, c = model.mass, model.damping
+    force = base + m * d_acc
+    touching = depth >= s - TOUCH
+    together = touching & (force >= 0.0)
+    ddq = jnp.where(together[..., None], held, free)
+    dds = jnp.where(together, d_acc, -(k * s + c * ds) / m)
+    return Contact(ddq, dds, jnp.where(together, force, 0.0), touching)
 
 
 def surface_rate(surface: Surface, arm: dyn.ArmParams, q: Array, dq: Array) -> tuple[Array, Array]:
