@@ -113,18 +113,9 @@ def test_the_paper_arm_as_a_file_on_a_3d_surface_is_the_planar_plant(kind):
     through ``arm_plant.INTERFACE``: the same forces and speeds as the analytic two-link plant
     (``plants.TwoLinkPlant``, eqs. 13-15) on the planar surface, both RK4, for 300 ms, to
     1e-9 of Fd."""
-    q0 = jnp.radians(jnp.array([45.0, -45.0], jnp.float64))
-    two_link = plants.TwoLinkPlant(integrator="rk4")
-    planar = surfaces.place_surface(kind, surfaces.start_tip(two_link.arm, q0), 100.0)
-    file_arm = arms.load(ARMS / "paper-two-link.xml", tip="tip")
-    params = force.ForceControlParams()
-
-    ours = _force_loop(ap.INTERFACE, ap.ArmPlant(file_arm, s3.from_planar(planar)), params, q0)
-    ref = _force_loop(plants.SIMULATED, two_link.replace(surface=planar), params, q0)
-    atol = 1e-9
+    ours, ref = _against_the_planar_plant(kind, None, desired_force=1.0)
     assert float(jnp.min(ref.force)) > 0.5  # pressing all along
-    np.testing.assert_allclose(ours.force, ref.force, atol=atol * params.desired_force)
-    np.testing.assert_allclose(ours.tangential_velocity, ref.tangential_velocity, atol=atol)
+    _assert_same_readings(ours, ref)
 
 
 #: The planar contact model's surface with mass (``armrl.sim.contact``), damping and friction
@@ -146,17 +137,32 @@ def test_a_surface_with_mass_on_the_paper_arm_as_a_file_is_the_planar_plants(kin
     M + m u gᵀ) against ``armrl.sim.contact``'s planar closed form (e = n . dJ/dt dq + kappa
     v_t², the 2 x 2 system solved directly), under the paper's force controller for 300 ms
     from 2 mm out of contact: the same forces and speeds to 1e-9 of Fd."""
-    q0 = jnp.radians(jnp.array([45.0, -45.0], jnp.float64))
-    two_link = plants.TwoLinkPlant(integrator="rk4", contact=WITH_MASS)
-    tip = surfaces.start_tip(two_link.arm, q0)
-    planar = surfaces.place_surface(kind, tip, 100.0, desired_force=-0.2)  # 2 mm away
-    file_arm = arms.load(ARMS / "paper-two-link.xml", tip="tip")
-    params = force.ForceControlParams()
-    plant3d = ap.ArmPlant(file_arm, s3.from_planar(planar), WITH_MASS)
-    ours = _force_loop(ap.INTERFACE, plant3d, params, q0)
-    ref = _force_loop(plants.SIMULATED, two_link.replace(surface=planar), params, q0)
+    ours, ref = _against_the_planar_plant(kind, WITH_MASS, desired_force=-0.2)  # 2 mm away
     assert float(ref.force[0]) == 0.0 and float(jnp.max(ref.force)) > 0.2  # reaches, presses
-    np.testing.assert_allclose(ours.force, ref.force, atol=1e-9 * params.desired_force)
+    _assert_same_readings(ours, ref)
+
+
+PARAMS = force.ForceControlParams()  #: the paper's force controller at its defaults
+
+
+def _against_the_planar_plant(kind: str, contact, desired_force: float):
+    """``_force_loop`` on paper-two-link.xml in ``ArmPlant`` with the planar surface ``kind``
+    made 3D and on the analytic ``TwoLinkPlant`` with the planar one (both RK4, ``contact``
+    on both), the surface placed ``desired_force`` / k behind the start tip at 100 N/m."""
+    q0 = jnp.radians(jnp.array([45.0, -45.0], jnp.float64))
+    two_link = plants.TwoLinkPlant(integrator="rk4", contact=contact)
+    tip = surfaces.start_tip(two_link.arm, q0)
+    planar = surfaces.place_surface(kind, tip, 100.0, desired_force=desired_force)
+    file_arm = arms.load(ARMS / "paper-two-link.xml", tip="tip")
+    plant3d = ap.ArmPlant(file_arm, s3.from_planar(planar), contact)
+    ours = _force_loop(ap.INTERFACE, plant3d, PARAMS, q0)
+    ref = _force_loop(plants.SIMULATED, two_link.replace(surface=planar), PARAMS, q0)
+    return ours, ref
+
+
+def _assert_same_readings(ours, ref) -> None:
+    """The same forces (to 1e-9 of Fd) and tangential speeds (1e-9 m/s)."""
+    np.testing.assert_allclose(ours.force, ref.force, atol=1e-9 * PARAMS.desired_force)
     np.testing.assert_allclose(ours.tangential_velocity, ref.tangential_velocity, atol=1e-9)
 
 
