@@ -48,7 +48,7 @@ from armrl.sim import contact as contact_model
 from armrl.sim import surfaces3d as s3
 from armrl.sim.contact import TOUCH, ContactModel
 from armrl.sim.integrators import integrate
-from armrl.sim.plants import Failure, Observation, PlantInterface, PlantState
+from armrl.sim.plants import Failure, Observation, PlantInterface, PlantState, integrate_held
 from armrl.sim.surfaces import ContactReading
 
 
@@ -170,15 +170,7 @@ def step(plant: ArmPlant, state: PlantState, tau: Array) -> PlantState:
     tau_held = clip_motor(plant, jnp.asarray(tau, state.q.dtype))
     if _massive(plant):
         return _massive_step(plant, state, tau_held)
-    q, dq = integrate(
-        lambda q, dq: accelerations(plant, q, dq, tau_held),
-        state.q,
-        state.dq,
-        plant.dt,
-        plant.substeps,
-        plant.integrator,
-    )
-    return PlantState(q, dq, state.k + 1)
+    return integrate_held(plant, accelerations, state, tau_held)
 
 
 def _massive_step(plant: ArmPlant, state: PlantState, tau_held: Array) -> PlantState:

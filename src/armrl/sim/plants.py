@@ -230,6 +230,15 @@ def step(plant: Plant, state: PlantState, tau: Array, noise: Array | None = None
     tau_held = clip_motor(plant, jnp.asarray(tau)) + disturbance_torque(
         plant.disturbance, state.q, noise
     )
+    return integrate_held(plant, accelerations, state, tau_held)
+
+
+def integrate_held(
+    plant: Any, accelerations: Callable, state: PlantState, tau_held: Array
+) -> PlantState:
+    """One period ``plant.dt`` of ``accelerations(plant, q, dq, tau_held)`` with the torque
+    held, by the plant's integrator (``substeps``, ``integrator``): q, dq and the step count
+    (a plant without contact, sensor or actuator state; ``armrl.sim.arm_plant`` too)."""
     q, dq = integrate(
         lambda q, dq: accelerations(plant, q, dq, tau_held),
         state.q,
