@@ -121,6 +121,13 @@ def build_parser() -> argparse.ArgumentParser:
         "simulator (force policies; --set mujoco.friction=0.2 etc. change its surface model)",
     )
     evaluate.add_argument(
+        "--other-arm",
+        action="store_true",
+        help="judge a policy trained on an arm file on another arm file (--set "
+        "task.arm.model=... task.arm.tip=... task.arm.q0_deg=...): its inputs and action are "
+        "in the contact frame; without it another file is refused",
+    )
+    evaluate.add_argument(
         "--suite",
         metavar="NAME",
         help="judge every policy and the conventional controller alone on a held-out suite "
@@ -283,6 +290,8 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
+    if args.suite is not None and args.other_arm:
+        raise ConfigError("--other-arm", "set", "a suite judges the trained arm: leave it out")
     if args.suite is not None:
         result = jobs.evaluate_suite(args.run, args.suite, args.overrides, args.name, args.plant)
         for group, block in result["groups"].items():
@@ -296,7 +305,7 @@ def _evaluate(args: argparse.Namespace) -> int:
             )
         print(f"tables: {result['file']}, {result['markdown']}")
         return 0
-    result = jobs.evaluate(args.run, args.overrides, args.name, args.plant)
+    result = jobs.evaluate(args.run, args.overrides, args.name, args.plant, args.other_arm)
     for group, block in result["groups"].items():
         if block["kind"] == "tracking":
             ratios = [round(r, 4) for r in block["ratio_mean"]]

@@ -63,7 +63,7 @@ class Family:
     default_out: str
     flags: tuple[Flag, ...] = ()
     options: tuple[str, ...] = ("progress",)  #: keywords the runner takes besides out, config
-    evaluator: str | None = EVALUATE  #: ``evaluator(run, overrides, name, plant)``
+    evaluator: str | None = EVALUATE  #: ``evaluator(run, overrides, name, plant, other_arm)``
     plotter: str | None = None  #: ``plotter(run) -> {kind: path}`` (``armrl plot``)
     policy_kinds: tuple[str, ...] = ()  #: the ``kind`` of its policy files
     criteria: str | None = None  #: ``criteria(config) -> names`` of its summary's criteria
@@ -436,7 +436,9 @@ def resume(folder: Path) -> dict[str, Path]:
     return run(config, folder, field="--resume")
 
 
-def evaluate(run_folder: Path, overrides: list[str], name: str | None, plant: str) -> dict:
+def evaluate(
+    run_folder: Path, overrides: list[str], name: str | None, plant: str, other_arm: bool = False
+) -> dict:
     """``armrl evaluate``: the run's family's evaluator (every family with policies shares
     ``armrl.train.evaluate.evaluate_run``, which reads each policy file's kind)."""
     if name is not None and (
@@ -451,7 +453,7 @@ def evaluate(run_folder: Path, overrides: list[str], name: str | None, plant: st
         evaluator = family(config.family).evaluator
     if evaluator is None:
         raise ConfigError("RUN", str(run_folder), f"a {config.family} run has no policies")
-    return resolve(evaluator)(run_folder, overrides, name, plant)
+    return resolve(evaluator)(run_folder, overrides, name, plant, other_arm)
 
 
 def evaluate_suite(

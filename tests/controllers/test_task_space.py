@@ -142,3 +142,28 @@ def test_posture_acts_in_the_null_space_only():
     assert float(jnp.linalg.norm(delta)) > 1.0  # the posture does act
     tol = 1e-6 if q.dtype == jnp.float64 else 1e-3
     assert float(jnp.linalg.norm(task @ delta)) <= tol * float(jnp.linalg.norm(delta))
+
+
+def test_servo_layer_is_the_controller_without_its_force_and_speed_loops():
+    """``ServoParams`` (``base = "none"`` on a file arm) gives the torque of the full law with
+    Fd, Vd and the force and speed gains set to zero (the same equations through
+    ``push_and_drive``), whatever its set points and gains say, and leaves the integrals."""
+    plant, q0 = table("planar3.xml")
+    rng = np.random.default_rng(2)
+    q = q0 + jnp.asarray(rng.uniform(-0.2, 0.2, 3), q0.dtype)
+    dq = jnp.asarray(rng.uniform(-0.5, 0.5, 3), q0.dtype)
+    loops_off = PARAMS._replace(
+        desired_force=0.0, desired_speed=0.0, kp_force=0.0, ki_force=0.0, kd_normal=0.0,
+        kp_speed=0.0, ki_speed=0.0,
+    )  # fmt: skip
+    servo = ts.ServoParams(*PARAMS)
+
+    @jax.jit
+    def torque(params):
+        state = ts.TaskSpaceState(jnp.asarray(0.3, q.dtype), jnp.asarray(-0.2, q.dtype))
+        return ts.act(params, state, plant.arm, plant.surface, q, dq, 7.0, q0)
+
+    (ours, state), (expected, _) = torque(servo), torque(loops_off)
+    np.testing.assert_allclose(ours, expected, rtol=1e-6, atol=1e-6)
+    assert float(state.force_error_integral) == pytest.approx(0.3)
+    assert float(jnp.linalg.norm(ours - torque(PARAMS)[0])) > 1.0  # the loops do act in PARAMS

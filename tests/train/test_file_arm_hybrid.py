@@ -84,7 +84,7 @@ def test_file_arm_refuses_planar_only_options():
 
     task = planar3_task().file_arm_params()
     with pytest.raises(ConfigError) as err:
-        bf.make_setup("none", task)
+        bf.make_setup("pd", task)
     assert err.value.field == "base"
     with pytest.raises(ConfigError) as err:
         bf.make_setup("pid", task, stiffness_range=(1e3, 1e4))
@@ -105,8 +105,34 @@ def test_a_policy_refuses_another_arm_file(tmp_path):
             check_file_arm(trained, model, joints)
         assert err.value.field == "task.arm.model" and "\n" not in str(err.value)
         assert words in str(err.value)
+        assert ("--other-arm" in str(err.value)) == (model is not None)
     with pytest.raises(ConfigError):  # a paper-arm policy on a file arm
         check_file_arm({"l1": 0.4}, ur5e, 6)
+    # --other-arm: any arm file (the inputs and action are in the contact frame), never the
+    # paper arm, whose policies read its joints
+    check_file_arm(trained, str(ARMS / "panda.xml"), 7, other_arm=True)
+    check_file_arm(trained, str(edited), 6, other_arm=True)
+    with pytest.raises(ConfigError) as err:
+        check_file_arm(trained, None, None, other_arm=True)
+    assert err.value.field == "task.arm.model"
+    with pytest.raises(ConfigError) as err:
+        check_file_arm({"l1": 0.4}, None, None, other_arm=True)
+    assert err.value.field == "--other-arm"
+
+
+def test_planar3_preset_learns_alone_on_the_servo_layer(monkeypatch):
+    """``force-td-planar3``: no force or speed loop under the learner (base none: the servo
+    layer ``ServoParams``), the contact-frame inputs with the start-up time, the tip force as
+    its action, and force-td's criterion (Fd 1 N, Vd 5 cm/s: 0.1 N and 0.5 cm/s)."""
+    from armrl.control import task_space as ts
+    from armrl.experiments import force
+
+    cfg = config.load_any("force-td-planar3")
+    setup = force.force_setup(cfg, cfg.task.stiffness[0])
+    assert type(setup.task.base) is ts.ServoParams
+    assert setup.task.tip_force_action and setup.task.contact_frame
+    assert setup.learner.n_inputs == 6
+    assert setup.success == ft.success_for(1.0, 5.0) == ft.SUCCESS
 
 
 @pytest.mark.slow
@@ -166,6 +192,12 @@ def test_tiny_ur5e_run_evaluates_and_refuses_another_arm(tmp_path, monkeypatch, 
     assert cli.main(["evaluate", str(out), "--set", f"task.arm.model={edited}"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "sha256" in err[0], err
+    panda = ["task.arm.model=panda.xml", "task.arm.q0_deg=[0, -45, 0, -135, 0, 90, 45]"]
+    other = ["evaluate", str(out), "--other-arm", "--name", "panda"]
+    assert cli.main([*other, *[a for t in panda for a in ("--set", t)]]) == 0
+    result = json.loads((out / "evaluations" / "panda.json").read_text())
+    assert result["other_arm"] and result["groups"]["k5000"]["trained_arm"]["joints"] == 6
+    assert result["groups"]["k5000"]["task"]["arm"]["model"] == "panda.xml"
 
 
 @pytest.mark.slow

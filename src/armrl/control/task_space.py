@@ -12,7 +12,8 @@ With eF = Fd - F [N], eV = Vd - v . t [m/s] and e the tip's distance from the pa
     fb = kp_b e - kd_b (v . b)                              (stay on the path)
     f  = fn n + ft t + fb b
 
-(fn and ft: ``armrl.control.force.push_and_drive``, the planar controller's law) and the joint
+(fn and ft: ``armrl.control.force.push_and_drive``, the planar controller's law; both zero in
+the servo layer ``ServoParams``) and the joint
 torques
 
     tau = J^T f + J_w^T m + c(q, dq) + g(q) + (I - J_a^T J_a^+T) tau_p
@@ -66,6 +67,15 @@ class TaskSpaceParams(NamedTuple):
     kd_posture: float = 2.0  #: [N·m·s/rad] posture damping (null space)
     damping_ls: float = 0.01  #: [m] lambda of the damped pseudo-inverse
     dt: float = 1e-3  #: [s] control period
+
+
+class ServoParams(TaskSpaceParams):
+    """The task-space controller without its force and speed loops (fn = ft = 0): gravity and
+    Coriolis compensation, the path hold along b, orientation and posture, what a robot's own
+    servo layer gives a learner that presses and drives by itself (``base = "none"`` on an arm
+    from a file). Its set points and force and speed gains are not read."""
+
+    __slots__ = ()
 
 
 class TaskSpaceState(NamedTuple):
@@ -125,9 +135,12 @@ def act(
     v = jnp.einsum("...ij,...j->...i", jac, dq)
     _, n, t = s3.contact_frame(surface, p)
     e_path, b = s3.path_frame(surface, p)
-    f_n, f_t, state = force_control.push_and_drive(
-        params, state, force, jnp.sum(v * t, -1), jnp.sum(v * n, -1)
-    )
+    if isinstance(params, ServoParams):
+        f_n = f_t = jnp.zeros_like(jnp.asarray(force, v.dtype))
+    else:
+        f_n, f_t, state = force_control.push_and_drive(
+            params, state, force, jnp.sum(v * t, -1), jnp.sum(v * n, -1)
+        )
     f_b = params.kp_path * e_path - params.kd_path * jnp.sum(v * b, -1)
     f_tip = f_n[..., None] * n + f_t[..., None] * t + f_b[..., None] * b
     tau = jnp.einsum("...ji,...j->...i", jac, f_tip) + arms.bias_torques(arm, q, dq)

@@ -318,13 +318,13 @@ def base_controller(
     """``none``; ``pid``: the damped design (docs/paper-readings.md, "Force tracking,
     conventional"); ``pi``: its PI-only variant (no -80 v_n); its set points the ``task``'s
     Fd(0), Vd(0) where given (a profile's are read each step). On an arm from a file the
-    task-space controller (``armrl.control.task_space``, ``pi``: no -kd_n v_n)."""
-    if base == "none":
-        return None
+    task-space controller (``armrl.control.task_space``, ``pi``: no -kd_n v_n; ``none``: its
+    servo layer ``ServoParams``, gravity compensation and posture without a force or speed
+    loop: the learner presses and drives alone)."""
     if task is not None and is_file_arm(task):
-        if base not in ("pi", "pid"):
+        if base not in BASES:
             raise ValueError(f"base: {base!r} is not one of {', '.join(BASES)}")
-        params = ts.TaskSpaceParams(
+        params = (ts.ServoParams if base == "none" else ts.TaskSpaceParams)(
             desired_force=task.desired_force,
             desired_speed=task.desired_speed / 100.0,
             kp_posture=FILE_ARM_POSTURE[0],
@@ -332,6 +332,8 @@ def base_controller(
             dt=task.plant.dt,
         )
         return params._replace(kd_normal=0.0) if base == "pi" else params
+    if base == "none":
+        return None
     if base == "pid":
         params = force_control.ForceControlParams()
     elif base == "pi":

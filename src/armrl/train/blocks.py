@@ -159,10 +159,11 @@ def make_setup(
 
 
 def _file_arm_options(base, stiffness_range, force_draw, distribution) -> None:
-    """An arm from a file learns on the task-space controller, its actions tip forces and its
-    inputs in the contact frame, at the task's own stiffness and set points."""
-    if base not in ("pi", "pid"):
-        raise ConfigError("base", base, "an arm from a file needs its controller: pi or pid")
+    """An arm from a file learns on the task-space controller (or, ``base = "none"``, its
+    servo layer alone), its actions tip forces and its inputs in the contact frame, at the
+    task's own stiffness and set points."""
+    if base not in fb.BASES:
+        raise ConfigError("base", base, f"allowed: {', '.join(fb.BASES)}")
     for name, value in (
         ("train_stiffness_range", stiffness_range),
         ("train_desired_force", force_draw),

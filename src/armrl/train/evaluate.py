@@ -302,16 +302,17 @@ def evaluate_tracking(
     return tracking_block(policies, name, task, base, lambda p, t: rms_deg(tracking_errors(p, t)))
 
 
-def file_arm_setup(header: dict[str, Any], task_cfg):
+def file_arm_setup(header: dict[str, Any], task_cfg, other_arm: bool = False):
     """The training engine's setup of a policy trained on an arm from a file
     (``armrl.train.blocks.make_setup`` from its header), on the task ``task_cfg``; a
-    ``ConfigError`` unless the task's arm file is the trained one (sha256 and joint count)."""
+    ``ConfigError`` unless the task's arm file is the trained one (sha256 and joint count),
+    or, with ``other_arm``, any arm file (``armrl.policy.header.check_file_arm``)."""
     from armrl.learn import td
     from armrl.policy.header import check_file_arm
     from armrl.train import blocks as bf
 
     joints = None if task_cfg.arm.model is None else task_cfg.arm.file_arm().dof
-    check_file_arm(header["arm"], task_cfg.arm.model, joints)
+    check_file_arm(header["arm"], task_cfg.arm.model, joints, other_arm)
     learner = {k: tuple(v) if isinstance(v, list) else v for k, v in header["learner"].items()}
     feats = header["features"]
     dt = float(header["physics_dt_s"])
@@ -329,15 +330,16 @@ def file_arm_setup(header: dict[str, Any], task_cfg):
     )
 
 
-def file_arm_block(policies: list, task_cfg, host=None) -> dict[str, Any]:
+def file_arm_block(policies: list, task_cfg, host=None, other_arm: bool = False) -> dict[str, Any]:
     """Every seed's deterministic 10 s trial (``armrl.train.blocks.deterministic_trial``: the
     engine's blocks, the task-space controller as the base; on a host plant its
     ``file_arm_trial``) of policies trained on an arm from a file, and the controller alone
-    (the actor's zero output), judged by the task's criterion (``ForceSetup.success``)."""
+    (the actor's zero output), judged by the task's criterion (``ForceSetup.success``);
+    ``other_arm``: on another arm file than the trained one (its ``trained_arm`` recorded)."""
     from armrl.learn import td
     from armrl.train import blocks as bf
 
-    setup = file_arm_setup(policies[0].header, task_cfg)
+    setup = file_arm_setup(policies[0].header, task_cfg, other_arm)
     untrained = td.init(setup.learner, jax.random.key(0)).actor  # outputs zero
     if host is not None:
         each = [p.weights for p in policies] + [untrained]
@@ -353,6 +355,7 @@ def file_arm_block(policies: list, task_cfg, host=None) -> dict[str, Any]:
     return {
         "task": task_cfg.model_dump(),
         "kind": policies[0].header["kind"],
+        "trained_arm": policies[0].header["arm"],
         "seeds": seeds,
         "passed": sum(s["pass"] for s in seeds.values()),
         "mean_abs_force_error_N": float(
@@ -367,8 +370,10 @@ def evaluate_run(
     overrides: list[str] | tuple[str, ...] = (),
     name: str | None = None,
     plant: str = "armrl",
+    other_arm: bool = False,
 ) -> dict[str, Any]:
-    """Every seed's policy of a run on its trained task changed by ``overrides``, on armrl's
+    """Every seed's policy of a run on its trained task changed by ``overrides`` (with
+    ``other_arm``, on another arm file: ``file_arm_block``), on armrl's
     simulator or on a ``HOST_PLANTS`` plant (``plant="mujoco"``: ``armrl.mujoco.evaluate``,
     whose ``mujoco.*`` overrides set its surface model); written to
     ``RUN/evaluations/<name>.json`` (default name from the overrides, with ``-<plant>`` for a
@@ -382,6 +387,8 @@ def evaluate_run(
     if host is not None:
         surface, overrides = host.surface_model(given)
     result: dict[str, Any] = {"run": str(run), "overrides": given, "plant": plant, "groups": {}}
+    if other_arm:
+        result["other_arm"] = True
     for group, paths in policy_files(run).items():
         policies = [pol.load(p) for p in paths]
         header = policies[0].header
@@ -390,8 +397,12 @@ def evaluate_run(
             continue
         task_cfg = task_config(header, overrides)
         if "sha256" in header.get("arm", {}):
-            result["groups"][group] = file_arm_block(policies, task_cfg, host)
+            result["groups"][group] = file_arm_block(policies, task_cfg, host, other_arm)
             continue
+        if other_arm:
+            from armrl.policy.header import check_file_arm
+
+            check_file_arm(header.get("arm", {}), task_cfg.arm.model, None, other_arm)
         task = force_task(header, task_cfg)
         changed = {
             "desired_force": task_cfg.desired_force,
