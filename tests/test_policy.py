@@ -35,7 +35,16 @@ CASES = [
     ("force-td", ()),
     ("force-hybrid-pi", ()),
     ("force-hybrid-pid", ()),
-    ("force-td", ("tip_force_action=true", "time_feature=2.0", "force_rate_asinh=true")),
+    (
+        "force-td",
+        (
+            "tip_force_action=true",
+            "time_feature=2.0",
+            "force_rate_asinh=true",
+            "contact_frame=true",
+            "learner.torque_scale=[2.0, 1.0]",
+        ),
+    ),
     (
         "force-td",
         (

@@ -251,3 +251,14 @@ def test_kernel_mlp_is_the_networks_forward(kind):
         out = np.zeros(2)
         _mlp(flat, packed, TD if kind == "td" else SRV, scale, x, np.zeros(2 * max(sizes)), out)
         np.testing.assert_allclose(out, np.asarray(expected), rtol=1e-9 if X64 else 2e-5, atol=1e-6)
+
+
+def test_contact_frame_policies_are_refused_by_the_kernel(tmp_path):
+    """The kernel writes the joint-space inputs; a policy reading the contact frame
+    (``contact_frame = true``) gets one line naming it, not wrong inputs."""
+    from armrl.errors import ConfigError
+
+    loaded = _td_policy(tmp_path, "force-td", ["contact_frame=true", "tip_force_action=true"])[-1]
+    with pytest.raises(ConfigError) as err:
+        RealtimePolicy(loaded)
+    assert err.value.field == "policy" and "contact_frame" in str(err.value)

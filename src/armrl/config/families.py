@@ -199,6 +199,11 @@ class ForceConfig(ForceTrainingRules):
         description="the learner's action is a tip force [N] along the surface normal and "
         "tangent, through J^T (false: joint torques [N·m])",
     )
+    contact_frame: bool = Field(
+        False,
+        description="the learner's inputs in the contact frame (eF, eV, v.n, ∫eF, dF/dt; no "
+        "joint angles or rates: the same inputs on any arm; always so on an arm from a file)",
+    )
     train_stiffness_range: list[Stiffness] | None = Field(
         None,
         min_length=2,

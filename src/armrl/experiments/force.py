@@ -123,6 +123,7 @@ def force_setup(config, stiffness: float, null_control: bool = False) -> bf.Forc
     k_range = config.train_stiffness_range
     draw = config.train_desired_force
     file_arm = config.task.arm.model is not None
+    contact_frame = file_arm or config.contact_frame
     return bf.make_setup(
         config.base,
         config.task.file_arm_params(stiffness) if file_arm else config.task.params(stiffness),
@@ -130,7 +131,7 @@ def force_setup(config, stiffness: float, null_control: bool = False) -> bf.Forc
             fb.n_features(
                 config.time_feature,
                 config.set_point_lookahead,
-                contact_frame=file_arm,
+                contact_frame=contact_frame,
             ),
             null_control=null_control,
         ),
@@ -147,6 +148,7 @@ def force_setup(config, stiffness: float, null_control: bool = False) -> bf.Forc
         config.set_point_lookahead,
         None if draw is None else (draw.low, draw.high, draw.segments, draw.min_hold),
         None if config.train_distribution is None else config.train_distribution.spec(),
+        contact_frame=contact_frame,
     )
 
 
@@ -196,6 +198,8 @@ def force_policy_header(
             "time_feature": task.time_feature,
             "tip_force_action": task.tip_force_action,
             "set_point_lookahead": task.set_point_lookahead,
+            # only where set: the files of runs without it stay as they were
+            **({"contact_frame": True} if task.contact_frame else {}),
         },
         "base": base,
         "base_name": base_name,

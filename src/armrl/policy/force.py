@@ -135,6 +135,7 @@ class PolicySpec(NamedTuple):
     force_profile: profile.Profile | None = None  #: [N] Fd over time (none: desired_force)
     speed_profile: profile.Profile | None = None  #: [cm/s] Vd over time (none: desired_speed)
     set_point_lookahead: float = 0.0  #: [s] > 0: the set-point features and their horizon
+    contact_frame: bool = False  #: the inputs in the contact frame (``force_features``)
 
 
 def set_points(spec: PolicySpec, t: Array) -> tuple[Array, Array]:
@@ -193,6 +194,7 @@ def _td_features(spec: PolicySpec, state: PolicyState, obs: ForceObservation, in
         time=t,
         desired_force_ahead=fd_ahead,
         desired_speed_ahead=vd_ahead,
+        normal_velocity=obs.normal_velocity,
     )
     return ff.features(jnp, m, options)
 
@@ -409,6 +411,7 @@ def spec_from_header(header: dict[str, Any]) -> PolicySpec:
         force_rate_asinh=bool(feats.get("force_rate_asinh", False)),
         time_feature=float(feats.get("time_feature", 0.0)),
         tip_force_action=bool(feats.get("tip_force_action", False)),
+        contact_frame=bool(feats.get("contact_frame", False)),
         # an arm file's base is the task-space controller, run by the training engine's
         # blocks there (``armrl.train.evaluate.file_arm_rows``), not by this planar step
         base=None if base is None or "sha256" in arm else force_control.ForceControlParams(**base),

@@ -328,6 +328,10 @@ def pack(policy: Policy) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, np.nd
     profiled = spec.force_profile is not None or spec.speed_profile is not None
     if spec.kind == "srv-force" and (profiled or spec.set_point_lookahead):
         raise ConfigError("policy", spec.kind, "the paper's SRV policy takes constant set points")
+    if spec.contact_frame:
+        raise ConfigError(
+            "policy", "contact_frame", "the kernel computes joint-space inputs only: use its step"
+        )
     flat, sizes = flat_layers(policy.weights)
     base = spec.base
     values = {

@@ -111,10 +111,13 @@ def make_setup(
     set_point_lookahead: float = 0.0,
     force_draw: tuple[float, float, int, float] | None = None,
     distribution: dist.Distribution | None = None,
+    contact_frame: bool = False,
 ) -> ForceSetup:
     """The run of one task (default: ``ft.make_params`` at 100 N/m with contact loss after
     0.1 s; ``armrl.config.ForceTask.params`` builds it from a config's ``[task]``), or of a
-    task drawn per trial from ``distribution`` around it (``armrl.tasks.distribution``)."""
+    task drawn per trial from ``distribution`` around it (``armrl.tasks.distribution``);
+    ``contact_frame``: the learner's inputs in the contact frame (always on an arm from a
+    file)."""
     if task is None:
         task = ft.make_params(contact_loss_grace=0.1)
     if distribution is not None:
@@ -133,7 +136,7 @@ def make_setup(
         force_rate_asinh,
         time_feature,
         set_point_lookahead,
-        contact_frame=file_arm,
+        contact_frame=file_arm or contact_frame,
     )
     steps = max(1, round(period / float(task.plant.dt)))
     if noise_hold < 1:
