@@ -227,3 +227,24 @@ def test_mujoco_on_the_same_file_agrees_with_armrl():
     np.testing.assert_allclose(theirs[1:3], ours[1:3], rtol=0.02)
     assert abs(ours[1] - base[1]) > 0.2 * base[1] or abs(ours[2] - base[2]) > 0.2 * base[2]
     assert jnp.all(jnp.isfinite(jnp.asarray(ours)))
+
+
+def test_suites_refuse_a_file_arms_policies(tmp_path):
+    """A suite draws the paper arm's tasks: a run of an arm file's policies gets one line
+    naming ``--suite`` and the arm file, before any task is judged."""
+    import jax
+
+    from armrl import jobs
+    from armrl import policy as pol
+    from armrl.experiments import force
+    from armrl.learn import td
+
+    cfg = config.load_any("force-td-planar3")
+    setup = force.force_setup(cfg, 100.0)
+    actor = td.init(setup.learner, jax.random.key(0)).actor
+    path = tmp_path / "run" / "policies" / "k100" / "seed0.policy"
+    path.parent.mkdir(parents=True)
+    pol.save(path, force.policy_header(cfg, setup, 100.0, 0), actor)
+    with pytest.raises(ConfigError) as err:
+        jobs.evaluate_suite(tmp_path / "run", "general", [], None, "armrl")
+    assert err.value.field == "--suite" and "planar3.xml" in str(err.value)

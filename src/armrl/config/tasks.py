@@ -121,7 +121,7 @@ class ArmConfig(_Model):
                 "task.arm.model",
                 self.model,
                 "this job runs the paper's two-link arm; an arm from a file trains in the "
-                'force job (family = "force", base = "pid" or "pi")',
+                'force job (family = "force")',
             )
         values = self.model_dump(exclude={"model", "tip", "q0_deg"})
         for name in ("tau_max1", "tau_max2"):

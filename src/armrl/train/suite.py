@@ -200,6 +200,12 @@ def evaluate_suite(run: Path, name: str, plant: str = "armrl") -> dict[str, Any]
             raise ConfigError(
                 "--suite", name, "suites judge force policies; RUN holds tracking ones"
             )
+        if "sha256" in header.get("arm", {}):
+            raise ConfigError(
+                "--suite",
+                name,
+                f"suites draw the paper arm's tasks; RUN's policies are {header['arm']['model']}'s",
+            )
         task_cfg = ev.task_config(header)
         base = dist.as_profiles(dist.with_models(ev.force_task(header, task_cfg), spec))
         steps = max(1, round(task_cfg.duration / float(base.plant.dt)))
