@@ -175,7 +175,7 @@ def test_tiny_ur5e_run_evaluates_and_refuses_another_arm(tmp_path, monkeypatch, 
     args = ["train", "--config", "force-hybrid-ur5e", "--out", str(out)]
     assert cli.main([*args, *[a for t in tiny for a in ("--set", t)]]) == 0
     header = pol.load(out / "policies" / "k5000" / "seed0.policy").header
-    assert header["arm"]["model"] == "configs/arms/ur5e.xml" and header["arm"]["joints"] == 6
+    assert header["arm"]["model"] == "ur5e.xml" and header["arm"]["joints"] == 6  # shipped
     digest = __import__("hashlib").sha256((ARMS / "ur5e.xml").read_bytes()).hexdigest()
     assert header["arm"]["sha256"] == digest
     capsys.readouterr()
@@ -192,7 +192,7 @@ def test_tiny_ur5e_run_evaluates_and_refuses_another_arm(tmp_path, monkeypatch, 
     assert cli.main(["evaluate", str(out), "--set", f"task.arm.model={edited}"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "sha256" in err[0], err
-    panda = ["task.arm.model=panda.xml", "task.arm.q0_deg=[0, -45, 0, -135, 0, 90, 45]"]
+    panda = ["task.arm.model=panda.xml", "task.arm.q0_deg=[-90, -45, 0, -135, 0, 90, 45]"]
     other = ["evaluate", str(out), "--other-arm", "--name", "panda"]
     assert cli.main([*other, *[a for t in panda for a in ("--set", t)]]) == 0
     result = json.loads((out / "evaluations" / "panda.json").read_text())
