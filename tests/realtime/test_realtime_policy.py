@@ -44,6 +44,15 @@ CASES = [
     ("force-hybrid-pid", ()),
     ("force-td", ("tip_force_action=true", "time_feature=2.0", "force_rate_asinh=true")),
     (
+        "force-td",
+        (
+            "tip_force_action=true",
+            "contact_frame=true",
+            "time_feature=2.0",
+            "learner.torque_scale=[2.0, 1.0]",
+        ),
+    ),
+    (
         "force-hybrid-pid",
         (
             'task.desired_force={kind="steps", times=[0.0, 0.012, 0.025], values=[1.0, 1.3, 0.8]}',
@@ -251,14 +260,3 @@ def test_kernel_mlp_is_the_networks_forward(kind):
         out = np.zeros(2)
         _mlp(flat, packed, TD if kind == "td" else SRV, scale, x, np.zeros(2 * max(sizes)), out)
         np.testing.assert_allclose(out, np.asarray(expected), rtol=1e-9 if X64 else 2e-5, atol=1e-6)
-
-
-def test_contact_frame_policies_are_refused_by_the_kernel(tmp_path):
-    """The kernel writes the joint-space inputs; a policy reading the contact frame
-    (``contact_frame = true``) gets one line naming it, not wrong inputs."""
-    from armrl.errors import ConfigError
-
-    loaded = _td_policy(tmp_path, "force-td", ["contact_frame=true", "tip_force_action=true"])[-1]
-    with pytest.raises(ConfigError) as err:
-        RealtimePolicy(loaded)
-    assert err.value.field == "policy" and "contact_frame" in str(err.value)

@@ -111,6 +111,7 @@ PARAM_FIELDS: tuple[str, ...] = (
     "profiled",  # 0/1: the set points are the packed profiles
     "set_point_lookahead",  # [s] (0: no set-point features)
     "input_bound",  # [-] > 0: every actor input clipped to ±this (ppo-force, sac-force); 0: none
+    "contact_frame",  # 0/1: the inputs in the contact frame (v . n in place of the joints)
 )
 N_PARAMS = len(PARAM_FIELDS)
 _AT = {name: i for i, name in enumerate(PARAM_FIELDS)}
@@ -139,6 +140,7 @@ P_L2 = _AT["l2"]
 P_PROFILED = _AT["profiled"]
 P_LOOKAHEAD = _AT["set_point_lookahead"]
 P_INPUT_BOUND = _AT["input_bound"]
+P_CONTACT_FRAME = _AT["contact_frame"]
 
 #: The kernel's ``state``, by name (``reset()`` zeroes it).
 STATE_FIELDS: tuple[str, ...] = (
@@ -228,16 +230,22 @@ def step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts):
             rate = math.asinh(rate)
         feats[0] = fd - force
         feats[1] = (vd - 100.0 * vt) / 5.0
-        feats[2] = (obs[0] - params[P_Q0_1]) / 0.5
-        feats[3] = (obs[1] - params[P_Q0_2]) / 0.5
-        feats[4] = obs[2] / 0.3
-        feats[5] = obs[3] / 0.3
-        feats[6] = min(max(integral / 0.5, -5.0), 5.0)
-        feats[7] = min(max(rate, -5.0), 5.0)
-        n = 8
+        n = 2
+        if params[P_CONTACT_FRAME] > 0:
+            feats[2] = 100.0 * obs[6]
+            n = 3
+        else:
+            feats[2] = (obs[0] - params[P_Q0_1]) / 0.5
+            feats[3] = (obs[1] - params[P_Q0_2]) / 0.5
+            feats[4] = obs[2] / 0.3
+            feats[5] = obs[3] / 0.3
+            n = 6
+        feats[n] = min(max(integral / 0.5, -5.0), 5.0)
+        feats[n + 1] = min(max(rate, -5.0), 5.0)
+        n += 2
         if params[P_TIME_FEATURE] > 0:
-            feats[8] = math.exp(-(k * dt) / params[P_TIME_FEATURE])
-            n = 9
+            feats[n] = math.exp(-(k * dt) / params[P_TIME_FEATURE])
+            n += 1
         if params[P_LOOKAHEAD] > 0:
             fd_ahead, vd_ahead = _set_points(params, k * dt + params[P_LOOKAHEAD])
             feats[n] = fd - 1.0
@@ -328,10 +336,6 @@ def pack(policy: Policy) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, np.nd
     profiled = spec.force_profile is not None or spec.speed_profile is not None
     if spec.kind == "srv-force" and (profiled or spec.set_point_lookahead):
         raise ConfigError("policy", spec.kind, "the paper's SRV policy takes constant set points")
-    if spec.contact_frame:
-        raise ConfigError(
-            "policy", "contact_frame", "the kernel computes joint-space inputs only: use its step"
-        )
     flat, sizes = flat_layers(policy.weights)
     base = spec.base
     values = {
@@ -345,6 +349,7 @@ def pack(policy: Policy) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, np.nd
         "force_rate_asinh": float(spec.force_rate_asinh),
         "time_feature": spec.time_feature,
         "tip_force_action": float(spec.tip_force_action),
+        "contact_frame": float(spec.contact_frame),
         "has_base": float(base is not None),
         **{
             f"base_{name}": 0.0 if base is None else float(getattr(base, name))
