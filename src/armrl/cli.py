@@ -147,9 +147,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="GIF of the arm on the surface, with the force: a policy's run, or a paper trial",
         description="For a run with policies/: the deterministic run of one seed's policy on "
         "its trained task, changed by --set like `armrl evaluate` (RUN/seed<N>_<task>.gif; "
-        "tracking policies: the arm and, dashed, its desired pose, --group picks the learner). "
+        "tracking policies: the arm and, dashed, its desired pose, --group picks the learner; "
+        "an arm from a file: in 3D, the force arrow 10 cm at F = Fd). "
         "For a paper `force-tracking` run without them: its best or last trial (--trial). The "
-        "tip force is drawn at 5 cm per newton.",
+        "planar arm's tip force is drawn at 5 cm per newton.",
     )
     animate.add_argument("run", type=Path, help="run folder")
     animate.add_argument("--seed", type=int, default=0, help="which seed's policy (0)")

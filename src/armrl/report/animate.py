@@ -1,4 +1,5 @@
-"""`armrl animate RUN`: a GIF of the arm on its surface, the normal force drawn at the tip."""
+"""`armrl animate RUN`: a GIF of the arm on its surface, the normal force drawn at the tip (an arm
+from a file: in 3D, ``armrl.report.animate3d``)."""
 
 from __future__ import annotations
 
@@ -73,6 +74,10 @@ def animate_policy(
     loaded = pol.load(paths[seed])
     if loaded.kind == "tracking":
         return _animate_tracking(loaded, run, name, seed, overrides, out, fps, seconds)
+    if "sha256" in loaded.header.get("arm", {}):  # an arm from a file: in 3D
+        from armrl.report.animate3d import animate_file_arm
+
+        return animate_file_arm(loaded, run, seed, overrides, out, fps, seconds)
     task_cfg = ev.task_config(loaded.header, overrides)
     task = ev.force_task(loaded.header, task_cfg)
     changed = loaded.for_task(

@@ -459,11 +459,7 @@ def deterministic_trial(
     setup: ForceSetup, actor: td.MLPParams, task: fb.BlockTask | None = None
 ) -> Array:
     """One 10 s trial with the mean action, no learning: the ``N_METRICS`` row (ended or not)."""
-    s = setup._replace(task=task) if task is not None else setup
-    # Judged on the given surface only; one trial, so buffers of one row suffice.
-    s = s._replace(stiffness_range=None, max_trials=1, force_draw=None, distribution=None)
-    learner = td.init(s.learner, jax.random.key(0))._replace(actor=actor)
-    carry = init_carry(s, jax.random.key(0))._replace(learner=learner)
+    s, carry = _deterministic_start(setup, actor, task)
 
     def body(_, c):
         done = c.trial > 0
@@ -472,6 +468,38 @@ def deterministic_trial(
 
     carry = jax.lax.fori_loop(0, s.trial_blocks, body, carry)
     return carry.metrics[0]
+
+
+def _deterministic_start(
+    setup: ForceSetup, actor: td.MLPParams, task: fb.BlockTask | None
+) -> tuple[ForceSetup, RunCarry]:
+    """The setup and the first carry of ``deterministic_trial``."""
+    s = setup._replace(task=task) if task is not None else setup
+    # Judged on the given surface only; one trial, so buffers of one row suffice.
+    s = s._replace(stiffness_range=None, max_trials=1, force_draw=None, distribution=None)
+    learner = td.init(s.learner, jax.random.key(0))._replace(actor=actor)
+    return s, init_carry(s, jax.random.key(0))._replace(learner=learner)
+
+
+def deterministic_trace(
+    setup: ForceSetup, actor: td.MLPParams, blocks: int | None = None
+) -> tuple[Array, Array, Array]:
+    """``deterministic_trial`` over its first ``blocks`` control blocks (default: the whole
+    10 s), recording the state at the start of each block: the ``N_METRICS`` row (zeros where
+    the trial has not ended within ``blocks``), the joint positions q (blocks, n) [rad] and
+    the normal force F (blocks,) [N]. Block k starts at
+    t = k * period_steps * dt; after the trial ends the record repeats the reset state."""
+    s, carry = _deterministic_start(setup, actor, None)
+
+    def body(c, _):
+        done = c.trial > 0
+        nxt = _block(s, c, learn=False)
+        record = (c.block.task.plant.q, c.block.reading.force)
+        return jax.tree.map(lambda a, b: jnp.where(done, b, a), nxt, c), record
+
+    length = s.trial_blocks if blocks is None else blocks
+    carry, (q, force) = jax.lax.scan(body, carry, None, length=length)
+    return carry.metrics[0], q, force
 
 
 def full_trial(row):

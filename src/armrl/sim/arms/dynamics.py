@@ -106,6 +106,14 @@ def tip_position(arm: Arm, q: Array, sincos: SinCos = xla_sincos) -> Array:
     return _unlanes(lanes.tip_position(arm, _lanes(q), sincos), q.shape[:-1])
 
 
+def joint_positions(arm: Arm, q: Array, sincos: SinCos = xla_sincos) -> Array:
+    """The joint anchors in the world, o_i = p_i + R_i anchor_i [m], shape ``(..., n, 3)``
+    (MuJoCo's ``xanchor``): with ``tip_position``, the points a drawing of the arm joins."""
+    (q,) = _floats(q)
+    o = jnp.stack(lanes.chain(arm, _lanes(q), sincos).o, axis=1)  # (n, 3, B)
+    return _unlanes(o, q.shape[:-1])
+
+
 def tip_jacobian(arm: Arm, q: Array, sincos: SinCos = xla_sincos) -> Array:
     """Translational tip Jacobian dx/dq, column i = h z_i x (x - o_i) + (1 - h) z_i, shape
     ``(..., 3, n)`` (MuJoCo's ``mj_jacSite``, or ``mj_jacBody`` of a tip body)."""
