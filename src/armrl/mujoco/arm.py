@@ -10,6 +10,19 @@ stage of its integrator from MuJoCo's tip position ``site_xpos`` and velocity ``
 (``mj_jacSite``), and added to the joint forces as J^T f in MuJoCo's passive-force callback
 (``mujoco.set_mjcb_passive``, set only while a trial runs). What differs from armrl's
 simulator is then MuJoCo's own dynamics and integrator.
+
+A table with mass (``[task.contact] surface_mass > 0`` on a ``Plane``) is built as the paper's
+arm's surface in MuJoCo (``armrl.mujoco.model``): a body of the surface's mass on a slide joint
+along the push direction n, its spring k and damper c the joint's stiffness and damping
+(springref 0, gravity compensated), whose box face a sphere of ``TIP_RADIUS`` at the tip touches
+through a frictionless MuJoCo contact (condim 1, ``SurfaceModel``'s solref and solimp). The
+constraint solver is on for that contact alone: the file's geoms collide with nothing, its
+joint limits, equalities and friction loss stay off. The force sensor reads the contact's normal
+force (``mj_contactForce``); the surface's friction along the face is armrl's law at the force
+read at the start of the step, added in the passive-force callback. The surface rests where the
+tip presses it (s = d less ``ENGAGE``, as the planar arm's), and parts from the tip and rings on
+its spring as armrl's (``armrl.sim.arm_plant``). A cylinder or sphere with mass is refused:
+armrl moves its face along n at the tip, which no rigid body in MuJoCo does.
 """
 
 from __future__ import annotations
@@ -22,6 +35,8 @@ import numpy as np
 from armrl.control import task_space as ts
 from armrl.control.task_space_loop import ArmTrace
 from armrl.errors import ConfigError
+from armrl.mujoco.model import POINT_INERTIA, TIP_RADIUS, SurfaceModel
+from armrl.mujoco.plant import ENGAGE
 from armrl.sim import arms
 from armrl.sim import surfaces3d as s3
 from armrl.sim.arm_plant import ArmPlant
@@ -36,23 +51,47 @@ class MujocoArmPlant:
     """The file's arm in MuJoCo with ``plant``'s surface, contact model, period and
     integrator (``plant.arm`` must be ``arms.load(path, tip)``)."""
 
-    def __init__(self, path: str | Path, tip: str, plant: ArmPlant) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        tip: str,
+        plant: ArmPlant,
+        surface_model: SurfaceModel = SurfaceModel(),  # noqa: B008
+    ) -> None:
         import mujoco
 
         if plant.substeps != 1:
             raise ValueError("plant.substeps: MuJoCo runs one step per period")
-        if plant.contact is not None and plant.contact.massive:
+        #: a surface with mass: a body on a slide joint (module docstring), else armrl's law
+        self.massive = plant.contact is not None and plant.contact.massive
+        if self.massive and not isinstance(plant.surface, s3.Plane):
             raise ConfigError(
                 "task.contact.surface_mass",
                 float(plant.contact.mass),
-                "MuJoCo's arm from a file presses a surface without mass (0) here",
+                "MuJoCo's arm from a file builds a surface with mass for a plane (surface = "
+                "line) only; a cylinder or sphere presses without mass (0) here",
             )
         self._mujoco = mujoco
         self.plant = plant
-        self.model = arms.compile_file(path)
+        edit = None
+        if self.massive:
+            edit = _table_with_mass(arms.compile_file(path), tip, plant, surface_model)
+        self.model = arms.compile_file(path, edit)
         self.model.opt.timestep = float(plant.dt)
         self.model.opt.integrator = getattr(mujoco.mjtIntegrator, INTEGRATORS[plant.integrator])
-        self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+        flags = mujoco.mjtDisableBit
+        if self.massive:  # the tip-table contact alone
+            off = (flags.mjDSBL_LIMIT, flags.mjDSBL_EQUALITY, flags.mjDSBL_FRICTIONLOSS)
+            self.model.opt.disableflags |= sum(int(f) for f in off)
+            ours = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, g) for g in _GEOMS]
+            keep = {g: (self.model.geom_contype[g], self.model.geom_conaffinity[g]) for g in ours}
+            self.model.geom_contype[:] = 0
+            self.model.geom_conaffinity[:] = 0
+            for g, (contype, conaffinity) in keep.items():
+                self.model.geom_contype[g], self.model.geom_conaffinity[g] = contype, conaffinity
+            self._geoms = set(ours)
+        else:
+            self.model.opt.disableflags |= int(flags.mjDSBL_CONSTRAINT)
         self.data = mujoco.MjData(self.model)
         site = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, tip)
         self._site = site
@@ -60,9 +99,19 @@ class MujocoArmPlant:
             -1 if site >= 0 else mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, tip)
         )
         self._jac = np.zeros((3, self.model.nv))
-        self._dofs = np.array([self.model.jnt_dofadr[j] for j in range(self.model.njnt)])
-        self._qpos = np.array([self.model.jnt_qposadr[j] for j in range(self.model.njnt)])
-        self._law = jax.jit(lambda p, v: s3.contact_force(plant.surface, p, v, plant.contact))
+        joints = [j for j in range(self.model.njnt) if self.model.joint(j).name != _JOINT]
+        self._dofs = np.array([self.model.jnt_dofadr[j] for j in joints])
+        self._qpos = np.array([self.model.jnt_qposadr[j] for j in joints])
+        if self.massive:
+            surface_joint = self.model.joint(_JOINT).id
+            self._surface_qpos = int(self.model.jnt_qposadr[surface_joint])
+            self._law = jax.jit(
+                lambda p, v, f: s3.contact_force(plant.surface, p, v, plant.contact, f)
+            )
+            self._friction = bool(plant.contact.friction > 0 or plant.contact.viscous_friction > 0)
+        else:
+            law = jax.jit(lambda p, v: s3.contact_force(plant.surface, p, v, plant.contact))
+            self._law = lambda p, v, f=None: law(p, v)
         self._path = jax.jit(lambda p: s3.path_frame(plant.surface, p)[0])
         limits = np.asarray(plant.arm.torque_range, float)
         self._low, self._high = limits[:, 0], limits[:, 1]
@@ -78,9 +127,41 @@ class MujocoArmPlant:
 
     def _passive(self, _model, d) -> None:  # MuJoCo calls it with (model, data)
         p, jac = self._tip()
+        if self.massive:  # friction along the face at the force read before the step
+            c = self._law(p, jac @ d.qvel[self._dofs], self.force)
+            f_s = np.asarray(c.tip_force, float) + self.force * np.asarray(c.normal, float)
+            d.qfrc_passive[self._dofs] += jac.T @ f_s
+            return
         c = self._law(p, jac @ d.qvel[self._dofs])
         self.force = float(c.force)
         d.qfrc_passive[self._dofs] += jac.T @ np.asarray(c.tip_force, float)
+
+    def _contact_force(self) -> float:
+        """The normal force [N] of the tip-table contacts (``mj_contactForce``)."""
+        m, d, total, f = self.model, self.data, 0.0, np.zeros(6)
+        for i in range(d.ncon):
+            con = d.contact[i]
+            if {int(con.geom1), int(con.geom2)} == self._geoms:
+                self._mujoco.mj_contactForce(m, d, i, f)
+                total += float(f[0])
+        return total
+
+    def _run(self, function) -> None:
+        """``function(model, data)`` with the passive-force callback where it adds a force."""
+        if self.massive and not self._friction:
+            function(self.model, self.data)
+            return
+        self._mujoco.set_mjcb_passive(self._passive)
+        try:
+            function(self.model, self.data)
+        finally:
+            self._mujoco.set_mjcb_passive(None)
+
+    def _forward(self) -> None:
+        """``mj_forward`` with the surface's callback; a table with mass: F read after it."""
+        self._run(self._mujoco.mj_forward)
+        if self.massive:
+            self.force = self._contact_force()
 
     def reset(self, q0: np.ndarray, dq0: np.ndarray | None = None) -> None:
         """At joint angles ``q0`` [rad] and rates ``dq0`` (default 0), the sensors read."""
@@ -88,11 +169,12 @@ class MujocoArmPlant:
         self.data.qpos[self._qpos] = np.asarray(q0, float)
         if dq0 is not None:
             self.data.qvel[self._dofs] = np.asarray(dq0, float)
-        self._mujoco.set_mjcb_passive(self._passive)
-        try:
-            self._mujoco.mj_forward(self.model, self.data)
-        finally:
-            self._mujoco.set_mjcb_passive(None)
+        if self.massive:  # pressed by the penetration less ENGAGE: in contact from the start
+            self._mujoco.mj_kinematics(self.model, self.data)
+            depth = float(s3.contact_frame(self.plant.surface, self._tip()[0])[0])
+            self.data.qpos[self._surface_qpos] = max(depth - ENGAGE, 0.0)
+            self.force = 0.0
+        self._forward()
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """Joint angles [rad] and rates [rad/s]."""
@@ -101,21 +183,17 @@ class MujocoArmPlant:
     def step(self, tau: np.ndarray) -> np.ndarray:
         """One ``mj_step`` with the motor torque ``tau`` [N·m] clipped (returned) and held; the
         sensors (``force``, ``reading``) then read the new state."""
-        mujoco, m, d = self._mujoco, self.model, self.data
         tau = np.clip(np.asarray(tau, float), self._low, self._high)
-        d.qfrc_applied[self._dofs] = tau
-        mujoco.set_mjcb_passive(self._passive)
-        try:
-            mujoco.mj_step(m, d)
-            mujoco.mj_forward(m, d)  # the sensors at the new state
-        finally:
-            mujoco.set_mjcb_passive(None)
+        self.data.qfrc_applied[self._dofs] = tau
+        self._run(self._mujoco.mj_step)
+        self._forward()  # the sensors at the new state
         return tau
 
     def reading(self) -> tuple[s3.Contact3D, float, np.ndarray]:
         """The contact, the distance from the path [m] and the tip [m] at the current state."""
         p, jac = self._tip()
-        return self._law(p, jac @ self.data.qvel[self._dofs]), float(self._path(p)), p
+        c = self._law(p, jac @ self.data.qvel[self._dofs], self.force)
+        return c, float(self._path(p)), p
 
     def trial(
         self, params: ts.TaskSpaceParams, q0: np.ndarray, steps: int, posture=None
@@ -138,6 +216,52 @@ class MujocoArmPlant:
             rows["tangential_velocity"].append(float(c.tangential_velocity))
             rows["path_error"].append(e_path)
         return ArmTrace(**{k: np.asarray(v) for k, v in rows.items()})
+
+
+_JOINT = "armrl_surface"  #: the table's slide joint (a table with mass)
+_GEOMS = ("armrl_surface", "armrl_tip")  #: the table's box and the tip's sphere
+TABLE_HALF = (0.5, 2.0, 2.0)  #: [m] half sizes of the table's box: along n, t and n x t
+
+
+def _table_with_mass(compiled, tip: str, plant: ArmPlant, model: SurfaceModel):
+    """The ``arms.compile_file`` edit that adds the table with mass of the module docstring
+    (``compiled``: the file as compiled, for the tip's place on its body)."""
+    import mujoco
+
+    surface, contact = plant.surface, plant.contact
+    site = mujoco.mj_name2id(compiled, mujoco.mjtObj.mjOBJ_SITE, tip)
+    at = compiled.site_pos[site].copy() if site >= 0 else np.zeros(3)
+    n = np.asarray(surface.normal, float)
+    t = np.asarray(surface.tangent, float)
+    axes = np.stack([n, t, np.cross(n, t)], axis=1)  # the box's axes in the world: columns
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, axes.ravel())
+    # The face toward the tip lies TIP_RADIUS past the plane: the sphere touches it when the
+    # tip reaches the undeformed face.
+    centre = np.asarray(surface.point, float) + (TABLE_HALF[0] + TIP_RADIUS) * n
+    solref = [model.timeconst, 1.0]
+    solimp = [model.impedance, model.impedance, 0.001, 0.5, 2.0]
+
+    def edit(spec) -> None:
+        parent = spec.site(tip).parent if site >= 0 else spec.body(tip)
+        parent.add_geom(
+            name=_GEOMS[1], type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[TIP_RADIUS, 0, 0], pos=at,
+            mass=0.0, contype=1, conaffinity=0, condim=1, solref=solref, solimp=solimp,
+        )  # fmt: skip
+        body = spec.worldbody.add_body(
+            name=_JOINT, pos=centre, quat=quat, mass=float(contact.mass),
+            inertia=[POINT_INERTIA] * 3, explicitinertial=True, gravcomp=1.0,
+        )  # fmt: skip
+        body.add_joint(
+            name=_JOINT, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1.0, 0.0, 0.0],
+            stiffness=float(surface.stiffness), damping=float(contact.damping), springref=0.0,
+        )  # fmt: skip
+        body.add_geom(
+            name=_GEOMS[0], type=mujoco.mjtGeom.mjGEOM_BOX, size=list(TABLE_HALF), mass=0.0,
+            contype=0, conaffinity=1, condim=1, solref=solref, solimp=solimp,
+        )  # fmt: skip
+
+    return edit
 
 
 def policy_trial(mj: MujocoArmPlant, setup, actor) -> np.ndarray:

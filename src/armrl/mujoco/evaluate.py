@@ -96,8 +96,9 @@ def tracking_errors(policy, task, compensate: bool = True) -> np.ndarray:
 
 def file_arm_trial(setup, actor, task_cfg) -> np.ndarray:
     """A compensator trained on an arm from a file, judged in MuJoCo on the same file
-    (``armrl.mujoco.arm.policy_trial``; the surface is armrl's law there, so the
-    ``mujoco.*`` surface fields do not apply): the metrics row."""
+    (``armrl.mujoco.arm.policy_trial``; the surface is armrl's law there, a table with mass
+    a sprung body with MuJoCo's default ``SurfaceModel`` contact, so the ``mujoco.*``
+    surface fields do not apply): the metrics row."""
     from armrl.mujoco.arm import MujocoArmPlant, policy_trial
 
     mj = MujocoArmPlant(task_cfg.arm.model, task_cfg.arm.tip, setup.task.task.plant)

@@ -24,6 +24,7 @@ like). ``Arm.joint_range`` and ``Arm.torque_range`` carry the limits for the cal
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -83,9 +84,9 @@ def find(path: str | Path) -> Path:
     return path
 
 
-def compile_file(path: str | Path) -> Any:
+def compile_file(path: str | Path, edit: Callable[[Any], None] | None = None) -> Any:
     """The ``mujoco.MjModel`` of an MJCF or URDF file (``find``), compiled as ``load`` compiles
-    it.
+    it; ``edit(spec)``, where given, adds to the ``mujoco.MjSpec`` before it is compiled.
 
     Raises ``ConfigError`` naming the file when it is missing or MuJoCo cannot compile it.
     """
@@ -97,6 +98,8 @@ def compile_file(path: str | Path) -> Any:
     try:
         spec = mujoco.MjSpec.from_file(str(path))
         spec.compiler.fusestatic = False
+        if edit is not None:
+            edit(spec)
         return spec.compile()
     except ValueError as error:
         lines = [line.strip() for line in str(error).splitlines() if line.strip()]
