@@ -89,7 +89,7 @@ class ForceTrackingJaxEnv:
     def n_obs(self, params: fb.BlockTask | None = None) -> int:
         """The observation's size (the features ``params`` switch on)."""
         params = self.default_params if params is None else params
-        return fb.n_features(params.time_feature, params.set_point_lookahead)
+        return fb.n_features(params.time_feature, params.set_point_lookahead, params.contact_frame)
 
     def trial_task(self, params: fb.BlockTask, state: ForceJaxState) -> fb.BlockTask:
         """The task of the trial ``state`` is in (its drawn stiffness and Fd, or its draw from
@@ -148,7 +148,7 @@ class ForceTrackingJaxEnv:
 def make_env(
     task: Any = None,
     control_period: float = 0.02,
-    torque_scale: tuple[float, float] = (1.0, 0.5),
+    torque_scale: tuple[float, float] | None = None,
     reward: str = "survival",
     stiffness_range: tuple[float, float] | None = None,
     force_draw: tuple[float, float, int, float] | None = None,
@@ -156,7 +156,8 @@ def make_env(
     **task_fields: Any,
 ) -> ForceTrackingJaxEnv:
     """The env of ``gymnasium.make("armrl/ForceTracking-v0", task=..., control_period=...,
-    torque_scale=..., reward=..., **task_fields)`` (no base controller), in functional form."""
+    torque_scale=..., reward=..., **task_fields)`` (no base controller), in functional form
+    (``torque_scale`` none: ``armrl.envs.force_tracking.default_torque_scale``)."""
     func_env = ForceTrackingFuncEnv(
         task, control_period, torque_scale, "none", reward, **task_fields
     )

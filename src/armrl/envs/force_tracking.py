@@ -15,13 +15,25 @@ Description
     raises ``ConfigError`` (a ``ValueError``) naming it. Fd and Vd may be profiles: the
     observation and the reward read Fd(t), Vd(t).
 
+    An arm from a file: ``task={"arm": {"model": "ur5e.xml", "tip": "flange", "q0_deg":
+    [...]}, "surface": "line", ...}`` (an MJCF or URDF file, a bare name for one shipped with
+    armrl) runs the block task the training engine builds for it
+    (``armrl.tasks.force_blocks.block_task``) on its ``armrl.sim.arm_plant`` plant: the
+    surface placed by ``armrl.control.task_space_loop.from_task`` (``"line"``: a table under
+    the tip), the base the task-space controller (``armrl.control.task_space``) for the bases
+    ``fb.base_controller`` takes on a file arm, Fd and Vd numbers. ``success`` is the
+    criterion training judges it by: 10% of Fd and Vd (``ft.success_for``).
+
 Action Space
     ``Box(-1, 1, (2,), float32)``: joint torques as a fraction of ``torque_scale`` [N·m]
     (default (1, 0.5) N·m; the torque needed is 0.3-0.7 N·m: docs/paper-readings.md,
-    "Force tracking, model-free").
+    "Force tracking, model-free"). On an arm from a file the tip force along the surface's
+    normal n (into it) and tangent t, applied as J^T f, as a fraction of ``torque_scale`` [N]
+    (default (2 Fd, Fd): ``default_torque_scale``).
 
 Observation Space
-    ``Box(-10, 10, (8,), float32)``, clipped:
+    ``Box(-10, 10, (8,), float32)``, clipped (on an arm from a file ``(5,)``, the contact
+    frame's: rows 0, 1, then the tip's normal velocity v . n [cm/s], rows 6, 7):
 
     ===  ===============================  =================
     idx  quantity                         unit / scaling
@@ -40,13 +52,19 @@ Rewards
     pays an agent to fail early, so survival is the default for RL agents.
 
 Starting State
-    theta = ``q0_deg`` (45°, -45°) at rest, the tip Fd(0)/k inside the surface (deterministic).
+    theta = ``q0_deg`` (45°, -45°) at rest, the tip Fd(0)/k inside the surface (deterministic);
+    on an arm from a file ``arm.q0_deg`` (default: the file's qpos0).
 
 Episode End
     Terminated: r >= ``failure_cost`` (default 1), a plant failure, or contact loss (F < 0.1 N
     for more than ``contact_loss_grace`` s; default 0.1 s, ``None`` turns it off as in paper
-    mode). Truncated: the task's ``duration`` (10 s; ``max_episode_steps`` = 500 at the
-    default 20 ms period, so a longer duration also needs a larger ``max_episode_steps``).
+    mode; on an arm from a file also a joint past its range). Truncated: the task's
+    ``duration`` (10 s; ``max_episode_steps`` = 500 at the default 20 ms period, so a longer
+    duration also needs a larger ``max_episode_steps``).
+
+Rendering
+    ``render_mode="rgb_array"``: a drawing of the planar arm, the surface and the tip force;
+    an arm from a file is refused (``ConfigError`` naming ``render_mode``).
 
 Info
     ``abs_force_error`` [N], ``abs_speed_error`` [cm/s], ``contact`` [-] over the block, and
@@ -66,8 +84,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from armrl.envs.base import ArmEnv, ArmFuncEnv, ArmVectorEnv, _check_reward
+from armrl.errors import ConfigError
 from armrl.tasks import force_blocks as fb
-from armrl.tasks.force_blocks import base_controller
+from armrl.tasks import force_tracking as ft
+from armrl.tasks.force_blocks import base_controller  # noqa: F401 (armrl.envs.mujoco_force's)
 
 
 def check_control_period(control_period: float) -> None:
@@ -98,34 +118,54 @@ class ForceTrackingFuncEnv(ArmFuncEnv):
         self,
         task: Any = None,
         control_period: float = 0.02,
-        torque_scale: tuple[float, float] = (1.0, 0.5),
+        torque_scale: tuple[float, float] | None = None,
         base: str = "none",
         reward: str = "survival",
         **task_fields: Any,
     ):
         check_control_period(control_period)
         self.task_config = env_task(task, **task_fields)
+        self.file_arm = self.task_config.arm.model is not None
         self.period_steps = max(1, round(control_period / 1e-3))
         self.episode_blocks = round(self.task_config.duration / (self.period_steps * 1e-3))
+        if torque_scale is None:
+            torque_scale = default_torque_scale(self.task_config)
         self.torque_scale = jnp.asarray(torque_scale, dtype=float)
         self.base_name = base  # checked when super().__init__() builds the default params
         self.reward_form = _check_reward(reward)
+        if self.file_arm:
+            self.n_obs = fb.n_features(contact_frame=True)
         super().__init__()
 
     def get_default_params(self, **kwargs: Any) -> fb.BlockTask:
-        task = self.task_config.params()
-        return fb.BlockTask(task, base_controller(self.base_name, task))
+        cfg = self.task_config
+        task = cfg.file_arm_params() if self.file_arm else cfg.params()
+        return fb.block_task(self.base_name, task)
+
+    @property
+    def success(self) -> ft.SuccessCriterion:
+        """What a successful trial is, as training judges it: the paper's 0.1 N and 0.5 cm/s,
+        on an arm from a file 10% of its Fd and Vd (``ft.success_for``)."""
+        if not self.file_arm:
+            return ft.SUCCESS
+        task = self.default_params.task
+        return ft.success_for(task.desired_force, task.desired_speed)
 
     def task_reset(self, params: fb.BlockTask, rng=None):
         """The paper's reset; ``rng`` starts the plant's sensor and actuator noise (used only
         where the plant has them)."""
         plant = params.task.plant
-        noisy = plant.sensor is not None or plant.actuator is not None
-        return fb.reset(params, key=rng if noisy else None)
+        noisy = getattr(plant, "sensor", None) is not None
+        noisy = noisy or getattr(plant, "actuator", None) is not None
+        return fb.reset(params, fb.plant_interface(params.task), key=rng if noisy else None)
 
     def task_step(self, params: fb.BlockTask, inner, action):
         inner, obs, cost, failed, info = fb.step(
-            params, inner, action * self.torque_scale, self.period_steps
+            params,
+            inner,
+            action * self.torque_scale,
+            self.period_steps,
+            fb.plant_interface(params.task),
         )
         metrics = jnp.stack(
             [
@@ -144,11 +184,34 @@ class ForceTrackingFuncEnv(ArmFuncEnv):
         return draw_force_tracking(params.task, inner)
 
 
+def default_torque_scale(task) -> tuple[float, float]:
+    """The action's full scale of a task (an ``armrl.config.ForceTask``): on the paper's arm
+    (1, 0.5) N·m at the joints; on an arm from a file (2 Fd, Fd) [N] along n and t, Fd the
+    task's desired force: an action of 0.5 along n presses with Fd on its own (the servo
+    layer of ``base="none"`` only carries the arm), and the range covers a compensator that
+    cancels or doubles the controller's push, and a tangential push against Coulomb friction
+    up to mu = 1."""
+    if task.arm.model is None:
+        return (1.0, 0.5)
+    fd = float(task.desired_force)
+    return (2.0 * fd, fd)
+
+
 class ForceTrackingEnv(ArmEnv):
     __doc__ = __doc__
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any):
-        super().__init__(ForceTrackingFuncEnv(**kwargs), render_mode)
+        func_env = ForceTrackingFuncEnv(**kwargs)
+        if func_env.file_arm and render_mode is not None:
+            raise ConfigError("render_mode", render_mode, "an arm from a file draws with none")
+        super().__init__(func_env, render_mode)
+        if func_env.file_arm:
+            self.metadata = {**self.metadata, "render_modes": []}
+
+    @property
+    def success(self) -> ft.SuccessCriterion:
+        """The task's success criterion (``ForceTrackingFuncEnv.success``)."""
+        return self.func_env.success
 
 
 class ForceTrackingVectorEnv(ArmVectorEnv):

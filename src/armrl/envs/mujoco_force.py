@@ -11,6 +11,8 @@ Action Space, Observation Space, Rewards, Starting State, Episode End, Info
     ``control_period``, ``torque_scale``, ``base``, ``reward``), with the force read from
     MuJoCo's constraint force at the tip. ``surface_model``: an
     ``armrl.mujoco.model.SurfaceModel`` (surface mass, damping, friction, constraint softness).
+    The paper's arm only: an arm from a file (``task.arm.model``) is refused, one line naming
+    the field.
 
 Rendering
     ``render_mode="rgb_array"``: MuJoCo's offscreen renderer where an OpenGL context can be made
@@ -30,6 +32,7 @@ from gymnasium import spaces
 
 from armrl.envs.base import OBS_BOUND, _check_reward
 from armrl.envs.force_tracking import base_controller, check_control_period, env_task
+from armrl.errors import ConfigError
 from armrl.tasks import force_blocks as fb
 
 
@@ -55,6 +58,13 @@ class MujocoForceTrackingEnv(gymnasium.Env):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode: {render_mode!r} is not one of None, 'rgb_array'")
         self.task_config = env_task(task, **task_fields)
+        if self.task_config.arm.model is not None:
+            raise ConfigError(
+                "task.arm.model",
+                self.task_config.arm.model,
+                "this env runs the paper's arm; an arm from a file: armrl/ForceTracking-v0, "
+                "or its policies in MuJoCo with `armrl evaluate RUN --plant mujoco`",
+            )
         self.task = self.task_config.params()
         self.period_steps = max(1, round(control_period / 1e-3))
         self.episode_blocks = round(self.task_config.duration / (self.period_steps * 1e-3))

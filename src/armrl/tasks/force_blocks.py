@@ -109,6 +109,32 @@ class BlockInfo(NamedTuple):
     speed: Array  #: [cm/s] V at the end of the block
 
 
+def block_task(
+    base: str,
+    task: ft.ForceTrackingParams,
+    force_rate_scale: float = 20.0,
+    tip_force_action: bool = False,
+    force_rate_asinh: bool = False,
+    time_feature: float = 0.0,
+    set_point_lookahead: float = 0.0,
+) -> BlockTask:
+    """The block task of ``task`` under the conventional controller ``base``
+    (``base_controller``), as the training engine and the Gymnasium envs run it: on an arm from
+    a file (``is_file_arm``) the action a tip force along n and t and the inputs in the contact
+    frame, whatever the options say."""
+    file_arm = is_file_arm(task)
+    return BlockTask(
+        task,
+        base_controller(base, task),
+        force_rate_scale,
+        tip_force_action or file_arm,
+        force_rate_asinh,
+        time_feature,
+        set_point_lookahead,
+        contact_frame=file_arm,
+    )
+
+
 def reset(
     bt: BlockTask, plant: plants.PlantInterface = plants.SIMULATED, key: Array | None = None
 ) -> tuple[BlockState, Array]:

@@ -124,16 +124,14 @@ def make_setup(
     file_arm = fb.is_file_arm(task)
     if file_arm:
         _file_arm_options(base, stiffness_range, force_draw, distribution)
-    controller = fb.base_controller(base, task)
-    bt = fb.BlockTask(
+    bt = fb.block_task(
+        base,
         task,
-        controller,
         force_rate_scale,
-        tip_force_action or file_arm,
+        tip_force_action,
         force_rate_asinh,
         time_feature,
         set_point_lookahead,
-        contact_frame=file_arm,
     )
     steps = max(1, round(period / float(task.plant.dt)))
     if noise_hold < 1:
