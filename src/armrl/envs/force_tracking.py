@@ -49,7 +49,8 @@ Observation Space
 Rewards
     c = the block mean of eq. (17)'s r = min(1, ½(|Fd - F| + |(Vd - V)/5|)). ``reward="survival"``
     (default): 1 - c; ``reward="cost"``: -c. Measured: -c with termination on failure
-    pays an agent to fail early, so survival is the default for RL agents.
+    pays an agent to fail early, so survival is the default for RL agents. On an arm from a
+    file the same r in N and cm/s, as training's: at Fd = 10 N an error of 2 N alone ends a run.
 
 Starting State
     theta = ``q0_deg`` (45°, -45°) at rest, the tip Fd(0)/k inside the surface (deterministic);
