@@ -59,7 +59,7 @@ def test_spaces_are_the_contact_frames_and_the_tip_force(planar3):
     # (2 Fd, Fd) [N] along n and t at Fd = 10 N (``default_torque_scale``)
     np.testing.assert_array_equal(np.asarray(env.func_env.torque_scale), [20.0, 10.0])
     assert env.success == ft.success_for(10.0, 5.0)
-    assert env.metadata["render_modes"] == []
+    assert env.metadata["render_modes"] == ["rgb_array"]
 
 
 @pytest.mark.parametrize("base", ["pid", "pi", "none"])
@@ -78,9 +78,18 @@ def test_the_block_task_is_the_training_engines(base):
     assert func.success == setup.success
 
 
-def test_drawing_a_file_arm_is_refused_naming_render_mode():
-    with pytest.raises(ConfigError, match=r"^render_mode: "):
-        gymnasium.make(ENV_ID, task=table_task("planar3.xml"), base="pid", render_mode="rgb_array")
+def test_a_file_arm_renders_in_3d():
+    """``rgb_array`` frames of a file arm: the 3D drawing of ``armrl animate``, its pixels
+    changing as the arm moves."""
+    task = table_task("planar3.xml")
+    env = gymnasium.make(ENV_ID, task=task, base="pid", render_mode="rgb_array")
+    env.reset(seed=0)
+    first = env.render()
+    for _ in range(5):
+        env.step(np.zeros(2, np.float32))
+    later = env.render()
+    assert first.shape == later.shape == (320, 320, 3) and first.dtype == np.uint8
+    assert np.any(first != later)
 
 
 def test_the_mujoco_env_refuses_a_file_arm_naming_the_field():

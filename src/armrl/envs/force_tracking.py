@@ -64,8 +64,8 @@ Episode End
     duration also needs a larger ``max_episode_steps``).
 
 Rendering
-    ``render_mode="rgb_array"``: a drawing of the planar arm, the surface and the tip force;
-    an arm from a file is refused (``ConfigError`` naming ``render_mode``).
+    ``render_mode="rgb_array"``: a drawing of the planar arm, the surface and the tip force; an
+    arm from a file in 3D (``armrl.report.animate3d.draw_frame``, as ``armrl animate`` draws it).
 
 Info
     ``abs_force_error`` [N], ``abs_speed_error`` [cm/s], ``contact`` [-] over the block, and
@@ -85,7 +85,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from armrl.envs.base import ArmEnv, ArmFuncEnv, ArmVectorEnv, _check_reward
-from armrl.errors import ConfigError
 from armrl.tasks import force_blocks as fb
 from armrl.tasks import force_tracking as ft
 from armrl.tasks.force_blocks import base_controller  # noqa: F401 (armrl.envs.mujoco_force's)
@@ -180,6 +179,19 @@ class ForceTrackingFuncEnv(ArmFuncEnv):
         return inner, obs, cost, failed, jnp.zeros((), bool), metrics
 
     def render_image(self, params: fb.BlockTask, inner: fb.BlockState) -> np.ndarray:
+        if self.file_arm:  # the arm in 3D, as ``armrl animate`` draws it
+            from armrl.report.animate3d import draw_frame
+            from armrl.sim import plants
+
+            task, plant_state = params.task, inner.task.plant
+            return draw_frame(
+                task.plant.arm,
+                task.plant.surface,
+                np.asarray(plant_state.q),
+                float(inner.reading.force),
+                float(task.desired_force),
+                float(plants.elapsed(task.plant, plant_state)),
+            )
         from armrl.envs.render import draw_force_tracking
 
         return draw_force_tracking(params.task, inner)
@@ -202,12 +214,7 @@ class ForceTrackingEnv(ArmEnv):
     __doc__ = __doc__
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any):
-        func_env = ForceTrackingFuncEnv(**kwargs)
-        if func_env.file_arm and render_mode is not None:
-            raise ConfigError("render_mode", render_mode, "an arm from a file draws with none")
-        super().__init__(func_env, render_mode)
-        if func_env.file_arm:
-            self.metadata = {**self.metadata, "render_modes": []}
+        super().__init__(ForceTrackingFuncEnv(**kwargs), render_mode)
 
     @property
     def success(self) -> ft.SuccessCriterion:

@@ -69,33 +69,11 @@ def surface_lines(surface: s3.Surface3D) -> list[np.ndarray]:
     return lines
 
 
-def write_gif_3d(
-    arm: arms.Arm,
-    surface: s3.Surface3D,
-    q,
-    force,
-    desired_force: float,
-    frames,
-    fps: int,
-    dt: float,
-    path: Path,
-) -> Path:
-    """Draw ``frames`` (indices into ``q`` (steps, n) [rad] and ``force`` (steps,) [N], step k at
-    t = k dt [s]) and write the GIF atomically (rendered to a temporary file first)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.animation import PillowWriter
+def _scene(fig, arm: arms.Arm, surface: s3.Surface3D, points: np.ndarray):
+    """The figure's 3D axes with the surface drawn and limits around ``points`` (..., 3) [m];
+    returns (axes, the arm's line, the path's line), both empty."""
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    q, force = np.asarray(q, float), np.asarray(force, float)
-    points = arm_points(arm, q)  # (steps, n + 1, 3)
-    tips = points[:, -1]
-    _, normals, _ = s3.contact_frame(surface, tips)
-    normals = np.asarray(normals, float)
-    scale = ARROW_PER_FD / max(abs(float(desired_force)), 1e-9)  # [m/N]
-    fig = plt.figure(figsize=(6, 6))
     ax = fig.add_subplot(projection="3d")
     outline = surface_lines(surface)
     if isinstance(surface, s3.Plane):
@@ -118,18 +96,92 @@ def write_gif_3d(
     ax.set_box_aspect((1, 1, 1))
     (links,) = ax.plot([], [], [], "o-", color="C0", lw=3, ms=5)
     (path_line,) = ax.plot([], [], [], "-", color="C1", lw=1)
+    return ax, links, path_line
+
+
+def _draw(ax, links, path_line, arrow, points, tips, normal, force, scale, title):
+    """One frame: the arm through ``points`` (n + 1, 3), the path through ``tips`` (k, 3), the
+    force on the tip -F n as an arrow ``scale`` [m/N] long per newton (the last frame's
+    ``arrow`` removed); returns the new arrow."""
+    links.set_data_3d(*points.T)
+    path_line.set_data_3d(*tips.T)
+    if arrow is not None:
+        arrow.remove()
+    push = -scale * force * normal
+    arrow = ax.quiver(*tips[-1], *push, color="C3", lw=2)
+    ax.set_title(title)
+    return arrow
+
+
+def _title(t: float, force: float, desired_force: float) -> str:
+    return f"t = {t:5.2f} s   F = {force:6.2f} N   (Fd {desired_force:g} N)"
+
+
+def draw_frame(
+    arm: arms.Arm,
+    surface: s3.Surface3D,
+    q,
+    force: float,
+    desired_force: float,
+    t: float,
+    size_in: float = 4.0,
+    dpi: int = 80,
+) -> np.ndarray:
+    """One frame as an RGB array (``size_in`` x ``size_in`` inches at ``dpi``) of the arm at
+    ``q`` (n,) [rad] pressing with ``force`` [N] at time ``t`` [s] (the Gymnasium env's
+    ``render_mode="rgb_array"`` on an arm from a file)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    points = arm_points(arm, np.asarray(q, float))
+    _, normal, _ = s3.contact_frame(surface, points[-1])
+    fig = Figure(figsize=(size_in, size_in), dpi=dpi)
+    FigureCanvasAgg(fig)
+    ax, links, path_line = _scene(fig, arm, surface, points)
+    scale = ARROW_PER_FD / max(abs(float(desired_force)), 1e-9)
+    title = _title(t, float(force), desired_force)
+    _draw(ax, links, path_line, None, points, points[-1:], np.asarray(normal), force, scale, title)
+    fig.canvas.draw()
+    return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+
+
+def write_gif_3d(
+    arm: arms.Arm,
+    surface: s3.Surface3D,
+    q,
+    force,
+    desired_force: float,
+    frames,
+    fps: int,
+    dt: float,
+    path: Path,
+) -> Path:
+    """Draw ``frames`` (indices into ``q`` (steps, n) [rad] and ``force`` (steps,) [N], step k at
+    t = k dt [s]) and write the GIF atomically (rendered to a temporary file first)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import PillowWriter
+
+    q, force = np.asarray(q, float), np.asarray(force, float)
+    points = arm_points(arm, q)  # (steps, n + 1, 3)
+    tips = points[:, -1]
+    _, normals, _ = s3.contact_frame(surface, tips)
+    normals = np.asarray(normals, float)
+    scale = ARROW_PER_FD / max(abs(float(desired_force)), 1e-9)  # [m/N]
+    fig = plt.figure(figsize=(6, 6))
+    ax, links, path_line = _scene(fig, arm, surface, points)
     arrow = None
     writer = PillowWriter(fps=fps)
     tmp = path.with_name(f".{path.name}.tmp.gif")
     with writer.saving(fig, str(tmp), dpi=80):
         for k in frames:
-            links.set_data_3d(*points[k].T)
-            path_line.set_data_3d(*tips[: k + 1].T)
-            if arrow is not None:
-                arrow.remove()
-            push = -scale * force[k] * normals[k]  # the force on the tip, -F n
-            arrow = ax.quiver(*tips[k], *push, color="C3", lw=2)
-            ax.set_title(f"t = {k * dt:5.2f} s   F = {force[k]:6.2f} N   (Fd {desired_force:g} N)")
+            title = _title(k * dt, force[k], desired_force)
+            arrow = _draw(
+                ax, links, path_line, arrow, points[k], tips[: k + 1], normals[k], force[k],
+                scale, title,
+            )  # fmt: skip
             writer.grab_frame()
     plt.close(fig)
     data = tmp.read_bytes()
