@@ -116,10 +116,13 @@ def _check(name: str, value: Any) -> float:
     return float(value)
 
 
-def limits_of(value: SafetyLimits | Mapping[str, Any] | None) -> SafetyLimits | None:
+def limits_of(
+    value: SafetyLimits | Mapping[str, Any] | None, joints: int = 2
+) -> SafetyLimits | None:
     """Checked limits from ``SafetyLimits``, a table of its fields (a per-joint field may be one
-    number for both joints) or None (no layer). A negative or NaN value, or an unknown field,
-    raises ``ConfigError`` naming the field (exit status 2 from the CLI)."""
+    number for every joint) or None (no layer); ``joints``: the arm's joint count (the two-link
+    arm's 2; an arm from a file's n, ``armrl.realtime.arm``). A negative or NaN value, a wrong
+    count or an unknown field raises ``ConfigError`` naming the field (exit status 2)."""
     if value is None:
         return None
     table = value._asdict() if isinstance(value, SafetyLimits) else dict(value)
@@ -129,9 +132,9 @@ def limits_of(value: SafetyLimits | Mapping[str, Any] | None) -> SafetyLimits | 
     out = {}
     for name, raw in table.items():
         if name in ("torque_limit", "torque_rate_limit"):
-            pair = (raw, raw) if isinstance(raw, (int, float)) else tuple(raw)
-            if len(pair) != 2:
-                raise ConfigError(f"safety.{name}", raw, "one number or one per joint (2)")
+            pair = (raw,) * joints if isinstance(raw, (int, float)) else tuple(raw)
+            if len(pair) != joints:
+                raise ConfigError(f"safety.{name}", raw, f"one number or one per joint ({joints})")
             out[name] = tuple(_check(f"{name}[{i}]", v) for i, v in enumerate(pair))
         else:
             out[name] = _check(name, raw)

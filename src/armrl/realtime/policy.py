@@ -1,4 +1,5 @@
-"""Any saved policy (``armrl.policy``) in a real control loop: one numba call per step.
+"""Any saved policy (``armrl.policy``) of the paper's arm in a real control loop: one numba call
+per step (a policy trained on an arm from a file: ``armrl.realtime.arm``).
 
 ``RealtimePolicy(policy).act(obs)`` returns the torque [N·m] for this step's measurements, the
 same numbers as the policy's JAX ``step`` (tested), without a JAX call: a jitted JAX call from
@@ -380,6 +381,11 @@ class RealtimePolicy:
     policy's own, ``armrl.policy.load(PATH, safety=...)``, or no layer)."""
 
     def __init__(self, policy: Policy, safety=None):
+        arm = policy.header.get("arm", {})
+        if "sha256" in arm:  # the task-space controller on n joints: another kernel
+            raise ConfigError(
+                "policy", arm["model"], "trained on an arm file: use armrl.realtime.arm.load"
+            )
         self.policy = policy
         self.safety = safety_layer.limits_of(policy.safety if safety is None else safety)
         self._limits = None if self.safety is None else safety_layer.pack(self.safety)
