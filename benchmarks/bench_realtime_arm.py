@@ -2,15 +2,18 @@
 (``armrl.realtime.arm.RealtimeArmPolicy.act``), on each shipped arm's preset.
 
     XLA_FLAGS=--xla_cpu_multi_thread_eigen=false taskset -c 1 \
-        python benchmarks/bench_realtime_arm.py --calls 100000
+        python benchmarks/bench_realtime_arm.py --calls 100000 [--arms ur5e panda] [--safety]
 
 Per arm (force-hybrid-ur5e, force-hybrid-panda: fresh actor weights, the cost does not depend
 on their values): median, p99, p99.9 and max over ``--calls`` calls of ``act`` (numba: the
-observation's length check and one kernel call), with and without the safety layer, the arm
+observation's length check and one kernel call), with ``--safety`` also with the safety layer
+(a second row), the arm
 stepping in MuJoCo between calls (not timed) and the model's quantities (p, a, J, J_w, c + g)
 from ``armrl.sim.arms`` (not timed: a robot's model interface supplies them). Beside it the
 median of the policy's jitted JAX step (``armrl.policy.file_arm.step``) and of the jitted
 ``model_terms`` on the same states, 2,000 calls each. A new 10 s run every 10,000 calls.
+Then ``back to back``: ``--calls`` calls of ``act`` on the last observation, nothing between
+them (the kernel with its caches warm).
 """
 
 from __future__ import annotations
@@ -94,27 +97,37 @@ def measure(config, loaded, calls: int, safety=None):
             if i % 10_000 == 9_999:
                 mj.reset(q0)
                 fast.reset()
+        back = np.empty(calls)
+        for i in range(calls):
+            start = time.perf_counter()
+            fast.act(obs)
+            back[i] = time.perf_counter() - start
     finally:
         gc.enable()
-    return times * 1e6, float(np.median(jax_times) * 1e6), float(np.median(terms_times) * 1e6)
+    medians = float(np.median(jax_times) * 1e6), float(np.median(terms_times) * 1e6)
+    return times * 1e6, back * 1e6, *medians
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--calls", type=int, default=100_000)
+    parser.add_argument("--arms", nargs="+", default=list(PRESETS), choices=list(PRESETS))
+    parser.add_argument("--safety", action="store_true", help="also with the safety layer")
     args = parser.parse_args()
     jax.config.update("jax_enable_x64", True)
+    cases = (("", None), (", safety", SAFETY)) if args.safety else (("", None),)
     with tempfile.TemporaryDirectory() as folder:
-        for arm, preset in PRESETS.items():
-            config, loaded = make_policy(Path(folder), preset)
-            for label, safety in (("", None), (", safety", SAFETY)):
-                us, jax_us, terms_us = measure(config, loaded, args.calls, safety)
+        for arm in args.arms:
+            config, loaded = make_policy(Path(folder), PRESETS[arm])
+            for label, safety in cases:
+                us, back, jax_us, terms_us = measure(config, loaded, args.calls, safety)
                 print(
                     f"{arm + label:<14} numba act {percentiles(us)}  | jax step median "
                     f"{jax_us:6.1f} us ({jax_us / np.median(us):.0f}x)  model_terms median "
                     f"{terms_us:6.1f} us",
                     flush=True,
                 )
+                print(f"{'':<14} back to back {percentiles(back)}", flush=True)
 
 
 if __name__ == "__main__":

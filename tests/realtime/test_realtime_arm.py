@@ -268,15 +268,15 @@ def test_errors_name_the_field(ur5e, tmp_path):
 OTHER_ARMS = {
     "planar3": ["task.arm.model=planar3.xml", "task.arm.tip=tip",
                 "task.arm.q0_deg=[30.0, -60.0, -40.0]"],  # 3 joints: no orientation term
-    "ur5e-bore": ["task.surface=bore"],  # the cylinder's frames and orientation target
-    "panda": None,  # 7 joints: redundant, the null space of six task rows
+    "ur5e-bore": ["task.surface=bore"],  # the cylinder's frames and orientation target (slow)
+    "panda": None,  # 7 joints: redundant, the null space of six task rows (slow)
 }  # fmt: skip
 
 
 @pytest.mark.precision
 @pytest.mark.skipif(not X64, reason="float64 comparison (the x64 pass of make test)")
 @pytest.mark.parametrize(
-    "case", [pytest.param(c, marks=pytest.mark.slow) if c == "panda" else c for c in OTHER_ARMS]
+    "case", [c if c == "planar3" else pytest.param(c, marks=pytest.mark.slow) for c in OTHER_ARMS]
 )
 def test_kernel_equals_the_jax_step_at_random_states(case, tmp_path, rng):
     """Torques and loop state at 12 random states (joint state, force, loop state; every
