@@ -308,3 +308,29 @@ def test_kernel_equals_the_jax_step_at_random_states(case, tmp_path, rng):
         np.testing.assert_allclose(got, tau[i], rtol=1e-10, atol=1e-10, err_msg=f"state {i}")
         expected = _flat(jax.tree.map(lambda a, i=i: a[i], new))
         np.testing.assert_allclose(controller.state, expected, rtol=1e-12, atol=1e-13)
+
+
+@pytest.mark.slow
+def test_closed_loop_in_mujoco_equals_policy_trial(ur5e):
+    """A 10 s trial in MuJoCo with the real-time controller (its model terms from armrl's
+    model) gives ``armrl.mujoco.arm.policy_trial``'s mean |F - Fd| and |V - Vd|."""
+    from armrl.mujoco.arm import MujocoArmPlant, policy_trial
+
+    setup, loaded, controller = ur5e
+    task = setup.task.task
+    arm_cfg = cfg.load(cfg.ForceConfig, "force-hybrid-ur5e").task.arm
+    mj = MujocoArmPlant(arm_cfg.model, arm_cfg.tip, task.plant)
+    row = policy_trial(mj, setup, loaded.weights)
+    assert row[0] == 10.0  # the full trial, no failure
+    mj.reset(np.asarray(task.q0, float))
+    controller.reset()
+    fd, vd, steps = float(task.desired_force), float(task.desired_speed), 10_000
+    errors = np.zeros(2)
+    force = float(mj.reading()[0].force)
+    for _ in range(steps):
+        q, dq = mj.state()
+        mj.step(controller.act(controller.observe(q, dq, force)))
+        c = mj.reading()[0]
+        force = float(c.force)
+        errors += [abs(fd - force), abs(vd - 100.0 * float(c.tangential_velocity))]
+    np.testing.assert_allclose(errors / steps, row[1:3], rtol=1e-9)
