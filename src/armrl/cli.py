@@ -121,6 +121,13 @@ def build_parser() -> argparse.ArgumentParser:
         "simulator (force policies; --set mujoco.friction=0.2 etc. change its surface model)",
     )
     evaluate.add_argument(
+        "--other-arm",
+        action="store_true",
+        help="judge a policy trained on an arm file on another arm file (--set "
+        "task.arm.model=... task.arm.tip=... task.arm.q0_deg=...): its inputs and action are "
+        "in the contact frame; without it another file is refused",
+    )
+    evaluate.add_argument(
         "--suite",
         metavar="NAME",
         help="judge every policy and the conventional controller alone on a held-out suite "
@@ -140,9 +147,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="GIF of the arm on the surface, with the force: a policy's run, or a paper trial",
         description="For a run with policies/: the deterministic run of one seed's policy on "
         "its trained task, changed by --set like `armrl evaluate` (RUN/seed<N>_<task>.gif; "
-        "tracking policies: the arm and, dashed, its desired pose, --group picks the learner). "
+        "tracking policies: the arm and, dashed, its desired pose, --group picks the learner; "
+        "an arm from a file: in 3D, the force arrow 10 cm at F = Fd). "
         "For a paper `force-tracking` run without them: its best or last trial (--trial). The "
-        "tip force is drawn at 5 cm per newton.",
+        "planar arm's tip force is drawn at 5 cm per newton.",
     )
     animate.add_argument("run", type=Path, help="run folder")
     animate.add_argument("--seed", type=int, default=0, help="which seed's policy (0)")
@@ -283,6 +291,8 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
+    if args.suite is not None and args.other_arm:
+        raise ConfigError("--other-arm", "set", "a suite judges the trained arm: leave it out")
     if args.suite is not None:
         result = jobs.evaluate_suite(args.run, args.suite, args.overrides, args.name, args.plant)
         for group, block in result["groups"].items():
@@ -296,7 +306,7 @@ def _evaluate(args: argparse.Namespace) -> int:
             )
         print(f"tables: {result['file']}, {result['markdown']}")
         return 0
-    result = jobs.evaluate(args.run, args.overrides, args.name, args.plant)
+    result = jobs.evaluate(args.run, args.overrides, args.name, args.plant, args.other_arm)
     for group, block in result["groups"].items():
         if block["kind"] == "tracking":
             ratios = [round(r, 4) for r in block["ratio_mean"]]

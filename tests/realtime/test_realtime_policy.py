@@ -44,6 +44,15 @@ CASES = [
     ("force-hybrid-pid", ()),
     ("force-td", ("tip_force_action=true", "time_feature=2.0", "force_rate_asinh=true")),
     (
+        "force-td",
+        (
+            "tip_force_action=true",
+            "contact_frame=true",
+            "time_feature=2.0",
+            "learner.torque_scale=[2.0, 1.0]",
+        ),
+    ),
+    (
         "force-hybrid-pid",
         (
             'task.desired_force={kind="steps", times=[0.0, 0.012, 0.025], values=[1.0, 1.3, 0.8]}',

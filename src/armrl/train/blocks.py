@@ -111,10 +111,13 @@ def make_setup(
     set_point_lookahead: float = 0.0,
     force_draw: tuple[float, float, int, float] | None = None,
     distribution: dist.Distribution | None = None,
+    contact_frame: bool = False,
 ) -> ForceSetup:
     """The run of one task (default: ``ft.make_params`` at 100 N/m with contact loss after
     0.1 s; ``armrl.config.ForceTask.params`` builds it from a config's ``[task]``), or of a
-    task drawn per trial from ``distribution`` around it (``armrl.tasks.distribution``)."""
+    task drawn per trial from ``distribution`` around it (``armrl.tasks.distribution``);
+    ``contact_frame``: the learner's inputs in the contact frame (always on an arm from a
+    file)."""
     if task is None:
         task = ft.make_params(contact_loss_grace=0.1)
     if distribution is not None:
@@ -133,7 +136,7 @@ def make_setup(
         force_rate_asinh,
         time_feature,
         set_point_lookahead,
-        contact_frame=file_arm,
+        contact_frame=file_arm or contact_frame,
     )
     steps = max(1, round(period / float(task.plant.dt)))
     if noise_hold < 1:
@@ -159,10 +162,11 @@ def make_setup(
 
 
 def _file_arm_options(base, stiffness_range, force_draw, distribution) -> None:
-    """An arm from a file learns on the task-space controller, its actions tip forces and its
-    inputs in the contact frame, at the task's own stiffness and set points."""
-    if base not in ("pi", "pid"):
-        raise ConfigError("base", base, "an arm from a file needs its controller: pi or pid")
+    """An arm from a file learns on the task-space controller (or, ``base = "none"``, its
+    servo layer alone), its actions tip forces and its inputs in the contact frame, at the
+    task's own stiffness and set points."""
+    if base not in fb.BASES:
+        raise ConfigError("base", base, f"allowed: {', '.join(fb.BASES)}")
     for name, value in (
         ("train_stiffness_range", stiffness_range),
         ("train_desired_force", force_draw),
@@ -455,11 +459,7 @@ def deterministic_trial(
     setup: ForceSetup, actor: td.MLPParams, task: fb.BlockTask | None = None
 ) -> Array:
     """One 10 s trial with the mean action, no learning: the ``N_METRICS`` row (ended or not)."""
-    s = setup._replace(task=task) if task is not None else setup
-    # Judged on the given surface only; one trial, so buffers of one row suffice.
-    s = s._replace(stiffness_range=None, max_trials=1, force_draw=None, distribution=None)
-    learner = td.init(s.learner, jax.random.key(0))._replace(actor=actor)
-    carry = init_carry(s, jax.random.key(0))._replace(learner=learner)
+    s, carry = _deterministic_start(setup, actor, task)
 
     def body(_, c):
         done = c.trial > 0
@@ -468,6 +468,38 @@ def deterministic_trial(
 
     carry = jax.lax.fori_loop(0, s.trial_blocks, body, carry)
     return carry.metrics[0]
+
+
+def _deterministic_start(
+    setup: ForceSetup, actor: td.MLPParams, task: fb.BlockTask | None
+) -> tuple[ForceSetup, RunCarry]:
+    """The setup and the first carry of ``deterministic_trial``."""
+    s = setup._replace(task=task) if task is not None else setup
+    # Judged on the given surface only; one trial, so buffers of one row suffice.
+    s = s._replace(stiffness_range=None, max_trials=1, force_draw=None, distribution=None)
+    learner = td.init(s.learner, jax.random.key(0))._replace(actor=actor)
+    return s, init_carry(s, jax.random.key(0))._replace(learner=learner)
+
+
+def deterministic_trace(
+    setup: ForceSetup, actor: td.MLPParams, blocks: int | None = None
+) -> tuple[Array, Array, Array]:
+    """``deterministic_trial`` over its first ``blocks`` control blocks (default: the whole
+    10 s), recording the state at the start of each block: the ``N_METRICS`` row (zeros where
+    the trial has not ended within ``blocks``), the joint positions q (blocks, n) [rad] and
+    the normal force F (blocks,) [N]. Block k starts at
+    t = k * period_steps * dt; after the trial ends the record repeats the reset state."""
+    s, carry = _deterministic_start(setup, actor, None)
+
+    def body(c, _):
+        done = c.trial > 0
+        nxt = _block(s, c, learn=False)
+        record = (c.block.task.plant.q, c.block.reading.force)
+        return jax.tree.map(lambda a, b: jnp.where(done, b, a), nxt, c), record
+
+    length = s.trial_blocks if blocks is None else blocks
+    carry, (q, force) = jax.lax.scan(body, carry, None, length=length)
+    return carry.metrics[0], q, force
 
 
 def full_trial(row):
