@@ -266,11 +266,13 @@ def test_errors_name_the_field(ur5e, tmp_path):
 
 
 OTHER_ARMS = {
-    "planar3": ["task.arm.model=planar3.xml", "task.arm.tip=tip",
-                "task.arm.q0_deg=[30.0, -60.0, -40.0]"],  # 3 joints: no orientation term
-    "ur5e-bore": ["task.surface=bore"],  # the cylinder's frames and orientation target (slow)
-    "panda": None,  # 7 joints: redundant, the null space of six task rows (slow)
-}  # fmt: skip
+    # 3 joints, no orientation term; the servo layer (base "none": no force or speed loop)
+    "planar3": ("force-td-planar3", []),
+    # the cylinder's frames and orientation target (slow)
+    "ur5e-bore": ("force-hybrid-ur5e", ["task.surface=bore"]),
+    # 7 joints: redundant, the null space of six task rows (slow)
+    "panda": ("force-hybrid-panda", []),
+}
 
 
 @pytest.mark.precision
@@ -281,9 +283,8 @@ OTHER_ARMS = {
 def test_kernel_equals_the_jax_step_at_random_states(case, tmp_path, rng):
     """Torques and loop state at 12 random states (joint state, force, loop state; every
     third a decision) on the other arms and surfaces."""
-    overrides = OTHER_ARMS[case]
-    preset = "force-hybrid-panda" if overrides is None else "force-hybrid-ur5e"
-    config = cfg.load(cfg.ForceConfig, preset, list(overrides or ()))
+    preset, overrides = OTHER_ARMS[case]
+    config = cfg.load(cfg.ForceConfig, preset, overrides)
     k = config.task.stiffness[0]
     setup = ef.force_setup(config, k)
     actor = perturbed_actor(td.init(setup.learner, jax.random.key(1)).actor, 1)

@@ -80,6 +80,7 @@ def pack_params(spec: file_arm.ArmPolicySpec, model: file_arm.ArmPolicyModel) ->
         "base_desired_force": base.desired_force,
         "base_desired_speed": base.desired_speed,
         "base_dt": base.dt,
+        "force_loops": float(not isinstance(base, ts.ServoParams)),
         **{name: getattr(base, name) for name in kernel.PARAM_FIELDS[12:24]},
     }
     head = [float(values[name]) for name in kernel.PARAM_FIELDS]

@@ -54,6 +54,7 @@ PARAM_FIELDS: tuple[str, ...] = (
     "kd_posture",
     "damping_ls",  # [m]
     "base_dt",  # [s]
+    "force_loops",  # 0/1: 0 the servo layer (``task_space.ServoParams``: fn = ft = 0)
 )  # then the posture q_p (n) [rad]
 N_PARAMS = len(PARAM_FIELDS)
 _AT = {name: i for i, name in enumerate(PARAM_FIELDS)}
@@ -62,6 +63,7 @@ P_RATE_SCALE, P_RATE_ASINH, P_TIME, P_LOOKAHEAD, P_ORIENT = (_AT[k] for k in PAR
 P_BFD, P_BVD, P_KPF, P_KIF, P_KDN = (_AT[k] for k in PARAM_FIELDS[10:15])
 P_KPV, P_KIV, P_KPB, P_KDB, P_KPO = (_AT[k] for k in PARAM_FIELDS[15:20])
 P_KDO, P_KPQ, P_KDQ, P_LAM, P_BDT = (_AT[k] for k in PARAM_FIELDS[20:25])
+P_FORCE_LOOPS = _AT["force_loops"]
 
 STATE_FIELDS: tuple[str, ...] = (
     "k",  # [-] physics steps since the start
@@ -267,12 +269,14 @@ def step(weights, sizes, scale, params, surf, state, obs, torque, feats, acts, v
         state[4] = force
     state[3] = integral
     # the task-space law (armrl.control.task_space.act)
-    base_fd, base_vd, bdt = params[P_BFD], params[P_BVD], params[P_BDT]
-    e_force, e_speed = base_fd - force, base_vd - vt
-    state[5] += bdt * e_force
-    state[6] += bdt * e_speed
-    f_n = base_fd + params[P_KPF] * e_force + params[P_KIF] * state[5] - params[P_KDN] * vn
-    f_t = params[P_KPV] * e_speed + params[P_KIV] * state[6]
+    f_n, f_t = 0.0, 0.0
+    if params[P_FORCE_LOOPS] > 0:
+        base_fd, base_vd, bdt = params[P_BFD], params[P_BVD], params[P_BDT]
+        e_force, e_speed = base_fd - force, base_vd - vt
+        state[5] += bdt * e_force
+        state[6] += bdt * e_speed
+        f_n = base_fd + params[P_KPF] * e_force + params[P_KIF] * state[5] - params[P_KDN] * vn
+        f_t = params[P_KPV] * e_speed + params[P_KIV] * state[6]
     f_b = params[P_KPB] * e_path - params[P_KDB] * vb
     f_n += state[1]  # the learner's tip force along n, t
     f_t += state[2]
