@@ -1,7 +1,8 @@
 """A force policy trained on an arm from a file, one 1 ms step at a time, in JAX.
 
 A run on an arm from a file (``[task.arm] model = PATH``) leaves a TD compensator on the
-task-space force/motion controller (``armrl.control.task_space``): every control block of
+task-space force/motion controller (``armrl.control.task_space``; with ``base = "none"`` its
+servo layer ``ServoParams``, no force or speed loop): every control block of
 ``period_steps`` physics steps the actor reads the inputs of ``armrl.tasks.force_features`` in
 the contact frame and returns a tip force a = (a_n, a_t) [N], held over the block; every step
 the joint torques are
