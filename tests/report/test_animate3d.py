@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from armrl.report import animate3d as a3
+from armrl.report import scene3d
 from armrl.sim import arms
 from armrl.sim import surfaces3d as s3
 
@@ -28,7 +29,7 @@ def test_drawn_arm_is_mujoco_s_joint_anchors_then_the_tip(name, tip):
 
     arm = arms.load(ARMS / name, tip=tip)
     q = np.random.default_rng(0).uniform(-2.0, 2.0, (4, arm.dof))
-    points = a3.arm_points(arm, jnp.asarray(q))
+    points = scene3d.arm_points(arm, jnp.asarray(q))
     assert points.shape == (4, arm.dof + 1, 3)
     np.testing.assert_allclose(points[:, -1], arms.tip_position(arm, jnp.asarray(q)), atol=1e-12)
     model = arms.compile_file(ARMS / name)

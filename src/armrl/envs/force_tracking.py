@@ -65,7 +65,7 @@ Episode End
 
 Rendering
     ``render_mode="rgb_array"``: a drawing of the planar arm, the surface and the tip force; an
-    arm from a file in 3D (``armrl.report.animate3d.draw_frame``, as ``armrl animate`` draws it).
+    arm from a file in 3D (``armrl.report.scene3d.draw_frame``, as ``armrl animate`` draws it).
 
 Info
     ``abs_force_error`` [N], ``abs_speed_error`` [cm/s], ``contact`` [-] over the block, and
@@ -180,7 +180,7 @@ class ForceTrackingFuncEnv(ArmFuncEnv):
 
     def render_image(self, params: fb.BlockTask, inner: fb.BlockState) -> np.ndarray:
         if self.file_arm:  # the arm in 3D, as ``armrl animate`` draws it
-            from armrl.report.animate3d import draw_frame
+            from armrl.report.scene3d import draw_frame
             from armrl.sim import plants
 
             task, plant_state = params.task, inner.task.plant
