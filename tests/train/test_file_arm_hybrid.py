@@ -248,3 +248,9 @@ def test_suites_refuse_a_file_arms_policies(tmp_path):
     with pytest.raises(ConfigError) as err:
         jobs.evaluate_suite(tmp_path / "run", "general", [], None, "armrl")
     assert err.value.field == "--suite" and "planar3.xml" in str(err.value)
+    # nor does the planar per-step rule of armrl.policy.load's policy run on it
+    loaded = pol.load(path)
+    for call in (loaded.init_state, loaded.reset):
+        with pytest.raises(ConfigError) as err:
+            call()
+        assert err.value.field == "policy" and "armrl.policy.file_arm" in str(err.value)

@@ -43,6 +43,7 @@ from jax import Array
 from armrl.control import force as force_control
 from armrl.control import safety as safety_layer
 from armrl.envs.base import OBS_BOUND
+from armrl.errors import ConfigError
 from armrl.learn import networks, srv, td
 from armrl.learn.networks import MLPParams
 from armrl.sim.dynamics import ArmParams, jacobian
@@ -300,12 +301,26 @@ class ForcePolicy:
     def kind(self) -> str:
         return self.spec.kind
 
+    def _planar(self) -> None:
+        """A ``ConfigError`` for a policy of an arm from a file, whose rule per step is not this
+        planar one (``armrl.policy.file_arm.step``), in place of wrong torques."""
+        arm = self.header.get("arm", {})
+        if "sha256" in arm:
+            raise ConfigError(
+                "policy",
+                arm["model"],
+                "trained on an arm file: step it with armrl.policy.file_arm "
+                "(armrl.realtime.arm.load in a 1 kHz loop)",
+            )
+
     def init_state(self):
+        self._planar()
         if self.safety is not None:
             return init_state(self.spec), safety_layer.init()
         return init_state(self.spec)
 
     def step(self, state, obs: ForceObservation):
+        self._planar()
         if self.safety is not None:
             return safe_step(self.spec, self.weights, self.safety, state, obs)
         return step(self.spec, self.weights, state, obs)
@@ -315,6 +330,7 @@ class ForcePolicy:
 
     def act(self, obs: ForceObservation) -> np.ndarray:
         """The torque [N·m] for this step's observation (one jitted call)."""
+        self._planar()
         if not self._state:
             self.reset()
         if self.safety is not None:
