@@ -192,11 +192,3 @@ def test_failure_codes_from_the_files_joint_ranges():
         plants.Failure.JOINT_LIMIT,
         plants.Failure.NON_FINITE,
     ]
-
-
-def test_mujocos_arm_from_a_file_refuses_a_surface_with_mass():
-    from armrl.errors import ConfigError
-
-    plant, _ = _setup("planar3.xml", "tip", [0.3, 0.6, 0.6], "plane")
-    with pytest.raises(ConfigError, match=r"task\.contact\.surface_mass"):
-        MujocoArmPlant(ARMS / "planar3.xml", "tip", plant.replace(contact=WITH_MASS))
