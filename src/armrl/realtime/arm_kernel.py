@@ -18,7 +18,7 @@ import math
 import numpy as np
 from numba import njit
 
-from armrl.realtime.policy import _mlp
+from armrl.realtime.policy import _mlp, later_inputs
 
 TD = 0  #: ``armrl.realtime.policy``'s code for the TD actor's activations
 _TINY = 1e-12  #: ``armrl.sim.surfaces3d._TINY``
@@ -250,21 +250,13 @@ def step(weights, sizes, scale, params, surf, state, obs, torque, feats, acts, v
         rate = 0.0
         if k > 0:
             rate = (force - state[4]) / (period * dt)
-        rate = rate / params[P_RATE_SCALE]
-        if params[P_RATE_ASINH] > 0:
-            rate = math.asinh(rate)
         feats[0] = fd - force
         feats[1] = (vd - 100.0 * vt) / 5.0
         feats[2] = 100.0 * vn
-        feats[3] = min(max(integral / 0.5, -5.0), 5.0)
-        feats[4] = min(max(rate, -5.0), 5.0)
-        m = 5
-        if params[P_TIME] > 0:
-            feats[5] = math.exp(-(k * dt) / params[P_TIME])
-            m = 6
-        if params[P_LOOKAHEAD] > 0:  # constant set points: no change ahead
-            feats[m], feats[m + 1] = fd - 1.0, 0.0
-            feats[m + 2], feats[m + 3] = (vd - 5.0) / 5.0, 0.0
+        later_inputs(  # constant set points: no change ahead
+            feats, 3, integral, rate, params[P_RATE_SCALE], params[P_RATE_ASINH], k * dt,
+            params[P_TIME], params[P_LOOKAHEAD], fd, fd, vd, vd,
+        )  # fmt: skip
         _mlp(weights, sizes, TD, scale, feats, acts, state[1:3])
         state[4] = force
     state[3] = integral

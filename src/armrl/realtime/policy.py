@@ -198,6 +198,33 @@ def _set_points(params, t):
 
 
 @njit(cache=True, fastmath=False)
+def later_inputs(
+    feats, n, integral, rate, rate_scale, rate_asinh, t, time_feature, lookahead, fd, fd_ahead,
+    vd, vd_ahead,
+):  # fmt: skip
+    """The inputs of ``armrl.tasks.force_features`` after the first ``n`` (eF, eV and the joints'
+    or v . n), written from ``feats[n]`` on: ∫eF, dF/dt (``rate`` [N/s] scaled by
+    ``rate_scale``, asinh with ``rate_asinh``), the time at ``t`` [s] with ``time_feature`` > 0,
+    and with ``lookahead`` > 0 the set points and their change ahead; returns the count."""
+    rate = rate / rate_scale
+    if rate_asinh > 0:
+        rate = math.asinh(rate)
+    feats[n] = min(max(integral / 0.5, -5.0), 5.0)
+    feats[n + 1] = min(max(rate, -5.0), 5.0)
+    n += 2
+    if time_feature > 0:
+        feats[n] = math.exp(-t / time_feature)
+        n += 1
+    if lookahead > 0:
+        feats[n] = fd - 1.0
+        feats[n + 1] = fd_ahead - fd
+        feats[n + 2] = (vd - 5.0) / 5.0
+        feats[n + 3] = (vd_ahead - vd) / 5.0
+        n += 4
+    return n
+
+
+@njit(cache=True, fastmath=False)
 def step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts):
     """One physics step of the deterministic controller (``armrl.policy.step``).
 
@@ -226,9 +253,6 @@ def step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts):
         rate = 0.0
         if k > 0:
             rate = (force - state[4]) / (period * dt)
-        rate = rate / params[P_RATE_SCALE]
-        if params[P_RATE_ASINH] > 0:
-            rate = math.asinh(rate)
         feats[0] = fd - force
         feats[1] = (vd - 100.0 * vt) / 5.0
         n = 2
@@ -241,18 +265,13 @@ def step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts):
             feats[4] = obs[2] / 0.3
             feats[5] = obs[3] / 0.3
             n = 6
-        feats[n] = min(max(integral / 0.5, -5.0), 5.0)
-        feats[n + 1] = min(max(rate, -5.0), 5.0)
-        n += 2
-        if params[P_TIME_FEATURE] > 0:
-            feats[n] = math.exp(-(k * dt) / params[P_TIME_FEATURE])
-            n += 1
+        fd_ahead, vd_ahead = fd, vd
         if params[P_LOOKAHEAD] > 0:
             fd_ahead, vd_ahead = _set_points(params, k * dt + params[P_LOOKAHEAD])
-            feats[n] = fd - 1.0
-            feats[n + 1] = fd_ahead - fd
-            feats[n + 2] = (vd - 5.0) / 5.0
-            feats[n + 3] = (vd_ahead - vd) / 5.0
+        later_inputs(
+            feats, n, integral, rate, params[P_RATE_SCALE], params[P_RATE_ASINH], k * dt,
+            params[P_TIME_FEATURE], params[P_LOOKAHEAD], fd, fd_ahead, vd, vd_ahead,
+        )  # fmt: skip
         bound = params[P_INPUT_BOUND]
         if bound > 0:  # the Gymnasium env's observation clip (armrl.envs.base.OBS_BOUND)
             for i in range(sizes[0]):
