@@ -265,6 +265,21 @@ def test_errors_name_the_field(ur5e, tmp_path):
     assert not controller.failed
 
 
+def test_policy_load_takes_a_safety_layer_per_joint_of_its_arm(ur5e, tmp_path):
+    """``armrl.policy.load(path, safety=...)`` on an arm file's policy checks a per-joint limit
+    against the arm's joints (6 on the UR5e, not the two-link arm's 2) and the real-time
+    controller built from it carries those limits."""
+    _, loaded, _ = ur5e
+    path = tmp_path / "ur5e.policy"
+    path.write_bytes(policy.to_bytes(loaded.header, loaded.weights))
+    limits = [10.0, 20.0, 30.0, 40.0, 50.0, 60.0]
+    safe = policy.load(path, safety={"torque_limit": limits, "force_limit": 50.0})
+    assert safe.safety.torque_limit == tuple(limits)
+    assert rt_arm.load(safe).safety.torque_limit == tuple(limits)
+    with pytest.raises(ConfigError, match=r"safety\.torque_limit.*one per joint \(6\)"):
+        policy.load(path, safety={"torque_limit": [1.0, 2.0]})
+
+
 OTHER_ARMS = {
     # 3 joints, no orientation term; the servo layer (base "none": no force or speed loop)
     "planar3": ("force-td-planar3", []),

@@ -121,13 +121,10 @@ def save(path: str | Path, header: dict[str, Any], weights) -> Path:
 def load(path: str | Path, safety=None):
     """A policy file as its controller; a missing, truncated or corrupted file raises
     ``ConfigError`` naming the file. ``safety``: the limits of the safety layer
-    (``armrl.control.safety.SafetyLimits`` or a table of its fields; force policies only)
-    that its ``act`` and ``step`` apply, and ``armrl.realtime.policy.RealtimePolicy`` with it;
-    none: the policy's torques as they are."""
-    if safety is not None:
-        from armrl.control import safety as safety_layer
-
-        safety = safety_layer.limits_of(safety)
+    (``armrl.control.safety.SafetyLimits`` or a table of its fields, a per-joint field one
+    number or one per joint of the policy's arm; force policies only) that its ``act`` and
+    ``step`` apply, and ``armrl.realtime.policy.RealtimePolicy`` (an arm file's policy:
+    ``armrl.realtime.arm.load``) with it; none: the policy's torques as they are."""
     name = str(path)
     try:
         raw = Path(path).read_bytes()

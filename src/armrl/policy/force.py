@@ -301,6 +301,11 @@ class ForcePolicy:
     def kind(self) -> str:
         return self.spec.kind
 
+    @property
+    def joints(self) -> int:
+        """The arm's joint count: the header's for an arm from a file, the two-link arm's 2."""
+        return int(self.header.get("arm", {}).get("joints", 2))
+
     def _planar(self) -> None:
         """A ``ConfigError`` for a policy of an arm from a file, whose rule per step is not this
         planar one (``armrl.policy.file_arm.step``), in place of wrong torques."""
@@ -343,7 +348,7 @@ class ForcePolicy:
     def with_safety(self, safety) -> ForcePolicy:
         """The same policy with the safety layer's limits (``SafetyLimits``, a table of its
         fields, or None: off), checked (``ConfigError`` naming a bad field)."""
-        limits = safety_layer.limits_of(safety)
+        limits = safety_layer.limits_of(safety, self.joints)
         return ForcePolicy(self.header, self.weights, self.spec, self.critic, self.success,
                            safety=limits)  # fmt: skip
 
