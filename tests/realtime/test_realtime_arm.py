@@ -24,7 +24,7 @@ from armrl.realtime import arm_kernel as kernel
 from armrl.sim import surfaces3d as s3
 from armrl.tasks import force_features as ff
 
-STEPS = 60  #: three control blocks of the UR5e preset (20 ms at 1 ms)
+STEPS = 60  #: twelve control blocks of the UR5e preset (5 ms at 1 ms)
 CHECKED = (0, 1, 7, 19, 20, 21, 33, 40, 59)  #: decisions, their next steps and mid-block steps
 
 
