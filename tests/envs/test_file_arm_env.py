@@ -1,6 +1,6 @@
 """``armrl/ForceTracking-v0`` on an arm from a file: Gymnasium's checker, the training engine's
 block task (``armrl.train.blocks.make_setup``), the tip-force action's scale, the vector form,
-and the refusal to draw it."""
+and its 3D drawing (the same env in MuJoCo: tests/mujoco/test_mujoco_file_arm_env.py)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,6 @@ from gymnasium.utils.env_checker import check_env
 
 import armrl.envs
 from armrl import config
-from armrl.errors import ConfigError
 from armrl.sim import arm_plant
 from armrl.tasks import force_blocks as fb
 from armrl.tasks import force_features as ff
@@ -90,13 +89,6 @@ def test_a_file_arm_renders_in_3d():
     later = env.render()
     assert first.shape == later.shape == (320, 320, 3) and first.dtype == np.uint8
     assert np.any(first != later)
-
-
-def test_the_mujoco_env_refuses_a_file_arm_naming_the_field():
-    from armrl.envs.mujoco_force import MujocoForceTrackingEnv
-
-    with pytest.raises(ConfigError, match=r"^task\.arm\.model: got 'planar3\.xml'"):
-        MujocoForceTrackingEnv(task=table_task("planar3.xml"))
 
 
 def test_a_paper_arm_keeps_its_joint_torques():

@@ -37,9 +37,10 @@ from armrl.control.task_space_loop import ArmTrace
 from armrl.errors import ConfigError
 from armrl.mujoco.model import POINT_INERTIA, TIP_RADIUS, SurfaceModel
 from armrl.mujoco.plant import ENGAGE
-from armrl.sim import arms
+from armrl.sim import arm_plant, arms, plants
 from armrl.sim import surfaces3d as s3
 from armrl.sim.arm_plant import ArmPlant
+from armrl.sim.surfaces import ContactReading
 
 #: the controller, compiled once per arm and surface type (its numbers are arguments)
 _act = jax.jit(ts.act)
@@ -115,6 +116,15 @@ class MujocoArmPlant:
         self._path = jax.jit(lambda p: s3.path_frame(plant.surface, p)[0])
         limits = np.asarray(plant.arm.torque_range, float)
         self._low, self._high = limits[:, 0], limits[:, 1]
+        self._failure = jax.jit(lambda q, dq: arm_plant.failure(plant, plants.PlantState(q, dq, 0)))
+        # A view of mjData's warning counters and the ones of a diverged state: MuJoCo then
+        # resets the data to qpos0 and goes on, which no real arm does.
+        self._warnings = self.data.warning.number
+        self._unstable = tuple(
+            int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+                             mujoco.mjtWarning.mjWARN_BADQACC)
+        )  # fmt: skip
+        self.diverged = False  #: MuJoCo met a non-finite or unbounded state: NaN from then on
         self.force = 0.0  #: [N] the normal force at the last evaluation
 
     def _tip(self) -> tuple[np.ndarray, np.ndarray]:
@@ -166,6 +176,7 @@ class MujocoArmPlant:
     def reset(self, q0: np.ndarray, dq0: np.ndarray | None = None) -> None:
         """At joint angles ``q0`` [rad] and rates ``dq0`` (default 0), the sensors read."""
         self._mujoco.mj_resetData(self.model, self.data)
+        self.diverged = False
         self.data.qpos[self._qpos] = np.asarray(q0, float)
         if dq0 is not None:
             self.data.qvel[self._dofs] = np.asarray(dq0, float)
@@ -177,23 +188,84 @@ class MujocoArmPlant:
         self._forward()
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
-        """Joint angles [rad] and rates [rad/s]."""
-        return self.data.qpos[self._qpos].copy(), self.data.qvel[self._dofs].copy()
+        """Joint angles [rad] and rates [rad/s] (NaN once diverged)."""
+        q, dq = self.data.qpos[self._qpos].copy(), self.data.qvel[self._dofs].copy()
+        if self.diverged:
+            q[:], dq[:] = np.nan, np.nan
+        return q, dq
 
     def step(self, tau: np.ndarray) -> np.ndarray:
         """One ``mj_step`` with the motor torque ``tau`` [N·m] clipped (returned) and held; the
         sensors (``force``, ``reading``) then read the new state."""
         tau = np.clip(np.asarray(tau, float), self._low, self._high)
+        if self.diverged:
+            return tau
         self.data.qfrc_applied[self._dofs] = tau
         self._run(self._mujoco.mj_step)
+        if any(self._warnings[w] for w in self._unstable):
+            self.diverged = True
+            return tau
         self._forward()  # the sensors at the new state
         return tau
 
+    def contact(self) -> tuple[s3.Contact3D, np.ndarray, np.ndarray]:
+        """The contact (NumPy), the tip [m] and its velocity [m/s] at the current state (NaN
+        throughout once diverged, as armrl's plant reads a non-finite state)."""
+        p, jac = self._tip()
+        v = jac @ self.data.qvel[self._dofs]
+        c = s3.Contact3D(*(np.asarray(x) for x in self._law(p, v, self.force)))
+        if self.diverged:
+            c = jax.tree.map(lambda x: np.full(np.shape(x), np.nan), c)
+            p, v = np.full(3, np.nan), np.full(3, np.nan)
+        return c, p, v
+
     def reading(self) -> tuple[s3.Contact3D, float, np.ndarray]:
         """The contact, the distance from the path [m] and the tip [m] at the current state."""
-        p, jac = self._tip()
-        c = self._law(p, jac @ self.data.qvel[self._dofs], self.force)
+        c, p, _ = self.contact()
         return c, float(self._path(p)), p
+
+    def interface(self) -> plants.PlantInterface:
+        """This arm behind armrl's plant interface (``armrl.sim.plants.PlantInterface``, as
+        ``arm_plant.INTERFACE`` puts armrl's simulator), so that a force task's own reset and
+        step (``armrl.tasks.force_blocks``: the task-space controller, the tip-force action,
+        eq. 17, the end rules) run on MuJoCo: states are ``PlantState`` views (NumPy) of
+        MuJoCo's data, each stepped once and in order; the plant argument is ``self.plant``.
+        A state's observation is read once (the task reads it for the cost and again for the
+        features): its contact ``contact()``'s as a ``ContactReading`` with 3D n and t, its
+        failure code armrl's rule (``arm_plant.failure``: a non-finite state, else a joint
+        past its range); the Jacobian is MuJoCo's (``mj_jacSite``), 3 x n."""
+        read: dict[int, plants.Observation] = {}
+
+        def current(k: int) -> plants.PlantState:
+            return plants.PlantState(*self.state(), np.int32(k))
+
+        def initial_state(plant, q0, key=None) -> plants.PlantState:
+            del plant, key  # an arm from a file has no sensor or actuator noise model
+            self.reset(np.asarray(q0, float))
+            read.clear()
+            return current(0)
+
+        def step(plant, state: plants.PlantState, tau) -> plants.PlantState:
+            self.step(tau)
+            read.clear()
+            return current(int(state.k) + 1)
+
+        def observe(plant, state: plants.PlantState) -> plants.Observation:
+            k = int(state.k)
+            if k not in read:
+                c, p, v = self.contact()
+                reading = ContactReading(
+                    c.force, c.penetration, c.tangential_velocity, c.normal_velocity, c.normal,
+                    c.tangent,
+                )  # fmt: skip
+                failure = np.asarray(self._failure(state.q, state.dq))
+                read[k] = plants.Observation(state.q, state.dq, p, v, reading, failure)
+            return read[k]
+
+        def jacobian(plant, state: plants.PlantState) -> np.ndarray:
+            return self._tip()[1]
+
+        return plants.PlantInterface(initial_state, step, observe, jacobian, np)
 
     def trial(
         self, params: ts.TaskSpaceParams, q0: np.ndarray, steps: int, posture=None

@@ -205,7 +205,7 @@ def _physics_step(bt: BlockTask, state: BlockState, torque: Array, plant: plants
                 desired_force=before.desired_force, desired_speed=before.desired_speed / 100.0
             )
         if isinstance(bt.base, ts.TaskSpaceParams):
-            extra, base = _task_space(set_points, state, p)
+            extra, base = _task_space(set_points, state, p, xp)
         else:
             extra, base = force_control.update(set_points, state.base, state.reading, jac, xp)
         tau = tau + extra
@@ -231,12 +231,18 @@ def _physics_step(bt: BlockTask, state: BlockState, torque: Array, plant: plants
     return new, cost, reason, force, speed, p.desired_force, p.desired_speed
 
 
-def _task_space(params: ts.TaskSpaceParams, state: BlockState, task: ft.ForceTrackingParams):
+#: ``ts.act`` compiled once, for a host plant (``armrl.mujoco``) that steps in a Python loop
+_host_act = jax.jit(ts.act)
+
+
+def _task_space(params: ts.TaskSpaceParams, state: BlockState, task: ft.ForceTrackingParams, xp):
     """The task-space controller's torque on a file arm (posture: the reset angles) from the
-    sensed normal force, its integrals kept in the block state's ``base``."""
+    sensed normal force, its integrals kept in the block state's ``base``; on a host plant
+    (``xp`` NumPy) the compiled ``ts.act``, its torque NumPy."""
     plant_state = state.task.plant
     ctrl = ts.TaskSpaceState(*state.base)
-    tau, ctrl = ts.act(
+    act = ts.act if xp is jnp else _host_act
+    tau, ctrl = act(
         params,
         ctrl,
         task.plant.arm,
@@ -244,8 +250,10 @@ def _task_space(params: ts.TaskSpaceParams, state: BlockState, task: ft.ForceTra
         plant_state.q,
         plant_state.dq,
         state.reading.force,
-        jnp.asarray(task.q0, plant_state.q.dtype),
+        xp.asarray(task.q0, plant_state.q.dtype),
     )
+    if xp is not jnp:
+        tau = xp.asarray(tau)  # the integrals stay on the device, as the next call takes them
     return tau, force_control.ForceControlState(*ctrl)
 
 
