@@ -164,13 +164,36 @@ def test_a_file_arm_renders_in_3d():
 
 @pytest.mark.slow
 def test_check_env_and_armrl_s_blocks_on_the_ur5e():
-    """The UR5e (six joints, orientation and posture terms): ``check_env``, then 0.5 s of the
-    same random actions under the PI base agreeing with armrl as on planar3."""
-    check_env(_env(ENV_ID, "ur5e.xml", "pi"))
-    actions = np.random.default_rng(0).uniform(-0.05, 0.05, (25, 2)).astype(np.float32)
-    ours, theirs = _blocks("ur5e.xml", "pi", actions)
+    """The UR5e (six joints, orientation and posture terms): ``check_env``, then 0.5 s of
+    random tip forces (±0.4 N along n, ±0.2 N along t, as tests/envs/test_file_arm_env.py's
+    vector check) under the PID agreeing with armrl as on planar3."""
+    check_env(_env(ENV_ID, "ur5e.xml", "pid"))
+    actions = np.random.default_rng(0).uniform(-0.02, 0.02, (25, 2)).astype(np.float32)
+    ours, theirs = _blocks("ur5e.xml", "pid", actions)
     assert len(ours) == len(theirs) == 26
     for k, (a, b) in enumerate(zip(ours, theirs, strict=True)):
         assert np.all(np.abs(a[0] - b[0]) <= INPUT_TOL), (k, a[0], b[0])
         assert abs(a[1] - b[1]) <= REWARD_TOL, (k, a[1], b[1])
         assert a[2:] == b[2:] == (False, False, 0)
+
+
+@pytest.mark.slow
+def test_a_table_with_mass_gives_armrl_s_mean_force_error():
+    """A 0.2 kg table damped by 5 N·s/m (MuJoCo: a sprung body touched through a soft contact;
+    armrl: the surface's mass moving with the tip), 1 s under the PID with no action: the mean
+    |Fd - F| at the block ends within 5% of armrl's (docs/arms.md: 0.16981 and 0.16988 N on the
+    same table under the controller alone) and every reward within ``REWARD_TOL``."""
+    task = table_task("planar3.xml", contact={"surface_mass": 0.2, "surface_damping": 5.0})
+    runs = []
+    for env_id in (ENV_ID, REF_ID):
+        env = gymnasium.make(env_id, task=task, base="pid").unwrapped
+        env.reset(seed=0)
+        rows = []
+        for _ in range(50):
+            obs, reward, terminated, truncated, _ = env.step(np.zeros(2, np.float32))
+            assert not (terminated or truncated)
+            rows.append((abs(obs[0]), reward))
+        runs.append(np.array(rows))
+    ours, theirs = runs
+    assert abs(ours[:, 0].mean() - theirs[:, 0].mean()) <= 0.05 * theirs[:, 0].mean()
+    np.testing.assert_allclose(ours[:, 1], theirs[:, 1], rtol=0, atol=REWARD_TOL)

@@ -23,6 +23,12 @@ read at the start of the step, added in the passive-force callback. The surface 
 tip presses it (s = d less ``ENGAGE``, as the planar arm's), and parts from the tip and rings on
 its spring as armrl's (``armrl.sim.arm_plant``). A cylinder or sphere with mass is refused:
 armrl moves its face along n at the tip, which no rigid body in MuJoCo does.
+
+``MujocoArmPlant.interface()`` puts the arm behind ``armrl.sim.plants.PlantInterface``, so the
+force task's own block reset and step (``armrl.tasks.force_blocks``) run on it, as
+``armrl/MujocoForceTracking-v0`` does on an arm from a file. A state MuJoCo finds unstable (its
+bad qpos, qvel or qacc warnings, after which it resets the data to qpos0 and goes on) reads NaN
+from then on.
 """
 
 from __future__ import annotations
