@@ -278,3 +278,26 @@ def test_a_drawn_task_is_the_task_its_values_configure():
     assert float(task.plant.sensor.noise) == pytest.approx(same.plant.sensor.noise)
     np.testing.assert_allclose(task.q0, same.q0, rtol=1e-6)
     assert float(task.desired_force) == pytest.approx(same.desired_force)
+
+
+def test_force_td_contact_draws_the_surface_and_the_sensor_and_keeps_the_rest():
+    """``force-td-contact``: each trial's surface mass, damping and sensor noise drawn within
+    the preset's ranges, a massive surface on every trial, the 2 ms sensor delay (two 1 ms
+    samples) on every trial, and every other field force-td's task."""
+    config = cfg.load_any("force-td-contact")
+    td = cfg.load_any("force-td")
+    spec = config.train_distribution.spec()
+    base = dist.with_models(config.task.params(100.0), spec)
+    keys = jax.random.split(jax.random.key(3), 64)
+    draws = jax.vmap(lambda k: dist.draw(spec, k))(keys)
+    tasks = jax.vmap(lambda d: dist.trial_params(base, d))(draws)
+    contact_ = tasks.plant.contact
+    assert 0.02 <= float(contact_.mass.min()) and float(contact_.mass.max()) <= 0.7
+    assert float(contact_.mass.max() - contact_.mass.min()) > 0.3  # drawn, not fixed
+    assert 0.0 <= float(contact_.damping.min()) and float(contact_.damping.max()) <= 10.0
+    noise = tasks.plant.sensor.noise
+    assert 0.0 <= float(noise.min()) and float(noise.max()) <= 0.03 and float(noise.std()) > 0
+    assert tasks.plant.contact.massive and tasks.plant.sensor.delay_steps == 2
+    assert config.task.stiffness == td.task.stiffness == [100.0]
+    np.testing.assert_allclose(tasks.q0, np.broadcast_to(td.task.params(100.0).q0, tasks.q0.shape))
+    assert config.learner == td.learner and config.task.surface == td.task.surface
