@@ -149,3 +149,15 @@ def test_an_inverted_training_stiffness_range_is_refused():
         cfg.load_any("force-td-randomized", ["train_stiffness_range=[1500.0, 30.0]"])
     assert err.value.field == "train_stiffness_range"
     assert cfg.load_any("force-td-randomized").train_stiffness_range == [30.0, 1500.0]
+
+
+@pytest.mark.parametrize(
+    "preset, scale", [("force-td", "[1.0, 1.0, 1.0]"), ("force-td-planar3", "[1.0]")]
+)
+def test_a_force_learners_action_scale_has_two_entries(preset, scale):
+    """Every force job's action has two entries (the two-link arm's joint torques, or a tip
+    force along n and t): another length once trained silently (3 outputs on 2 joints) or
+    failed inside the compiled step with a traceback."""
+    with pytest.raises(ConfigError) as info:
+        cfg.load_any(preset, [f"learner.torque_scale={scale}"])
+    assert str(info.value).startswith("learner.torque_scale: got [1.0")

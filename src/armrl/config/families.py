@@ -126,7 +126,11 @@ class TDLearnerConfig(_Model):
 
     hidden: int = Field(16, ge=1, le=1024, description="[-] tanh units, actor and critic")
     torque_scale: list[Torque] = Field(
-        [1.0, 0.5], min_length=1, description="[N·m] a_max per joint (mu = a_max tanh(...))"
+        [1.0, 0.5],
+        min_length=2,
+        max_length=2,
+        description="[N·m] a_max per joint (mu = a_max tanh(...)); [N] along n, t for a tip "
+        "force action",
     )
     gamma: float = Field(0.98, gt=0, lt=1, description="[-] discount per control block")
     lam: float = Field(0.9, ge=0, le=1, description="[-] trace decay lambda")
