@@ -152,9 +152,35 @@ def test_a_killed_writes_temporary_file_is_removed_when_the_run_continues(tmp_pa
     assert not stale.exists()
 
 
-def test_a_damaged_checkpoint_says_how_to_go_on(tmp_path):
+def _npz(**arrays) -> bytes:
+    import io
+
+    import numpy as np
+
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    return buffer.getvalue()
+
+
+def _header(text: str):
+    import numpy as np
+
+    return np.frombuffer(text.encode(), dtype=np.uint8)
+
+
+@pytest.mark.parametrize(
+    "content",
+    [
+        b"PK\x03\x04 not a zip",
+        b"",  # an emptied file: numpy's EOFError
+        _npz(header=_header("[]")),  # a header that is no JSON object
+        _npz(header=_header('{"schema": 1, "kinds": 3}')),
+        _npz(header=_header('{"schema": 1, "kinds": []}')),  # no treedef, sha256, meta
+    ],
+)
+def test_a_damaged_checkpoint_says_how_to_go_on(tmp_path, content):
     path = tmp_path / "k100-learner.ckpt"
-    path.write_bytes(b"PK\x03\x04 not a zip")
+    path.write_bytes(content)
     with pytest.raises(ConfigError) as info:
         runs.load_checkpoint(path, ())
     assert "delete it and resume" in str(info.value)

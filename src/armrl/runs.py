@@ -163,10 +163,12 @@ def load_checkpoint(path: str | os.PathLike[str], template: object) -> tuple[obj
     try:
         with np.load(path, allow_pickle=False) as data:
             header = json.loads(bytes(data["header"]).decode())
+            if not isinstance(header, dict):
+                raise ValueError("its header is not a JSON object")
             arrays = [data[f"leaf{i}"] for i in range(len(header["kinds"]))]
     except FileNotFoundError:
         raise ConfigError("checkpoint", name, "file not found") from None
-    except (OSError, ValueError, KeyError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
+    except (OSError, EOFError, ValueError, KeyError, TypeError, zipfile.BadZipFile) as exc:
         raise ConfigError("checkpoint", name, f"truncated or corrupted ({exc}){again}") from None
     if header.get("schema") != CHECKPOINT_SCHEMA:
         raise ConfigError(
@@ -174,6 +176,9 @@ def load_checkpoint(path: str | os.PathLike[str], template: object) -> tuple[obj
             name,
             f"schema {header.get('schema')!r}; this armrl reads schema {CHECKPOINT_SCHEMA}",
         )
+    missing = sorted({"treedef", "sha256", "meta"} - header.keys())
+    if missing:
+        raise ConfigError("checkpoint", name, f"corrupted (no {', '.join(missing)}){again}")
     digest = hashlib.sha256()
     for a in arrays:
         digest.update(np.ascontiguousarray(a).tobytes())
