@@ -143,6 +143,17 @@ def test_evaluation_names_stay_inside_the_run(paper_run, capsys, name):
     assert snapshot(paper_run) == before
 
 
+@pytest.mark.parametrize(
+    "content, says",
+    [(b"\xff\xfe", "not UTF-8"), (b"[[", "not valid TOML"), (b"", "distribution")],
+)
+def test_a_bad_suite_file_names_the_suite_and_the_file(tmp_path, capsys, content, says):
+    suite = tmp_path / "mine.toml"
+    suite.write_bytes(content)
+    err = _one_line(capsys, ["evaluate", tmp_path, "--suite", suite])
+    assert err.startswith("armrl: error: --suite") and str(suite) in err and says in err, err
+
+
 def test_a_killed_writes_temporary_file_is_removed_when_the_run_continues(tmp_path):
     run = tmp_path / "sim"
     assert cli.main(["simulate", "--out", str(run), *SIMULATE]) == 0

@@ -86,20 +86,22 @@ def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any
     return data
 
 
-def read_toml(path: str | Path) -> dict[str, Any]:
+def read_toml(path: str | Path, field: str = "--config") -> dict[str, Any]:
+    """The TOML file ``path``; ``ConfigError`` naming ``field`` (the option that named the file)
+    if it is missing, unreadable, not UTF-8 or not TOML."""
     path = Path(path)
     try:
         with path.open("rb") as handle:
             return tomllib.load(handle)
     except FileNotFoundError:
-        raise ConfigError("--config", str(path), "file not found") from None
+        raise ConfigError(field, str(path), "file not found") from None
     except OSError as exc:
-        raise ConfigError("--config", str(path), f"cannot read: {exc.strerror}") from None
+        raise ConfigError(field, str(path), f"cannot read: {exc.strerror}") from None
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError("--config", str(path), f"not valid TOML: {exc}") from None
+        raise ConfigError(field, str(path), f"not valid TOML: {exc}") from None
     except UnicodeDecodeError as exc:
         raise ConfigError(
-            "--config", str(path), f"not UTF-8 text (byte {exc.start}: {exc.reason})"
+            field, str(path), f"not UTF-8 text (byte {exc.start}: {exc.reason})"
         ) from None
 
 

@@ -50,7 +50,11 @@ def load_suite(name: str):
         path = SUITES / f"{name}.toml"
         if "/" in name or not path.is_file():
             raise ConfigError("--suite", name, f"allowed: {', '.join(suite_names())}, or a file")
-    return cfg.load(cfg.SuiteConfig, str(path), [])
+    data = cfg.read_toml(path, "--suite")
+    try:
+        return cfg.load_dict(cfg.SuiteConfig, data)
+    except ConfigError as exc:  # a suite file's field, named with the file
+        raise ConfigError(f"--suite {name}: {exc.field}", exc.value, exc.allowed) from None
 
 
 def suite_draws(suite) -> tuple[list[str], dist.Distribution, dist.Draw]:

@@ -195,11 +195,7 @@ def load_space(path: str | Path) -> Space:
     path = Path(path)
     if not path.is_file():
         raise ConfigError("--space", str(path), "file not found")
-    try:
-        data = read_toml(path)
-    except ConfigError as exc:
-        raise ConfigError("--space", str(path), exc.allowed) from None
-    return parse_space(data)
+    return parse_space(read_toml(path, "--space"))
 
 
 def check_against(space: Space, config_name: str | Path, overrides: list[str]):
