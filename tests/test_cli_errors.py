@@ -128,6 +128,12 @@ def test_animate_seconds_out_of_range(paper_run, capsys, seconds):
     assert "--seconds" in _one_line(capsys, ["animate", paper_run, "--seconds", seconds])
 
 
+@pytest.mark.parametrize("trial", [[], ["--trial", "best"]])
+def test_animate_of_a_run_without_trials_or_policies_names_its_family(sim_run, capsys, trial):
+    err = _one_line(capsys, ["animate", sim_run, *trial])
+    assert f"RUN: got '{sim_run}'; a simulate run has no trials" in err, err
+
+
 def test_animate_out_a_folder_is_refused_and_a_missing_parent_is_made(paper_run, tmp_path, capsys):
     (tmp_path / "gifs").mkdir()
     assert "is a folder" in _one_line(capsys, ["animate", paper_run, "--out", tmp_path / "gifs"])

@@ -24,7 +24,15 @@ def animate_run(
     """Animate the ``trial`` ("best" or "last") of an `armrl force-tracking` run folder."""
     from armrl.experiments.paper_force import build_section4
 
-    config = cfg.load(cfg.ForceTrackingConfig, run / "config.toml")
+    config = cfg.load_any(run / "config.toml")
+    if not isinstance(config, cfg.ForceTrackingConfig):
+        policies = " (leave out --trial to animate its policies)"
+        raise ConfigError(
+            "RUN",
+            str(run),
+            f"a {config.family} run has no trials to animate: --trial takes a paper "
+            f"force-tracking run{policies if (run / 'policies').is_dir() else ''}",
+        )
     traces = load_traces(run / "traces.npz")
     if trial not in traces:
         raise ConfigError("--trial", trial, f"allowed: {', '.join(sorted(traces))}")
