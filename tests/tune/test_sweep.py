@@ -162,6 +162,20 @@ def test_sqlite_sweep_writes_runs_best_and_report_then_continues(tmp_path):
         run_sweep("force-td", space, 5, "tiny", None, out, overrides(), progress=False)
 
 
+@pytest.mark.parametrize("seed", [-1, 5000])
+def test_a_sampler_seed_numpy_refuses_is_one_error_naming_it(tmp_path, seed):
+    """The sampler's seed (``seed * SEED_STRIDE + trials``) must lie below 2**32: -1 and 5000
+    ended in NumPy's ValueError once the first trial was drawn."""
+    from armrl.errors import ConfigError
+
+    space = tmp_path / "space.toml"
+    space.write_text(SPACE)
+    with pytest.raises(ConfigError) as info:
+        run_sweep("force-td", space, 1, None, None, tmp_path / "o", overrides(), seed=seed)
+    assert str(info.value).startswith(f"--seed: got {seed};")
+    assert not (tmp_path / "o").exists()
+
+
 def test_unreachable_storage_fails_fast_naming_it(tmp_path):
     """Exit 2 naming --storage, well before a connection attempt's minutes-long wait: the
     bound allows for a loaded machine's JAX and Optuna imports (35 s seen on 2 busy cores)."""

@@ -36,6 +36,10 @@ from armrl.tune.space import Space, check_against, load_space, override
 HEARTBEAT_S = 10  #: [s] how often a running trial tells the storage it is alive
 STALE_AFTER = 3  #: [heartbeats] a running trial silent this long is failed and queued again
 MAX_RETRY = 3  #: times a trial whose worker died is queued again
+#: The sampler of a study with ``n`` trials is seeded ``seed * SEED_STRIDE + n``, which NumPy
+#: takes below 2**32: seeds to MAX_SAMPLER_SEED leave room for 2.9e8 trials.
+SEED_STRIDE = 1_000_003
+MAX_SAMPLER_SEED = 4000
 
 
 def _optuna():
@@ -328,6 +332,8 @@ def run_sweep(
         raise ConfigError("--trials", n_trials, "must be >= 1")
     if heartbeat < 1:
         raise ConfigError("--heartbeat", heartbeat, "must be >= 1 s")
+    if not 0 <= seed <= MAX_SAMPLER_SEED:
+        raise ConfigError("--seed", seed, f"must be 0 to {MAX_SAMPLER_SEED}")
     optuna = _optuna()
     from optuna.trial import TrialState
 
@@ -406,7 +412,7 @@ def run_sweep(
             continue
         # Seeded by the study's size: one worker's sweep is the same every time it is run.
         sampler = optuna.samplers.TPESampler(
-            seed=sampler_seed * 1_000_003 + len(trials), constant_liar=True, multivariate=True
+            seed=sampler_seed * SEED_STRIDE + len(trials), constant_liar=True, multivariate=True
         )
         study = optuna.load_study(study_name=name, storage=rdb, sampler=sampler, pruner=prune)
         study.optimize(objective, n_trials=1, catch=(_Surplus,))
