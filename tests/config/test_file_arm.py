@@ -38,6 +38,23 @@ def test_bad_file_arm_is_one_error_naming_the_field(arm, field, value):
     assert "\n" not in str(err.value)
 
 
+@pytest.mark.parametrize(
+    "text, says",
+    [("", "empty file"), ("<mujoco><worldbody><body name=", "XML parse error"),
+     ('<mujoco><include file="nowhere.xml"/></mujoco>', "nowhere.xml")],
+)  # fmt: skip
+def test_a_file_mujoco_cannot_compile_is_named_as_the_value(tmp_path, text, says):
+    """The value is the file (it was MuJoCo's location, 'the file' or "Element 'include', line
+    1"), the location in the message."""
+    path = tmp_path / "arm.xml"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as err:
+        reading.load_dict(config.ForceTask, {"arm": {"model": str(path), "tip": "tip"}})
+    assert (err.value.field, err.value.value) == ("arm.model", str(path))
+    assert "MuJoCo cannot compile it" in str(err.value) and says in str(err.value)
+    assert "\n" not in str(err.value)
+
+
 def test_unset_the_paper_arm_and_its_dump_are_unchanged():
     task = config.ForceTask()
     assert list(task.model_dump()["arm"]) == PAPER_FIELDS

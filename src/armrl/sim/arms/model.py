@@ -104,8 +104,10 @@ def compile_file(path: str | Path, edit: Callable[[Any], None] | None = None) ->
     except ValueError as error:
         lines = [line.strip() for line in str(error).splitlines() if line.strip()]
         message = lines[0].removeprefix("Error:").strip() if lines else "unreadable"
-        where = "; ".join(lines[1:]) or "the file"
-        raise ConfigError(str(path), where, f"MuJoCo cannot compile it: {message}") from None
+        where = f" ({'; '.join(lines[1:])})" if lines[1:] else ""
+        raise ConfigError(
+            str(path), str(path), f"MuJoCo cannot compile it: {message}{where}"
+        ) from None
 
 
 def _name(model: Any, kind: Any, index: int) -> str:
