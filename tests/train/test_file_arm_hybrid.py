@@ -105,7 +105,8 @@ def test_a_policy_refuses_another_arm_file(tmp_path):
             check_file_arm(trained, model, joints)
         assert err.value.field == "task.arm.model" and "\n" not in str(err.value)
         assert words in str(err.value)
-        assert ("--other-arm" in str(err.value)) == (model is not None)
+        # the option of `armrl evaluate` (the same check refuses `armrl animate`, which has none)
+        assert ("armrl evaluate RUN --other-arm" in str(err.value)) == (model is not None)
     with pytest.raises(ConfigError):  # a paper-arm policy on a file arm
         check_file_arm({"l1": 0.4}, ur5e, 6)
     # --other-arm: any arm file (the inputs and action are in the contact frame), never the

@@ -34,7 +34,8 @@ def file_arm_to_json(model: str, tip: str, joints: int) -> dict[str, Any]:
 
 #: What the refusals of another arm file add: how to judge the policy there all the same.
 OTHER_ARM_HINT = (
-    "--other-arm judges it there anyway (its inputs and action are in the contact frame)"
+    "`armrl evaluate RUN --other-arm` judges it there anyway (its inputs and action are in the "
+    "contact frame)"
 )
 
 
