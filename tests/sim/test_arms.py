@@ -519,6 +519,12 @@ def test_missing_file(tmp_path):
         arms.load(tmp_path / "nowhere.xml", tip="tip")
 
 
+def test_a_folder_is_named_a_folder(tmp_path):
+    (tmp_path / "arm.xml").mkdir()
+    with pytest.raises(ConfigError, match="is a folder"):
+        arms.load(tmp_path / "arm.xml", tip="tip")
+
+
 def test_mass_solve_is_the_inverse_of_the_mass_matrix(rng):
     """``arms.mass_solve``'s columns against NumPy's solve with ``mass_matrix`` (float64)."""
     arm = arms.load(ARMS / "panda.xml", tip="flange")

@@ -93,6 +93,8 @@ def compile_file(path: str | Path, edit: Callable[[Any], None] | None = None) ->
     import mujoco
 
     path = find(path)
+    if path.is_dir():
+        raise ConfigError(str(path), str(path), "is a folder; name an MJCF .xml or a URDF .urdf")
     if not path.is_file():
         raise ConfigError(str(path), str(path), "no such file (an MJCF .xml or a URDF .urdf)")
     try:
