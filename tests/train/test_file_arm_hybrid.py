@@ -255,3 +255,26 @@ def test_suites_refuse_a_file_arms_policies(tmp_path):
         with pytest.raises(ConfigError) as err:
             call()
         assert err.value.field == "policy" and "armrl.policy.file_arm" in str(err.value)
+
+
+def test_mujoco_surface_settings_are_refused_for_a_file_arms_policies(tmp_path):
+    """``--plant mujoco --set mujoco.friction=...`` on a run of an arm file's policies: its
+    MuJoCo trial takes no ``mujoco.*`` surface model (``armrl.mujoco.evaluate.file_arm_trial``),
+    so the setting is one line naming it, before any trial, in place of silently ignored."""
+    import jax
+
+    from armrl import jobs
+    from armrl import policy as pol
+    from armrl.experiments import force
+    from armrl.learn import td
+
+    cfg = config.load_any("force-td-planar3")
+    setup = force.force_setup(cfg, 100.0)
+    actor = td.init(setup.learner, jax.random.key(0)).actor
+    path = tmp_path / "run" / "policies" / "k100" / "seed0.policy"
+    path.parent.mkdir(parents=True)
+    pol.save(path, force.policy_header(cfg, setup, 100.0, 0), actor)
+    with pytest.raises(ConfigError) as err:
+        jobs.evaluate(tmp_path / "run", ["mujoco.friction=0.2"], None, "mujoco")
+    assert (err.value.field, err.value.value) == ("mujoco.friction", "0.2")
+    assert not (tmp_path / "run" / "evaluations").exists()

@@ -397,6 +397,16 @@ def evaluate_run(
             continue
         task_cfg = task_config(header, overrides)
         if "sha256" in header.get("arm", {}):
+            refused = [o for o in given if o not in overrides]  # the mujoco.* ones
+            if refused:
+                key, _, value = refused[0].partition("=")
+                raise ConfigError(
+                    key.strip(),
+                    value.strip(),
+                    "an arm from a file presses in MuJoCo on armrl's contact law or, with "
+                    "task.contact.surface_mass, a sprung table of MuJoCo's default contact: "
+                    "mujoco.* sets the paper arm's surface only",
+                )
             result["groups"][group] = file_arm_block(policies, task_cfg, host, other_arm)
             continue
         if other_arm:
