@@ -102,3 +102,17 @@ def test_a_bare_arm_file_name_finds_the_shipped_arm_from_any_folder(tmp_path, mo
     (tmp_path / "ur5e.xml").write_text("<mujoco/>")
     assert arms.find("ur5e.xml").resolve() == tmp_path / "ur5e.xml"
     assert str(arms.find("nosuch.xml")) == "nosuch.xml"  # as given: load names it missing
+
+
+@pytest.mark.parametrize("q0, joint", [([0.0, -90.0, 400.0, -90.0, -90.0, 0.0], 3),
+                                       ([-361.0, -90.0, 90.0, -90.0, -90.0, 0.0], 1)])  # fmt: skip
+def test_a_start_posture_outside_a_joints_range_names_the_joint(q0, joint):
+    """ur5e.xml's joints turn +-360 deg, the elbow +-180 (the ``range`` MuJoCo compiles): a
+    start outside ends every trial at its first step (a joint limit), so it is refused."""
+    from armrl.sim import arms
+
+    low, high = np.degrees(np.asarray(arms.load(UR5E, tip="flange").joint_range[joint - 1]))
+    assert not low <= q0[joint - 1] <= high
+    with pytest.raises(ConfigError) as err:
+        reading.load_dict(config.ForceTask, {"arm": {"model": UR5E, "tip": "flange", "q0_deg": q0}})
+    assert err.value.field == "arm.q0_deg" and f"joint {joint} at" in str(err.value)

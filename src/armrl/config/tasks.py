@@ -88,6 +88,15 @@ class ArmConfig(_Model):
         arm = self.file_arm()
         if self.q0_deg is not None and len(self.q0_deg) != arm.dof:
             raise FieldError("q0_deg", list(self.q0_deg), f"needs {arm.dof} angles, one a joint")
+        ranges = arm.joint_range if self.q0_deg is not None else ()
+        for i, (angle, (low, high)) in enumerate(zip(self.q0_deg or (), ranges, strict=True)):
+            if not low <= math.radians(angle) <= high:  # a trial would end at its first step
+                raise FieldError(
+                    "q0_deg",
+                    list(self.q0_deg),
+                    f"joint {i + 1} at {angle:g} deg is outside its range "
+                    f"[{math.degrees(low):.6g}, {math.degrees(high):.6g}] deg in {self.model}",
+                )
         return self
 
     @model_serializer(mode="wrap")
