@@ -128,6 +128,12 @@ def test_animate_seconds_out_of_range(paper_run, capsys, seconds):
     assert "--seconds" in _one_line(capsys, ["animate", paper_run, "--seconds", seconds])
 
 
+@pytest.mark.parametrize("trial", [[], ["--trial", "best"]])
+def test_animate_of_a_run_without_trials_or_policies_names_its_family(sim_run, capsys, trial):
+    err = _one_line(capsys, ["animate", sim_run, *trial])
+    assert f"RUN: got '{sim_run}'; a simulate run has no trials" in err, err
+
+
 def test_animate_out_a_folder_is_refused_and_a_missing_parent_is_made(paper_run, tmp_path, capsys):
     (tmp_path / "gifs").mkdir()
     assert "is a folder" in _one_line(capsys, ["animate", paper_run, "--out", tmp_path / "gifs"])
@@ -143,6 +149,17 @@ def test_evaluation_names_stay_inside_the_run(paper_run, capsys, name):
     assert snapshot(paper_run) == before
 
 
+@pytest.mark.parametrize(
+    "content, says",
+    [(b"\xff\xfe", "not UTF-8"), (b"[[", "not valid TOML"), (b"", "distribution")],
+)
+def test_a_bad_suite_file_names_the_suite_and_the_file(tmp_path, capsys, content, says):
+    suite = tmp_path / "mine.toml"
+    suite.write_bytes(content)
+    err = _one_line(capsys, ["evaluate", tmp_path, "--suite", suite])
+    assert err.startswith("armrl: error: --suite") and str(suite) in err and says in err, err
+
+
 def test_a_killed_writes_temporary_file_is_removed_when_the_run_continues(tmp_path):
     run = tmp_path / "sim"
     assert cli.main(["simulate", "--out", str(run), *SIMULATE]) == 0
@@ -152,9 +169,35 @@ def test_a_killed_writes_temporary_file_is_removed_when_the_run_continues(tmp_pa
     assert not stale.exists()
 
 
-def test_a_damaged_checkpoint_says_how_to_go_on(tmp_path):
+def _npz(**arrays) -> bytes:
+    import io
+
+    import numpy as np
+
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    return buffer.getvalue()
+
+
+def _header(text: str):
+    import numpy as np
+
+    return np.frombuffer(text.encode(), dtype=np.uint8)
+
+
+@pytest.mark.parametrize(
+    "content",
+    [
+        b"PK\x03\x04 not a zip",
+        b"",  # an emptied file: numpy's EOFError
+        _npz(header=_header("[]")),  # a header that is no JSON object
+        _npz(header=_header('{"schema": 1, "kinds": 3}')),
+        _npz(header=_header('{"schema": 1, "kinds": []}')),  # no treedef, sha256, meta
+    ],
+)
+def test_a_damaged_checkpoint_says_how_to_go_on(tmp_path, content):
     path = tmp_path / "k100-learner.ckpt"
-    path.write_bytes(b"PK\x03\x04 not a zip")
+    path.write_bytes(content)
     with pytest.raises(ConfigError) as info:
         runs.load_checkpoint(path, ())
     assert "delete it and resume" in str(info.value)

@@ -93,6 +93,8 @@ def compile_file(path: str | Path, edit: Callable[[Any], None] | None = None) ->
     import mujoco
 
     path = find(path)
+    if path.is_dir():
+        raise ConfigError(str(path), str(path), "is a folder; name an MJCF .xml or a URDF .urdf")
     if not path.is_file():
         raise ConfigError(str(path), str(path), "no such file (an MJCF .xml or a URDF .urdf)")
     try:
@@ -104,8 +106,10 @@ def compile_file(path: str | Path, edit: Callable[[Any], None] | None = None) ->
     except ValueError as error:
         lines = [line.strip() for line in str(error).splitlines() if line.strip()]
         message = lines[0].removeprefix("Error:").strip() if lines else "unreadable"
-        where = "; ".join(lines[1:]) or "the file"
-        raise ConfigError(str(path), where, f"MuJoCo cannot compile it: {message}") from None
+        where = f" ({'; '.join(lines[1:])})" if lines[1:] else ""
+        raise ConfigError(
+            str(path), str(path), f"MuJoCo cannot compile it: {message}{where}"
+        ) from None
 
 
 def _name(model: Any, kind: Any, index: int) -> str:
