@@ -129,3 +129,15 @@ def test_the_ordered_orthogonal_init_is_jaxs_orthogonal_initializer(n_in, n_out)
     for factor in (jnp.asarray(1.0), one):
         got = jax.jit(lambda k, f: ppo._orthogonal(k, n_in, n_out, 2.0, f))(key, factor)
         np.testing.assert_array_equal(np.asarray(got), np.asarray(expected))
+
+
+@pytest.mark.parametrize("n", [3, 2048, pytest.param(65536, marks=pytest.mark.slow)])
+def test_the_permutation_is_jaxs(n):
+    """``ppo.permutation`` against ``jax.random.permutation`` (the independent implementation
+    it replaces): the same integers for every key, at the sizes where its packing is tight
+    (2,048 = 2^11, 65,536 = 2^16, the largest it packs)."""
+    keys = jax.random.split(jax.random.key(n), 4)
+    ours = jax.jit(jax.vmap(lambda k: ppo.permutation(k, n)))(keys)
+    theirs = jax.jit(jax.vmap(lambda k: jax.random.permutation(k, n)))(keys)
+    assert ours.dtype == theirs.dtype
+    np.testing.assert_array_equal(np.asarray(ours), np.asarray(theirs))

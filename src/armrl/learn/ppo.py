@@ -15,6 +15,9 @@ Advantages (GAE)
     failure does not; A_t = delta_t + gamma lambda (1 - done_t) A_{t+1}; the return target
     R_t = A_t + V(x_t).
 
+Minibatches: each pass draws the order of the rollout's blocks with ``permutation``, the
+integers of ``jax.random.permutation`` computed in fewer, faster sorts.
+
 Loss per minibatch (advantages normalised within it)
     L = -mean(min(rho A, clip(rho, 1 - eps, 1 + eps) A)) + c_V mean((V - R)^2) - c_H H,
     rho = pi(a|x) / pi_old(a|x); gradients clipped to global norm ``max_grad_norm``; Adam.
@@ -164,6 +167,35 @@ def act(
     return a, _log_prob(mu, p.log_std, a), value(p.critic, x)
 
 
+def permutation(key: Array, n: int) -> Array:
+    """``jax.random.permutation(key, n)``, the same integers, computed faster on the CPU.
+
+    jax shuffles ``arange(n)`` in R = ceil(3 ln n / ln(2^32 - 1)) rounds, each a stable sort
+    by fresh 32-bit keys k: element i goes before j when (k_i, i) < (k_j, j). XLA's CPU sort
+    of two arrays (keys and values) calls a compiled comparator per comparison; a sort of one
+    uint32 array does not (about 6x faster for 2,048 elements). With b = bits of n - 1, each
+    round here is two sorts of one uint32 array whose values are distinct, so their order is
+    exact: first by (k_i mod 2^(32-b), i), packed as k_lo * 2^b + i, then, stably in that
+    order, by (k_i >> (32 - b), rank): the order by (k_hi, k_lo, i) = (k, i), jax's. It needs
+    2b <= 32 (n <= 65,536); larger n takes ``jax.random.permutation`` itself.
+    """
+    bits = max(1, (n - 1).bit_length())
+    if 2 * bits > 32:
+        return jax.random.permutation(key, n)
+    rounds = math.ceil(3 * math.log(max(1, n)) / math.log(2**32 - 1))
+    low = 32 - bits
+    mask = jnp.uint32((1 << bits) - 1)
+    position = jnp.arange(n, dtype=jnp.uint32)
+    x = jnp.arange(n)
+    for _ in range(rounds):
+        key, sub = jax.random.split(key)
+        k = jax.random.bits(sub, (n,), jnp.uint32)
+        first = jnp.sort(((k & jnp.uint32((1 << low) - 1)) << bits) | position) & mask
+        second = jnp.sort(((k[first] >> low) << bits) | position) & mask
+        x = x[first[second]]
+    return x
+
+
 def advantages(config: PPOConfig, params: PPOParams, rollout: Transition) -> tuple[Array, Array]:
     """GAE advantages and return targets of a time-first rollout (see the module docstring)."""
     next_value = value(params.critic, rollout.final_obs)
@@ -219,7 +251,7 @@ def update(
         return (optax.apply_updates(params, step), opt_state), jnp.stack(parts)
 
     def epoch(carry, k):
-        order = jax.random.permutation(k, n)[: size * config.minibatches]
+        order = permutation(k, n)[: size * config.minibatches]
         xs = order.reshape(config.minibatches, size)
         if config.null_control:
             draws = jax.random.bernoulli(jax.random.fold_in(k, 1), shape=(config.minibatches,))
