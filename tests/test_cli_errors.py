@@ -150,6 +150,24 @@ def test_evaluation_names_stay_inside_the_run(paper_run, capsys, name):
 
 
 @pytest.mark.parametrize(
+    "override, field, value",
+    [
+        ("task.stiffness=-1", "task.stiffness", "-1"),
+        ("stiffness=-1", "stiffness", "-1"),
+        ("task.q0_deg=[1e308, 0]", "task.q0_deg.0", "1e+308"),
+        ("task.arm.model=nope.xml", "task.arm.tip", "None"),  # not set: in the --set's style
+        ("task.stiffness.x=3", "task.stiffness.x", "'task.stiffness.x=3'"),
+        ("task.=3", "--set", "'task.=3'"),
+    ],
+)
+def test_evaluate_names_a_task_field_as_its_set_wrote_it(paper_run, capsys, override, field, value):
+    """``--set task.stiffness=...`` and ``--set stiffness=...`` change the same field; the
+    refusal names it the way the user wrote it."""
+    err = _one_line(capsys, ["evaluate", paper_run, "--set", override])
+    assert err.startswith(f"armrl: error: {field}: got {value};"), err
+
+
+@pytest.mark.parametrize(
     "content, says",
     [(b"\xff\xfe", "not UTF-8"), (b"[[", "not valid TOML"), (b"", "distribution")],
 )

@@ -121,6 +121,26 @@ def test_a_policy_refuses_another_arm_file(tmp_path):
     assert err.value.field == "--other-arm"
 
 
+@pytest.mark.parametrize(
+    "override, field",
+    [
+        ("task.arm.model=nope.xml", "task.arm.model"),
+        ("arm.model=nope.xml", "arm.model"),
+        ("task.arm.tip=nosuch", "task.arm.tip"),
+        ("task.arm.q0_deg=[0, 0]", "task.arm.q0_deg"),
+    ],
+)
+def test_evaluate_names_an_arm_field_as_its_set_wrote_it(override, field):
+    """``armrl evaluate RUN --set task.arm.model=...`` on a file arm's run: the refusal names
+    ``task.arm.model``, as written (``armrl.train.evaluate.task_config``)."""
+    from armrl.train.evaluate import task_config
+
+    with pytest.raises(ConfigError) as err:
+        task_config({"task": planar3_task().model_dump()}, [override])
+    assert err.value.field == field, str(err.value)
+    assert err.value.value == reading.parse_value(override.partition("=")[2])
+
+
 def test_planar3_preset_learns_alone_on_the_servo_layer(monkeypatch):
     """``force-td-planar3``: no force or speed loop under the learner (base none: the servo
     layer ``ServoParams``), the contact-frame inputs with the start-up time, the tip force as

@@ -73,10 +73,10 @@ def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any
     data = copy.deepcopy(data)
     for item in overrides:
         key, sep, text = item.partition("=")
-        if not sep or not key.strip():
+        parts = key.strip().split(".")
+        if not sep or not all(parts):
             raise ConfigError("--set", item, "expected key=value, e.g. arm.m_load=3")
         node = data
-        parts = key.strip().split(".")
         for part in parts[:-1]:
             child = node.setdefault(part, {})
             if not isinstance(child, dict):
@@ -84,6 +84,38 @@ def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any
             node = child
         node[parts[-1]] = parse_value(text.strip())
     return data
+
+
+def load_table(
+    model: type[_Model], data: dict[str, Any], overrides: list[str], table: str
+) -> _Model:
+    """``model``, a config's ``[table]`` (e.g. ``task``), from ``data`` changed by overrides of
+    its fields, each ``key=value`` or ``table.key=value`` (the same field). A ``ConfigError``
+    names its field as the user wrote it: with ``table.`` where the last override that set it
+    (or a field above or below it) had it, or, for a field no override set, where any did."""
+    prefix = f"{table}."
+    applied, had_prefix, written = [], [], {}
+    for item in overrides:
+        key, sep, text = item.partition("=")
+        bare = key.strip().removeprefix(prefix)
+        had_prefix.append(bool(sep and bare) and key.strip().startswith(prefix))
+        applied.append(f"{bare}{sep}{text}" if had_prefix[-1] else item)
+        written[applied[-1]] = item
+    try:
+        return load_dict(model, apply_overrides(data, applied))
+    except ConfigError as err:
+        field = str(err.field)
+        if field != "--set":
+            keys = [a.partition("=")[0].strip() for a in applied]
+            setting = [
+                had
+                for k, had in zip(keys, had_prefix, strict=True)
+                if k == field or field.startswith(f"{k}.") or k.startswith(f"{field}.")
+            ]
+            if setting[-1] if setting else any(had_prefix):
+                field = prefix + field
+        value = written.get(err.value, err.value) if isinstance(err.value, str) else err.value
+        raise ConfigError(field, value, err.allowed) from None
 
 
 def read_toml(path: str | Path, field: str = "--config") -> dict[str, Any]:

@@ -63,17 +63,18 @@ def force_task(header: dict[str, Any], task) -> ft.ForceTrackingParams:
 
 
 def task_config(header: dict[str, Any], overrides: list[str] | tuple[str, ...] = ()):
-    """The trained task from a policy header (a ``config.ForceTask``), changed by ``key=value``
-    overrides of its fields (``task.key=value`` as in a training config; validated)."""
+    """The trained task from a policy header (a ``config.ForceTask``), changed by overrides of
+    its fields (``key=value`` or ``task.key=value`` as in a training config; validated, errors
+    naming the field as written: ``armrl.config.reading.load_table``)."""
     from armrl import config as cfg
+    from armrl.config.reading import load_table
 
     data = dict(header["task"])
     if "path" in data:  # the surface field's name in older policy files
         data["surface"] = data.pop("path")
     data.pop("train_stiffness_range", None)
     data.setdefault("arm", header.get("arm", {}))
-    fields = [o.removeprefix("task.") for o in overrides]
-    return cfg.load_dict(cfg.ForceTask, cfg.apply_overrides(data, fields))
+    return load_table(cfg.ForceTask, data, list(overrides), "task")
 
 
 def force_trial(
