@@ -25,6 +25,7 @@ PAPER_FIELDS = ["l1", "l2", "m1", "m2", "m_load", "b1", "b2", "tau_max1", "tau_m
     [
         ({"model": "nope.xml", "tip": "flange"}, "arm.model", "nope.xml"),
         ({"model": UR5E, "tip": "nosuch"}, "arm.tip", "nosuch"),
+        ({"model": UR5E, "tip": "dh3"}, "arm.tip", "dh3"),  # a body in the middle of the chain
         ({"model": UR5E}, "arm.tip", None),
         ({"tip": "flange"}, "arm.tip", "flange"),
         ({"model": UR5E, "tip": "flange", "q0_deg": [0.0, 1.0]}, "arm.q0_deg", [0.0, 1.0]),

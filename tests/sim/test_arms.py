@@ -496,6 +496,24 @@ def test_branch_off_the_tip(tmp_path):
     assert "'j3'" in message and "'finger'" in message
 
 
+@pytest.mark.parametrize("tip", ["link1", "link2", "side"])
+def test_a_tip_the_serial_chain_does_not_end_at_is_the_tips_fault(tmp_path, tip):
+    """A body in the middle of the chain, or off it, as the tip of a serial arm: the tip is
+    named (the file is fine: its last link's tip loads)."""
+    text = _mjcf(
+        f'<body name="link1"><joint name="q1"/>{LINK}<body name="side" pos="0 0.1 0">{LINK}</body>'
+        f'<body name="link2" pos="0.3 0 0"><joint name="q2"/>{LINK}'
+        f'<body name="link3" pos="0.3 0 0"><joint name="q3"/>{LINK}<site name="tip"/>'
+        "</body></body></body>"
+    )
+    (tmp_path / "serial.xml").write_text(text, encoding="utf-8")
+    assert arms.load(tmp_path / "serial.xml", tip="tip").dof == 3
+    with pytest.raises(ConfigError) as caught:
+        arms.load(tmp_path / "serial.xml", tip=tip)
+    assert str(caught.value.field).endswith(": tip") and caught.value.value == tip
+    assert "'link3'" in caught.value.allowed and "\n" not in str(caught.value)
+
+
 def test_two_joints_on_a_body(tmp_path):
     text = _mjcf(
         f'<body name="b"><joint name="j1"/><joint name="j2" axis="1 0 0"/>{LINK}'

@@ -128,6 +128,7 @@ def test_a_policy_refuses_another_arm_file(tmp_path):
         ("arm.model=nope.xml", "arm.model"),
         ("task.arm.tip=nosuch", "task.arm.tip"),
         ("task.arm.q0_deg=[0, 0]", "task.arm.q0_deg"),
+        ("task.arm.tip=link1", "task.arm.tip"),  # a body in the middle of the chain
     ],
 )
 def test_evaluate_names_an_arm_field_as_its_set_wrote_it(override, field):

@@ -169,8 +169,9 @@ def load(path: str | Path, tip: str) -> Arm:
     """The serial arm of an MJCF or URDF file whose tip is the site or body ``tip``.
 
     Raises ``ConfigError`` (one line naming the file, the field and the value) for a file MuJoCo
-    cannot compile, a missing tip, a joint that is not a hinge or slide, a body with more than
-    one joint, a joint off the path from the world to the tip, or a link without mass.
+    cannot compile, a missing tip, a tip that a serial chain does not end at (named as the
+    tip's), a joint that is not a hinge or slide, a body with more than one joint, a joint on a
+    branch off the path from the world to the tip, or a link without mass.
     """
     import mujoco
 
@@ -197,6 +198,13 @@ def load(path: str | Path, tip: str) -> Arm:
     path_bodies.reverse()
     on_path = set(path_bodies)
 
+    def up_from(b: int) -> set[int]:  # b and the bodies between it and the world
+        return {b} | (up_from(int(model.body_parentid[b])) if b > 0 else set())
+
+    jointed = {int(b) for b in model.jnt_bodyid}
+    last = max(jointed, key=lambda b: len(up_from(b)), default=0)  # the deepest jointed body
+    serial = jointed <= up_from(last)  # every joint between the world and one body
+
     for j in range(model.njnt):
         jname = _name(model, mujoco.mjtObj.mjOBJ_JOINT, j)
         kind = int(model.jnt_type[j])
@@ -206,6 +214,14 @@ def load(path: str | Path, tip: str) -> Arm:
                 f"{where}: joint {jname!r} type", kinds.get(kind, kind), "allowed: hinge, slide"
             )
         jbody = int(model.jnt_bodyid[j])
+        if jbody not in on_path and serial:  # the file is a chain; the tip is not at its end
+            last_name = _name(model, mujoco.mjtObj.mjOBJ_BODY, last)
+            raise ConfigError(
+                f"{where}: tip",
+                tip,
+                f"is not at the end of the chain (joint {jname!r} is not between it and the "
+                f"world): name a site or body on its last link {last_name!r}",
+            )
         if jbody not in on_path:
             raise ConfigError(
                 f"{where}: joint {jname!r}",
