@@ -69,6 +69,47 @@ def test_plot_of_a_damaged_summary_names_the_run(paper_run, capsys, content):
         summary.write_bytes(kept)
 
 
+@pytest.fixture(scope="module")
+def force_files(tmp_path_factory) -> Path:
+    """A force run's config.toml, which is all ``armrl plot`` reads before summary.json."""
+    run = tmp_path_factory.mktemp("runs") / "force"
+    run.mkdir()
+    (run / "config.toml").write_text(cfg.to_toml(cfg.load_any("force-td")))
+    return run
+
+
+@pytest.mark.parametrize(
+    "content, says",
+    [
+        (None, "has no summary.json"),
+        (b"", "summary.json is not JSON (expecting value at line 1 column 1)"),
+        (b"\xff", "summary.json is not UTF-8 text (byte 0: invalid start byte)"),
+        (b"[]", "summary.json holds a JSON array, not an object"),
+        (b"null", "summary.json holds null, not an object"),
+        (b"{}", "summary.json is not a RUN's summary: it has no "),
+    ],
+)
+@pytest.mark.parametrize("run", ["paper_run", "force_files"])
+def test_plot_of_a_damaged_summary_is_one_plain_line(request, capsys, run, content, says):
+    """The file and what is wrong with it, once: no error inside another's message."""
+    run = request.getfixturevalue(run)
+    summary = run / "summary.json"
+    kept = summary.read_bytes() if summary.exists() else None
+    try:
+        summary.unlink(missing_ok=True)
+        if content is not None:
+            summary.write_bytes(content)
+        err = _one_line(capsys, ["plot", run])
+    finally:
+        summary.unlink(missing_ok=True)
+        if kept is not None:
+            summary.write_bytes(kept)
+    family = cfg.read_toml(run / "config.toml").get("family", "paper-force")
+    assert err.startswith(f"armrl: error: RUN: got '{run}'; "), err
+    assert says.replace("a RUN's", f"a {family} run's") in err, err
+    assert "Error" not in err and err.count("got ") == 1, err
+
+
 def test_paths_that_are_files_or_under_files(tmp_path, capsys):
     afile = tmp_path / "afile"
     afile.write_text("mine")

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import contextlib
 import importlib
-import json
 import os
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -481,14 +480,14 @@ def plot(run_folder: Path) -> dict[str, Path]:
         )
     try:
         return resolve(plotter)(Path(run_folder))
+    except ConfigError:  # a file the plotter read is damaged: its own one line
+        raise
     except (KeyError, TypeError, IndexError, AttributeError, ValueError) as exc:
         # The figures are drawn from the run's files alone: a shape they do not have is the
         # files' damage (an edited or truncated summary.json), not a failure of the plotter.
+        what = f"it has no {exc.args[0]!r}" if isinstance(exc, KeyError) and exc.args else exc
         raise ConfigError(
-            "RUN",
-            str(run_folder),
-            f"its files are not a {config.family} run's (summary.json: {type(exc).__name__}: "
-            f"{exc})",
+            "RUN", str(run_folder), f"summary.json is not a {config.family} run's summary: {what}"
         ) from None
 
 
@@ -502,11 +501,6 @@ def simulate(out: Path, config) -> dict[str, Path]:
 def plot_force(run_folder: Path) -> dict[str, Path]:
     """The force family's plotter: its figures from summary.json."""
     from armrl.experiments.force import draw_force_figures
+    from armrl.runs import read_summary
 
-    try:
-        summary = json.loads((run_folder / "summary.json").read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ConfigError(
-            "RUN", str(run_folder), f"summary.json missing or unreadable ({exc})"
-        ) from None
-    return draw_force_figures(run_folder, summary)
+    return draw_force_figures(run_folder, read_summary(run_folder))

@@ -43,6 +43,36 @@ def write_json(path: str | os.PathLike[str], obj: object) -> Path:
     return atomic_write_text(path, json.dumps(obj, indent=2, allow_nan=False) + "\n")
 
 
+#: How a JSON value that is no object is named (``read_summary``'s refusal).
+_JSON_KINDS = {list: "a JSON array", str: "a JSON string", bool: "a boolean", type(None): "null"}
+
+
+def read_summary(run: str | os.PathLike[str], field: str = "RUN") -> dict:
+    """The JSON object in the run folder's summary.json; ``ConfigError`` naming ``field`` and
+    the folder, saying what is wrong with the file: missing, unreadable, not UTF-8 text, not
+    JSON, or not an object."""
+    from armrl.errors import ConfigError
+
+    def damaged(what: str) -> ConfigError:
+        return ConfigError(field, str(run), what)
+
+    try:
+        summary = json.loads((Path(run) / "summary.json").read_bytes().decode("utf-8"))
+    except FileNotFoundError:
+        raise damaged("has no summary.json") from None
+    except OSError as exc:
+        raise damaged(f"cannot read summary.json ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise damaged(f"summary.json is not UTF-8 text (byte {exc.start}: {exc.reason})") from None
+    except json.JSONDecodeError as exc:
+        what = f"{exc.msg[:1].lower()}{exc.msg[1:]} at line {exc.lineno} column {exc.colno}"
+        raise damaged(f"summary.json is not JSON ({what})") from None
+    if not isinstance(summary, dict):
+        kind = _JSON_KINDS.get(type(summary), "a number")
+        raise damaged(f"summary.json holds {kind}, not an object")
+    return summary
+
+
 def write_csv(
     path: str | os.PathLike[str], columns: Mapping[str, Sequence[float]], precision: int = 9
 ) -> Path:

@@ -173,17 +173,12 @@ def draw_section4_figures(out: Path, summary: dict, traces: dict, config) -> dic
 
 def plot_run(run: Path) -> dict[str, Path]:
     """`armrl plot RUN`: redraw a force-tracking run's figures from its files."""
-    import json
-
     from armrl import config as cfg
-    from armrl.runs import load_traces
+    from armrl.runs import load_traces, read_summary
 
     run = Path(run)
     config = cfg.load(cfg.ForceTrackingConfig, run / "config.toml")
-    try:
-        summary = json.loads((run / "summary.json").read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ConfigError("RUN", str(run), f"summary.json missing or unreadable ({exc})") from None
+    summary = read_summary(run)
     return draw_section4_figures(run, summary, load_traces(run / "traces.npz"), config)
 
 
