@@ -335,11 +335,11 @@ def _locked(out: Path, field: str) -> Iterator[bool]:
     at once), the folder made where it was not; yields whether it existed before."""
     import fcntl
 
+    from armrl.runs import make_folder
+
     existed = out.is_dir()
-    if out.exists() and not existed:
-        raise ConfigError(field, str(out), "is a file, not a folder")
+    make_folder(out, field)
     try:
-        out.mkdir(parents=True, exist_ok=True)
         handle = os.open(out / LOCK, os.O_RDWR | os.O_CREAT, 0o666)
     except OSError as exc:
         raise ConfigError(field, str(out), f"cannot write there ({exc.strerror})") from None

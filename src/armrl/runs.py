@@ -43,6 +43,21 @@ def write_json(path: str | os.PathLike[str], obj: object) -> Path:
     return atomic_write_text(path, json.dumps(obj, indent=2, allow_nan=False) + "\n")
 
 
+def make_folder(path: str | os.PathLike[str], field: str) -> Path:
+    """The folder ``path``, made with its parents where missing; ``ConfigError`` naming
+    ``field`` (the option that named it) where it is a file or cannot be made."""
+    from armrl.errors import ConfigError
+
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise ConfigError(field, str(path), "is a file, not a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(field, str(path), f"cannot write there ({exc.strerror})") from None
+    return path
+
+
 #: How a JSON value that is no object is named (``read_summary``'s refusal).
 _JSON_KINDS = {list: "a JSON array", str: "a JSON string", bool: "a boolean", type(None): "null"}
 

@@ -176,6 +176,31 @@ def test_a_sampler_seed_numpy_refuses_is_one_error_naming_it(tmp_path, seed):
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.parametrize(
+    "option, value, says",
+    [("--out", "afile", "is a file, not a folder"), ("--study", "", "must not be empty"),
+     ("--study", "  ", "must not be empty")],
+)  # fmt: skip
+def test_an_out_that_is_a_file_or_an_empty_study_name_is_refused_naming_it(
+    tmp_path, capsys, option, value, says
+):
+    """``--out FILE`` said "File exists"; ``--study ""`` ran under the default name."""
+    from armrl import cli
+
+    space = tmp_path / "space.toml"
+    space.write_text(SPACE)
+    (tmp_path / "afile").write_text("mine")
+    if option == "--out":
+        value = str(tmp_path / value)
+    argv = {"--out": str(tmp_path / "o"), "--study": None, option: value}
+    argv = [a for k, v in argv.items() if v is not None for a in (k, v)]
+    assert cli.main(["sweep", "--config", "force-td", "--space", str(space), "--trials", "1",
+                     *argv, *TINY]) == 2  # fmt: skip
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"armrl: error: {option}: got {value!r}; {says}") and "\n" not in err
+    assert (tmp_path / "afile").read_text() == "mine" and not (tmp_path / "o").exists()
+
+
 def test_unreachable_storage_fails_fast_naming_it(tmp_path):
     """Exit 2 naming --storage, well before a connection attempt's minutes-long wait: the
     bound allows for a loaded machine's JAX and Optuna imports (35 s seen on 2 busy cores)."""

@@ -326,7 +326,7 @@ def run_sweep(
     pareto/ for several objectives) and report/; returns what this worker did."""
     from armrl import jobs
     from armrl.config import load_any, to_toml
-    from armrl.runs import atomic_write_text
+    from armrl.runs import atomic_write_text, make_folder
 
     if n_trials < 1:
         raise ConfigError("--trials", n_trials, "must be >= 1")
@@ -334,14 +334,15 @@ def run_sweep(
         raise ConfigError("--heartbeat", heartbeat, "must be >= 1 s")
     if not 0 <= seed <= MAX_SAMPLER_SEED:
         raise ConfigError("--seed", seed, f"must be 0 to {MAX_SAMPLER_SEED}")
+    if study_name is not None and not study_name.strip():
+        raise ConfigError("--study", study_name, "must not be empty (leave it out: CONFIG-SPACE)")
     optuna = _optuna()
     from optuna.trial import TrialState
 
     overrides = list(overrides or [])
     space = load_space(space_path)
     base = check_against(space, config, overrides)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_folder(out, "--out")
     name = study_name or f"{Path(str(config)).stem}-{Path(space_path).stem}"
     url = storage or f"sqlite:///{(out / 'study.db').resolve()}"
     sampler_seed = seed
