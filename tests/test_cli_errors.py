@@ -93,6 +93,7 @@ def force_files(tmp_path_factory) -> Path:
 def test_plot_of_a_damaged_summary_is_one_plain_line(request, capsys, run, content, says):
     """The file and what is wrong with it, once: no error inside another's message."""
     run = request.getfixturevalue(run)
+    capsys.readouterr()  # the run's own progress, where this test made it
     summary = run / "summary.json"
     kept = summary.read_bytes() if summary.exists() else None
     try:
