@@ -202,21 +202,27 @@ def test_an_out_that_is_a_file_or_an_empty_study_name_is_refused_naming_it(
 
 
 def test_unreachable_storage_fails_fast_naming_it(tmp_path):
-    """Exit 2 naming --storage, well before a connection attempt's minutes-long wait: the
-    bound allows for a loaded machine's JAX and Optuna imports (35 s seen on 2 busy cores)."""
+    """Exit 2 naming --storage, well before a connection attempt's minutes-long wait. The
+    bound is the same machine's time to start a process that imports what the sweep imports
+    (JAX, Optuna, the storage driver), measured just before, plus 30 s: a loaded machine slows
+    both alike."""
     space = tmp_path / "space.toml"
     space.write_text(SPACE)
+    started = time.monotonic()
+    imports = "import armrl.cli, armrl.tune.sweep, jax, optuna, optuna.storages, sqlalchemy"
+    subprocess.run([sys.executable, "-c", imports], check=True, timeout=600)
+    startup = time.monotonic() - started
     started = time.monotonic()
     result = subprocess.run(
         [sys.executable, "-m", "armrl.cli", "sweep", "--config", "force-td", "--space",
          str(space), "--trials", "1", "--out", str(tmp_path / "o"), "--storage",
          "postgresql://nobody@127.0.0.1:9/none"],
-        capture_output=True, text=True, timeout=60,
+        capture_output=True, text=True, timeout=startup + 120,
     )  # fmt: skip
     assert result.returncode == 2, result.stderr
     assert "--storage" in result.stderr and "cannot open it" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
-    assert time.monotonic() - started < 90
+    assert time.monotonic() - started < startup + 30
 
 
 def _worker(url: str, space: Path, out: Path, trials: int, study: str) -> subprocess.Popen:
