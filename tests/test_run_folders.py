@@ -59,6 +59,10 @@ def test_resume_of_an_emptied_config_is_refused_and_changes_nothing(tmp_path, ca
     _refused(capsys, ["train", "--resume", str(run)], run, "the run's config.toml is damaged")
     (run / "config.toml").write_bytes(b"\xff\xfe not toml")
     _refused(capsys, ["train", "--resume", str(run)], run, "the run's config.toml is damaged")
+    (run / "config.toml").write_text('family = "force"\n[task\n')
+    _refused(capsys, ["train", "--resume", str(run)], run, "config.toml is damaged: not valid TOML")
+    (run / "config.toml").write_text('family = "force"\n[task]\nstiffness = [-1.0]\n')
+    _refused(capsys, ["train", "--resume", str(run)], run, "is damaged: task.stiffness.0: got -1.0")
     (run / "config.toml").write_text('family = "simulate"\n')
     _refused(capsys, ["train", "--resume", str(run)], run, "a simulate run has no checkpoints")
 

@@ -290,7 +290,10 @@ def run_config(path: Path, field: str = "RUN", default: str | None = None):
     try:
         return cfg.load_any(where, default=default)
     except (ConfigError, UnicodeDecodeError) as exc:
-        raise ConfigError(field, str(path), f"the run's config.toml is damaged ({exc})") from None
+        # the reader's error about the file itself says what is wrong with it, not its name again
+        itself = isinstance(exc, ConfigError) and str(exc.value) == str(where)
+        why = exc.allowed if itself else str(exc)
+        raise ConfigError(field, str(path), f"the run's config.toml is damaged: {why}") from None
 
 
 def _held_files(out: Path) -> str:
