@@ -251,12 +251,11 @@ def test_mujoco_on_the_same_file_agrees_with_armrl():
     assert jnp.all(jnp.isfinite(jnp.asarray(ours)))
 
 
-def test_suites_refuse_a_file_arms_policies(tmp_path):
-    """A suite draws the paper arm's tasks: a run of an arm file's policies gets one line
-    naming ``--suite`` and the arm file, before any task is judged."""
+def _planar3_run(run):
+    """A run folder holding one force-td-planar3 policy (fresh weights) at k = 100 N/m: the
+    policy file's path."""
     import jax
 
-    from armrl import jobs
     from armrl import policy as pol
     from armrl.experiments import force
     from armrl.learn import td
@@ -264,9 +263,18 @@ def test_suites_refuse_a_file_arms_policies(tmp_path):
     cfg = config.load_any("force-td-planar3")
     setup = force.force_setup(cfg, 100.0)
     actor = td.init(setup.learner, jax.random.key(0)).actor
-    path = tmp_path / "run" / "policies" / "k100" / "seed0.policy"
+    path = run / "policies" / "k100" / "seed0.policy"
     path.parent.mkdir(parents=True)
-    pol.save(path, force.policy_header(cfg, setup, 100.0, 0), actor)
+    return pol.save(path, force.policy_header(cfg, setup, 100.0, 0), actor)
+
+
+def test_suites_refuse_a_file_arms_policies(tmp_path):
+    """A suite draws the paper arm's tasks: a run of an arm file's policies gets one line
+    naming ``--suite`` and the arm file, before any task is judged."""
+    from armrl import jobs
+    from armrl import policy as pol
+
+    path = _planar3_run(tmp_path / "run")
     with pytest.raises(ConfigError) as err:
         jobs.evaluate_suite(tmp_path / "run", "general", [], None, "armrl")
     assert err.value.field == "--suite" and "planar3.xml" in str(err.value)
@@ -282,19 +290,9 @@ def test_mujoco_surface_settings_are_refused_for_a_file_arms_policies(tmp_path):
     """``--plant mujoco --set mujoco.friction=...`` on a run of an arm file's policies: its
     MuJoCo trial takes no ``mujoco.*`` surface model (``armrl.mujoco.evaluate.file_arm_trial``),
     so the setting is one line naming it, before any trial, in place of silently ignored."""
-    import jax
-
     from armrl import jobs
-    from armrl import policy as pol
-    from armrl.experiments import force
-    from armrl.learn import td
 
-    cfg = config.load_any("force-td-planar3")
-    setup = force.force_setup(cfg, 100.0)
-    actor = td.init(setup.learner, jax.random.key(0)).actor
-    path = tmp_path / "run" / "policies" / "k100" / "seed0.policy"
-    path.parent.mkdir(parents=True)
-    pol.save(path, force.policy_header(cfg, setup, 100.0, 0), actor)
+    _planar3_run(tmp_path / "run")
     with pytest.raises(ConfigError) as err:
         jobs.evaluate(tmp_path / "run", ["mujoco.friction=0.2"], None, "mujoco")
     assert (err.value.field, err.value.value) == ("mujoco.friction", "0.2")
