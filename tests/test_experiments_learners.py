@@ -404,3 +404,76 @@ def test_noise_hold_shares_one_exploration_draw_over_consecutive_blocks():
     assert np.abs(held[2] - held[1]).max() > 1e-3
     assert np.abs(fresh[1] - fresh[0]).max() > 1e-3
     np.testing.assert_allclose(held[0], fresh[0], rtol=1e-6)  # the first draw is the same
+
+
+def _row(force_error: float, survival: float = 10.0) -> list[float]:
+    """A metrics row (``armrl.train.blocks.trial_row``): a trial of ``survival`` s at mean
+    |F - Fd| ``force_error``, |V - Vd| 0.1 cm/s, in contact throughout."""
+    return [survival, force_error, 0.1, 1.0, 0.0]
+
+
+def test_final_policy_best_keeps_the_passing_actor_with_the_least_force_error():
+    from types import SimpleNamespace
+
+    from armrl.experiments.force import kept_actors
+
+    # two seeds, 100 trials each, snapshot slot s = the actor after trial 20 s; each actor a
+    # single weight that names where it came from
+    last = {"w": jnp.asarray([100.0, 200.0])}
+    snapshots = {"w": jnp.asarray([[10.0 + s for s in range(6)], [20.0 + s for s in range(6)]])}
+    carry = SimpleNamespace(
+        trial=np.asarray([100, 100]), learner=SimpleNamespace(actor=last), snapshots=snapshots
+    )
+    setup = SimpleNamespace(snapshot_every=20, success=ft.SUCCESS)
+    last_rows = np.asarray([_row(0.05), _row(0.5)])  # seed 1's last actor fails (0.5 N)
+    windows = [
+        # seed 0: slot 2 is better than the last actor, slot 3 better still but it fails
+        # (survives 4 s), slots 4 and 5 tie with slot 2: the latest of the tie, slot 5, is kept
+        ([2, 3, 4, 5], np.asarray([_row(0.02), _row(0.01, 4.0), _row(0.02), _row(0.02)])),
+        ([3], np.asarray([_row(0.2)])),  # seed 1: nothing passes: the last actor is kept
+    ]
+    actor, kept = kept_actors(setup, carry, last_rows, windows, "best")
+    assert np.asarray(actor["w"]).tolist() == [15.0, 200.0] and kept == [100, 100]
+    windows[0] = ([2, 3], np.asarray([_row(0.02), _row(0.01, 4.0)]))
+    actor, kept = kept_actors(setup, carry, last_rows, windows, "best")
+    assert np.asarray(actor["w"]).tolist() == [12.0, 200.0] and kept == [40, 100]
+    actor, kept = kept_actors(setup, carry, last_rows, windows, "last")
+    assert actor is last and kept == [100, 100]
+
+
+def test_final_policy_best_writes_the_kept_actor_and_judges_it(tmp_path):
+    """The hybrid passes from its first trial, so every snapshot is a candidate: the run with
+    ``final_policy=best`` trains exactly as the one with ``last`` and keeps an actor whose
+    deterministic error is at most the last one's; its policy file holds that actor and runs
+    as the summary says. At an actor step of 0.05 one seed's last actor is worse than its
+    snapshot after trial 20 and the other's is the best: both paths run."""
+    from compiled_runs import assert_the_saved_policies_run_as_the_engine_judged
+
+    from armrl import policy
+
+    runs = {}
+    for rule in ("last", "best"):
+        out = tmp_path / rule
+        args = ["train", "--config", "force-hybrid-pid", "--set", "seeds=2", *FORCE_SHAPE]
+        args += ["--set", "null_control=false", "--set", "simulated_seconds=420"]
+        args += ["--set", "learner.alpha=0.05"]
+        args += ["--set", f"final_policy={rule}", "--out", str(out)]
+        assert cli.main(args) == 0
+        runs[rule] = json.loads((out / "summary.json").read_text())["stiffness"]["100"]
+    last, best = (runs[r]["learner"]["seeds"] for r in ("last", "best"))
+    kept_last = {best[s]["final_policy_trial"] == best[s]["trials"] for s in best}
+    assert kept_last == {True, False}, kept_last
+    for seed in ("0", "1"):
+        assert best[seed]["trials"] == last[seed]["trials"] >= 40
+        assert best[seed]["survival_s"] == last[seed]["survival_s"]  # the same training
+        kept = best[seed]["final_policy_trial"]
+        assert kept in (20, 40, best[seed]["trials"]) and best[seed]["final"]["success"]
+        err = best[seed]["final"]["mean_abs_force_error_N"]
+        assert err <= last[seed]["final"]["mean_abs_force_error_N"]
+        files = [policy.load(tmp_path / r / "policies" / "k100" / f"seed{seed}.policy")
+                 for r in ("last", "best")]  # fmt: skip
+        assert files[1].header["trained"]["final_policy"] == {"rule": "best", "trial": kept}
+        weights = [jax.tree.leaves(f.weights) for f in files]
+        same = all(np.array_equal(a, b) for a, b in zip(*weights, strict=True))
+        assert same == (kept == best[seed]["trials"])
+    assert_the_saved_policies_run_as_the_engine_judged(tmp_path / "best")

@@ -240,6 +240,12 @@ class ForceConfig(ForceTrainingRules):
         "(1: a fresh draw every block)",
     )
     null_control: bool = Field(True, description="also run the null control on the same seeds")
+    final_policy: Literal["last", "best"] = Field(
+        "last",
+        description="the actor a seed keeps: last, the learner's last; best, of the last and "
+        "the snapshots of the last 500 trials, the one whose deterministic run on the trained "
+        "task passes with the least mean |F - Fd|",
+    )
     chunk_blocks: int = Field(
         50_000,
         ge=1,

@@ -82,8 +82,10 @@ def _deterministic(setup: bf.ForceSetup, actors, task: fb.BlockTask | None = Non
     return np.asarray(programs.program(setup, "judge", build)(actors, task.task.plant.surface))
 
 
-def _relapse(setup: bf.ForceSetup, carry, seed_index: int) -> dict[str, Any]:
-    """Deterministic runs of the actor snapshots taken over the last RELAPSE_WINDOW trials."""
+def _window(setup: bf.ForceSetup, carry, seed_index: int) -> tuple[list[int], np.ndarray]:
+    """The actor snapshots of one seed taken over its last RELAPSE_WINDOW trials: their slots
+    (slot s holds the actor after trial s * snapshot_every) and their deterministic runs'
+    metrics rows."""
     trials = int(carry.trial[seed_index])
     every = setup.snapshot_every
     n_slots = carry.snapshots[0][0].shape[1]
@@ -91,13 +93,52 @@ def _relapse(setup: bf.ForceSetup, carry, seed_index: int) -> dict[str, Any]:
     last = min(trials // every, n_slots - 1)
     slots = list(range(first, last + 1))
     if not slots:
-        return {"runs": 0, "pass_rate": None}
+        return [], np.zeros((0, bf.N_METRICS))
     # Padded to the window's slot count with the last slot: one compiled batch for every seed.
     padded = slots + [slots[-1]] * (RELAPSE_WINDOW // every + 1 - len(slots))
     actors = jax.tree.map(lambda s: s[seed_index, jnp.asarray(padded)], carry.snapshots)
-    rows = _deterministic(setup, actors)[: len(slots)]
-    rate = float(np.mean(np.asarray(bf.passes(rows, setup.success))))
-    return {"runs": len(slots), "pass_rate": rate}
+    return slots, _deterministic(setup, actors)[: len(slots)]
+
+
+def _relapse(setup: bf.ForceSetup, rows: np.ndarray) -> dict[str, Any]:
+    """The relapse check: how many of the window's snapshots (``_window``'s rows) pass."""
+    if len(rows) == 0:
+        return {"runs": 0, "pass_rate": None}
+    rate = float(np.mean(np.asarray(bf.passes(jnp.asarray(rows), setup.success))))
+    return {"runs": len(rows), "pass_rate": rate}
+
+
+def kept_actors(
+    setup: bf.ForceSetup, carry, last_rows: np.ndarray, windows: list, rule: str
+) -> tuple[Any, list[int]]:
+    """The actor each seed keeps (batched over seeds) and the trial count it was taken at.
+
+    ``"last"``: the learner's last actor. ``"best"``: of the last actor and the snapshots of
+    the last RELAPSE_WINDOW trials (``windows``: ``_window`` per seed), the one whose
+    deterministic run on the trained task (``last_rows``: the last actors' runs) passes with
+    the least mean |F - Fd|, the latest on a tie; the last actor where none passes. Both are
+    judged on the same deterministic trial, so the choice is made on the trained task alone.
+    """
+    trials = [int(t) for t in np.asarray(carry.trial)]
+    if rule == "last":
+        return carry.learner.actor, trials
+    every = setup.snapshot_every
+    picks: list[int | None] = []  # a snapshot slot per seed, None for the last actor
+    for i, (slots, rows) in enumerate(windows):
+        # latest first, so that min() keeps the latest of equal errors
+        window = zip(slots[::-1], rows[::-1], strict=True)
+        candidates = [(None, last_rows[i]), *window]
+        passing = [c for c in candidates if bool(bf.passes(jnp.asarray(c[1]), setup.success))]
+        picks.append(min(passing, key=lambda c: float(c[1][1]))[0] if passing else None)
+    actor = jax.tree.map(
+        lambda w, s: jnp.stack(
+            [w[i] if slot is None else s[i, slot] for i, slot in enumerate(picks)]
+        ),
+        carry.learner.actor,
+        carry.snapshots,
+    )
+    kept = [t if slot is None else slot * every for t, slot in zip(trials, picks, strict=True)]
+    return actor, kept
 
 
 #: Fields of a ``ForceConfig`` that ``force_setup`` does not read: a run's length, its
@@ -108,6 +149,7 @@ RUN_ONLY_FIELDS = {
     "chunk_blocks": True,
     "null_control": True,
     "unseen_stiffness": True,
+    "final_policy": True,
     "task": {"stiffness"},
 }
 
@@ -260,8 +302,13 @@ def policy_header(config, setup: bf.ForceSetup, stiffness: float, seed: int) -> 
     )
 
 
-def write_policies(folder: Path, config, setup: bf.ForceSetup, carry, seeds) -> None:
-    """One policy file per seed, ``folder/seed<N>.policy`` (``armrl.policy``)."""
+def write_policies(
+    folder: Path, config, setup: bf.ForceSetup, carry, seeds, actor=None, kept=None
+) -> None:
+    """One policy file per seed, ``folder/seed<N>.policy`` (``armrl.policy``): the learner's
+    last state, its actor replaced by ``actor`` (batched over seeds, ``kept_actors``) where
+    given; ``kept``: per seed the trial count the actor was taken at, in the header where the
+    run keeps another actor than the last."""
     from armrl import policy
 
     stiffness = float(setup.task.task.plant.surface.stiffness)
@@ -269,12 +316,16 @@ def write_policies(folder: Path, config, setup: bf.ForceSetup, carry, seeds) -> 
 
     for i, seed in enumerate(seeds):
         learner = jax.tree.map(lambda w, i=i: w[i], carry.learner)
+        if actor is not None:
+            learner = learner._replace(actor=jax.tree.map(lambda w, i=i: w[i], actor))
         arrays = force_policy.named_arrays(learner.actor)
         arrays.update(
             {f"critic/{k}": v for k, v in force_policy.named_arrays(learner.critic).items()}
         )
         arrays["success"] = np.ravel(learner.success)[:1]
         header = policy_header(config, setup, stiffness, seed)
+        if config.final_policy != "last" and kept is not None:
+            header["trained"]["final_policy"] = {"rule": config.final_policy, "trial": kept[i]}
         policy.save(Path(folder) / f"seed{seed}.policy", header, arrays)
 
 
@@ -325,11 +376,19 @@ def run_force(out, config, progress: bool = True, observe=None) -> dict[str, Pat
                 if observe is None or null
                 else lambda carry, done, blocks, i=index: observe(i, carry, done, blocks),
             )
-            if not null:
-                write_policies(out / "policies" / f"k{stiffness:g}", config, setup, carry, seeds)
             wall = time.perf_counter() - t0
             metrics, trials = np.asarray(carry.metrics), np.asarray(carry.trial)
-            final = _deterministic(setup, carry.learner.actor)
+            last = _deterministic(setup, carry.learner.actor)
+            windowed = config.base == "none" or config.final_policy == "best"
+            windows = [
+                _window(setup, carry, i) if windowed else ([], np.zeros((0, bf.N_METRICS)))
+                for i in range(len(seeds))
+            ]
+            actor, kept = kept_actors(setup, carry, last, windows, config.final_policy)
+            final = last if config.final_policy == "last" else _deterministic(setup, actor)
+            if not null:
+                folder = out / "policies" / f"k{stiffness:g}"
+                write_policies(folder, config, setup, carry, seeds, actor, kept)
             untrained = td.init(cfg, jax.random.key(0)).actor  # outputs zero: the base alone
             base_row = _deterministic(setup, jax.tree.map(lambda w: w[None], untrained))[0]
             per_seed = {}
@@ -340,7 +399,8 @@ def run_force(out, config, progress: bool = True, observe=None) -> dict[str, Pat
                 row["first_success_trial"] = bf.first_success(metrics[i], n, setup.success)
                 row["trials"] = int(trials[i])
                 row["final"] = _row(final[i], setup)
-                row["relapse"] = _relapse(setup, carry, i) if config.base == "none" else None
+                row["final_policy_trial"] = kept[i]
+                row["relapse"] = _relapse(setup, windows[i][1]) if config.base == "none" else None
                 row["finite_weights"] = bool(
                     bt.finite_weights(jax.tree.map(lambda w, i=i: w[i], carry.learner))
                 )
@@ -349,7 +409,7 @@ def run_force(out, config, progress: bool = True, observe=None) -> dict[str, Pat
             if config.base == "none":
                 for k in config.unseen_stiffness:
                     other = force_setup(config, k, null).task
-                    rows = _deterministic(setup, carry.learner.actor, other)
+                    rows = _deterministic(setup, actor, other)
                     unseen[f"{k:g}"] = [_row(r, setup) for r in rows]
             block[name] = {
                 "seeds": per_seed,
