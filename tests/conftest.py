@@ -31,6 +31,18 @@ def cached_env(**extra: str) -> dict[str, str]:
     }
 
 
+def assert_the_frames_follow_the_arm(env) -> None:
+    """``env`` (a force env made with ``render_mode="rgb_array"``): its 320 x 320 RGB frames
+    change as five blocks of zero action move the arm."""
+    env.reset(seed=0)
+    first = env.render()
+    for _ in range(5):
+        env.step(np.zeros(env.action_space.shape, np.float32))
+    later = env.render()
+    assert first.shape == later.shape == (320, 320, 3) and first.dtype == np.uint8
+    assert np.any(first != later)
+
+
 def strip_timings(summary):
     """A summary without its wall-clock figures (they differ between any two runs)."""
     if isinstance(summary, dict):

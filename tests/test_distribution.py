@@ -283,7 +283,8 @@ def test_a_drawn_task_is_the_task_its_values_configure():
 def test_force_td_contact_draws_the_surface_and_the_sensor_and_keeps_the_rest():
     """``force-td-contact``: each trial's surface mass, damping and sensor noise drawn within
     the preset's ranges, a massive surface on every trial, the 2 ms sensor delay (two 1 ms
-    samples) on every trial, and every other field force-td's task."""
+    samples) on every trial, every other field force-td's task, and each seed keeping its best
+    recent actor (``final_policy``)."""
     config = cfg.load_any("force-td-contact")
     td = cfg.load_any("force-td")
     spec = config.train_distribution.spec()
@@ -301,3 +302,4 @@ def test_force_td_contact_draws_the_surface_and_the_sensor_and_keeps_the_rest():
     assert config.task.stiffness == td.task.stiffness == [100.0]
     np.testing.assert_allclose(tasks.q0, np.broadcast_to(td.task.params(100.0).q0, tasks.q0.shape))
     assert config.learner == td.learner and config.task.surface == td.task.surface
+    assert config.final_policy == "best" and td.final_policy == "last"

@@ -8,6 +8,7 @@ import gymnasium
 import jax
 import numpy as np
 import pytest
+from conftest import assert_the_frames_follow_the_arm
 from gymnasium.utils.env_checker import check_env
 
 import armrl.envs
@@ -82,13 +83,7 @@ def test_a_file_arm_renders_in_3d():
     changing as the arm moves."""
     task = table_task("planar3.xml")
     env = gymnasium.make(ENV_ID, task=task, base="pid", render_mode="rgb_array")
-    env.reset(seed=0)
-    first = env.render()
-    for _ in range(5):
-        env.step(np.zeros(2, np.float32))
-    later = env.render()
-    assert first.shape == later.shape == (320, 320, 3) and first.dtype == np.uint8
-    assert np.any(first != later)
+    assert_the_frames_follow_the_arm(env)
 
 
 def test_a_paper_arm_keeps_its_joint_torques():

@@ -9,6 +9,7 @@ import functools
 import gymnasium
 import numpy as np
 import pytest
+from conftest import assert_the_frames_follow_the_arm
 from gymnasium.utils.env_checker import check_env
 
 import armrl.envs  # noqa: F401  (registers the ids)
@@ -152,14 +153,10 @@ def test_a_bore_with_mass_is_refused_naming_the_field():
 
 
 def test_a_file_arm_renders_in_3d():
+    """The frames are armrl's 3D drawing (``armrl.envs.render``), as the armrl env's."""
     env = gymnasium.make(ENV_ID, task=table_task("planar3.xml"), render_mode="rgb_array")
-    env.reset(seed=0)
-    first = env.render()
-    for _ in range(5):
-        env.step(np.zeros(2, np.float32))
-    later = env.render()
-    assert first.shape == later.shape == (320, 320, 3) and first.dtype == np.uint8
-    assert np.any(first != later) and env.unwrapped.rendered_by == "armrl"
+    assert_the_frames_follow_the_arm(env)
+    assert env.unwrapped.rendered_by == "armrl"
 
 
 @pytest.mark.slow

@@ -124,20 +124,22 @@ WITH_MASS = ContactModel(0.2, 5.0, 0.2, 1.0, massive=True)
 
 @pytest.mark.usefixtures("float64")
 @pytest.mark.parametrize(
-    "kind",
+    "kind, integrator",
     [
-        "circle",
-        pytest.param("line", marks=pytest.mark.slow),
-        pytest.param("disc", marks=pytest.mark.slow),
+        ("circle", "semi_implicit_euler"),
+        pytest.param("line", "rk4", marks=pytest.mark.slow),
+        pytest.param("disc", "rk4", marks=pytest.mark.slow),
     ],
 )
-def test_a_surface_with_mass_on_the_paper_arm_as_a_file_is_the_planar_plants(kind):
+def test_a_surface_with_mass_on_the_paper_arm_as_a_file_is_the_planar_plants(kind, integrator):
     """The surface with mass (0.2 kg, 5 N·s/m, friction 0.2 and 1 N·s/m): ArmPlant's 3D
     formulation (e = dqᵀ ∂²d/∂q² dq by forward-mode differentiation, Sherman-Morrison on
     M + m u gᵀ) against ``armrl.sim.contact``'s planar closed form (e = n . dJ/dt dq + kappa
     v_t², the 2 x 2 system solved directly), under the paper's force controller for 300 ms
-    from 2 mm out of contact: the same forces and speeds to 1e-9 of Fd."""
-    ours, ref = _against_the_planar_plant(kind, WITH_MASS, desired_force=-0.2)  # 2 mm away
+    from 2 mm out of contact: the same forces and speeds to 1e-9 of Fd. Both plants step with
+    one integrator (the formulations are its derivative function); the quick case uses
+    semi-implicit Euler, whose program compiles in a third of RK4's time."""
+    ours, ref = _against_the_planar_plant(kind, WITH_MASS, -0.2, integrator)  # 2 mm away
     assert float(ref.force[0]) == 0.0 and float(jnp.max(ref.force)) > 0.2  # reaches, presses
     _assert_same_readings(ours, ref)
 
@@ -145,16 +147,17 @@ def test_a_surface_with_mass_on_the_paper_arm_as_a_file_is_the_planar_plants(kin
 PARAMS = force.ForceControlParams()  #: the paper's force controller at its defaults
 
 
-def _against_the_planar_plant(kind: str, contact, desired_force: float):
+def _against_the_planar_plant(kind: str, contact, desired_force: float, integrator="rk4"):
     """``_force_loop`` on paper-two-link.xml in ``ArmPlant`` with the planar surface ``kind``
-    made 3D and on the analytic ``TwoLinkPlant`` with the planar one (both RK4, ``contact``
-    on both), the surface placed ``desired_force`` / k behind the start tip at 100 N/m."""
+    made 3D and on the analytic ``TwoLinkPlant`` with the planar one (both with
+    ``integrator``, ``contact`` on both), the surface placed ``desired_force`` / k behind the
+    start tip at 100 N/m."""
     q0 = jnp.radians(jnp.array([45.0, -45.0], jnp.float64))
-    two_link = plants.TwoLinkPlant(integrator="rk4", contact=contact)
+    two_link = plants.TwoLinkPlant(integrator=integrator, contact=contact)
     tip = surfaces.start_tip(two_link.arm, q0)
     planar = surfaces.place_surface(kind, tip, 100.0, desired_force=desired_force)
     file_arm = arms.load(ARMS / "paper-two-link.xml", tip="tip")
-    plant3d = ap.ArmPlant(file_arm, s3.from_planar(planar), contact)
+    plant3d = ap.ArmPlant(file_arm, s3.from_planar(planar), contact, integrator=integrator)
     ours = _force_loop(ap.INTERFACE, plant3d, PARAMS, q0)
     ref = _force_loop(plants.SIMULATED, two_link.replace(surface=planar), PARAMS, q0)
     return ours, ref
