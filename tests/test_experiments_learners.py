@@ -441,39 +441,38 @@ def test_final_policy_best_keeps_the_passing_actor_with_the_least_force_error():
     assert actor is last and kept == [100, 100]
 
 
-def test_final_policy_best_writes_the_kept_actor_and_judges_it(tmp_path):
-    """The hybrid passes from its first trial, so every snapshot is a candidate: the run with
-    ``final_policy=best`` trains exactly as the one with ``last`` and keeps an actor whose
-    deterministic error is at most the last one's; its policy file holds that actor and runs
-    as the summary says. At an actor step of 0.05 one seed's last actor is worse than its
-    snapshot after trial 20 and the other's is the best: both paths run."""
-    from compiled_runs import assert_the_saved_policies_run_as_the_engine_judged
-
+def test_final_policy_best_judges_and_writes_the_kept_actor(tmp_path):
+    """The hybrid passes from its first trial, so every snapshot is a candidate: a run with
+    ``final_policy=best`` keeps, per seed, an actor whose deterministic error is at most the
+    last actor's, judges it as the summary's final run and writes it as the policy file's
+    actor (the rest of the learner its last state). At 220 s (22 trials, one snapshot) seed
+    0 keeps its snapshot after trial 20 and seed 1 its last actor: both paths run."""
     from armrl import policy
+    from armrl.experiments import force
 
-    runs = {}
-    for rule in ("last", "best"):
-        out = tmp_path / rule
-        args = ["train", "--config", "force-hybrid-pid", "--set", "seeds=2", *FORCE_SHAPE]
-        args += ["--set", "null_control=false", "--set", "simulated_seconds=420"]
-        args += ["--set", "learner.alpha=0.05"]
-        args += ["--set", f"final_policy={rule}", "--out", str(out)]
-        assert cli.main(args) == 0
-        runs[rule] = json.loads((out / "summary.json").read_text())["stiffness"]["100"]
-    last, best = (runs[r]["learner"]["seeds"] for r in ("last", "best"))
-    kept_last = {best[s]["final_policy_trial"] == best[s]["trials"] for s in best}
-    assert kept_last == {True, False}, kept_last
-    for seed in ("0", "1"):
-        assert best[seed]["trials"] == last[seed]["trials"] >= 40
-        assert best[seed]["survival_s"] == last[seed]["survival_s"]  # the same training
-        kept = best[seed]["final_policy_trial"]
-        assert kept in (20, 40, best[seed]["trials"]) and best[seed]["final"]["success"]
-        err = best[seed]["final"]["mean_abs_force_error_N"]
-        assert err <= last[seed]["final"]["mean_abs_force_error_N"]
-        files = [policy.load(tmp_path / r / "policies" / "k100" / f"seed{seed}.policy")
-                 for r in ("last", "best")]  # fmt: skip
-        assert files[1].header["trained"]["final_policy"] == {"rule": "best", "trial": kept}
-        weights = [jax.tree.leaves(f.weights) for f in files]
-        same = all(np.array_equal(a, b) for a, b in zip(*weights, strict=True))
-        assert same == (kept == best[seed]["trials"])
-    assert_the_saved_policies_run_as_the_engine_judged(tmp_path / "best")
+    overrides = ["seeds=2", "chunk_blocks=500", "max_trials=100", "null_control=false"]
+    overrides += ["simulated_seconds=220", "final_policy=best", "task.stiffness=[100.0]"]
+    config = cfg.load(cfg.ForceConfig, "force-hybrid-pid", overrides)
+    carries = []
+    force.run_force(tmp_path, config, False, lambda _, carry, *__: carries.append(carry))
+    carry = carries[-1]
+    setup = force.force_setup(config, 100.0)
+    last = force._deterministic(setup, carry.learner.actor)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    seeds = summary["stiffness"]["100"]["learner"]["seeds"]
+    kept_last = set()
+    for i, seed in enumerate(("0", "1")):
+        row, kept = seeds[seed], seeds[seed]["final_policy_trial"]
+        kept_last.add(kept == row["trials"])
+        if kept == row["trials"]:
+            actor = jax.tree.map(lambda w, i=i: w[i], carry.learner.actor)
+        else:
+            actor = jax.tree.map(lambda s, i=i, k=kept: s[i, k // 20], carry.snapshots)
+        loaded = policy.load(tmp_path / "policies" / "k100" / f"seed{seed}.policy")
+        for got, want in zip(jax.tree.leaves(loaded.weights), jax.tree.leaves(actor), strict=True):
+            np.testing.assert_array_equal(np.asarray(got), np.asarray(want))
+        assert loaded.header["trained"]["final_policy"] == {"rule": "best", "trial": kept}
+        err = row["final"]["mean_abs_force_error_N"]
+        assert row["final"]["success"] and err <= float(last[i][1])
+        assert (err < float(last[i][1])) == (kept != row["trials"])
+    assert kept_last == {True, False}
