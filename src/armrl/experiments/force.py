@@ -82,6 +82,10 @@ def _deterministic(setup: bf.ForceSetup, actors, task: fb.BlockTask | None = Non
     return np.asarray(programs.program(setup, "judge", build)(actors, task.task.plant.surface))
 
 
+#: A window with no snapshots (``_window``'s value where there are none, or none are run).
+NO_WINDOW: tuple[list[int], np.ndarray] = ([], np.zeros((0, bf.N_METRICS)))
+
+
 def _window(setup: bf.ForceSetup, carry, seed_index: int) -> tuple[list[int], np.ndarray]:
     """The actor snapshots of one seed taken over its last RELAPSE_WINDOW trials: their slots
     (slot s holds the actor after trial s * snapshot_every) and their deterministic runs'
@@ -93,7 +97,7 @@ def _window(setup: bf.ForceSetup, carry, seed_index: int) -> tuple[list[int], np
     last = min(trials // every, n_slots - 1)
     slots = list(range(first, last + 1))
     if not slots:
-        return [], np.zeros((0, bf.N_METRICS))
+        return NO_WINDOW
     # Padded to the window's slot count with the last slot: one compiled batch for every seed.
     padded = slots + [slots[-1]] * (RELAPSE_WINDOW // every + 1 - len(slots))
     actors = jax.tree.map(lambda s: s[seed_index, jnp.asarray(padded)], carry.snapshots)
@@ -104,7 +108,7 @@ def _relapse(setup: bf.ForceSetup, rows: np.ndarray) -> dict[str, Any]:
     """The relapse check: how many of the window's snapshots (``_window``'s rows) pass."""
     if len(rows) == 0:
         return {"runs": 0, "pass_rate": None}
-    rate = float(np.mean(np.asarray(bf.passes(jnp.asarray(rows), setup.success))))
+    rate = float(np.mean(np.asarray(bf.passes(rows, setup.success))))
     return {"runs": len(rows), "pass_rate": rate}
 
 
@@ -128,7 +132,8 @@ def kept_actors(
         # latest first, so that min() keeps the latest of equal errors
         window = zip(slots[::-1], rows[::-1], strict=True)
         candidates = [(None, last_rows[i]), *window]
-        passing = [c for c in candidates if bool(bf.passes(jnp.asarray(c[1]), setup.success))]
+        passes = bf.passes(np.stack([row for _, row in candidates]), setup.success)
+        passing = [c for c, ok in zip(candidates, np.asarray(passes), strict=True) if ok]
         picks.append(min(passing, key=lambda c: float(c[1][1]))[0] if passing else None)
     actor = jax.tree.map(
         lambda w, s: jnp.stack(
@@ -303,12 +308,11 @@ def policy_header(config, setup: bf.ForceSetup, stiffness: float, seed: int) -> 
 
 
 def write_policies(
-    folder: Path, config, setup: bf.ForceSetup, carry, seeds, actor=None, kept=None
+    folder: Path, config, setup: bf.ForceSetup, carry, seeds, actor, kept: list[int]
 ) -> None:
     """One policy file per seed, ``folder/seed<N>.policy`` (``armrl.policy``): the learner's
-    last state, its actor replaced by ``actor`` (batched over seeds, ``kept_actors``) where
-    given; ``kept``: per seed the trial count the actor was taken at, in the header where the
-    run keeps another actor than the last."""
+    last state with the actor it keeps (``kept_actors``: ``actor`` batched over seeds, taken
+    after ``kept`` trials, which the header records where the rule is not the last actor)."""
     from armrl import policy
 
     stiffness = float(setup.task.task.plant.surface.stiffness)
@@ -316,15 +320,14 @@ def write_policies(
 
     for i, seed in enumerate(seeds):
         learner = jax.tree.map(lambda w, i=i: w[i], carry.learner)
-        if actor is not None:
-            learner = learner._replace(actor=jax.tree.map(lambda w, i=i: w[i], actor))
+        learner = learner._replace(actor=jax.tree.map(lambda w, i=i: w[i], actor))
         arrays = force_policy.named_arrays(learner.actor)
         arrays.update(
             {f"critic/{k}": v for k, v in force_policy.named_arrays(learner.critic).items()}
         )
         arrays["success"] = np.ravel(learner.success)[:1]
         header = policy_header(config, setup, stiffness, seed)
-        if config.final_policy != "last" and kept is not None:
+        if config.final_policy != "last":
             header["trained"]["final_policy"] = {"rule": config.final_policy, "trial": kept[i]}
         policy.save(Path(folder) / f"seed{seed}.policy", header, arrays)
 
@@ -381,8 +384,7 @@ def run_force(out, config, progress: bool = True, observe=None) -> dict[str, Pat
             last = _deterministic(setup, carry.learner.actor)
             windowed = config.base == "none" or config.final_policy == "best"
             windows = [
-                _window(setup, carry, i) if windowed else ([], np.zeros((0, bf.N_METRICS)))
-                for i in range(len(seeds))
+                _window(setup, carry, i) if windowed else NO_WINDOW for i in range(len(seeds))
             ]
             actor, kept = kept_actors(setup, carry, last, windows, config.final_policy)
             final = last if config.final_policy == "last" else _deterministic(setup, actor)
