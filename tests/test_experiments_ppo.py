@@ -4,7 +4,11 @@ acting as the engine judged them, a bad field, and resume after a real SIGKILL."
 from __future__ import annotations
 
 import json
+import struct
+from types import SimpleNamespace
+from typing import Any, NamedTuple
 
+import numpy as np
 import pytest
 from compiled_runs import (
     assert_a_bad_field_exits_2_naming_it,
@@ -159,3 +163,88 @@ def test_the_null_control_writes_its_own_rows_beside_the_learners(tiny_run, tmp_
     block = json.loads((out / "summary.json").read_text())["stiffness"]["100"]
     for seed, row in block["null_control"]["seeds"].items():
         assert row["survival_s"] != block["learner"]["seeds"][seed]["survival_s"]
+
+
+class _Carry(NamedTuple):
+    learner: Any
+    snapshots: Any
+
+
+class _Learner(NamedTuple):
+    updates: Any
+
+
+def test_the_best_rule_keeps_the_passing_snapshot_of_least_force_error(monkeypatch):
+    """``final_policy = "best"`` on a ring of 20 snapshots after 25 updates (slot s holds the
+    actor after update 21 + s for s < 5, 1 + s after): each toy actor is its own force error,
+    judged by a stand-in for the deterministic run. Seed 0: the least passing error (update 24,
+    its equal at update 23 is older); seed 1: no candidate passes, so the last actor."""
+    from armrl.experiments import compiled_force as cf
+    from armrl.train import ppo_force as pf
+
+    updates = 25
+    taken = [updates - (updates - 1 - s) % 20 for s in range(20)]
+    assert taken[:5] == [21, 22, 23, 24, 25] and taken[5:] == list(range(6, 21))
+    error = {0: {24: 0.02, 23: 0.02, 10: 0.05, 25: 0.06, 7: 0.01}, 1: {}}
+    # seed 0's update 7 has the least error but fails on the speed: encoded as error + 1
+    ring = np.array(
+        [[error[i].get(u, 0.5) + (1.0 if (i, u) == (0, 7) else 0.0) for u in taken] for i in (0, 1)]
+    )
+    last = ring[:, taken.index(updates)]
+    carry = _Carry(_Learner(np.full(2, updates)), ring[..., None])
+
+    def judge(setup, actors):
+        value = np.asarray(actors)[:, 0]
+        force = np.where(value >= 1.0, value - 1.0, value)
+        speed = np.where(value >= 1.0, 2.0, 0.1)
+        ones = np.ones_like(value)
+        return np.stack([10.0 * ones, force, speed, ones, 0.0 * ones], 1)
+
+    monkeypatch.setattr(cf.compiled, "judge", judge)
+    learner = cf.CompiledForceLearner(
+        "toy", "toy", None, None, None, lambda c: last[:, None], (), None, (), pf.snapshot_actors
+    )
+    best = cf.kept_actors(SimpleNamespace(final_policy="best"), learner, None, carry)
+    assert best.updates == [24, 25]
+    np.testing.assert_allclose(np.asarray(best.actors)[:, 0], [0.02, last[1]])
+    assert [r["runs"] for r in best.relapse] == [20, 20]
+    assert best.relapse[0]["pass_rate"] == pytest.approx(4 / 20)  # 24, 23, 10, 25
+    assert best.relapse[1]["pass_rate"] == 0.0
+    kept = cf.kept_actors(SimpleNamespace(final_policy="last"), learner, None, carry)
+    assert kept.updates == [25, 25] and kept.relapse == best.relapse
+    np.testing.assert_allclose(np.asarray(kept.actors)[:, 0], last)
+
+
+def _arrays_bytes(path):
+    """A policy file's arrays (``armrl.policy``: magic, header size, header, arrays)."""
+    raw = path.read_bytes()
+    start = len(policy.MAGIC) + 8
+    return raw[start + struct.unpack("<Q", raw[start - 8 : start])[0] :]
+
+
+def test_the_best_rule_trains_the_same_and_writes_the_kept_update(tiny_run, tmp_path):
+    """``final_policy=best`` on the tiny run: the same training, the summary and the policy
+    header record the kept actor's update, and the policy files act as the engine judged."""
+    out = tmp_path / "best"
+    args = [*TINY, "--set", "simulated_seconds=12.8", "--set", "chunk_updates=5"]
+    assert cli.main([*args, "--set", "final_policy=best", "--out", str(out)]) == 0
+    best = json.loads((out / "summary.json").read_text())["stiffness"]["100"]["learner"]
+    plain = json.loads((tiny_run / "summary.json").read_text())["stiffness"]["100"]["learner"]
+    for seed, row in best["seeds"].items():
+        other = plain["seeds"][seed]
+        assert row["mean_abs_force_error_N"] == other["mean_abs_force_error_N"]
+        assert row["relapse"] == other["relapse"]
+        assert 1 <= row["final_policy_update"] <= 10
+        kept_file = out / "policies" / "k100" / f"seed{seed}.policy"
+        kept = policy.load(kept_file)
+        if row["relapse"]["pass_rate"] == 0:  # no candidate passes: the last actor
+            assert row["final_policy_update"] == 10 and row["final"] == other["final"]
+            assert _arrays_bytes(kept_file) == _arrays_bytes(
+                tiny_run / "policies" / "k100" / kept_file.name
+            )
+        else:
+            assert row["final"]["success"]
+        assert kept.header["trained"]["final_policy"] == {
+            "rule": "best", "update": row["final_policy_update"]
+        }  # fmt: skip
+    assert_the_saved_policies_run_as_the_engine_judged(out)

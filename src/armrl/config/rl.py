@@ -143,6 +143,12 @@ class PPOForceConfig(CompiledForceConfig):
         description="[-] updates per compiled chunk: progress and a checkpoint between chunks "
         "(the numbers do not depend on it)",
     )
+    final_policy: Literal["last", "best"] = Field(
+        "last",
+        description="the actor a seed keeps: last, the learner's last; best, of the actors after "
+        "each of the last 20 updates, the one whose deterministic run on the trained task "
+        "passes with the least mean |F - Fd|",
+    )
     learner: PPOLearnerConfig = PPOLearnerConfig()
 
 

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from armrl.envs.force_jax import ForceTrackingJaxEnv, make_env
@@ -33,12 +34,14 @@ from armrl.experiments.force import (
     METRIC_KEYS,
     _end_codes,
     _row,
+    best_candidate,
     force_policy_header,
     task_json,
 )
 from armrl.stats import summary_ci
 from armrl.tasks import force_blocks as fb
 from armrl.tasks.force_tracking import TRIAL_END_REASONS
+from armrl.train import blocks as bf
 from armrl.train import compiled
 
 #: Every numeric criterion a compiled force run may write (``summary.json``: stiffness / k /
@@ -67,7 +70,10 @@ class CompiledForceLearner(NamedTuple):
     header_fields: tuple[str, ...]  #: setup fields its policy header's ``learner`` adds
     arrays: Callable  #: one seed's learner params -> its policy file's arrays
     criteria: tuple[str, ...]  #: the ``CRITERIA`` its summary holds
-    relapse: Callable | None = None  #: (setup, carry) -> per seed {"runs", "pass_rate"}
+    #: carry -> its actor snapshots near the end of training, flattened seed-major, and per
+    #: seed and slot the update each was taken after (0: empty): the relapse check's and the
+    #: ``final_policy`` rule's candidates (None: the learner keeps none)
+    snapshots: Callable | None = None
 
 
 def block_task(config, stiffness: float) -> fb.BlockTask:
@@ -121,16 +127,75 @@ def learner_header(config, setup, fields: tuple[str, ...]) -> dict[str, Any]:
 
 
 def write_policies(
-    folder: Path, config, learner: CompiledForceLearner, setup, carry, seeds, stiffness
-) -> None:
-    """One policy file per seed, ``folder/seed<N>.policy`` (``armrl.policy``)."""
+    folder: Path, config, learner: CompiledForceLearner, setup, carry, seeds, stiffness,
+    kept: Kept,
+) -> None:  # fmt: skip
+    """One policy file per seed, ``folder/seed<N>.policy`` (``armrl.policy``): the learner's
+    last parameters with the actor the seed keeps (``kept``), whose update the header records
+    where the rule is not the last actor."""
     from armrl import policy
 
+    rule = getattr(config, "final_policy", "last")
     for i, seed in enumerate(seeds):
         params = jax.tree.map(lambda w, i=i: w[i], carry.learner.params)
+        if rule != "last":
+            params = params._replace(actor=jax.tree.map(lambda w, i=i: w[i], kept.actors))
         fields = learner_header(config, setup, learner.header_fields)
         header = policy_header(config, setup, stiffness, seed, learner.kind, fields)
+        if rule != "last":
+            header["trained"]["final_policy"] = {"rule": rule, "update": kept.updates[i]}
         policy.save(Path(folder) / f"seed{seed}.policy", header, learner.arrays(params))
+
+
+class Kept(NamedTuple):
+    """The actors a run's seeds keep (``kept_actors``)."""
+
+    actors: Any  #: batched over seeds
+    updates: list[int]  #: per seed, the update its actor was taken after (a learner with
+    #: snapshots)
+    final: np.ndarray  #: per seed, the kept actor's deterministic run (metrics row)
+    relapse: list | None  #: per seed {"runs", "pass_rate"}: the relapse check (None: none)
+
+
+def kept_actors(config, learner: CompiledForceLearner, setup, carry) -> Kept:
+    """The actor each seed keeps under ``config.final_policy`` (``"last"`` where the config has
+    none), judged, with the relapse check on the learner's snapshots.
+
+    ``"last"``: the learner's last actor. ``"best"``: of the snapshots (the actor after each of
+    the last updates, the last one among them), the one whose deterministic run on the trained
+    task passes with the least mean |F - Fd|, the latest on a tie; the last actor where none
+    passes (``armrl.experiments.force.best_candidate``, the TD learner's rule). The kept actors
+    are then run again in one batch of seeds, the batch ``armrl evaluate`` compares with."""
+    rule = getattr(config, "final_policy", "last")
+    last = learner.actors(carry)
+    if learner.snapshots is None:
+        return Kept(last, [], compiled.judge(setup, last), None)
+    flat, taken = learner.snapshots(carry)
+    done = [int(u) for u in taken.max(axis=1)]
+    rows = compiled.judge(setup, flat).reshape(*taken.shape, -1)
+    relapse = []
+    picks: list[int | None] = []  # a slot per seed, None for the last actor
+    for i in range(len(done)):
+        order = [int(s) for s in np.argsort(-taken[i], kind="stable") if taken[i, s] > 0]
+        ok = np.asarray(bf.passes(rows[i, order])) if order else np.zeros(0, bool)
+        relapse.append({"runs": len(order), "pass_rate": float(np.mean(ok)) if order else None})
+        j = best_candidate(rows[i, order]) if rule == "best" else None
+        picks.append(None if j is None else order[j])
+    if rule == "last":
+        return Kept(last, done, compiled.judge(setup, last), relapse)
+    n = taken.shape[1]
+    actors = jax.tree.map(
+        lambda w, s: jnp.stack(
+            [w[i] if slot is None else s[i * n + slot] for i, slot in enumerate(picks)]
+        ),
+        last,
+        flat,
+    )
+    updates = [
+        u if p is None else int(taken[i, p])
+        for i, (u, p) in enumerate(zip(done, picks, strict=True))
+    ]
+    return Kept(actors, updates, compiled.judge(setup, actors), relapse)
 
 
 def seed_rows(
@@ -226,13 +291,15 @@ def train_and_judge(
     )
     jax.block_until_ready(carry)
     wall = time.perf_counter() - t0
+    kept = kept_actors(config, learner, setup, carry)
     if not null:
         folder = out / "policies" / f"k{stiffness:g}"
-        write_policies(folder, config, learner, setup, carry, seeds, stiffness)
-    actors = learner.actors(carry)
-    final = compiled.judge(setup, actors)
-    relapse = None if learner.relapse is None else learner.relapse(setup, carry)
-    per_seed = seed_rows(setup, carry, final, seeds, relapse)
+        write_policies(folder, config, learner, setup, carry, seeds, stiffness, kept)
+    actors = kept.actors
+    per_seed = seed_rows(setup, carry, kept.final, seeds, kept.relapse)
+    if getattr(config, "final_policy", "last") != "last":
+        for i, seed in enumerate(seeds):
+            per_seed[str(seed)]["final_policy_update"] = kept.updates[i]
     unseen = {
         f"{k:g}": [_row(r) for r in compiled.judge(setup, actors, block_task(config, k))]
         for k in config.unseen_stiffness

@@ -112,6 +112,19 @@ def _relapse(setup: bf.ForceSetup, rows: np.ndarray) -> dict[str, Any]:
     return {"runs": len(rows), "pass_rate": rate}
 
 
+def best_candidate(rows: np.ndarray, success: ft.SuccessCriterion = ft.SUCCESS) -> int | None:
+    """The ``final_policy = "best"`` rule on candidate actors' deterministic runs on the trained
+    task (``rows``: metrics rows, latest candidate first): the index of the one that passes with
+    the least mean |F - Fd|, the latest of equal errors; None where none passes (or there are
+    none). ``success``: the criterion."""
+    rows = np.asarray(rows)
+    if len(rows) == 0:
+        return None
+    ok = np.asarray(bf.passes(rows, success))
+    passing = [j for j in range(len(rows)) if ok[j]]
+    return min(passing, key=lambda j: float(rows[j][1])) if passing else None
+
+
 def kept_actors(
     setup: bf.ForceSetup, carry, last_rows: np.ndarray, windows: list, rule: str
 ) -> tuple[Any, list[int]]:
@@ -129,12 +142,9 @@ def kept_actors(
     every = setup.snapshot_every
     picks: list[int | None] = []  # a snapshot slot per seed, None for the last actor
     for i, (slots, rows) in enumerate(windows):
-        # latest first, so that min() keeps the latest of equal errors
-        window = zip(slots[::-1], rows[::-1], strict=True)
-        candidates = [(None, last_rows[i]), *window]
-        passes = bf.passes(np.stack([row for _, row in candidates]), setup.success)
-        passing = [c for c, ok in zip(candidates, np.asarray(passes), strict=True) if ok]
-        picks.append(min(passing, key=lambda c: float(c[1][1]))[0] if passing else None)
+        candidates = [None, *slots[::-1]]  # latest first
+        j = best_candidate(np.concatenate([last_rows[i][None], rows[::-1]]), setup.success)
+        picks.append(None if j is None else candidates[j])
     actor = jax.tree.map(
         lambda w, s: jnp.stack(
             [w[i] if slot is None else s[i, slot] for i, slot in enumerate(picks)]

@@ -4,7 +4,9 @@ criterion (10 s, mean |F - Fd| <= 0.1 N, mean |V - Vd| <= 0.5 cm/s) with the mea
 run, summary and policy header are ``armrl.experiments.compiled_force``'s.
 
 Besides the final deterministic run, the relapse check is a deterministic run of the actor
-after each of the last ``RELAPSE_UPDATES`` updates (``armrl.train.ppo_force``).
+after each of the last ``RELAPSE_UPDATES`` updates (``armrl.train.ppo_force``); with
+``final_policy = "best"`` a seed keeps the one of those actors that passes its run with the
+least mean |F - Fd| (``armrl.experiments.compiled_force.kept_actors``).
 """
 
 from __future__ import annotations
@@ -15,9 +17,8 @@ from typing import Any
 import numpy as np
 
 from armrl.experiments import compiled_force as cf
-from armrl.train import blocks as bf
-from armrl.train import compiled, programs
 from armrl.train import ppo_force as pf
+from armrl.train import programs
 
 KIND = "ppo-force"
 
@@ -29,6 +30,7 @@ RUN_ONLY_FIELDS = {
     "chunk_updates": True,
     "unseen_stiffness": True,
     "null_control": True,
+    "final_policy": True,
     "task": {"stiffness"},
 }
 
@@ -83,15 +85,6 @@ def criteria_names(config) -> tuple[str, ...]:
     return CRITERIA
 
 
-def relapse(setup: pf.PPOSetup, carry) -> list[dict[str, Any]]:
-    """Per seed, deterministic runs of the actor after each of the last ``RELAPSE_UPDATES``
-    updates (``armrl.train.ppo_force``): how many, and the share that pass."""
-    actors, filled = pf.relapse_actors(carry)
-    rows = compiled.judge(setup, actors).reshape(-1, pf.RELAPSE_UPDATES, pf.N_METRICS)[:, :filled]
-    passed = np.asarray(bf.passes(rows))
-    return [{"runs": filled, "pass_rate": float(np.mean(p))} for p in passed]
-
-
 LEARNER = cf.CompiledForceLearner(
     "ppo",
     KIND,
@@ -102,7 +95,7 @@ LEARNER = cf.CompiledForceLearner(
     HEADER_FIELDS,
     policy_arrays,
     CRITERIA,
-    relapse,
+    pf.snapshot_actors,
 )
 
 

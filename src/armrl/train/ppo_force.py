@@ -9,7 +9,8 @@ mean |F - Fd| [N], mean |V - Vd| [cm/s], contact fraction, end code), in the ord
 end (the copies' trials interleave), and the env steps taken (all copies) when the first
 successful trial ended. The budget is ``simulated_seconds`` of the seed's env time over all its
 copies: updates = ceil(seconds / (control period x num_envs x rollout_steps)). It also keeps the
-actor after each of the last ``RELAPSE_UPDATES`` updates (a ring), for the relapse check.
+actor after each of the last ``RELAPSE_UPDATES`` updates (a ring), for the relapse check and
+the ``final_policy`` rule (``armrl.experiments.compiled_force``).
 """
 
 from __future__ import annotations
@@ -127,9 +128,13 @@ def train_chunk(setup: PPOSetup, carry: PPOCarry, updates: int) -> PPOCarry:
 LOOP = compiled.CompiledLoop(init_carry, train_chunk, lambda setup, s: setup.updates(s), "updates")
 
 
-def relapse_actors(carry: PPOCarry):
-    """The snapshot actors of a carry batched over seeds, flattened to one batch (seed-major,
-    ``RELAPSE_UPDATES`` per seed), and how many slots of each seed hold an actor."""
-    filled = min(int(np.asarray(carry.learner.updates).min()), RELAPSE_UPDATES)
+def snapshot_actors(carry: PPOCarry):
+    """The actor snapshots of a carry batched over seeds, flattened to one batch (seed-major,
+    ``RELAPSE_UPDATES`` slots per seed), and per seed and slot the update the actor was taken
+    after (0: an empty slot)."""
     flat = jax.tree.map(lambda s: s.reshape(-1, *s.shape[2:]), carry.snapshots)
-    return flat, filled
+    done = np.asarray(carry.learner.updates).reshape(-1, 1)
+    slot = np.arange(RELAPSE_UPDATES)[None, :]
+    # slot s holds the latest update u <= done with (u - 1) % RELAPSE_UPDATES == s
+    taken = done - (done - 1 - slot) % RELAPSE_UPDATES
+    return flat, np.where(taken >= 1, taken, 0)
