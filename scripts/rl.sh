@@ -1,6 +1,7 @@
 #!/bin/sh
-# Every JAX PPO number of docs/results/rl.md: the force-ppo presets at their full settings and
-# the profile policy's evaluations. Run from the repository root; results land in runs/rl/.
+# Every JAX PPO and SAC row of docs/results/rl.md: the force-ppo presets at their full settings,
+# the profile policy's evaluations and force-sac's 10 seeds. Run from the repository root;
+# results land in runs/rl/.
 # The TD and SB3 rows come from scripts/learners.sh (docs/results/learners.md).
 set -e
 A=${ARMRL:-.venv/bin/armrl}
@@ -11,3 +12,4 @@ $A evaluate runs/rl/force-ppo-profile
 $A evaluate runs/rl/force-ppo-profile --set 'task.desired_force={kind="sine", offset=1.0, amplitude=0.3, frequency=0.5}'
 $A evaluate runs/rl/force-ppo-profile --set task.desired_force=1.0
 $A evaluate runs/rl/force-ppo-profile --set task.stiffness=100
+$A train --config force-sac --set seeds_per_group=5 --set null_control=false --out runs/rl/force-sac
