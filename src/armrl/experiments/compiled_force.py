@@ -36,12 +36,12 @@ from armrl.experiments.force import (
     _row,
     best_candidate,
     force_policy_header,
+    relapse_check,
     task_json,
 )
 from armrl.stats import summary_ci
 from armrl.tasks import force_blocks as fb
 from armrl.tasks.force_tracking import TRIAL_END_REASONS
-from armrl.train import blocks as bf
 from armrl.train import compiled
 
 #: Every numeric criterion a compiled force run may write (``summary.json``: stiffness / k /
@@ -126,6 +126,11 @@ def learner_header(config, setup, fields: tuple[str, ...]) -> dict[str, Any]:
     return learner
 
 
+def final_policy(config) -> str:
+    """A compiled force config's ``final_policy`` (``"last"`` for a learner without the field)."""
+    return getattr(config, "final_policy", "last")
+
+
 def write_policies(
     folder: Path, config, learner: CompiledForceLearner, setup, carry, seeds, stiffness,
     kept: Kept,
@@ -135,7 +140,7 @@ def write_policies(
     where the rule is not the last actor."""
     from armrl import policy
 
-    rule = getattr(config, "final_policy", "last")
+    rule = final_policy(config)
     for i, seed in enumerate(seeds):
         params = jax.tree.map(lambda w, i=i: w[i], carry.learner.params)
         if rule != "last":
@@ -166,7 +171,7 @@ def kept_actors(config, learner: CompiledForceLearner, setup, carry) -> Kept:
     task passes with the least mean |F - Fd|, the latest on a tie; the last actor where none
     passes (``armrl.experiments.force.best_candidate``, the TD learner's rule). The kept actors
     are then run again in one batch of seeds, the batch ``armrl evaluate`` compares with."""
-    rule = getattr(config, "final_policy", "last")
+    rule = final_policy(config)
     last = learner.actors(carry)
     if learner.snapshots is None:
         return Kept(last, [], compiled.judge(setup, last), None)
@@ -177,8 +182,7 @@ def kept_actors(config, learner: CompiledForceLearner, setup, carry) -> Kept:
     picks: list[int | None] = []  # a slot per seed, None for the last actor
     for i in range(len(done)):
         order = [int(s) for s in np.argsort(-taken[i], kind="stable") if taken[i, s] > 0]
-        ok = np.asarray(bf.passes(rows[i, order])) if order else np.zeros(0, bool)
-        relapse.append({"runs": len(order), "pass_rate": float(np.mean(ok)) if order else None})
+        relapse.append(relapse_check(rows[i, order]))
         j = best_candidate(rows[i, order]) if rule == "best" else None
         picks.append(None if j is None else order[j])
     if rule == "last":
@@ -297,7 +301,7 @@ def train_and_judge(
         write_policies(folder, config, learner, setup, carry, seeds, stiffness, kept)
     actors = kept.actors
     per_seed = seed_rows(setup, carry, kept.final, seeds, kept.relapse)
-    if getattr(config, "final_policy", "last") != "last":
+    if final_policy(config) != "last":
         for i, seed in enumerate(seeds):
             per_seed[str(seed)]["final_policy_update"] = kept.updates[i]
     unseen = {

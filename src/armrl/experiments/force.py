@@ -104,11 +104,13 @@ def _window(setup: bf.ForceSetup, carry, seed_index: int) -> tuple[list[int], np
     return slots, _deterministic(setup, actors)[: len(slots)]
 
 
-def _relapse(setup: bf.ForceSetup, rows: np.ndarray) -> dict[str, Any]:
-    """The relapse check: how many of the window's snapshots (``_window``'s rows) pass."""
+def relapse_check(rows: np.ndarray, success: ft.SuccessCriterion = ft.SUCCESS) -> dict[str, Any]:
+    """The relapse check on the deterministic runs of a seed's actor snapshots (``rows``: their
+    metrics rows, e.g. ``_window``'s): how many, and the share that pass ``success`` (None
+    where there are none)."""
     if len(rows) == 0:
         return {"runs": 0, "pass_rate": None}
-    rate = float(np.mean(np.asarray(bf.passes(rows, setup.success))))
+    rate = float(np.mean(np.asarray(bf.passes(np.asarray(rows), success))))
     return {"runs": len(rows), "pass_rate": rate}
 
 
@@ -412,7 +414,9 @@ def run_force(out, config, progress: bool = True, observe=None) -> dict[str, Pat
                 row["trials"] = int(trials[i])
                 row["final"] = _row(final[i], setup)
                 row["final_policy_trial"] = kept[i]
-                row["relapse"] = _relapse(setup, windows[i][1]) if config.base == "none" else None
+                row["relapse"] = (
+                    relapse_check(windows[i][1], setup.success) if config.base == "none" else None
+                )
                 row["finite_weights"] = bool(
                     bt.finite_weights(jax.tree.map(lambda w, i=i: w[i], carry.learner))
                 )
