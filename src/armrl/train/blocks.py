@@ -401,15 +401,9 @@ def _substep_block(
     sub = setup.period_steps // setup.actor_substeps
     noise = (action - learner.mu) if learn else jnp.zeros_like(action)
     direction = noise / learner.sigma
-    x = learner.x
-    score = None
-    failed = jnp.zeros((), bool)
-    cost = jnp.zeros(())
-    sums = jnp.zeros(4)  #: live-step-weighted |eF|, |eV|, contact, live steps
-    info = None
-    for i in range(setup.actor_substeps):
-        if i:
-            action = td.policy_mean(cfg, learner.actor, x) + noise
+
+    def sub_block(carry, action):
+        block, x, failed, cost, sums, score, info = carry
         new, new_x, c, f, inf = fb.step(task, block, action, sub, setup.plant)
         live = ~failed
         inc = td.actor_score(cfg, learner.actor, x, jnp.where(live, direction, 0.0))
@@ -422,7 +416,20 @@ def _substep_block(
             [inf.abs_force_error * steps, inf.abs_speed_error * steps, inf.contact * steps, steps]
         )
         info = inf if info is None else _select(live, inf, info)
-        failed = failed | f
+        return block, x, failed | f, cost, sums, score, info
+
+    # The first sub-block takes the block's action; the others, in one scan (an unrolled loop
+    # compiles the physics once per sub-block), the mean at their features plus the same noise.
+    zero = jnp.zeros(())
+    carry = sub_block(
+        (block, learner.x, jnp.zeros((), bool), zero, jnp.zeros(4), None, None), action
+    )
+
+    def later(carry, _):
+        return sub_block(carry, td.policy_mean(cfg, learner.actor, carry[1]) + noise), None
+
+    carry, _ = jax.lax.scan(later, carry, None, length=setup.actor_substeps - 1)
+    block, x, failed, cost, sums, score, info = carry
     n = jnp.maximum(sums[3], 1.0)
     info = info._replace(
         abs_force_error=sums[0] / n,
