@@ -46,12 +46,30 @@ def test_baseline_on_a_tracking_env(tmp_path):
     assert row["final"]["rms_error_deg_joint1"] > 0
 
 
+def test_first_seed_runs_the_same_seed_as_a_run_from_zero(tmp_path):
+    """``--first-seed 1 --seeds 1`` trains seed 1 alone: its final episode is the final episode
+    of seed 1 in a run of seeds 0 and 1 (the step budget ends both first)."""
+    args = ["baseline", "ppo", "--env", "one-link", "--steps", "300"]
+    assert cli.main([*args, "--seeds", "2", "--out", str(tmp_path / "both")]) == 0
+    assert (
+        cli.main([*args, "--first-seed", "1", "--seeds", "1", "--out", str(tmp_path / "one")]) == 0
+    )
+    both = json.loads((tmp_path / "both" / "summary.json").read_text())["seeds"]
+    one = json.loads((tmp_path / "one" / "summary.json").read_text())["seeds"]
+    assert list(both) == ["0", "1"] and list(one) == ["1"]
+    assert (
+        one["1"]["final"] == both["1"]["final"] and one["1"]["env_steps"] == both["1"]["env_steps"]
+    )
+    assert one["1"]["final"] != both["0"]["final"]
+
+
 @pytest.mark.parametrize(
     "args, field",
     [
         (["baseline", "dqn"], "algorithm"),
         (["baseline", "sac", "--env", "pendulum"], "--env"),
         (["baseline", "sac", "--seeds", "0"], "--seeds"),
+        (["baseline", "sac", "--first-seed", "-1"], "--first-seed"),
         (["baseline", "sac", "--minutes", "nan"], "--minutes"),
         (["baseline", "sac", "--env-arg", "stiffness=-5"], "--env-arg"),
         (["baseline", "sac", "--env-arg", "colour=red"], "--env-arg"),

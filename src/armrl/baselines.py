@@ -161,8 +161,10 @@ def run_baseline(
     minutes: float = 20.0,
     env_kwargs: dict[str, Any] | None = None,
     progress: bool = True,
+    first_seed: int = 0,
 ) -> dict[str, Path]:
-    """Train ``algo`` on ``env_name`` for seeds 0..seeds-1; write summary.json and a figure."""
+    """Train ``algo`` on ``env_name`` for seeds first_seed..first_seed + seeds - 1 (one at a
+    time, each its own budget); write summary.json and a figure."""
 
     if algo not in ALGORITHMS:
         raise ConfigError("algorithm", algo, f"allowed: {', '.join(ALGORITHMS)}")
@@ -170,6 +172,8 @@ def run_baseline(
         raise ConfigError("--env", env_name, f"allowed: {', '.join(ENVS)}")
     if not 1 <= seeds <= 1000:
         raise ConfigError("--seeds", seeds, "must be between 1 and 1000")
+    if not 0 <= first_seed <= 1_000_000:
+        raise ConfigError("--first-seed", first_seed, "must be between 0 and 1000000")
     if steps < 1:
         raise ConfigError("--steps", steps, "must be >= 1")
     if not (minutes > 0 and math.isfinite(minutes)):
@@ -179,7 +183,14 @@ def run_baseline(
 
     with claimed_new(Path(out)):
         return _train_and_write(
-            algo, Path(out), env_name, seeds, steps, minutes, env_kwargs, progress
+            algo,
+            Path(out),
+            env_name,
+            range(first_seed, first_seed + seeds),
+            steps,
+            minutes,
+            env_kwargs,
+            progress,
         )
 
 
@@ -196,7 +207,7 @@ def _train_and_write(algo, out, env_name, seeds, steps, minutes, env_kwargs, pro
 
     gymnasium.make(ENVS[env_name], **env_kwargs).close()  # bad keywords fail before training
     per_seed = {}
-    for seed in range(seeds):
+    for seed in seeds:
         per_seed[str(seed)] = train_seed(algo, env_name, seed, steps, minutes, env_kwargs)
         if progress:
             row = per_seed[str(seed)]

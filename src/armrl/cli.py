@@ -186,6 +186,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     baseline.add_argument("--seeds", type=int, default=5, help="number of seeds 0..N-1 (5)")
     baseline.add_argument(
+        "--first-seed", type=int, default=0, help="the first seed: seeds K..K+N-1 (0)"
+    )
+    baseline.add_argument(
         "--steps", type=int, default=100_000, help="env-step budget per seed (100000)"
     )
     baseline.add_argument(
@@ -383,7 +386,14 @@ def _baseline(args: argparse.Namespace) -> int:
     kwargs = _env_kwargs(args.env_args)
     try:
         files = run_baseline(
-            args.algorithm, args.out, args.env, args.seeds, args.steps, args.minutes, kwargs
+            args.algorithm,
+            args.out,
+            args.env,
+            args.seeds,
+            args.steps,
+            args.minutes,
+            kwargs,
+            first_seed=args.first_seed,
         )
     except ConfigError as exc:
         if exc.field in kwargs:  # an env keyword the env's task rejected
