@@ -20,3 +20,6 @@ $A train --config force-hybrid-pi --out runs/learners/force-hybrid-pi
 $A train --config force-hybrid-pid --out runs/learners/force-hybrid-pid
 $A baseline sac --seeds 5 --minutes 8 --steps 1000000 --out runs/baseline-sac
 $A baseline ppo --seeds 5 --minutes 5 --steps 1000000 --out runs/baseline-ppo
+# The 10-seed rows (docs/results/rl.md): wall-clock budgets, so run them on a quiet machine.
+$A baseline sac --seeds 10 --minutes 8 --steps 1000000 --out runs/baseline-sac-10
+$A baseline ppo --seeds 10 --minutes 5 --steps 1000000 --out runs/baseline-ppo-10
