@@ -6,6 +6,7 @@ import json
 import tempfile
 
 import pytest
+from conftest import cached_env
 
 from armrl import cli
 
@@ -61,6 +62,54 @@ def test_first_seed_runs_the_same_seed_as_a_run_from_zero(tmp_path):
         one["1"]["final"] == both["1"]["final"] and one["1"]["env_steps"] == both["1"]["env_steps"]
     )
     assert one["1"]["final"] != both["0"]["final"]
+
+
+def test_a_killed_baseline_keeps_its_finished_seeds(tmp_path, capsys):
+    """A baseline killed by a real SIGKILL once its first seed's row is written: the same
+    command trains only seed 1 and keeps seed 0's row as written; a damaged row, another
+    command on the folder, or the finished run run again exit 2 naming what is wrong."""
+    import shutil
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    args = ["baseline", "ppo", "--env", "one-link", "--steps", "300", "--seeds", "2"]
+    out = tmp_path / "run"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "armrl.cli", *args, "--out", str(out)],
+        env=cached_env(),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    first = out / "seeds" / "0.json"
+    deadline = time.monotonic() + 300
+    while not first.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert first.exists() and not (out / "seeds" / "1.json").exists()
+    assert not (out / "summary.json").exists()
+    kept = json.loads(first.read_text())
+
+    damaged = tmp_path / "damaged"
+    shutil.copytree(out, damaged)
+    (damaged / "seeds" / "0.json").write_text('{"env_steps": ')
+    assert cli.main([*args, "--out", str(damaged)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"armrl: error: {damaged / 'seeds' / '0.json'}: ") and "\n" not in err
+
+    assert cli.main([*args, "--seeds", "3", "--out", str(out)]) == 2
+    assert capsys.readouterr().err.startswith("armrl: error: --out: ")
+
+    assert cli.main([*args, "--out", str(out)]) == 0
+    assert "(kept from the killed run)" in capsys.readouterr().err
+    seeds = json.loads((out / "summary.json").read_text())["seeds"]
+    assert list(seeds) == ["0", "1"] and seeds["0"] == kept
+    assert seeds["1"]["final"] != kept["final"]
+
+    assert cli.main([*args, "--out", str(out)]) == 2  # finished: never written over
+    assert capsys.readouterr().err.startswith("armrl: error: --out: ")
 
 
 @pytest.mark.parametrize(

@@ -6,10 +6,16 @@ metrics as `armrl force-tracking` (summary.json: per seed, lists over trials), t
 deterministic episode and scores it with the force task's success criteria:
 a 10 s trial with mean |F - Fd| <= 0.1 N and mean |V - Vd| <= 0.5 cm/s (force tracking), or the
 RMS error ratio to the controller alone (tracking). Needs ``pip install 'armrl[baselines]'``.
+
+The run folder: ``baseline.json`` (the command's settings) first, ``seeds/<seed>.json`` as each
+seed ends, ``summary.json`` last. The same command on a folder without a summary (a run killed)
+keeps the seeds that ended and trains the rest (a seed cut short starts again: SB3's state is not
+checkpointed); any other command there, or a finished run, exits 2.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from pathlib import Path
@@ -181,21 +187,50 @@ def run_baseline(
     env_kwargs = dict(env_kwargs or {})
     from armrl.jobs import claimed_new
 
-    with claimed_new(Path(out)):
-        return _train_and_write(
-            algo,
-            Path(out),
-            env_name,
-            range(first_seed, first_seed + seeds),
-            steps,
-            minutes,
-            env_kwargs,
-            progress,
-        )
+    settings = {
+        "algorithm": algo,
+        "env": env_name,
+        "env_kwargs": env_kwargs,
+        "env_steps": steps,
+        "minutes_per_seed": minutes,
+        "seeds": list(range(first_seed, first_seed + seeds)),
+    }
+    with claimed_new(Path(out), same_run=lambda o: _unfinished(o, settings), written=(SETTINGS,)):
+        return _train_and_write(algo, Path(out), env_name, settings, progress)
 
 
-def _train_and_write(algo, out, env_name, seeds, steps, minutes, env_kwargs, progress):
-    """``run_baseline``'s work, in the folder it holds."""
+SETTINGS = "baseline.json"  #: the run's settings, written before its first seed
+SEEDS = "seeds"  #: a finished seed's row as ``seeds/<seed>.json``, written when it ends
+
+
+def _unfinished(out: Path, settings: dict) -> bool:
+    """Whether ``out`` holds an unfinished run of these same settings (the same command,
+    killed): it then goes on, keeping the seeds that ended."""
+    try:
+        held = json.loads((out / SETTINGS).read_text())
+    except (OSError, ValueError):
+        return False
+    same = held == json.loads(json.dumps(settings))
+    return same and not (out / "summary.json").exists()
+
+
+def _seed_row(out: Path, seed: int) -> dict | None:
+    """The row a killed run of the same settings wrote for ``seed`` (None: none)."""
+    path = out / SEEDS / f"{seed}.json"
+    if not path.exists():
+        return None
+    try:
+        row = json.loads(path.read_text())
+    except (OSError, ValueError):
+        row = None
+    if not isinstance(row, dict) or "final" not in row:
+        raise ConfigError(str(path), "damaged", "delete it to train that seed again")
+    return row
+
+
+def _train_and_write(algo, out, env_name, settings, progress):
+    """``run_baseline``'s work, in the folder it holds: the seeds one at a time, each seed's
+    row written as it ends, so that the same command after a kill trains only the rest."""
     import sys
 
     from armrl.runs import environment, save_figure, write_json
@@ -205,15 +240,24 @@ def _train_and_write(algo, out, env_name, seeds, steps, minutes, env_kwargs, pro
 
     import armrl.envs  # noqa: F401  (registers the ids)
 
+    steps, minutes = settings["env_steps"], settings["minutes_per_seed"]
+    env_kwargs = settings["env_kwargs"]
     gymnasium.make(ENVS[env_name], **env_kwargs).close()  # bad keywords fail before training
+    if not (out / SETTINGS).exists():
+        write_json(out / SETTINGS, settings)
     per_seed = {}
-    for seed in seeds:
-        per_seed[str(seed)] = train_seed(algo, env_name, seed, steps, minutes, env_kwargs)
+    for seed in settings["seeds"]:
+        row = _seed_row(out, seed)
+        kept = row is not None
+        if not kept:
+            row = train_seed(algo, env_name, seed, steps, minutes, env_kwargs)
+            write_json(out / SEEDS / f"{seed}.json", row)
+        per_seed[str(seed)] = row
         if progress:
-            row = per_seed[str(seed)]
             print(
                 f"  {algo} seed {seed}: {row['env_steps']} env steps in "
-                f"{row['wall_clock_s']:.0f} s, final {row['final']}",
+                f"{row['wall_clock_s']:.0f} s, final {row['final']}"
+                + (" (kept from the killed run)" if kept else ""),
                 file=sys.stderr,
             )
     summary = {
@@ -224,9 +268,7 @@ def _train_and_write(algo, out, env_name, seeds, steps, minutes, env_kwargs, pro
         "seeds": per_seed,
         "environment": environment(),
     }
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    files = {"summary": write_json(out / "summary.json", summary)}
+    files = {}
     if env_name == "force-tracking":
         from armrl.report import figures
 
@@ -241,4 +283,5 @@ def _train_and_write(algo, out, env_name, seeds, steps, minutes, env_kwargs, pro
                 f"{algo.upper()} on ForceTracking-v0",
             )
             files["survival"] = save_figure(fig, out / "survival_per_trial.png")
-    return files
+    # Last: a folder with its summary holds a finished run (not continued, not written over).
+    return {"summary": write_json(out / "summary.json", summary), **files}

@@ -393,19 +393,25 @@ def claimed(out: Path, config, field: str = "--out") -> Iterator[bool]:
 
 
 @contextlib.contextmanager
-def claimed_new(out: Path, field: str = "--out") -> Iterator[Path]:
-    """Hold ``out`` for a writer with no config to compare with what the folder holds (``armrl
-    baseline``): ``_locked``, and nothing else in the folder, so no run is written over; if
-    the job fails before writing anything, the folder is left as it was."""
+def claimed_new(
+    out: Path,
+    field: str = "--out",
+    same_run: Callable[[Path], bool] | None = None,
+    written: tuple[str, ...] = (),
+) -> Iterator[Path]:
+    """Hold ``out`` for a writer with no config.toml (``armrl baseline``): ``_locked``, and
+    nothing else in the folder unless ``same_run(out)`` says it holds this same job, unfinished
+    (which then continues), so no run is written over; if the job fails having written nothing
+    but ``written``, the folder is left as it was."""
     out = Path(out)
     with _locked(out, field) as existed:
         shown = _held_files(out)
-        if shown:
+        if shown and not (same_run is not None and same_run(out)):
             raise ConfigError(field, str(out), f"holds files ({shown}); choose a new folder")
         try:
             yield out
         except BaseException:
-            _forget(out, existed)
+            _forget(out, existed, written)
             raise
 
 
