@@ -158,6 +158,10 @@ def train_seed(
     return summary
 
 
+SETTINGS = "baseline.json"  #: the run's settings, written before its first seed
+SEEDS = "seeds"  #: a finished seed's row as ``seeds/<seed>.json``, written when it ends
+
+
 def run_baseline(
     algo: str,
     out: Path,
@@ -196,11 +200,7 @@ def run_baseline(
         "seeds": list(range(first_seed, first_seed + seeds)),
     }
     with claimed_new(Path(out), same_run=lambda o: _unfinished(o, settings), written=(SETTINGS,)):
-        return _train_and_write(algo, Path(out), env_name, settings, progress)
-
-
-SETTINGS = "baseline.json"  #: the run's settings, written before its first seed
-SEEDS = "seeds"  #: a finished seed's row as ``seeds/<seed>.json``, written when it ends
+        return _train_and_write(Path(out), settings, progress)
 
 
 def _unfinished(out: Path, settings: dict) -> bool:
@@ -228,7 +228,7 @@ def _seed_row(out: Path, seed: int) -> dict | None:
     return row
 
 
-def _train_and_write(algo, out, env_name, settings, progress):
+def _train_and_write(out: Path, settings: dict, progress: bool):
     """``run_baseline``'s work, in the folder it holds: the seeds one at a time, each seed's
     row written as it ends, so that the same command after a kill trains only the rest."""
     import sys
@@ -240,8 +240,8 @@ def _train_and_write(algo, out, env_name, settings, progress):
 
     import armrl.envs  # noqa: F401  (registers the ids)
 
+    algo, env_name, env_kwargs = settings["algorithm"], settings["env"], settings["env_kwargs"]
     steps, minutes = settings["env_steps"], settings["minutes_per_seed"]
-    env_kwargs = settings["env_kwargs"]
     gymnasium.make(ENVS[env_name], **env_kwargs).close()  # bad keywords fail before training
     if not (out / SETTINGS).exists():
         write_json(out / SETTINGS, settings)

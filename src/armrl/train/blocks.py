@@ -420,9 +420,8 @@ def _substep_block(
 
     # The first sub-block takes the block's action; the others, in one scan (an unrolled loop
     # compiles the physics once per sub-block), the mean at their features plus the same noise.
-    zero = jnp.zeros(())
     carry = sub_block(
-        (block, learner.x, jnp.zeros((), bool), zero, jnp.zeros(4), None, None), action
+        (block, learner.x, jnp.zeros((), bool), jnp.zeros(()), jnp.zeros(4), None, None), action
     )
 
     def later(carry, _):
