@@ -35,6 +35,7 @@ CASES = [
     ("force-td", ()),
     ("force-hybrid-pi", ()),
     ("force-hybrid-pid", ()),
+    ("force-hybrid-pid", ("gain_action=true", "learner.torque_scale=[0.7, 2.8]")),
     (
         "force-td",
         (

@@ -130,7 +130,7 @@ class TDLearnerConfig(_Model):
         min_length=2,
         max_length=2,
         description="[N·m] a_max per joint (mu = a_max tanh(...)); [N] along n, t for a tip "
-        "force action",
+        "force action; [-] bounds on the log gain factors for a gain action",
     )
     gamma: float = Field(0.98, gt=0, lt=1, description="[-] discount per control block")
     lam: float = Field(0.9, ge=0, le=1, description="[-] trace decay lambda")
@@ -202,6 +202,12 @@ class ForceConfig(ForceTrainingRules):
         False,
         description="the learner's action is a tip force [N] along the surface normal and "
         "tangent, through J^T (false: joint torques [N·m])",
+    )
+    gain_action: bool = Field(
+        False,
+        description="the learner's action schedules the conventional controller's force-loop "
+        "gains, kp_force exp(a_1) and kd_normal exp(a_2) (a = 0: the design; "
+        "learner.torque_scale bounds a_1, a_2), in place of adding a torque; base pi or pid",
     )
     contact_frame: bool = Field(
         False,

@@ -11,6 +11,12 @@ its stiffness. It commands a Cartesian tip force and maps it to joint torques wi
 with eF = Fd - F [N] and eV = Vd - V [m/s]. Defaults are the design measured there, which holds
 |eF| near 0.04 N at every stiffness from 50 to 1000 N/m; ``kd_normal = 0`` with ``ki_force = 0.5``
 is its PI-only variant.
+
+A learner can schedule the force loop's gains (``scheduled``): an action a = (a_p, a_d) sets
+
+    kp_f' = kp_f exp(a_p),   kd_n' = kd_n exp(a_d)
+
+for the period, so a = 0 is the design and the action has no effect where eF = 0 and v_n = 0.
 """
 
 from __future__ import annotations
@@ -37,6 +43,15 @@ class ForceControlParams(NamedTuple):
 class ForceControlState(NamedTuple):
     force_error_integral: Array  #: [N·s] ∫eF dt
     speed_error_integral: Array  #: [m] ∫eV dt
+
+
+def scheduled(params: ForceControlParams, action: Array, xp=jnp) -> ForceControlParams:
+    """The gains of ``params`` scheduled by ``action`` [-] (..., 2): kp_force exp(a_p) and
+    kd_normal exp(a_d) (the module docstring); the other fields unchanged."""
+    return params._replace(
+        kp_force=params.kp_force * xp.exp(action[..., 0]),
+        kd_normal=params.kd_normal * xp.exp(action[..., 1]),
+    )
 
 
 def init(params: ForceControlParams, batch_shape: tuple[int, ...] = ()) -> ForceControlState:

@@ -208,6 +208,7 @@ def force_setup(config, stiffness: float, null_control: bool = False) -> bf.Forc
         None if draw is None else (draw.low, draw.high, draw.segments, draw.min_hold),
         None if config.train_distribution is None else config.train_distribution.spec(),
         contact_frame=contact_frame,
+        gain_action=config.gain_action,
     )
 
 
@@ -259,6 +260,7 @@ def force_policy_header(
             "set_point_lookahead": task.set_point_lookahead,
             # only where set: the files of runs without it stay as they were
             **({"contact_frame": True} if task.contact_frame else {}),
+            **({"gain_action": True} if task.gain_action else {}),
         },
         "base": base,
         "base_name": base_name,

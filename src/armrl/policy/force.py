@@ -137,6 +137,8 @@ class PolicySpec(NamedTuple):
     speed_profile: profile.Profile | None = None  #: [cm/s] Vd over time (none: desired_speed)
     set_point_lookahead: float = 0.0  #: [s] > 0: the set-point features and their horizon
     contact_frame: bool = False  #: the inputs in the contact frame (``force_features``)
+    #: the action schedules the base's force-loop gains (``force_control.scheduled``)
+    gain_action: bool = False
 
 
 def set_points(spec: PolicySpec, t: Array) -> tuple[Array, Array]:
@@ -247,6 +249,8 @@ def step(
     if spec.tip_force_action:
         tip = action[:1] * obs.normal + action[1:2] * obs.tangent
         torque = jnp.einsum("ji,j->i", jac, tip)
+    elif spec.gain_action:
+        torque = jnp.zeros_like(action)
     else:
         torque = action
     base = state.base
@@ -254,6 +258,8 @@ def step(
         controller = spec.base
         if spec.force_profile is not None or spec.speed_profile is not None:
             controller = controller._replace(desired_force=fd, desired_speed=vd / 100.0)
+        if spec.gain_action:
+            controller = force_control.scheduled(controller, action)
         extra, base = force_control.update(controller, state.base, obs.reading(), jac)
         torque = torque + extra
     return torque, PolicyState(
@@ -433,6 +439,7 @@ def spec_from_header(header: dict[str, Any]) -> PolicySpec:
         time_feature=float(feats.get("time_feature", 0.0)),
         tip_force_action=bool(feats.get("tip_force_action", False)),
         contact_frame=bool(feats.get("contact_frame", False)),
+        gain_action=bool(feats.get("gain_action", False)),
         # an arm file's base is the task-space controller, run by the training engine's
         # blocks there (``armrl.train.evaluate.file_arm_rows``), not by this planar step
         base=None if base is None or "sha256" in arm else force_control.ForceControlParams(**base),

@@ -113,6 +113,7 @@ PARAM_FIELDS: tuple[str, ...] = (
     "set_point_lookahead",  # [s] (0: no set-point features)
     "input_bound",  # [-] > 0: every actor input clipped to ±this (ppo-force, sac-force); 0: none
     "contact_frame",  # 0/1: the inputs in the contact frame (v . n in place of the joints)
+    "gain_action",  # 0/1: the action schedules the base's kp_force and kd_normal
 )
 N_PARAMS = len(PARAM_FIELDS)
 _AT = {name: i for i, name in enumerate(PARAM_FIELDS)}
@@ -142,6 +143,7 @@ P_PROFILED = _AT["profiled"]
 P_LOOKAHEAD = _AT["set_point_lookahead"]
 P_INPUT_BOUND = _AT["input_bound"]
 P_CONTACT_FRAME = _AT["contact_frame"]
+P_GAIN_ACTION = _AT["gain_action"]
 
 #: The kernel's ``state``, by name (``reset()`` zeroes it).
 STATE_FIELDS: tuple[str, ...] = (
@@ -297,6 +299,10 @@ def step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts):
         fy = a0 * obs[8] + a1 * obs[10]
         torque[0] = j00 * fx + j10 * fy
         torque[1] = j01 * fx + j11 * fy
+    kp_f, kd_n = params[P_BASE_KP_F], params[P_BASE_KD_N]
+    if params[P_GAIN_ACTION] > 0:  # armrl.control.force.scheduled
+        torque[0], torque[1] = 0.0, 0.0
+        kp_f, kd_n = kp_f * math.exp(a0), kd_n * math.exp(a1)
     if params[P_HAS_BASE] > 0:
         base_fd, base_vd = params[P_BASE_FD], params[P_BASE_VD]
         if params[P_PROFILED] > 0:  # the base follows the profiles too
@@ -306,12 +312,7 @@ def step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts):
         bdt = params[P_BASE_DT]
         state[5] += bdt * e_force
         state[6] += bdt * e_speed
-        f_n = (
-            base_fd
-            + params[P_BASE_KP_F] * e_force
-            + params[P_BASE_KI_F] * state[5]
-            - params[P_BASE_KD_N] * obs[6]
-        )
+        f_n = base_fd + kp_f * e_force + params[P_BASE_KI_F] * state[5] - kd_n * obs[6]
         f_t = params[P_BASE_KP_V] * e_speed + params[P_BASE_KI_V] * state[6]
         fx = f_n * obs[7] + f_t * obs[9]
         fy = f_n * obs[8] + f_t * obs[10]
@@ -370,6 +371,7 @@ def pack(policy: Policy) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, np.nd
         "time_feature": spec.time_feature,
         "tip_force_action": float(spec.tip_force_action),
         "contact_frame": float(spec.contact_frame),
+        "gain_action": float(spec.gain_action),
         "has_base": float(base is not None),
         **{
             f"base_{name}": 0.0 if base is None else float(getattr(base, name))

@@ -293,7 +293,7 @@ class RealtimeTDForce(RealtimePolicy):
     """The TD force learner on line: ``step(obs) -> torque`` [N·m] (see the module docstring)."""
 
     def __init__(self, policy, critic, success: float = 0.0, seed: int = 0, safety=None):
-        if policy.spec.tip_force_action or policy.kind != "td-force":
+        if policy.spec.tip_force_action or policy.spec.gain_action or policy.kind != "td-force":
             raise ValueError("RealtimeTDForce: a td-force policy with joint-torque actions")
         super().__init__(policy, safety)
         learner = dict(policy.header["learner"])

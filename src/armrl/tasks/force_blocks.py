@@ -54,6 +54,7 @@ from jax import Array
 
 from armrl.control import force as force_control
 from armrl.control import task_space as ts
+from armrl.errors import ConfigError
 from armrl.sim import arm_plant, plants
 from armrl.sim.surfaces import ContactReading
 from armrl.tasks import force_features as ff
@@ -89,6 +90,9 @@ class BlockTask(NamedTuple):
     time_feature: float = 0.0  #: [s] > 0: a 9th input exp(-t / this), t the time in the trial
     set_point_lookahead: float = 0.0  #: [s] > 0: Fd, Vd and their change over this horizon
     contact_frame: bool = False  #: the inputs in the contact frame (``force_features``)
+    #: the action schedules the conventional controller's force-loop gains
+    #: (``armrl.control.force.scheduled``) in place of adding a torque
+    gain_action: bool = False
 
 
 class BlockState(NamedTuple):
@@ -118,12 +122,21 @@ def block_task(
     time_feature: float = 0.0,
     set_point_lookahead: float = 0.0,
     contact_frame: bool = False,
+    gain_action: bool = False,
 ) -> BlockTask:
     """The block task of ``task`` under the conventional controller ``base``
     (``base_controller``), as the training engine and the Gymnasium envs run it: on an arm from
     a file (``is_file_arm``) the action a tip force along n and t and the inputs in the contact
     frame, whatever the options say (on the paper's arm, the inputs there with
-    ``contact_frame``)."""
+    ``contact_frame``); ``gain_action``: the action schedules the damped PID's force-loop gains
+    (the paper's arm, ``base`` "pi" or "pid")."""
+    if gain_action and (base not in ("pi", "pid") or tip_force_action or is_file_arm(task)):
+        raise ConfigError(
+            "gain_action",
+            True,
+            "schedules the gains of base = pi or pid on the paper's arm, "
+            "with joint-torque actions off (tip_force_action = false)",
+        )
     file_arm = is_file_arm(task)
     return BlockTask(
         task,
@@ -134,6 +147,7 @@ def block_task(
         time_feature,
         set_point_lookahead,
         contact_frame=file_arm or contact_frame,
+        gain_action=gain_action,
     )
 
 
@@ -195,6 +209,8 @@ def _physics_step(bt: BlockTask, state: BlockState, torque: Array, plant: plants
         r = state.reading
         tip = torque[..., :1] * r.normal + torque[..., 1:2] * r.tangent
         tau = xp.einsum("...ji,...j->...i", jac, tip)
+    elif bt.gain_action:
+        tau = xp.zeros_like(torque)
     else:
         tau = torque
     if bt.base is not None:
@@ -204,6 +220,8 @@ def _physics_step(bt: BlockTask, state: BlockState, torque: Array, plant: plants
             set_points = bt.base._replace(
                 desired_force=before.desired_force, desired_speed=before.desired_speed / 100.0
             )
+        if bt.gain_action:
+            set_points = force_control.scheduled(set_points, torque, xp)
         if isinstance(bt.base, ts.TaskSpaceParams):
             extra, base = _task_space(set_points, state, p, xp)
         else:

@@ -163,7 +163,10 @@ def conventional_alone(spec: pol.PolicySpec, weights, task, steps: int, duration
         desired_force=spec.desired_force, desired_speed=spec.desired_speed / 100.0
     )
     alone = spec._replace(
-        base=base, tip_force_action=False, action_scale=(0.0,) * len(spec.action_scale)
+        base=base,
+        tip_force_action=False,
+        gain_action=False,
+        action_scale=(0.0,) * len(spec.action_scale),
     )
     row, (_, force, _, _) = jax.jit(lambda w: force_trial(alone, w, task, steps))(weights)
     out = row_dict(row, duration)

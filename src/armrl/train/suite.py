@@ -118,7 +118,10 @@ def alone_spec(spec: pol.PolicySpec) -> pol.PolicySpec:
         desired_force=spec.desired_force, desired_speed=spec.desired_speed / 100.0
     )
     return spec._replace(
-        base=base, tip_force_action=False, action_scale=(0.0,) * len(spec.action_scale)
+        base=base,
+        tip_force_action=False,
+        gain_action=False,
+        action_scale=(0.0,) * len(spec.action_scale),
     )
 
 
