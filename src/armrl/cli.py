@@ -171,6 +171,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_family(sub, jobs.COMMANDS["force-ppo"])
     _add_family(sub, jobs.COMMANDS["force-sac"])
     _add_family(sub, jobs.COMMANDS["tracking"])
+    _add_family(sub, jobs.COMMANDS["tune-gains"])
     baseline = sub.add_parser(
         "baseline",
         help="Stable-Baselines3 SAC or PPO on an armrl env over seeds (needs armrl[baselines])",

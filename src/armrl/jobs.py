@@ -184,6 +184,23 @@ FAMILIES: dict[str, Family] = {
             label_width=14,
         ),
         Family(
+            "force-gains",
+            "GainTuningConfig",
+            "armrl.train.gain_tuning:run_tuning",
+            "tune-gains",
+            "the conventional force controller's gains chosen over drawn training tasks",
+            "Run the damped PID force controller alone on tasks drawn from [train_distribution] "
+            "(a training seed), its kp_force, ki_force and kd_normal the design's times every "
+            "combination of the listed factors; keep the one with the largest median cut of "
+            "mean |F - Fd| that fails no task the design passes. Writes gains.json, gains.md "
+            "and base-gains.toml (a [base_gains] table for a force config). Preset: "
+            "force-gains-general.",
+            "runs/tune-gains",
+            options=(),
+            evaluator=None,
+            label_width=10,
+        ),
+        Family(
             "force-ppo",
             "PPOForceConfig",
             "armrl.experiments.ppo_force:run_ppo_force",

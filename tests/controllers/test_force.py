@@ -112,3 +112,34 @@ def test_a_gain_action_needs_a_pid_base_and_joint_torques(base, tip_force):
     with pytest.raises(ConfigError) as info:
         fb.block_task(base, task, tip_force_action=tip_force, gain_action=True)
     assert str(info.value).startswith("gain_action:")
+
+
+def test_base_gains_reach_the_engine_and_the_policy_file(tmp_path):
+    """``base_gains`` replaces the design's gains: the engine's trial with a zero learner is
+    the PID alone's with those gains set by hand, and the policy file's base carries them."""
+    from armrl import policy
+
+    config = cfg.load(
+        cfg.ForceConfig, "force-hybrid-pid", ["base_gains.kd_normal=640", "base_gains.ki_force=30"]
+    )
+    setup = ef.force_setup(config, config.task.stiffness[0])
+    assert setup.task.base.kd_normal == 640.0 and setup.task.base.ki_force == 30.0
+    assert setup.task.base.kp_force == force_control.ForceControlParams().kp_force
+    zero = jax.tree.map(jnp.zeros_like, td.init(setup.learner, jax.random.key(0)).actor)
+    design = cfg.load(cfg.ForceConfig, "force-hybrid-pid")
+    by_hand = ef.force_setup(design, design.task.stiffness[0]).task
+    by_hand = by_hand._replace(base=by_hand.base._replace(kd_normal=640.0, ki_force=30.0))
+    tuned = np.asarray(jax.jit(lambda w: bf.deterministic_trial(setup, w))(zero))
+    expected = np.asarray(jax.jit(lambda w: bf.deterministic_trial(setup, w, by_hand))(zero))
+    np.testing.assert_array_equal(tuned, expected)
+    path = policy.save(
+        tmp_path / "p.policy", ef.policy_header(config, setup, config.task.stiffness[0], 0), zero
+    )
+    assert policy.load(path).spec.base == setup.task.base
+
+
+def test_base_gains_need_a_pid_base():
+    config = cfg.load(cfg.ForceConfig, "force-td", ["base_gains.kd_normal=640"])
+    with pytest.raises(ConfigError) as info:
+        ef.force_setup(config, config.task.stiffness[0])
+    assert str(info.value).startswith("base_gains:")

@@ -3,12 +3,12 @@ learners they train."""
 
 from __future__ import annotations
 
-from typing import Literal, get_args
+from typing import Annotated, Literal, get_args
 
 from pydantic import Field, model_validator
 
 from armrl.config.base import FieldError, _Model
-from armrl.config.distribution import DistributionConfig, check_one_draw
+from armrl.config.distribution import MIN_SUITE_SEED, DistributionConfig, check_one_draw
 from armrl.config.rl import PPOForceConfig, SACForceConfig
 from armrl.config.tasks import (
     ForceControlConfig,
@@ -160,6 +160,24 @@ class TDLearnerConfig(_Model):
         )
 
 
+class ForceGainsConfig(_Model):
+    """Gains of the conventional force controller (``armrl.control.force``) in place of its
+    design's; each one left out keeps the design's (``base = "pid"`` or ``"pi"``)."""
+
+    kp_force: float | None = Field(None, ge=0, le=1e3, description="[-] on eF (design: 3)")
+    ki_force: float | None = Field(
+        None, ge=0, le=1e4, description="[1/s] on ∫eF dt (design: 20; pi: 0.5)"
+    )
+    kd_normal: float | None = Field(
+        None, ge=0, le=1e5, description="[N·s/m] damping on v_n (design: 80; pi: 0)"
+    )
+    kp_speed: float | None = Field(None, ge=0, le=1e5, description="[N·s/m] on eV (design: 300)")
+    ki_speed: float | None = Field(None, ge=0, le=1e6, description="[N/m] on ∫eV dt (design: 1000)")
+
+    def values(self) -> dict[str, float]:
+        return {k: float(v) for k, v in self.model_dump().items() if v is not None}
+
+
 class ForceConfig(ForceTrainingRules):
     """armrl mode, force tracking: the TD learner alone (``base = "none"``) or as the
     compensator of a conventional force controller (``"pi"``, ``"pid"``), contact loss on."""
@@ -167,6 +185,11 @@ class ForceConfig(ForceTrainingRules):
     family: Literal["force"] = Field("force", description="which job this config runs")
 
     base: Literal["none", "pi", "pid"] = Field("none", description="conventional controller")
+    base_gains: ForceGainsConfig | None = Field(
+        None,
+        description="the conventional controller's gains where not its design's (none: "
+        "the design's; base pi or pid on the paper's arm)",
+    )
     task: TrainingForceTask = Field(
         TrainingForceTask(), description="the task trained on and judged (Fd: the judged one)"
     )
@@ -264,6 +287,41 @@ class ForceConfig(ForceTrainingRules):
     @model_validator(mode="after")
     def _one_draw(self):
         check_one_draw(self)
+        return self
+
+
+Factor = Annotated[float, Field(gt=0, le=1e3)]
+
+
+class GainTuningConfig(_Model):
+    """`armrl tune-gains`: the conventional force controller alone over drawn training tasks,
+    its force-loop gains the design's times every combination of the factors below
+    (``armrl.train.gain_tuning``)."""
+
+    family: Literal["force-gains"] = Field("force-gains", description="which job this config runs")
+    base: Literal["pi", "pid"] = Field("pid", description="the conventional controller tuned")
+    task: TrainingForceTask = Field(
+        TrainingForceTask(), description="the task the drawn fields replace (a force config's)"
+    )
+    train_distribution: DistributionConfig = Field(description="what each task draws")
+    tasks: int = Field(100, ge=1, le=10_000, description="[-] drawn tasks")
+    seed: int = Field(
+        0, ge=0, lt=MIN_SUITE_SEED, description="[-] the draws' key: a training seed, not a suite's"
+    )
+    kp_force: list[Factor] = Field([1.0], min_length=1, description="[-] factors on kp_force")
+    ki_force: list[Factor] = Field([1.0], min_length=1, description="[-] factors on ki_force")
+    kd_normal: list[Factor] = Field([1.0], min_length=1, description="[-] factors on kd_normal")
+    keep: Literal["pass", "survival"] = Field(
+        "pass",
+        description="the gains kept lose no task the design passes (pass: the success test) or "
+        "end no trial early that the design runs for its 10 s (survival)",
+    )
+
+    @model_validator(mode="after")
+    def _design_included(self):
+        for name in ("kp_force", "ki_force", "kd_normal"):
+            if 1.0 not in getattr(self, name):
+                raise FieldError(name, getattr(self, name), "must list 1.0 (the design)")
         return self
 
 
@@ -369,6 +427,7 @@ FAMILIES = (
     OneLinkConfig,
     TwoLinkConfig,
     ForceConfig,
+    GainTuningConfig,
     TrackingConfig,
     PPOForceConfig,
     SACForceConfig,

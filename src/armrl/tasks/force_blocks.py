@@ -123,13 +123,15 @@ def block_task(
     set_point_lookahead: float = 0.0,
     contact_frame: bool = False,
     gain_action: bool = False,
+    base_gains: dict[str, float] | None = None,
 ) -> BlockTask:
     """The block task of ``task`` under the conventional controller ``base``
     (``base_controller``), as the training engine and the Gymnasium envs run it: on an arm from
     a file (``is_file_arm``) the action a tip force along n and t and the inputs in the contact
     frame, whatever the options say (on the paper's arm, the inputs there with
     ``contact_frame``); ``gain_action``: the action schedules the damped PID's force-loop gains
-    (the paper's arm, ``base`` "pi" or "pid")."""
+    (the paper's arm, ``base`` "pi" or "pid"); ``base_gains``: that controller's gains where
+    not its design's (``ForceControlParams`` field names)."""
     if gain_action and (base not in ("pi", "pid") or tip_force_action or is_file_arm(task)):
         raise ConfigError(
             "gain_action",
@@ -137,10 +139,17 @@ def block_task(
             "schedules the gains of base = pi or pid on the paper's arm, "
             "with joint-torque actions off (tip_force_action = false)",
         )
+    if base_gains and (base not in ("pi", "pid") or is_file_arm(task)):
+        raise ConfigError(
+            "base_gains", base_gains, "sets the gains of base = pi or pid on the paper's arm"
+        )
     file_arm = is_file_arm(task)
+    controller = base_controller(base, task)
+    if base_gains:
+        controller = controller._replace(**base_gains)
     return BlockTask(
         task,
-        base_controller(base, task),
+        controller,
         force_rate_scale,
         tip_force_action or file_arm,
         force_rate_asinh,

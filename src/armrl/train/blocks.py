@@ -113,13 +113,15 @@ def make_setup(
     distribution: dist.Distribution | None = None,
     contact_frame: bool = False,
     gain_action: bool = False,
+    base_gains: dict[str, float] | None = None,
 ) -> ForceSetup:
     """The run of one task (default: ``ft.make_params`` at 100 N/m with contact loss after
     0.1 s; ``armrl.config.ForceTask.params`` builds it from a config's ``[task]``), or of a
     task drawn per trial from ``distribution`` around it (``armrl.tasks.distribution``);
     ``contact_frame``: the learner's inputs in the contact frame (always on an arm from a
     file); ``gain_action``: the action schedules the base's force-loop gains
-    (``armrl.control.force.scheduled``)."""
+    (``armrl.control.force.scheduled``); ``base_gains``: the base's gains where not its
+    design's."""
     if task is None:
         task = ft.make_params(contact_loss_grace=0.1)
     if distribution is not None:
@@ -139,6 +141,7 @@ def make_setup(
         set_point_lookahead,
         contact_frame,
         gain_action,
+        base_gains,
     )
     steps = max(1, round(period / float(task.plant.dt)))
     if noise_hold < 1:
