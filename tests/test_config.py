@@ -133,6 +133,7 @@ def test_presets_are_found_by_name_and_by_path_and_earlier_names_are_not():
             "force",
             "force-ppo",
             "force-sac",
+            "force-gains",
             "tracking",
         )
     with pytest.raises(ConfigError, match="no such preset"):

@@ -69,6 +69,6 @@ def test_unknown_family_is_one_line():
     with pytest.raises(ConfigError) as info:
         jobs.family("nope")
     assert str(info.value) == (
-        "family: got 'nope'; allowed: force, force-ppo, force-sac, paper-force, paper-one-link, "
-        "paper-two-link, simulate, tracking"
+        "family: got 'nope'; allowed: force, force-gains, force-ppo, force-sac, paper-force, "
+        "paper-one-link, paper-two-link, simulate, tracking"
     )
