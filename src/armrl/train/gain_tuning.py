@@ -103,8 +103,10 @@ def table(config) -> dict[str, Any]:
         entries.append(
             {
                 "factors": dict(zip(TUNED, factors, strict=True)),
+                # 12 significant digits: 3 x 1.2 is 3.6, not 3.5999999999999996
                 "gains": {
-                    n: float(getattr(design, n)) * f for n, f in zip(TUNED, factors, strict=True)
+                    n: float(f"{getattr(design, n) * f:.12g}")
+                    for n, f in zip(TUNED, factors, strict=True)
                 },
                 "passed": int(passes[i].sum()),
                 "median_abs_force_error_N": float(np.median(error[i])),
