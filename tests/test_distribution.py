@@ -241,6 +241,29 @@ def test_a_general_run_trains_and_its_suite_table_is_written(tmp_path):
     assert all(set(t["seeds"]) == {"0", "1"} for t in tasks)
     assert "controller_alone" in tasks[0]
     assert (run / "evaluations" / "suite-small.md").read_text().count("| corner:") == 7
+    # the preset's PID has tuned gains (base_gains): that PID alone is judged too
+    summary = table["groups"]["k100"]["summary"]
+    assert all("base_alone" in t for t in tasks)
+    assert summary["tasks_controller_passes_and_base_alone_fails"] >= 0
+    assert any(
+        t["base_alone"]["mean_abs_force_error_N"] != t["controller_alone"]["mean_abs_force_error_N"]
+        for t in tasks
+    )
+
+
+def test_the_suite_judges_a_tuned_base_alone_and_not_the_design_twice():
+    from armrl import policy as pol
+    from armrl.control import force as force_control
+    from armrl.train import suite
+
+    design = force_control.ForceControlParams(desired_force=1.0, desired_speed=0.05)
+    spec = pol.PolicySpec("td-force", 20, 1e-3, 1.0, 5.0, (0.7, -0.7), (1.0, 0.5), base=design)
+    assert suite.own_base_spec(spec) is None
+    assert suite.own_base_spec(spec._replace(base=None)) is None
+    tuned = spec._replace(base=design._replace(kd_normal=320.0), gain_action=True)
+    own = suite.own_base_spec(tuned)
+    assert own.base.kd_normal == 320.0 and own.action_scale == (0.0, 0.0)
+    assert not own.gain_action and not own.tip_force_action
 
 
 def test_a_drawn_task_is_the_task_its_values_configure():

@@ -14,7 +14,9 @@ suite as one ``vmap`` over tasks (a drawn surface kind is data: ``armrl.sim.surf
 models from the same fields).
 
 Written: ``RUN/evaluations/suite-NAME[-plant].json`` and ``.md``: per task its values, per seed
-pass, mean |F - Fd| [N], mean |V - Vd| [cm/s] and end reason, and the controller alone's.
+pass, mean |F - Fd| [N], mean |V - Vd| [cm/s] and end reason, and the controller alone's; where
+the policies' own conventional controller is not the design (``base_gains``), that controller
+alone too (``base_alone``), so that what the learner adds to it is measured.
 """
 
 from __future__ import annotations
@@ -125,6 +127,25 @@ def alone_spec(spec: pol.PolicySpec) -> pol.PolicySpec:
     )
 
 
+#: the gains that make a base controller the design's (``ForceControlParams`` fields)
+GAINS = ("kp_force", "ki_force", "kd_normal", "kp_speed", "ki_speed", "dt")
+
+
+def own_base_spec(spec: pol.PolicySpec) -> pol.PolicySpec | None:
+    """The policies' own conventional controller alone (no learner output), or None where it
+    is none or the design's (``alone_spec``'s)."""
+    design = alone_spec(spec).base
+    if not isinstance(spec.base, type(design)):
+        return None
+    if all(float(getattr(spec.base, g)) == float(getattr(design, g)) for g in GAINS):
+        return None
+    return spec._replace(
+        tip_force_action=False,
+        gain_action=False,
+        action_scale=(0.0,) * len(spec.action_scale),
+    )
+
+
 def _suite_program(spec: pol.PolicySpec, steps: int):
     """rows[policy, task] of the policies (stacked weights) on the batch of tasks."""
 
@@ -217,15 +238,25 @@ def evaluate_suite(run: Path, name: str, plant: str = "armrl") -> dict[str, Any]
         base = dist.as_profiles(dist.with_models(ev.force_task(header, task_cfg), spec))
         steps = max(1, round(task_cfg.duration / float(base.plant.dt)))
         pspec = policies[0].spec
+        own = own_base_spec(pspec)
+        own_rows = None
         if host is None:
             weights = jax.tree.map(lambda *ws: jnp.stack(ws), *[p.weights for p in policies])
             rows = np.asarray(_suite_program(pspec, steps)(weights, base, draws))
             alone_w = jax.tree.map(lambda w: w[:1], weights)
             alone = np.asarray(_suite_program(alone_spec(pspec), steps)(alone_w, base, draws))[0]
+            if own is not None:
+                own_rows = np.asarray(_suite_program(own, steps)(alone_w, base, draws))[0]
         else:
             rows = _host_rows(host, policies, base, draws, steps, model)
             zero = [pol.ForcePolicy(p.header, p.weights, alone_spec(p.spec)) for p in policies[:1]]
             alone = _host_rows(host, zero, base, draws, steps, model)[0]
+            if own is not None:
+                mine = [
+                    pol.ForcePolicy(p.header, p.weights, own_base_spec(p.spec))
+                    for p in policies[:1]
+                ]
+                own_rows = _host_rows(host, mine, base, draws, steps, model)[0]
         seeds = [str(p.header["trained"]["seed"]) for p in policies]
         tasks = []
         for i, task_name in enumerate(names):
@@ -237,6 +268,11 @@ def evaluate_suite(run: Path, name: str, plant: str = "armrl") -> dict[str, Any]
                     "seeds": per_seed,
                     **_stats(list(per_seed.values())),
                     "controller_alone": ev.row_dict(alone[i], task_cfg.duration),
+                    **(
+                        {}
+                        if own_rows is None
+                        else {"base_alone": ev.row_dict(own_rows[i], task_cfg.duration)}
+                    ),
                 }
             )
         result["groups"][group] = {
@@ -270,6 +306,22 @@ def summary(tasks: list[dict[str, Any]], seeds: list[str]) -> dict[str, Any]:
         for t in tasks
     )
     cuts = [1.0 - a / max(b, 1e-12) for a, b in zip(learner, alone, strict=True)]
+    own = {}
+    if all("base_alone" in t for t in tasks) and tasks:
+        mine = [t["base_alone"]["mean_abs_force_error_N"] for t in tasks]
+        own = {
+            "base_alone_pass_fraction": float(np.mean([t["base_alone"]["pass"] for t in tasks])),
+            "base_alone_median_abs_force_error_N": float(np.median(mine)),
+            "base_alone_median_cut_vs_controller_alone": float(
+                np.median([1.0 - a / max(b, 1e-12) for a, b in zip(mine, alone, strict=True)])
+            ),
+            "median_cut_vs_base_alone": float(
+                np.median([1.0 - a / max(b, 1e-12) for a, b in zip(learner, mine, strict=True)])
+            ),
+            "tasks_controller_passes_and_base_alone_fails": int(
+                sum(t["controller_alone"]["pass"] and not t["base_alone"]["pass"] for t in tasks)
+            ),
+        }
     return {
         "tasks": len(tasks),
         "pass_fraction_per_seed": per_seed,
@@ -279,6 +331,7 @@ def summary(tasks: list[dict[str, Any]], seeds: list[str]) -> dict[str, Any]:
         "controller_alone_pass_fraction": float(np.mean(alone_pass)),
         "median_cut_vs_controller_alone": float(np.median(cuts)),
         "tasks_controller_passes_and_a_seed_fails": int(worse),
+        **own,
     }
 
 
@@ -308,6 +361,17 @@ def to_markdown(result: dict[str, Any]) -> str:
             "controller alone passes and a seed fails: "
             f"{s['tasks_controller_passes_and_a_seed_fails']}.",
         ]
+        if "base_alone_median_abs_force_error_N" in s:
+            lines += [
+                "",
+                "The policies' own conventional controller alone (its `base_gains`): passes "
+                f"{100 * s['base_alone_pass_fraction']:.0f}% of the tasks, median mean abs(F - "
+                f"Fd) {s['base_alone_median_abs_force_error_N']:.4f} N, median cut "
+                f"{100 * s['base_alone_median_cut_vs_controller_alone']:.0f}% against the "
+                "controller alone; tasks the controller alone passes and it fails: "
+                f"{s['tasks_controller_passes_and_base_alone_fails']}; the learner's median cut "
+                f"against it {100 * s['median_cut_vs_base_alone']:.0f}%.",
+            ]
         lines += [
             "",
             "| task | values | pass | mean abs(F - Fd) [N] | mean abs(V - Vd) [cm/s] | "
