@@ -346,6 +346,7 @@ JOBS = [
     (["train", "--config", "paper-force"], cfg.ForceTrackingConfig),
     (["train", "--config", "tracking-exp1"], cfg.TrackingConfig),
     (["train", "--config", "paper-two-link"], cfg.TwoLinkConfig),
+    (["train", "--config", "force-gains-general"], cfg.GainTuningConfig),
 ]
 CASES = [
     (command, field, value)
@@ -374,7 +375,9 @@ def _skipped(model, prefix: str = "") -> set[str]:
 def test_the_fuzz_covers_every_field_but_the_tables():
     assert {kind for command, model in JOBS for _, kind in _fields(model)} == set(BAD)
     tables = {"trajectory", "train_desired_force", "train_distribution"}
-    assert set().union(*(_skipped(m) for _, m in JOBS)) == tables
+    skipped = set().union(*(_skipped(m) for _, m in JOBS))
+    # a required distribution (armrl tune-gains) is walked: its ranges are tables too
+    assert {f if f in tables else f.split(".")[0] for f in skipped} == tables
     assert len({(tuple(c), f) for c, f, _ in CASES}) >= 140  # (job, field) pairs
 
 

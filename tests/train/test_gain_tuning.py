@@ -55,8 +55,8 @@ def test_the_table_has_every_combination_and_keeps_by_its_rule(tuned):
     assert table.get("base_gains", {}) == {k: v for k, v in kept.items() if v != design["gains"][k]}
     # the table is a force config's [base_gains]
     sets = [f"base_gains.{k}={v}" for k, v in table.get("base_gains", {}).items()]
-    config = cfg.load(cfg.ForceConfig, "force-hybrid-general", sets)
-    assert config.base_gains is None or config.base_gains.values() == table["base_gains"]
+    config = cfg.load(cfg.ForceConfig, "force-hybrid-pid", sets)
+    assert config.base_gains.values() == table.get("base_gains", {})
 
 
 def test_a_row_is_the_training_engines_trial_of_the_controller_alone():
@@ -79,7 +79,9 @@ def test_a_row_is_the_training_engines_trial_of_the_controller_alone():
     assert grid[1] == (1.0, 1.0, 8.0)
     i = int(np.argmax(rows[1, :, 0]))
     config = cfg.load(
-        cfg.ForceConfig, "force-hybrid-general", ["base_gains.kd_normal=640", "seeds=1"]
+        cfg.ForceConfig,
+        "force-hybrid-general",
+        ["base_gains.kp_force=3", "base_gains.ki_force=20", "base_gains.kd_normal=640"],
     )
     setup = ef.force_setup(config, config.task.stiffness[0])
     spec = quiet.spec()

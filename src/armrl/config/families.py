@@ -185,10 +185,10 @@ class ForceConfig(ForceTrainingRules):
     family: Literal["force"] = Field("force", description="which job this config runs")
 
     base: Literal["none", "pi", "pid"] = Field("none", description="conventional controller")
-    base_gains: ForceGainsConfig | None = Field(
-        None,
-        description="the conventional controller's gains where not its design's (none: "
-        "the design's; base pi or pid on the paper's arm)",
+    base_gains: ForceGainsConfig = Field(
+        ForceGainsConfig(),
+        description="the conventional controller's gains where not its design's (each one "
+        "left out: the design's; set only with base pi or pid on the paper's arm)",
     )
     task: TrainingForceTask = Field(
         TrainingForceTask(), description="the task trained on and judged (Fd: the judged one)"

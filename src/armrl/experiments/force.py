@@ -209,7 +209,7 @@ def force_setup(config, stiffness: float, null_control: bool = False) -> bf.Forc
         None if config.train_distribution is None else config.train_distribution.spec(),
         contact_frame=contact_frame,
         gain_action=config.gain_action,
-        base_gains=None if config.base_gains is None else config.base_gains.values(),
+        base_gains=config.base_gains.values() or None,
     )
 
 
