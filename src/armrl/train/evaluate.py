@@ -154,20 +154,26 @@ def settling(prof, force, task: ft.ForceTrackingParams, duration: float) -> dict
     }
 
 
-def conventional_alone(spec: pol.PolicySpec, weights, task, steps: int, duration: float):
-    """The conventional force controller (``armrl.control.force``'s damped design) on
-    the same task with no learner: its metrics row and, for stepped Fd, its settling times."""
+def alone_spec(spec: pol.PolicySpec) -> pol.PolicySpec:
+    """The conventional controller alone: the damped PID of ``armrl.control.force`` with its
+    design's gains, no learner output."""
     from armrl.control import force as force_control
 
     base = force_control.ForceControlParams(
         desired_force=spec.desired_force, desired_speed=spec.desired_speed / 100.0
     )
-    alone = spec._replace(
+    return spec._replace(
         base=base,
         tip_force_action=False,
         gain_action=False,
         action_scale=(0.0,) * len(spec.action_scale),
     )
+
+
+def conventional_alone(spec: pol.PolicySpec, weights, task, steps: int, duration: float):
+    """The conventional force controller (``armrl.control.force``'s damped design) on
+    the same task with no learner: its metrics row and, for stepped Fd, its settling times."""
+    alone = alone_spec(spec)
     row, (_, force, _, _) = jax.jit(lambda w: force_trial(alone, w, task, steps))(weights)
     out = row_dict(row, duration)
     prof = stepped_profile(task)

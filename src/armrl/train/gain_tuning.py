@@ -90,10 +90,9 @@ def table(config) -> dict[str, Any]:
     """The tuning's result (the module docstring's steps 2-4)."""
     out, grid, duration = rows(config)
     design = fb.base_controller(config.base, config.task.params(config.task.stiffness[0]))
-    passes = np.asarray([[ev.row_dict(r, duration)["pass"] for r in c] for c in out])
-    lasts = np.asarray(
-        [[ev.row_dict(r, duration)["end_reason"] == "timeout" for r in c] for c in out]
-    )
+    judged = [[ev.row_dict(r, duration) for r in c] for c in out]
+    passes = np.asarray([[r["pass"] for r in c] for c in judged])
+    lasts = np.asarray([[r["end_reason"] == "timeout" for r in c] for c in judged])
     held = passes if config.keep == "pass" else lasts
     error = out[..., 1]
     ref = grid.index((1.0, 1.0, 1.0))

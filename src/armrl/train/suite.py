@@ -111,39 +111,17 @@ def _on_task(spec: pol.PolicySpec, task) -> pol.PolicySpec:
     )
 
 
-def alone_spec(spec: pol.PolicySpec) -> pol.PolicySpec:
-    """The conventional controller alone (``evaluate.conventional_alone``'s): the damped PID,
-    no learner output."""
-    from armrl.control import force as force_control
-
-    base = force_control.ForceControlParams(
-        desired_force=spec.desired_force, desired_speed=spec.desired_speed / 100.0
-    )
-    return spec._replace(
-        base=base,
-        tip_force_action=False,
-        gain_action=False,
-        action_scale=(0.0,) * len(spec.action_scale),
-    )
-
-
-#: the gains that make a base controller the design's (``ForceControlParams`` fields)
-GAINS = ("kp_force", "ki_force", "kd_normal", "kp_speed", "ki_speed", "dt")
-
-
 def own_base_spec(spec: pol.PolicySpec) -> pol.PolicySpec | None:
     """The policies' own conventional controller alone (no learner output), or None where it
-    is none or the design's (``alone_spec``'s)."""
-    design = alone_spec(spec).base
+    is none or the design's (``evaluate.alone_spec``'s)."""
+    alone = ev.alone_spec(spec)
+    design = alone.base
     if not isinstance(spec.base, type(design)):
         return None
-    if all(float(getattr(spec.base, g)) == float(getattr(design, g)) for g in GAINS):
+    set_points = {"desired_force": design.desired_force, "desired_speed": design.desired_speed}
+    if spec.base._replace(**set_points) == design:
         return None
-    return spec._replace(
-        tip_force_action=False,
-        gain_action=False,
-        action_scale=(0.0,) * len(spec.action_scale),
-    )
+    return alone._replace(base=spec.base)
 
 
 def _suite_program(spec: pol.PolicySpec, steps: int):
@@ -244,12 +222,14 @@ def evaluate_suite(run: Path, name: str, plant: str = "armrl") -> dict[str, Any]
             weights = jax.tree.map(lambda *ws: jnp.stack(ws), *[p.weights for p in policies])
             rows = np.asarray(_suite_program(pspec, steps)(weights, base, draws))
             alone_w = jax.tree.map(lambda w: w[:1], weights)
-            alone = np.asarray(_suite_program(alone_spec(pspec), steps)(alone_w, base, draws))[0]
+            alone = np.asarray(_suite_program(ev.alone_spec(pspec), steps)(alone_w, base, draws))[0]
             if own is not None:
                 own_rows = np.asarray(_suite_program(own, steps)(alone_w, base, draws))[0]
         else:
             rows = _host_rows(host, policies, base, draws, steps, model)
-            zero = [pol.ForcePolicy(p.header, p.weights, alone_spec(p.spec)) for p in policies[:1]]
+            zero = [
+                pol.ForcePolicy(p.header, p.weights, ev.alone_spec(p.spec)) for p in policies[:1]
+            ]
             alone = _host_rows(host, zero, base, draws, steps, model)[0]
             if own is not None:
                 mine = [
