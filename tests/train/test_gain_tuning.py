@@ -28,6 +28,10 @@ SMALL = [
     "ki_force=[1.0]",
     "--set",
     "kd_normal=[1.0, 8.0]",
+    "--set",
+    "kp_speed=[1.0]",
+    "--set",
+    "ki_speed=[1.0]",
 ]
 
 
@@ -60,9 +64,9 @@ def test_the_table_has_every_combination_and_keeps_by_its_rule(tuned):
 
 
 def test_a_row_is_the_training_engines_trial_of_the_controller_alone():
-    """The longest of 4 drawn tasks with kd_normal x 8, from the engine's blocks
-    (``armrl.train.blocks``) with a zero learner: an independent path to the policy step the
-    tuning runs."""
+    """The longest of 4 drawn tasks with kd_normal x 8 and kp_speed x 0.1, from the engine's
+    blocks (``armrl.train.blocks``) with a zero learner: an independent path to the policy step
+    the tuning runs."""
     tuning = cfg.load(cfg.GainTuningConfig, "force-gains-general")
     # no sensor noise: the two paths draw their noise from other keys
     quiet = tuning.train_distribution.model_copy(update={"sensor": cfg.DistributionConfig().sensor})
@@ -72,16 +76,24 @@ def test_a_row_is_the_training_engines_trial_of_the_controller_alone():
             "kp_force": [1.0],
             "ki_force": [1.0],
             "kd_normal": [1.0, 8.0],
+            "kp_speed": [1.0, 0.1],
+            "ki_speed": [1.0],
             "train_distribution": quiet,
         }
     )
     rows, grid, _ = gt.rows(small)
-    assert grid[1] == (1.0, 1.0, 8.0)
-    i = int(np.argmax(rows[1, :, 0]))
+    assert grid[3] == (1.0, 1.0, 8.0, 0.1, 1.0)
+    i = int(np.argmax(rows[3, :, 0]))
     config = cfg.load(
         cfg.ForceConfig,
         "force-hybrid-general",
-        ["base_gains.kp_force=3", "base_gains.ki_force=20", "base_gains.kd_normal=640"],
+        [
+            "base_gains.kp_force=3",
+            "base_gains.ki_force=20",
+            "base_gains.kd_normal=640",
+            "base_gains.kp_speed=30",
+            "base_gains.ki_speed=1000",
+        ],
     )
     setup = ef.force_setup(config, config.task.stiffness[0])
     spec = quiet.spec()
@@ -91,12 +103,19 @@ def test_a_row_is_the_training_engines_trial_of_the_controller_alone():
     zero = jax.tree.map(jnp.zeros_like, td.init(setup.learner, jax.random.key(0)).actor)
     row = np.asarray(jax.jit(lambda w: bf.deterministic_trial(setup, w, task))(zero))
     assert row[0] > 1.0, "a trial this short tests little"
-    np.testing.assert_allclose(rows[1, i, :4], row[:4], rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(rows[3, i, :4], row[:4], rtol=1e-4, atol=1e-6)
+    # the speed loop's factor reaches the trial
+    assert not np.allclose(rows[3, :, :4], rows[2, :, :4])
 
 
 @pytest.mark.parametrize(
     ("setting", "field"),
-    [("seed=1000", "seed"), ("kd_normal=[8.0]", "kd_normal"), ("tasks=0", "tasks")],
+    [
+        ("seed=1000", "seed"),
+        ("kd_normal=[8.0]", "kd_normal"),
+        ("ki_speed=[0.5]", "ki_speed"),
+        ("tasks=0", "tasks"),
+    ],
 )
 def test_bad_settings_are_one_line_naming_the_field(tmp_path, capsys, setting, field):
     args = ["tune-gains", "--config", "force-gains-general", "--set", setting]

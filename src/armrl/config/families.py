@@ -295,8 +295,8 @@ Factor = Annotated[float, Field(gt=0, le=1e3)]
 
 class GainTuningConfig(_Model):
     """`armrl tune-gains`: the conventional force controller alone over drawn training tasks,
-    its force-loop gains the design's times every combination of the factors below
-    (``armrl.train.gain_tuning``)."""
+    its gains (the force loop's and the speed loop's) the design's times every combination of
+    the factors below (``armrl.train.gain_tuning``)."""
 
     family: Literal["force-gains"] = Field("force-gains", description="which job this config runs")
     base: Literal["pi", "pid"] = Field("pid", description="the conventional controller tuned")
@@ -311,6 +311,8 @@ class GainTuningConfig(_Model):
     kp_force: list[Factor] = Field([1.0], min_length=1, description="[-] factors on kp_force")
     ki_force: list[Factor] = Field([1.0], min_length=1, description="[-] factors on ki_force")
     kd_normal: list[Factor] = Field([1.0], min_length=1, description="[-] factors on kd_normal")
+    kp_speed: list[Factor] = Field([1.0], min_length=1, description="[-] factors on kp_speed")
+    ki_speed: list[Factor] = Field([1.0], min_length=1, description="[-] factors on ki_speed")
     keep: Literal["pass", "survival"] = Field(
         "pass",
         description="the gains kept lose no task the design passes (pass: the success test) or "
@@ -319,7 +321,7 @@ class GainTuningConfig(_Model):
 
     @model_validator(mode="after")
     def _design_included(self):
-        for name in ("kp_force", "ki_force", "kd_normal"):
+        for name in ("kp_force", "ki_force", "kd_normal", "kp_speed", "ki_speed"):
             if 1.0 not in getattr(self, name):
                 raise FieldError(name, getattr(self, name), "must list 1.0 (the design)")
         return self

@@ -2,12 +2,13 @@
 
 The damped PID of ``armrl.control.force`` was designed on massless springs. Over a task
 distribution (``[train_distribution]``: surfaces with mass, damping, friction, a noisy sensor)
-its force-loop gains can be chosen again, as a control engineer would before adding a learner:
+its gains can be chosen again, as a control engineer would before adding a learner:
 
 1. draw ``tasks`` tasks from the distribution with ``seed`` (below ``MIN_SUITE_SEED``: a
    training draw, never a held-out suite's; ``armrl.train.suite``);
 2. run the controller alone, one deterministic 10 s trial per task, for every combination of
-   the factors on the design's kp_force, ki_force and kd_normal (one compiled ``vmap``);
+   the factors on the design's kp_force, ki_force and kd_normal (the force loop) and kp_speed
+   and ki_speed (the speed loop) (one compiled ``vmap``);
 3. per combination: tasks passed (the success test), the median mean |F - Fd| [N], the median
    over tasks of the cut 1 - e / e_design, and the tasks the design passes that it fails;
 4. keep the combination with the largest median cut among those that lose no task the design
@@ -35,12 +36,14 @@ from armrl.tasks import force_blocks as fb
 from armrl.train import evaluate as ev
 from armrl.train import suite as su
 
-TUNED = ("kp_force", "ki_force", "kd_normal")  #: the gains the factors multiply
+#: the gains the factors multiply
+TUNED = ("kp_force", "ki_force", "kd_normal", "kp_speed", "ki_speed")
+DESIGN = (1.0,) * len(TUNED)  #: the design's factors
 
 
-def combinations(config) -> list[tuple[float, float, float]]:
-    """Every (kp_force, ki_force, kd_normal) factor triple of the config's lists, in order."""
-    return list(itertools.product(config.kp_force, config.ki_force, config.kd_normal))
+def combinations(config) -> list[tuple[float, ...]]:
+    """Every factor tuple (in ``TUNED``'s order) of the config's lists, in order."""
+    return list(itertools.product(*(getattr(config, name) for name in TUNED)))
 
 
 def _alone_spec(task, design) -> pol.PolicySpec:
@@ -57,7 +60,7 @@ def _alone_spec(task, design) -> pol.PolicySpec:
     )
 
 
-def rows(config) -> tuple[np.ndarray, list[tuple[float, float, float]], float]:
+def rows(config) -> tuple[np.ndarray, list[tuple[float, ...]], float]:
     """rows[combination, task] (the ``force_trial`` metrics row) of the controller alone, the
     combinations, and the trial length [s]."""
     spec = config.train_distribution.spec()
@@ -95,7 +98,7 @@ def table(config) -> dict[str, Any]:
     lasts = np.asarray([[r["end_reason"] == "timeout" for r in c] for c in judged])
     held = passes if config.keep == "pass" else lasts
     error = out[..., 1]
-    ref = grid.index((1.0, 1.0, 1.0))
+    ref = grid.index(DESIGN)
     entries = []
     for i, factors in enumerate(grid):
         cut = 1.0 - error[i] / np.maximum(error[ref], 1e-12)
@@ -136,15 +139,15 @@ def _markdown(result: dict[str, Any]) -> str:
         f"# Gains of the conventional controller ({result['base']}) over {result['tasks']} "
         f"training draws (seed {result['seed']})",
         "",
-        "| kp_force | ki_force | kd_normal | tasks passed | median mean abs(F - Fd) [N] | "
+        "| " + " | ".join(TUNED) + " | tasks passed | median mean abs(F - Fd) [N] | "
         "median cut | design passes, this fails | trials lasting 10 s | design lasts, this "
         "ends |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "|" + "---|" * (len(TUNED) + 6),
     ]
     for e in result["combinations"]:
         g = e["gains"]
         lines.append(
-            f"| {g['kp_force']:g} | {g['ki_force']:g} | {g['kd_normal']:g} | {e['passed']} | "
+            "| " + " | ".join(f"{g[n]:g}" for n in TUNED) + f" | {e['passed']} | "
             f"{e['median_abs_force_error_N']:.4f} | {e['median_cut_vs_design']:.1%} | "
             f"{e['design_passes_and_this_fails']} | {e['lasted']} | "
             f"{e['design_lasts_and_this_ends']} |"
