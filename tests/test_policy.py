@@ -35,7 +35,10 @@ CASES = [
     ("force-td", ()),
     ("force-hybrid-pi", ()),
     ("force-hybrid-pid", ()),
-    ("force-hybrid-pid", ("gain_action=true", "learner.torque_scale=[0.7, 2.8]")),
+    (
+        "force-hybrid-pid",
+        ("gain_action=true", "learner.torque_scale=[0.7, 2.8]", "base_gains.speed_ramp=0.02"),
+    ),
     (
         "force-td",
         (

@@ -1,5 +1,6 @@
-"""The damped PID force controller's gain schedule (``armrl.control.force.scheduled``) and the
-learner's gain action that drives it: closed forms, the design at a = 0, refused combinations."""
+"""The damped PID force controller's gain schedule (``armrl.control.force.scheduled``), the
+learner's gain action that drives it, and the speed set point's soft start
+(``armrl.control.force.ramped``): closed forms, the design at a = 0, refused combinations."""
 
 from __future__ import annotations
 
@@ -29,6 +30,47 @@ def test_the_schedule_is_the_design_at_zero_and_exp_of_the_action_elsewhere():
     np.testing.assert_allclose(float(moved.kd_normal), 8.0 * params.kd_normal, rtol=1e-6)
     # the integral gain and the speed loop are not the schedule's
     assert moved.ki_force == params.ki_force and moved.kp_speed == params.kp_speed
+
+
+def test_the_soft_start_is_vd_min_1_t_over_t_ramp_and_a_step_at_zero():
+    params = force_control.ForceControlParams(desired_speed=0.06, speed_ramp=0.3)
+    for t, expected in [(0.0, 0.0), (0.075, 0.015), (0.15, 0.03), (0.3, 0.06), (2.0, 0.06)]:
+        got = force_control.ramped(params, jnp.asarray(t))
+        np.testing.assert_allclose(float(got.desired_speed), expected, rtol=1e-6, atol=1e-9)
+        assert got.kp_speed == params.kp_speed and got.desired_force == params.desired_force
+    step = params._replace(speed_ramp=0.0)
+    for t in (0.0, 0.1):
+        assert float(force_control.ramped(step, jnp.asarray(t), np).desired_speed) == 0.06
+
+
+def test_a_soft_start_reaches_the_engine_and_the_policy_file(tmp_path):
+    """``base_gains.speed_ramp``: the engine's first step drives along t with kp_v Vd'(0) = 0
+    (the design: kp_v Vd), and the policy header carries the soft start."""
+    from armrl import policy
+
+    ramp = cfg.load(cfg.ForceConfig, "force-hybrid-pid", ["base_gains.speed_ramp=0.2"])
+    design = cfg.load(cfg.ForceConfig, "force-hybrid-pid")
+    firsts = []
+    for config in (ramp, design):
+        setup = ef.force_setup(config, 100.0)
+        assert setup.task.base.speed_ramp == config.base_gains.values().get("speed_ramp", 0.0)
+        state, _ = fb.reset(setup.task)
+        state = fb._physics_step(
+            setup.task, state, jnp.zeros(2), fb.plant_interface(setup.task.task)
+        )[0]
+        firsts.append(float(state.base.speed_error_integral))
+    # the speed error integral after one period: dt (Vd'(0) - 0) = 0 with the ramp, dt Vd without
+    assert firsts[0] == 0.0 and firsts[1] == pytest.approx(1e-3 * 0.05)
+    setup = ef.force_setup(ramp, 100.0)
+    actor = td.init(setup.learner, jax.random.key(0)).actor
+    path = policy.save(tmp_path / "p.policy", ef.policy_header(ramp, setup, 100.0, 0), actor)
+    assert policy.load(path).spec.base.speed_ramp == 0.2
+    path = policy.save(
+        tmp_path / "d.policy",
+        ef.policy_header(design, ef.force_setup(design, 100.0), 100.0, 0),
+        actor,
+    )
+    assert "speed_ramp" not in policy.load(path).header["base"]
 
 
 def test_scheduled_torque_is_the_closed_form_with_the_scaled_gains():

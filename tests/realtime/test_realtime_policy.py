@@ -42,7 +42,10 @@ def _srv_policy(tmp_path):
 CASES = [
     ("force-td", ()),
     ("force-hybrid-pid", ()),
-    ("force-hybrid-pid", ("gain_action=true", "learner.torque_scale=[0.7, 2.8]")),
+    (
+        "force-hybrid-pid",
+        ("gain_action=true", "learner.torque_scale=[0.7, 2.8]", "base_gains.speed_ramp=0.02"),
+    ),
     ("force-td", ("tip_force_action=true", "time_feature=2.0", "force_rate_asinh=true")),
     (
         "force-td",

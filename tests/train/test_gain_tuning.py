@@ -32,6 +32,8 @@ SMALL = [
     "kp_speed=[1.0]",
     "--set",
     "ki_speed=[1.0]",
+    "--set",
+    "speed_ramp=[0.0]",
 ]
 
 
@@ -64,9 +66,9 @@ def test_the_table_has_every_combination_and_keeps_by_its_rule(tuned):
 
 
 def test_a_row_is_the_training_engines_trial_of_the_controller_alone():
-    """The longest of 4 drawn tasks with kd_normal x 8 and kp_speed x 0.1, from the engine's
-    blocks (``armrl.train.blocks``) with a zero learner: an independent path to the policy step
-    the tuning runs."""
+    """The longest of 4 drawn tasks with kd_normal x 8, kp_speed x 0.1 and a 0.3 s soft start,
+    from the engine's blocks (``armrl.train.blocks``) with a zero learner: an independent path
+    to the policy step the tuning runs."""
     tuning = cfg.load(cfg.GainTuningConfig, "force-gains-general")
     # no sensor noise: the two paths draw their noise from other keys
     quiet = tuning.train_distribution.model_copy(update={"sensor": cfg.DistributionConfig().sensor})
@@ -78,12 +80,13 @@ def test_a_row_is_the_training_engines_trial_of_the_controller_alone():
             "kd_normal": [1.0, 8.0],
             "kp_speed": [1.0, 0.1],
             "ki_speed": [1.0],
+            "speed_ramp": [0.0, 0.3],
             "train_distribution": quiet,
         }
     )
     rows, grid, _ = gt.rows(small)
-    assert grid[3] == (1.0, 1.0, 8.0, 0.1, 1.0)
-    i = int(np.argmax(rows[3, :, 0]))
+    assert grid[7] == (1.0, 1.0, 8.0, 0.1, 1.0, 0.3)
+    i = int(np.argmax(rows[7, :, 0]))
     config = cfg.load(
         cfg.ForceConfig,
         "force-hybrid-general",
@@ -93,6 +96,7 @@ def test_a_row_is_the_training_engines_trial_of_the_controller_alone():
             "base_gains.kd_normal=640",
             "base_gains.kp_speed=30",
             "base_gains.ki_speed=1000",
+            "base_gains.speed_ramp=0.3",
         ],
     )
     setup = ef.force_setup(config, config.task.stiffness[0])
@@ -103,9 +107,10 @@ def test_a_row_is_the_training_engines_trial_of_the_controller_alone():
     zero = jax.tree.map(jnp.zeros_like, td.init(setup.learner, jax.random.key(0)).actor)
     row = np.asarray(jax.jit(lambda w: bf.deterministic_trial(setup, w, task))(zero))
     assert row[0] > 1.0, "a trial this short tests little"
-    np.testing.assert_allclose(rows[3, i, :4], row[:4], rtol=1e-4, atol=1e-6)
-    # the speed loop's factor reaches the trial
-    assert not np.allclose(rows[3, :, :4], rows[2, :, :4])
+    np.testing.assert_allclose(rows[7, i, :4], row[:4], rtol=1e-4, atol=1e-6)
+    # the speed loop's factor and the soft start reach the trial
+    assert not np.allclose(rows[6, :, :4], rows[4, :, :4])
+    assert not np.allclose(rows[7, :, :4], rows[6, :, :4])
 
 
 @pytest.mark.parametrize(
@@ -114,6 +119,7 @@ def test_a_row_is_the_training_engines_trial_of_the_controller_alone():
         ("seed=1000", "seed"),
         ("kd_normal=[8.0]", "kd_normal"),
         ("ki_speed=[0.5]", "ki_speed"),
+        ("speed_ramp=[0.2]", "speed_ramp"),
         ("tasks=0", "tasks"),
     ],
 )

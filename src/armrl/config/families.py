@@ -161,8 +161,9 @@ class TDLearnerConfig(_Model):
 
 
 class ForceGainsConfig(_Model):
-    """Gains of the conventional force controller (``armrl.control.force``) in place of its
-    design's; each one left out keeps the design's (``base = "pid"`` or ``"pi"``)."""
+    """Gains of the conventional force controller (``armrl.control.force``) and its speed
+    set point's soft start, in place of its design's; each one left out keeps the design's
+    (``base = "pid"`` or ``"pi"``)."""
 
     kp_force: float | None = Field(None, ge=0, le=1e3, description="[-] on eF (design: 3)")
     ki_force: float | None = Field(
@@ -173,6 +174,9 @@ class ForceGainsConfig(_Model):
     )
     kp_speed: float | None = Field(None, ge=0, le=1e5, description="[N·s/m] on eV (design: 300)")
     ki_speed: float | None = Field(None, ge=0, le=1e6, description="[N/m] on ∫eV dt (design: 1000)")
+    speed_ramp: float | None = Field(
+        None, ge=0, le=10, description="[s] the speed set point's rise from 0 to Vd (design: 0)"
+    )
 
     def values(self) -> dict[str, float]:
         return {k: float(v) for k, v in self.model_dump().items() if v is not None}
@@ -296,7 +300,7 @@ Factor = Annotated[float, Field(gt=0, le=1e3)]
 class GainTuningConfig(_Model):
     """`armrl tune-gains`: the conventional force controller alone over drawn training tasks,
     its gains (the force loop's and the speed loop's) the design's times every combination of
-    the factors below (``armrl.train.gain_tuning``)."""
+    the factors below, with each soft start of its speed set point (``armrl.train.gain_tuning``)."""
 
     family: Literal["force-gains"] = Field("force-gains", description="which job this config runs")
     base: Literal["pi", "pid"] = Field("pid", description="the conventional controller tuned")
@@ -313,6 +317,9 @@ class GainTuningConfig(_Model):
     kd_normal: list[Factor] = Field([1.0], min_length=1, description="[-] factors on kd_normal")
     kp_speed: list[Factor] = Field([1.0], min_length=1, description="[-] factors on kp_speed")
     ki_speed: list[Factor] = Field([1.0], min_length=1, description="[-] factors on ki_speed")
+    speed_ramp: list[Annotated[float, Field(ge=0, le=10)]] = Field(
+        [0.0], min_length=1, description="[s] soft starts of the speed set point (0: a step)"
+    )
     keep: Literal["pass", "survival"] = Field(
         "pass",
         description="the gains kept lose no task the design passes (pass: the success test) or "
@@ -324,6 +331,8 @@ class GainTuningConfig(_Model):
         for name in ("kp_force", "ki_force", "kd_normal", "kp_speed", "ki_speed"):
             if 1.0 not in getattr(self, name):
                 raise FieldError(name, getattr(self, name), "must list 1.0 (the design)")
+        if 0.0 not in self.speed_ramp:
+            raise FieldError("speed_ramp", self.speed_ramp, "must list 0.0 (the design)")
         return self
 
 

@@ -12,6 +12,16 @@ with eF = Fd - F [N] and eV = Vd - V [m/s]. Defaults are the design measured the
 |eF| near 0.04 N at every stiffness from 50 to 1000 N/m; ``kd_normal = 0`` with ``ki_force = 0.5``
 is its PI-only variant.
 
+Started from rest, the speed loop's first ft is kp_v Vd (the design: 17 N at 5.8 cm/s), a kick
+that the arm's inertia couples into the normal direction, where a surface with mass reads it
+as m d²d/dt². ``speed_ramp`` T > 0 (``ramped``) soft-starts the speed set point the controller
+tracks,
+
+    Vd'(t) = Vd min(1, t / T),
+
+t the time since the trial's start; eq. 17 and the task still judge V against Vd. T = 0 (the
+design) is a step.
+
 A learner can schedule the force loop's gains (``scheduled``): an action a = (a_p, a_d) sets
 
     kp_f' = kp_f exp(a_p),   kd_n' = kd_n exp(a_d)
@@ -38,6 +48,7 @@ class ForceControlParams(NamedTuple):
     kp_speed: float = 300.0  #: [N·s/m] proportional gain on the speed error
     ki_speed: float = 1000.0  #: [N/m] integral gain on the speed error
     dt: float = 1e-3  #: [s] control period
+    speed_ramp: float = 0.0  #: [s] the speed set point rises from 0 to Vd over this (0: a step)
 
 
 class ForceControlState(NamedTuple):
@@ -52,6 +63,16 @@ def scheduled(params: ForceControlParams, action: Array, xp=jnp) -> ForceControl
         kp_force=params.kp_force * xp.exp(action[..., 0]),
         kd_normal=params.kd_normal * xp.exp(action[..., 1]),
     )
+
+
+def ramped(params: ForceControlParams, elapsed: Array, xp=jnp) -> ForceControlParams:
+    """``params`` with the speed set point the controller tracks at ``elapsed`` [s] since the
+    start: Vd min(1, t / speed_ramp), Vd itself where speed_ramp = 0 (the module docstring)."""
+    ramp = params.speed_ramp
+    if isinstance(ramp, int | float) and ramp == 0:  # the design: nothing to compute
+        return params
+    rise = xp.minimum(1.0, elapsed / xp.maximum(ramp, 1e-12))
+    return params._replace(desired_speed=params.desired_speed * xp.where(ramp > 0, rise, 1.0))
 
 
 def init(params: ForceControlParams, batch_shape: tuple[int, ...] = ()) -> ForceControlState:

@@ -302,6 +302,15 @@ def _distribution_entry(config) -> dict[str, Any]:
     return {} if drawn is None else {"distribution": drawn.model_dump(exclude_none=True)}
 
 
+def _base_entry(base) -> dict[str, Any]:
+    """The header's record of the base controller's parameters (a soft start only where set:
+    the files of runs without one stay as they were)."""
+    entry = base._asdict()
+    if not entry.get("speed_ramp", 1.0):
+        del entry["speed_ramp"]
+    return entry
+
+
 def policy_header(config, setup: bf.ForceSetup, stiffness: float, seed: int) -> dict[str, Any]:
     """The ``armrl.policy`` header of one seed's TD force policy."""
     base = setup.task.base
@@ -316,7 +325,7 @@ def policy_header(config, setup: bf.ForceSetup, stiffness: float, seed: int) -> 
         "td-force",
         learner,
         setup.period_steps,
-        base=None if base is None else base._asdict(),
+        base=None if base is None else _base_entry(base),
         base_name=config.base,
         noise_hold=setup.noise_hold,
     )

@@ -258,6 +258,7 @@ def step(
         controller = spec.base
         if spec.force_profile is not None or spec.speed_profile is not None:
             controller = controller._replace(desired_force=fd, desired_speed=vd / 100.0)
+        controller = force_control.ramped(controller, state.k * spec.dt)
         if spec.gain_action:
             controller = force_control.scheduled(controller, action)
         extra, base = force_control.update(controller, state.base, obs.reading(), jac)

@@ -137,6 +137,7 @@ P_BASE_KD_N = _AT["base_kd_normal"]
 P_BASE_KP_V = _AT["base_kp_speed"]
 P_BASE_KI_V = _AT["base_ki_speed"]
 P_BASE_DT = _AT["base_dt"]
+P_BASE_RAMP = _AT["base_speed_ramp"]
 P_L1 = _AT["l1"]
 P_L2 = _AT["l2"]
 P_PROFILED = _AT["profiled"]
@@ -307,6 +308,9 @@ def step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts):
         base_fd, base_vd = params[P_BASE_FD], params[P_BASE_VD]
         if params[P_PROFILED] > 0:  # the base follows the profiles too
             base_fd, base_vd = fd, vd / 100.0
+        ramp = params[P_BASE_RAMP]
+        if ramp > 0:  # armrl.control.force.ramped
+            base_vd *= min(1.0, k * params[P_DT] / ramp)
         e_force = base_fd - force
         e_speed = base_vd - vt
         bdt = params[P_BASE_DT]

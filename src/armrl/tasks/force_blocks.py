@@ -229,6 +229,10 @@ def _physics_step(bt: BlockTask, state: BlockState, torque: Array, plant: plants
             set_points = bt.base._replace(
                 desired_force=before.desired_force, desired_speed=before.desired_speed / 100.0
             )
+        if isinstance(bt.base, force_control.ForceControlParams):
+            set_points = force_control.ramped(
+                set_points, plants.elapsed(p.plant, state.task.plant), xp
+            )
         if bt.gain_action:
             set_points = force_control.scheduled(set_points, torque, xp)
         if isinstance(bt.base, ts.TaskSpaceParams):

@@ -8,7 +8,8 @@ its gains can be chosen again, as a control engineer would before adding a learn
    training draw, never a held-out suite's; ``armrl.train.suite``);
 2. run the controller alone, one deterministic 10 s trial per task, for every combination of
    the factors on the design's kp_force, ki_force and kd_normal (the force loop) and kp_speed
-   and ki_speed (the speed loop) (one compiled ``vmap``);
+   and ki_speed (the speed loop), and of the soft starts of its speed set point
+   (``speed_ramp`` [s]; ``armrl.control.force.ramped``) (one compiled ``vmap``);
 3. per combination: tasks passed (the success test), the median mean |F - Fd| [N], the median
    over tasks of the cut 1 - e / e_design, and the tasks the design passes that it fails;
 4. keep the combination with the largest median cut among those that lose no task the design
@@ -38,12 +39,21 @@ from armrl.train import suite as su
 
 #: the gains the factors multiply
 TUNED = ("kp_force", "ki_force", "kd_normal", "kp_speed", "ki_speed")
-DESIGN = (1.0,) * len(TUNED)  #: the design's factors
+#: a combination: the factors on ``TUNED``, then the soft start [s]
+AXES = (*TUNED, "speed_ramp")
+DESIGN = (1.0,) * len(TUNED) + (0.0,)  #: the design's combination
 
 
 def combinations(config) -> list[tuple[float, ...]]:
-    """Every factor tuple (in ``TUNED``'s order) of the config's lists, in order."""
-    return list(itertools.product(*(getattr(config, name) for name in TUNED)))
+    """Every combination (in ``AXES``' order) of the config's lists, in order."""
+    return list(itertools.product(*(getattr(config, name) for name in AXES)))
+
+
+def _gains(design, combination) -> dict[str, Any]:
+    """The controller's fields of a combination: each tuned gain the design's times its
+    factor, and the soft start."""
+    gains = {n: getattr(design, n) * combination[i] for i, n in enumerate(TUNED)}
+    return gains | {"speed_ramp": combination[len(TUNED)]}
 
 
 def _alone_spec(task, design) -> pol.PolicySpec:
@@ -79,8 +89,7 @@ def rows(config) -> tuple[np.ndarray, list[tuple[float, ...]], float]:
 
     def one(factors, d):
         drawn = dist.trial_params(base, d)
-        gains = {name: getattr(design, name) * factors[i] for i, name in enumerate(TUNED)}
-        s = su._on_task(spec0._replace(base=design._replace(**gains)), drawn)
+        s = su._on_task(spec0._replace(base=design._replace(**_gains(design, factors))), drawn)
         row, _ = ev.force_trial(s, weights, drawn, steps)
         return row
 
@@ -104,12 +113,9 @@ def table(config) -> dict[str, Any]:
         cut = 1.0 - error[i] / np.maximum(error[ref], 1e-12)
         entries.append(
             {
-                "factors": dict(zip(TUNED, factors, strict=True)),
+                "factors": dict(zip(TUNED, factors[: len(TUNED)], strict=True)),
                 # 12 significant digits: 3 x 1.2 is 3.6, not 3.5999999999999996
-                "gains": {
-                    n: float(f"{getattr(design, n) * f:.12g}")
-                    for n, f in zip(TUNED, factors, strict=True)
-                },
+                "gains": {n: float(f"{v:.12g}") for n, v in _gains(design, factors).items()},
                 "passed": int(passes[i].sum()),
                 "median_abs_force_error_N": float(np.median(error[i])),
                 "median_cut_vs_design": float(np.median(cut)),
@@ -125,7 +131,7 @@ def table(config) -> dict[str, Any]:
     )
     return {
         "base": config.base,
-        "design": {n: float(getattr(design, n)) for n in TUNED},
+        "design": {n: float(getattr(design, n)) for n in AXES},
         "tasks": config.tasks,
         "seed": config.seed,
         "keep": config.keep,
@@ -139,15 +145,15 @@ def _markdown(result: dict[str, Any]) -> str:
         f"# Gains of the conventional controller ({result['base']}) over {result['tasks']} "
         f"training draws (seed {result['seed']})",
         "",
-        "| " + " | ".join(TUNED) + " | tasks passed | median mean abs(F - Fd) [N] | "
-        "median cut | design passes, this fails | trials lasting 10 s | design lasts, this "
-        "ends |",
-        "|" + "---|" * (len(TUNED) + 6),
+        "| " + " | ".join(TUNED) + " | speed_ramp [s] | tasks passed | median mean abs(F - Fd) "
+        "[N] | median cut | design passes, this fails | trials lasting 10 s | design lasts, "
+        "this ends |",
+        "|" + "---|" * (len(AXES) + 6),
     ]
     for e in result["combinations"]:
         g = e["gains"]
         lines.append(
-            "| " + " | ".join(f"{g[n]:g}" for n in TUNED) + f" | {e['passed']} | "
+            "| " + " | ".join(f"{g[n]:g}" for n in AXES) + f" | {e['passed']} | "
             f"{e['median_abs_force_error_N']:.4f} | {e['median_cut_vs_design']:.1%} | "
             f"{e['design_passes_and_this_fails']} | {e['lasted']} | "
             f"{e['design_lasts_and_this_ends']} |"
@@ -170,7 +176,7 @@ def _toml(result: dict[str, Any]) -> str:
         "against the design",
         "[base_gains]",
     ]
-    lines += [f"{n} = {kept[n]!r}" for n in TUNED if kept[n] != design[n]]
+    lines += [f"{n} = {kept[n]!r}" for n in AXES if kept[n] != design[n]]
     return "\n".join(lines) + "\n"
 
 
