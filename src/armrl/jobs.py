@@ -190,10 +190,11 @@ FAMILIES: dict[str, Family] = {
             "tune-gains",
             "the conventional force controller's gains chosen over drawn training tasks",
             "Run the damped PID force controller alone on tasks drawn from [train_distribution] "
-            "(a training seed), its kp_force, ki_force and kd_normal the design's times every "
-            "combination of the listed factors; keep the one with the largest median cut of "
-            "mean |F - Fd| that fails no task the design passes. Writes gains.json, gains.md "
-            "and base-gains.toml (a [base_gains] table for a force config). Preset: "
+            "(a training seed), its kp_force, ki_force, kd_normal, kp_speed and ki_speed the "
+            "design's times every combination of the listed factors, with each listed soft "
+            "start of its speed set point (speed_ramp); keep the one with the largest median "
+            "cut of mean |F - Fd| that fails no task the design passes. Writes gains.json, "
+            "gains.md and base-gains.toml (a [base_gains] table for a force config). Preset: "
             "force-gains-general.",
             "runs/tune-gains",
             options=(),

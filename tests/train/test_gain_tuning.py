@@ -58,11 +58,11 @@ def test_the_table_has_every_combination_and_keeps_by_its_rule(tuned):
     assert result["kept"] == max(lossless, key=lambda r: r["median_cut_vs_design"])
     table = tomllib.loads((out / "base-gains.toml").read_text())
     kept = result["kept"]["gains"]
-    assert table.get("base_gains", {}) == {k: v for k, v in kept.items() if v != design["gains"][k]}
+    assert table["base_gains"] == kept
     # the table is a force config's [base_gains]
-    sets = [f"base_gains.{k}={v}" for k, v in table.get("base_gains", {}).items()]
-    config = cfg.load(cfg.ForceConfig, "force-hybrid-pid", sets)
-    assert config.base_gains.values() == table.get("base_gains", {})
+    sets = [f"base_gains.{k}={v}" for k, v in table["base_gains"].items()]
+    config = cfg.load(cfg.ForceConfig, "force-hybrid-general", sets)
+    assert config.base_gains.values() == table["base_gains"]
 
 
 def test_a_row_is_the_training_engines_trial_of_the_controller_alone():

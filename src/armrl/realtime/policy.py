@@ -33,6 +33,13 @@ from armrl.realtime.safety import apply_safety
 from armrl.tasks import force_features as ff
 from armrl.tasks import profile
 
+#: The other files (in ``armrl``) whose numba functions and constants this file's cached kernels
+#: compile in, and the sha256 of their sources (``armrl.realtime.kernel_sources``). numba's cache
+#: sees only this file's own changes: a change there changes the digest here, and so this file
+#: (tests/realtime/test_kernel_cache.py).
+KERNEL_SOURCES = ("control/force.py", "control/safety.py", "realtime/safety.py")
+KERNEL_DIGEST = "de10f294a3928d63bbc2a8565f258e513b725b6585aa8f373279eb0297169e7b"
+
 #: Hidden and output activations, as codes for the kernel.
 TD, SRV = 0, 1
 N_OBS = 11

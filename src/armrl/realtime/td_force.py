@@ -34,6 +34,18 @@ from armrl.realtime.policy import (
 from armrl.realtime.policy import step as policy_step
 from armrl.realtime.safety import apply_safety
 
+#: The other files (in ``armrl``) whose numba functions and constants this file's cached kernels
+#: compile in, and the sha256 of their sources (``armrl.realtime.kernel_sources``). numba's cache
+#: sees only this file's own changes: a change there changes the digest here, and so this file
+#: (tests/realtime/test_kernel_cache.py).
+KERNEL_SOURCES = (
+    "control/force.py",
+    "control/safety.py",
+    "realtime/safety.py",
+    "realtime/policy.py",
+)
+KERNEL_DIGEST = "731ac4ba9f43557d576406fdf5ced1d4f4917f5ef7eebccfe8fff1f85b53d403"
+
 #: ``hyper``: alpha, beta, gamma, lam, td_clip, noise, noise_floor, noise_slope, anneal_depth,
 #: anneal_rate, anneal_alpha (0/1), weight_clip, null_control (0/1).
 HYPER_FIELDS = (

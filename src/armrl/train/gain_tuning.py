@@ -169,14 +169,15 @@ def _markdown(result: dict[str, Any]) -> str:
 
 
 def _toml(result: dict[str, Any]) -> str:
-    kept, design = result["kept"]["gains"], result["design"]
+    kept = result["kept"]["gains"]
     lines = [
         f"# `armrl tune-gains`: {result['tasks']} training draws, seed {result['seed']}, kept "
         f"by {result['keep']}; median cut {result['kept']['median_cut_vs_design']:.1%} "
         "against the design",
         "[base_gains]",
     ]
-    lines += [f"{n} = {kept[n]!r}" for n in AXES if kept[n] != design[n]]
+    # every field, the design's too: the table replaces a config's whole [base_gains]
+    lines += [f"{n} = {kept[n]!r}" for n in AXES]
     return "\n".join(lines) + "\n"
 
 
