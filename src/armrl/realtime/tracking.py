@@ -11,18 +11,12 @@ import numpy as np
 from numba import njit
 
 from armrl.learn import networks
+from armrl.realtime.policy import KERNEL_SOURCES as POLICY_SOURCES
 from armrl.realtime.policy import SRV, _mlp, finite, flat_layers
 
-#: The other files (in ``armrl``) whose numba functions and constants this file's cached kernels
-#: compile in, and the sha256 of their sources (``armrl.realtime.kernel_sources``). numba's cache
-#: sees only this file's own changes: a change there changes the digest here, and so this file
-#: (tests/realtime/test_kernel_cache.py).
-KERNEL_SOURCES = (
-    "control/force.py",
-    "control/safety.py",
-    "realtime/safety.py",
-    "realtime/policy.py",
-)
+#: The files this file's cached kernels compile in (``armrl.realtime.policy``'s
+#: ``KERNEL_SOURCES``: why) and their digest.
+KERNEL_SOURCES = (*POLICY_SOURCES, "realtime/policy.py")
 KERNEL_DIGEST = "731ac4ba9f43557d576406fdf5ced1d4f4917f5ef7eebccfe8fff1f85b53d403"
 
 #: Compensator codes of the tracking kernel.
