@@ -306,7 +306,7 @@ def _base_entry(base) -> dict[str, Any]:
     """The header's record of the base controller's parameters (a soft start only where set:
     the files of runs without one stay as they were)."""
     entry = base._asdict()
-    if not entry.get("speed_ramp", 1.0):
+    if entry.get("speed_ramp") == 0.0:
         del entry["speed_ramp"]
     return entry
 

@@ -110,7 +110,6 @@ def table(config) -> dict[str, Any]:
     ref = grid.index(DESIGN)
     entries = []
     for i, factors in enumerate(grid):
-        cut = 1.0 - error[i] / np.maximum(error[ref], 1e-12)
         entries.append(
             {
                 "factors": dict(zip(TUNED, factors[: len(TUNED)], strict=True)),
@@ -118,7 +117,7 @@ def table(config) -> dict[str, Any]:
                 "gains": {n: float(f"{v:.12g}") for n, v in _gains(design, factors).items()},
                 "passed": int(passes[i].sum()),
                 "median_abs_force_error_N": float(np.median(error[i])),
-                "median_cut_vs_design": float(np.median(cut)),
+                "median_cut_vs_design": su.median_cut(error[i], error[ref]),
                 "design_passes_and_this_fails": int((passes[ref] & ~passes[i]).sum()),
                 "lasted": int(lasts[i].sum()),
                 "design_lasts_and_this_ends": int((lasts[ref] & ~lasts[i]).sum()),

@@ -232,10 +232,7 @@ def evaluate_suite(run: Path, name: str, plant: str = "armrl") -> dict[str, Any]
             ]
             alone = _host_rows(host, zero, base, draws, steps, model)[0]
             if own is not None:
-                mine = [
-                    pol.ForcePolicy(p.header, p.weights, own_base_spec(p.spec))
-                    for p in policies[:1]
-                ]
+                mine = [pol.ForcePolicy(p.header, p.weights, own) for p in policies[:1]]
                 own_rows = _host_rows(host, mine, base, draws, steps, model)[0]
         seeds = [str(p.header["trained"]["seed"]) for p in policies]
         tasks = []
@@ -271,6 +268,13 @@ def evaluate_suite(run: Path, name: str, plant: str = "armrl") -> dict[str, Any]
     return result
 
 
+def median_cut(errors, reference) -> float:
+    """The median over tasks of the cut 1 - e / e_ref of the errors ``errors`` against
+    ``reference`` [N], task by task (a reference of 0 counted as 1e-12)."""
+    errors, reference = np.asarray(errors), np.asarray(reference)
+    return float(np.median(1.0 - errors / np.maximum(reference, 1e-12)))
+
+
 def summary(tasks: list[dict[str, Any]], seeds: list[str]) -> dict[str, Any]:
     """Per seed the fraction of tasks passed; over tasks the median mean |F - Fd| of the
     learner (median over seeds per task) and of the controller alone; the tasks the controller
@@ -285,19 +289,14 @@ def summary(tasks: list[dict[str, Any]], seeds: list[str]) -> dict[str, Any]:
         any(not t["seeds"][s]["pass"] for s in seeds) and t["controller_alone"]["pass"]
         for t in tasks
     )
-    cuts = [1.0 - a / max(b, 1e-12) for a, b in zip(learner, alone, strict=True)]
     own = {}
     if all("base_alone" in t for t in tasks) and tasks:
         mine = [t["base_alone"]["mean_abs_force_error_N"] for t in tasks]
         own = {
             "base_alone_pass_fraction": float(np.mean([t["base_alone"]["pass"] for t in tasks])),
             "base_alone_median_abs_force_error_N": float(np.median(mine)),
-            "base_alone_median_cut_vs_controller_alone": float(
-                np.median([1.0 - a / max(b, 1e-12) for a, b in zip(mine, alone, strict=True)])
-            ),
-            "median_cut_vs_base_alone": float(
-                np.median([1.0 - a / max(b, 1e-12) for a, b in zip(learner, mine, strict=True)])
-            ),
+            "base_alone_median_cut_vs_controller_alone": median_cut(mine, alone),
+            "median_cut_vs_base_alone": median_cut(learner, mine),
             "tasks_controller_passes_and_base_alone_fails": int(
                 sum(t["controller_alone"]["pass"] and not t["base_alone"]["pass"] for t in tasks)
             ),
@@ -309,7 +308,7 @@ def summary(tasks: list[dict[str, Any]], seeds: list[str]) -> dict[str, Any]:
         "median_abs_force_error_N": float(np.median(learner)),
         "controller_alone_median_abs_force_error_N": float(np.median(alone)),
         "controller_alone_pass_fraction": float(np.mean(alone_pass)),
-        "median_cut_vs_controller_alone": float(np.median(cuts)),
+        "median_cut_vs_controller_alone": median_cut(learner, alone),
         "tasks_controller_passes_and_a_seed_fails": int(worse),
         **own,
     }
