@@ -54,13 +54,14 @@ def test_reset_draws_the_stiffness_and_the_force_profile_from_the_key():
     )
     params = env.default_params
     keys = jax.random.split(jax.random.key(5), 64)
-    _, states = jax.vmap(lambda k: env.reset(params, k))(keys)
+    reset = jax.jit(lambda k: env.reset(params, k))
+    _, states = jax.jit(jax.vmap(reset))(keys)
     k = np.asarray(states.stiffness)
     assert k.min() >= 30.0 and k.max() <= 1500.0 and np.ptp(np.log(k)) > 2.0
     levels = np.asarray(states.profile.values)
     assert levels.min() >= 0.5 and levels.max() <= 1.5 and levels.std() > 0.1
     # the same key, the same trial
-    _, again = env.reset(params, keys[7])
+    _, again = reset(keys[7])
     assert float(again.stiffness) == float(k[7])
 
 
@@ -85,7 +86,8 @@ def test_reset_draws_the_whole_task_from_a_distribution():
     env = force_jax.make_env(contact_loss_grace=0.1, distribution=spread)
     params = env.default_params
     keys = jax.random.split(jax.random.key(5), 32)
-    _, states = jax.vmap(lambda k: env.reset(params, k))(keys)
+    reset = jax.jit(lambda k: env.reset(params, k))
+    _, states = jax.jit(jax.vmap(reset))(keys)
     drawn = states.drawn
     assert set(np.asarray(drawn.surface).tolist()) == {0, 1, 2}
     k = np.asarray(drawn.stiffness)
@@ -98,7 +100,7 @@ def test_reset_draws_the_whole_task_from_a_distribution():
     assert task.plant.contact.massive and task.plant.sensor is not None
     assert float(task.plant.contact.mass) == float(expected.plant.contact.mass)
     assert float(task.plant.surface.stiffness) == pytest.approx(float(k[7]))
-    _, again = env.reset(params, keys[7])
+    _, again = reset(keys[7])
     assert float(again.drawn.stiffness) == float(k[7])
     with pytest.raises(ValueError, match="one draw"):
         force_jax.make_env(stiffness_range=(30.0, 300.0), distribution=spread)

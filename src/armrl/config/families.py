@@ -11,6 +11,7 @@ from armrl.config.base import FieldError, _Model
 from armrl.config.distribution import MIN_SUITE_SEED, DistributionConfig, check_one_draw
 from armrl.config.rl import PPOForceConfig, SACForceConfig
 from armrl.config.tasks import (
+    ContactFrame,
     ForceControlConfig,
     ForceTask,
     ForceTrainingRules,
@@ -18,6 +19,8 @@ from armrl.config.tasks import (
     PlantConfig,
     RandomStepsConfig,
     Stiffness,
+    TimeFeature,
+    TipForceAction,
     Torque,
     TrainingForceTask,
     TrajectoryConfig,
@@ -220,27 +223,15 @@ class ForceConfig(ForceTrainingRules):
     force_rate_asinh: bool = Field(
         False, description="dF/dt feature as asinh(dF/dt / force_rate_scale) (false: linear)"
     )
-    time_feature: float = Field(
-        0.0,
-        ge=0,
-        description="[s] > 0: the learner also sees exp(-t / this), t the time in the trial",
-    )
-    tip_force_action: bool = Field(
-        False,
-        description="the learner's action is a tip force [N] along the surface normal and "
-        "tangent, through J^T (false: joint torques [N·m])",
-    )
+    time_feature: TimeFeature = 0.0
+    tip_force_action: TipForceAction = False
     gain_action: bool = Field(
         False,
         description="the learner's action schedules the conventional controller's force-loop "
         "gains, kp_force exp(a_1) and kd_normal exp(a_2) (a = 0: the design; "
         "learner.torque_scale bounds a_1, a_2), in place of adding a torque; base pi or pid",
     )
-    contact_frame: bool = Field(
-        False,
-        description="the learner's inputs in the contact frame (eF, eV, v.n, ∫eF, dF/dt; no "
-        "joint angles or rates: the same inputs on any arm; always so on an arm from a file)",
-    )
+    contact_frame: ContactFrame = False
     train_stiffness_range: list[Stiffness] | None = Field(
         None,
         min_length=2,

@@ -12,9 +12,12 @@ from pydantic import Field, model_validator
 from armrl.config.base import FieldError, _Model
 from armrl.config.distribution import DistributionConfig, check_one_draw
 from armrl.config.tasks import (
+    ContactFrame,
     ForceTrainingRules,
     RandomStepsConfig,
     Stiffness,
+    TimeFeature,
+    TipForceAction,
     Torque,
     TrainingForceTask,
 )
@@ -64,6 +67,9 @@ class CompiledForceConfig(ForceTrainingRules):
     set_point_lookahead: float = Field(
         0.0, ge=0, le=10, description="[s] > 0: the policy also sees Fd, Vd and their change"
     )
+    time_feature: TimeFeature = 0.0
+    contact_frame: ContactFrame = False
+    tip_force_action: TipForceAction = False
     seeds: int = Field(10, ge=1, le=1000, description="[-] seeds 0..N-1")
     seeds_per_group: int = Field(
         0,

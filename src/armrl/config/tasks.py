@@ -28,6 +28,32 @@ Stiffness = Annotated[float, Field(ge=1, le=MAX_STIFFNESS)]
 #: [N·m] a torque bound: positive, at most 1e6
 Torque = Annotated[float, Field(gt=0, le=1e6)]
 
+# The learner-input and action options every force learner's config has (``ForceConfig``'s and
+# the compiled learners', ``armrl.config.rl``), each defined here once.
+#: [s] > 0: the learner also sees exp(-t / this), t the time in the trial
+TimeFeature = Annotated[
+    float,
+    Field(
+        ge=0, description="[s] > 0: the learner also sees exp(-t / this), t the time in the trial"
+    ),
+]
+#: the action a tip force [N] along n and t through J^T, in place of joint torques
+TipForceAction = Annotated[
+    bool,
+    Field(
+        description="the learner's action is a tip force [N] along the surface normal and "
+        "tangent, through J^T (false: joint torques [N·m])"
+    ),
+]
+#: the inputs in the contact frame (``armrl.tasks.force_features``)
+ContactFrame = Annotated[
+    bool,
+    Field(
+        description="the learner's inputs in the contact frame (eF, eV, v.n, ∫eF, dF/dt; no "
+        "joint angles or rates: the same inputs on any arm; always so on an arm from a file)"
+    ),
+]
+
 
 def _positive_force(value: float | BaseModel) -> float | BaseModel:
     low, high = profile_range(value)

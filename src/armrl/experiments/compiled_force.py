@@ -77,9 +77,14 @@ class CompiledForceLearner(NamedTuple):
 
 
 def block_task(config, stiffness: float) -> fb.BlockTask:
-    """The task at one stiffness [N/m], with the config's feature options."""
-    return fb.BlockTask(
-        config.task.params(stiffness), None, set_point_lookahead=config.set_point_lookahead
+    """The task at one stiffness [N/m], with the config's input and action options."""
+    return fb.block_task(
+        "none",
+        config.task.params(stiffness),
+        tip_force_action=config.tip_force_action,
+        time_feature=config.time_feature,
+        set_point_lookahead=config.set_point_lookahead,
+        contact_frame=config.contact_frame,
     )
 
 

@@ -278,7 +278,7 @@ def force_policy_header(
         },
         "observation": OBSERVATION_FIELDS,
         "action": "[N] tip force along n, t (2,)"
-        if fb.is_file_arm(task.task)
+        if task.tip_force_action
         else "[N·m] joint torques (2,)",
     }
 
