@@ -270,3 +270,18 @@ def test_contact_frame_inputs_and_tip_force_actions_run_as_the_engine_judged(tmp
     # eF, eV, v.n, ∫eF, dF/dt, the time (armrl.tasks.force_features): the first layer's inputs
     assert p.weights[0][0].shape[0] == 6
     assert_the_saved_policies_run_as_the_engine_judged(out)
+
+
+def test_a_linear_learning_rate_decay_runs_over_the_budgets_updates(tiny_run, tmp_path):
+    """``learning_rate_decay = "linear"``: the Adam step falls to 0 over the run's 10 updates
+    (12.8 s at 1.28 s per update), which the header records; the policies differ from the
+    constant step's (the tiny run's), whose header has no ``decay_updates``."""
+    out = tmp_path / "run"
+    args = [*TINY, "--set", "simulated_seconds=12.8", "--set", "chunk_updates=5"]
+    decay = ["--set", "learner.learning_rate_decay=linear"]
+    assert cli.main([*args, *decay, "--out", str(out)]) == 0
+    got = policy.load(out / "policies" / "k100" / "seed0.policy")
+    plain = policy.load(tiny_run / "policies" / "k100" / "seed0.policy")
+    assert got.header["learner"]["decay_updates"] == 10
+    assert "decay_updates" not in plain.header["learner"]
+    assert not np.array_equal(np.asarray(got.weights[0][0]), np.asarray(plain.weights[0][0]))

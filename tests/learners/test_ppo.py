@@ -141,3 +141,23 @@ def test_the_permutation_is_jaxs(n):
     theirs = jax.jit(jax.vmap(lambda k: jax.random.permutation(k, n)))(keys)
     assert ours.dtype == theirs.dtype
     np.testing.assert_array_equal(np.asarray(ours), np.asarray(theirs))
+
+
+def test_the_linear_decay_steps_adam_by_lr_times_the_fraction_left():
+    """Closed form: under a constant gradient g Adam's bias-corrected step is
+    lr_k g / (|g| + eps) (eps = 1e-5: the rtol), so its size is lr_k; with ``decay_updates`` = 2,
+    1 epoch of 2 minibatches, lr_k is lr (1 - k / 4) for the steps k = 0..3, then 0. Without
+    it every step is lr."""
+    lr = 1e-2
+    params = {"w": jnp.zeros(3)}
+    grads = {"w": jnp.asarray([1.0, -2.0, 0.5])}
+    for decay, expected in ((2, [lr * (1 - k / 4) for k in range(4)] + [0.0, 0.0]), (0, [lr] * 6)):
+        config = CFG._replace(learning_rate=lr, epochs=1, minibatches=2, decay_updates=decay)
+        opt = ppo.optimizer(config)
+        state = opt.init(params)
+        sizes = []
+        for _ in range(6):
+            step, state = opt.update(grads, state, params)
+            sizes.append(np.abs(np.asarray(step["w"])))
+        for k, (size, want) in enumerate(zip(sizes, expected, strict=True)):
+            np.testing.assert_allclose(size, want, rtol=1e-3, atol=1e-9, err_msg=f"step {k}")

@@ -114,6 +114,11 @@ class PPOLearnerConfig(CompiledLearnerConfig):
     log_std_init: float = Field(
         0.0, ge=-10, le=5, description="[-] initial log std of the exploration (action units)"
     )
+    learning_rate_decay: Literal["constant", "linear"] = Field(
+        "constant",
+        description="the Adam step: constant (SB3's), or falling linearly to 0 over the run's "
+        "updates (PureJaxRL's anneal_lr)",
+    )
 
     @model_validator(mode="after")
     def _minibatches_divide(self):
@@ -127,9 +132,11 @@ class PPOLearnerConfig(CompiledLearnerConfig):
         return self
 
     def ppo_config(self, n_inputs: int):
+        """The learner's constants (``decay_updates``: 0; the run sets it from its budget)."""
         from armrl.learn import ppo
 
-        values = self.model_dump(exclude={"torque_scale", "num_envs", "rollout_steps"})
+        exclude = {"torque_scale", "num_envs", "rollout_steps", "learning_rate_decay"}
+        values = self.model_dump(exclude=exclude)
         values["hidden"] = tuple(values["hidden"])
         return ppo.PPOConfig(n_inputs=n_inputs, n_actions=len(self.torque_scale), **values)
 

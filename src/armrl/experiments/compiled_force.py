@@ -118,12 +118,13 @@ def policy_header(
 
 def learner_header(config, setup, fields: tuple[str, ...]) -> dict[str, Any]:
     """The ``learner`` of a policy header: the learner's constants (tuples as lists; not
-    ``null_control``: only the learner's policies are written), its ``action_scale`` [N·m] and
-    the setup's ``fields``."""
+    ``null_control``: only the learner's policies are written; PPO's ``decay_updates`` only
+    where set, so the files of runs without it stay as they were), its ``action_scale`` [N·m]
+    and the setup's ``fields``."""
     learner = {
         k: list(v) if isinstance(v, tuple) else v
         for k, v in setup.learner._asdict().items()
-        if k != "null_control"
+        if k != "null_control" and not (k == "decay_updates" and v == 0)
     }
     learner["action_scale"] = list(config.learner.torque_scale)
     for name in fields:

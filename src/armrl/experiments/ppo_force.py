@@ -42,18 +42,22 @@ CRITERIA = cf.CRITERIA
 HEADER_FIELDS = ("num_envs", "rollout_steps")
 
 
+def _decays(config) -> bool:
+    return config.learner.learning_rate_decay == "linear"
+
+
 @programs.memoized(lambda config, stiffness, null_control=False: (
     type(config).__name__, config.model_dump_json(exclude=RUN_ONLY_FIELDS), float(stiffness),
-    bool(null_control),
+    bool(null_control), config.simulated_seconds if _decays(config) else None,
 ))  # fmt: skip
 def ppo_setup(config, stiffness: float, null_control: bool = False) -> pf.PPOSetup:
     """The run of a ``PPOForceConfig`` at one stiffness (of its null control where
     ``null_control``); equal configurations get the same setup object, and so the same compiled
-    programs."""
+    programs. A linear ``learning_rate_decay`` runs over the budget's updates."""
     env = cf.force_env(config, stiffness)
     params = cf.block_task(config, stiffness)
     learner = config.learner
-    return pf.PPOSetup(
+    setup = pf.PPOSetup(
         env,
         params,
         learner.ppo_config(env.n_obs(params))._replace(null_control=null_control),
@@ -61,6 +65,10 @@ def ppo_setup(config, stiffness: float, null_control: bool = False) -> pf.PPOSet
         learner.rollout_steps,
         config.max_trials,
     )
+    if _decays(config):
+        decay = setup.updates(config.simulated_seconds)
+        setup = setup._replace(learner=setup.learner._replace(decay_updates=decay))
+    return setup
 
 
 def policy_header(config, setup: pf.PPOSetup, stiffness: float, seed: int) -> dict[str, Any]:

@@ -66,6 +66,9 @@ class PPOConfig(NamedTuple):
     minibatches: int = 32  #: [-] minibatches per pass
     log_std_init: float = 0.0  #: [-] initial log of the exploration std (in action units)
     null_control: bool = False  #: the policy's steps with random signs (module docstring)
+    #: [updates] > 0: the Adam step falls linearly from ``learning_rate`` to 0 over this many
+    #: updates (PureJaxRL's ``ANNEAL_LR``); 0: constant (SB3's default)
+    decay_updates: int = 0
 
 
 class PPOParams(NamedTuple):
@@ -94,9 +97,16 @@ class Transition(NamedTuple):
 
 
 def optimizer(config: PPOConfig) -> optax.GradientTransformation:
+    """Adam after the global norm bound; with ``decay_updates`` its step is
+    lr (1 - k / (decay_updates x epochs x minibatches)), k the minibatch steps taken, held at 0
+    after."""
+    rate: float | optax.Schedule = config.learning_rate
+    if config.decay_updates > 0:
+        steps = config.decay_updates * config.epochs * config.minibatches
+        rate = optax.linear_schedule(config.learning_rate, 0.0, steps)
     return optax.chain(
         optax.clip_by_global_norm(config.max_grad_norm),
-        optax.adam(config.learning_rate, eps=config.adam_eps),
+        optax.adam(rate, eps=config.adam_eps),
     )
 
 
