@@ -68,6 +68,16 @@ CASES = [
             "set_point_lookahead=0.1",
         ),
     ),
+    (
+        "force-td",
+        (
+            "speed_integral=true",
+            "contact_frame=true",
+            "tip_force_action=true",
+            'task.desired_speed={kind="ramp", times=[0.0, 1.0], values=[3.0, 6.0]}',
+            "learner.torque_scale=[2.0, 1.0]",
+        ),
+    ),
 ]
 
 

@@ -72,6 +72,18 @@ CASES = [
             "set_point_lookahead=0.02",
         ),
     ),
+    (
+        "force-td",
+        (
+            "speed_integral=true",
+            "contact_frame=true",
+            "tip_force_action=true",
+            "time_feature=2.0",
+            'task.desired_speed={kind="ramp", times=[0.0, 0.03], values=[5.0, 4.0]}',
+            "set_point_lookahead=0.01",
+            "learner.torque_scale=[2.0, 1.0]",
+        ),
+    ),
 ]
 
 

@@ -18,6 +18,7 @@ from armrl.config.tasks import (
     PaperForceTask,
     PlantConfig,
     RandomStepsConfig,
+    SpeedIntegral,
     Stiffness,
     TimeFeature,
     TipForceAction,
@@ -232,6 +233,7 @@ class ForceConfig(ForceTrainingRules):
         "learner.torque_scale bounds a_1, a_2), in place of adding a torque; base pi or pid",
     )
     contact_frame: ContactFrame = False
+    speed_integral: SpeedIntegral = False
     train_stiffness_range: list[Stiffness] | None = Field(
         None,
         min_length=2,

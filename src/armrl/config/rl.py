@@ -15,6 +15,7 @@ from armrl.config.tasks import (
     ContactFrame,
     ForceTrainingRules,
     RandomStepsConfig,
+    SpeedIntegral,
     Stiffness,
     TimeFeature,
     TipForceAction,
@@ -70,6 +71,7 @@ class CompiledForceConfig(ForceTrainingRules):
     time_feature: TimeFeature = 0.0
     contact_frame: ContactFrame = False
     tip_force_action: TipForceAction = False
+    speed_integral: SpeedIntegral = False
     seeds: int = Field(10, ge=1, le=1000, description="[-] seeds 0..N-1")
     seeds_per_group: int = Field(
         0,

@@ -45,6 +45,14 @@ TipForceAction = Annotated[
         "tangent, through J^T (false: joint torques [N·m])"
     ),
 ]
+#: the input ∫(Vd - V) dt over the trial (``armrl.tasks.force_features``)
+SpeedIntegral = Annotated[
+    bool,
+    Field(
+        description="the learner also sees ∫(Vd - V) dt over the trial [cm] (/ 2, clipped to "
+        "±5), the integral a PI speed loop acts on"
+    ),
+]
 #: the inputs in the contact frame (``armrl.tasks.force_features``)
 ContactFrame = Annotated[
     bool,

@@ -89,7 +89,12 @@ class ForceTrackingJaxEnv:
     def n_obs(self, params: fb.BlockTask | None = None) -> int:
         """The observation's size (the features ``params`` switch on)."""
         params = self.default_params if params is None else params
-        return fb.n_features(params.time_feature, params.set_point_lookahead, params.contact_frame)
+        return fb.n_features(
+            params.time_feature,
+            params.set_point_lookahead,
+            params.contact_frame,
+            params.speed_integral,
+        )
 
     def trial_task(self, params: fb.BlockTask, state: ForceJaxState) -> fb.BlockTask:
         """The task of the trial ``state`` is in (its drawn stiffness and Fd, or its draw from

@@ -85,6 +85,7 @@ def block_task(config, stiffness: float) -> fb.BlockTask:
         time_feature=config.time_feature,
         set_point_lookahead=config.set_point_lookahead,
         contact_frame=config.contact_frame,
+        speed_integral=config.speed_integral,
     )
 
 

@@ -191,6 +191,7 @@ def force_setup(config, stiffness: float, null_control: bool = False) -> bf.Forc
                 config.time_feature,
                 config.set_point_lookahead,
                 contact_frame=contact_frame,
+                speed_integral=config.speed_integral,
             ),
             null_control=null_control,
         ),
@@ -210,6 +211,7 @@ def force_setup(config, stiffness: float, null_control: bool = False) -> bf.Forc
         contact_frame=contact_frame,
         gain_action=config.gain_action,
         base_gains=config.base_gains.values() or None,
+        speed_integral=config.speed_integral,
     )
 
 
@@ -262,6 +264,7 @@ def force_policy_header(
             # only where set: the files of runs without it stay as they were
             **({"contact_frame": True} if task.contact_frame else {}),
             **({"gain_action": True} if task.gain_action else {}),
+            **({"speed_integral": True} if task.speed_integral else {}),
         },
         "base": base,
         "base_name": base_name,

@@ -139,6 +139,7 @@ class PolicySpec(NamedTuple):
     contact_frame: bool = False  #: the inputs in the contact frame (``force_features``)
     #: the action schedules the base's force-loop gains (``force_control.scheduled``)
     gain_action: bool = False
+    speed_integral: bool = False  #: the input ∫(Vd - V) dt (``force_features``)
 
 
 def set_points(spec: PolicySpec, t: Array) -> tuple[Array, Array]:
@@ -158,6 +159,8 @@ class PolicyState(NamedTuple):
     force_error_integral: Array  #: [N·s] ∫(Fd - F) dt since the start
     decision_force: Array  #: [N] F at the last decision (for dF/dt)
     base: force_control.ForceControlState
+    #: [cm] ∫(Vd - V) dt since the start (None without ``speed_integral``)
+    speed_error_integral: Array | None = None
 
 
 def init_state(spec: PolicySpec) -> PolicyState:
@@ -168,10 +171,13 @@ def init_state(spec: PolicySpec) -> PolicyState:
         zero,
         zero,
         force_control.ForceControlState(zero, zero),
+        zero if spec.speed_integral else None,
     )
 
 
-def _td_features(spec: PolicySpec, state: PolicyState, obs: ForceObservation, integral) -> Array:
+def _td_features(
+    spec: PolicySpec, state: PolicyState, obs: ForceObservation, integral, speed_integral=None
+) -> Array:
     """``armrl.tasks.force_features.features`` from the measurements (the engine's numbers)."""
     options = ff.options_of(spec)
     rate = jnp.where(
@@ -198,6 +204,7 @@ def _td_features(spec: PolicySpec, state: PolicyState, obs: ForceObservation, in
         desired_force_ahead=fd_ahead,
         desired_speed_ahead=vd_ahead,
         normal_velocity=obs.normal_velocity,
+        speed_error_integral=speed_integral,
     )
     return ff.features(jnp, m, options)
 
@@ -207,11 +214,27 @@ def _integral(spec: PolicySpec, state: PolicyState, obs: ForceObservation, fd: A
     return state.force_error_integral + jnp.where(state.k > 0, spec.dt * (fd - obs.force), 0.0)
 
 
+def _speed_integral(
+    spec: PolicySpec, state: PolicyState, obs: ForceObservation, vd: Array
+) -> Array | None:
+    """∫(Vd - V) dt [cm] up to this step (None without ``speed_integral``)."""
+    if state.speed_error_integral is None:
+        return None
+    speed = 100.0 * obs.tangential_velocity
+    return state.speed_error_integral + jnp.where(state.k > 0, spec.dt * (vd - speed), 0.0)
+
+
 def features(spec: PolicySpec, state: PolicyState, obs: ForceObservation) -> Array:
     """A td-force policy's learner inputs at this step, from the state before it (what
     ``step`` feeds the actor at a decision)."""
-    fd, _ = set_points(spec, state.k * spec.dt)
-    return _td_features(spec, state, obs, _integral(spec, state, obs, fd))
+    fd, vd = set_points(spec, state.k * spec.dt)
+    return _td_features(
+        spec,
+        state,
+        obs,
+        _integral(spec, state, obs, fd),
+        _speed_integral(spec, state, obs, vd),
+    )
 
 
 def step(
@@ -236,9 +259,10 @@ def step(
         return torque, state._replace(k=state.k + 1, action=torque)
     fd, vd = set_points(spec, state.k * spec.dt)
     integral = _integral(spec, state, obs, fd)
+    speed_integral = _speed_integral(spec, state, obs, vd)
     decide = state.k % spec.period_steps == 0
     config = td.TDConfig(action_scale=spec.action_scale)
-    x = _td_features(spec, state, obs, integral)
+    x = _td_features(spec, state, obs, integral, speed_integral)
     if spec.kind in ENV_OBSERVATION_KINDS:  # the Gymnasium env's observation
         x = jnp.clip(x, -OBS_BOUND, OBS_BOUND)
     mu = td.policy_mean(config, weights, x)
@@ -269,6 +293,7 @@ def step(
         integral,
         jnp.where(decide, obs.force, state.decision_force),
         base,
+        speed_integral,
     )
 
 
@@ -441,6 +466,7 @@ def spec_from_header(header: dict[str, Any]) -> PolicySpec:
         tip_force_action=bool(feats.get("tip_force_action", False)),
         contact_frame=bool(feats.get("contact_frame", False)),
         gain_action=bool(feats.get("gain_action", False)),
+        speed_integral=bool(feats.get("speed_integral", False)),
         # an arm file's base is the task-space controller, run by the training engine's
         # blocks there (``armrl.train.evaluate.file_arm_rows``), not by this planar step
         base=None if base is None or "sha256" in arm else force_control.ForceControlParams(**base),

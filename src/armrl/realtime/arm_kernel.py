@@ -24,7 +24,7 @@ from armrl.realtime.policy import _mlp, later_inputs
 #: The files this file's cached kernels compile in (``armrl.realtime.policy``'s
 #: ``KERNEL_SOURCES``: why) and their digest.
 KERNEL_SOURCES = (*POLICY_SOURCES, "realtime/policy.py")
-KERNEL_DIGEST = "731ac4ba9f43557d576406fdf5ced1d4f4917f5ef7eebccfe8fff1f85b53d403"
+KERNEL_DIGEST = "590e5972e0b7327d814c44e4731c658bc93e0e0cebfda8a450e80b3b8da674e1"
 
 TD = 0  #: ``armrl.realtime.policy``'s code for the TD actor's activations
 _TINY = 1e-12  #: ``armrl.sim.surfaces3d._TINY``
@@ -261,7 +261,7 @@ def step(weights, sizes, scale, params, surf, state, obs, torque, feats, acts, v
         feats[2] = 100.0 * vn
         later_inputs(  # constant set points: no change ahead
             feats, 3, integral, rate, params[P_RATE_SCALE], params[P_RATE_ASINH], k * dt,
-            params[P_TIME], params[P_LOOKAHEAD], fd, fd, vd, vd,
+            params[P_TIME], params[P_LOOKAHEAD], fd, fd, vd, vd, 0.0, 0.0,
         )  # fmt: skip
         _mlp(weights, sizes, TD, scale, feats, acts, state[1:3])
         state[4] = force

@@ -10,7 +10,7 @@ q1, q2 [rad], dq1, dq2 [rad/s], F [N], V [m/s], v_n [m/s], n_x, n_y, t_x, t_y [-
 (``pack_observation`` builds it from a ``ForceObservation``).
 
 The loop's state (step count, the held learner action, ∫eF, the force at the last decision,
-the base controller's integrals) is a float64 array of 7 numbers that ``reset()`` zeroes.
+the base controller's integrals, ∫eV) is a float64 array of 8 numbers that ``reset()`` zeroes.
 
 ``RealtimePolicy(policy, safety=SafetyLimits(...))`` puts the safety layer of
 ``armrl.control.safety`` (normal-force, torque and torque-rate limits, the retreat) between the
@@ -121,6 +121,7 @@ PARAM_FIELDS: tuple[str, ...] = (
     "input_bound",  # [-] > 0: every actor input clipped to ±this (ppo-force, sac-force); 0: none
     "contact_frame",  # 0/1: the inputs in the contact frame (v . n in place of the joints)
     "gain_action",  # 0/1: the action schedules the base's kp_force and kd_normal
+    "speed_integral",  # 0/1: the input ∫(Vd - V) dt
 )
 N_PARAMS = len(PARAM_FIELDS)
 _AT = {name: i for i, name in enumerate(PARAM_FIELDS)}
@@ -152,6 +153,7 @@ P_LOOKAHEAD = _AT["set_point_lookahead"]
 P_INPUT_BOUND = _AT["input_bound"]
 P_CONTACT_FRAME = _AT["contact_frame"]
 P_GAIN_ACTION = _AT["gain_action"]
+P_SPEED_INTEGRAL = _AT["speed_integral"]
 
 #: The kernel's ``state``, by name (``reset()`` zeroes it).
 STATE_FIELDS: tuple[str, ...] = (
@@ -162,6 +164,7 @@ STATE_FIELDS: tuple[str, ...] = (
     "decision_force",  # [N] F at the last decision (for dF/dt)
     "base_force_error_integral",  # [N·s]
     "base_speed_error_integral",  # [m]
+    "speed_error_integral",  # [cm] ∫(Vd - V) dt (a learner input with ``speed_integral``)
 )
 
 
@@ -210,18 +213,23 @@ def _set_points(params, t):
 @njit(cache=True, fastmath=False)
 def later_inputs(
     feats, n, integral, rate, rate_scale, rate_asinh, t, time_feature, lookahead, fd, fd_ahead,
-    vd, vd_ahead,
+    vd, vd_ahead, speed_on, speed_integral,
 ):  # fmt: skip
     """The inputs of ``armrl.tasks.force_features`` after the first ``n`` (eF, eV and the joints'
-    or v . n), written from ``feats[n]`` on: ∫eF, dF/dt (``rate`` [N/s] scaled by
-    ``rate_scale``, asinh with ``rate_asinh``), the time at ``t`` [s] with ``time_feature`` > 0,
-    and with ``lookahead`` > 0 the set points and their change ahead; returns the count."""
+    or v . n), written from ``feats[n]`` on: ∫eF, with ``speed_on`` > 0 ∫eV
+    (``speed_integral`` [cm]), dF/dt (``rate`` [N/s] scaled by ``rate_scale``, asinh with
+    ``rate_asinh``), the time at ``t`` [s] with ``time_feature`` > 0, and with ``lookahead``
+    > 0 the set points and their change ahead; returns the count."""
     rate = rate / rate_scale
     if rate_asinh > 0:
         rate = math.asinh(rate)
     feats[n] = min(max(integral / 0.5, -5.0), 5.0)
-    feats[n + 1] = min(max(rate, -5.0), 5.0)
-    n += 2
+    n += 1
+    if speed_on > 0:
+        feats[n] = min(max(speed_integral / 2.0, -5.0), 5.0)
+        n += 1
+    feats[n] = min(max(rate, -5.0), 5.0)
+    n += 1
     if time_feature > 0:
         feats[n] = math.exp(-t / time_feature)
         n += 1
@@ -255,9 +263,10 @@ def step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts):
         state[0] = k + 1.0
         return
     period, dt = params[P_PERIOD], params[P_DT]
-    integral = state[3]
+    integral, speed_integral = state[3], state[7]
     if k > 0:
         integral += dt * (fd - force)
+        speed_integral += dt * (vd - 100.0 * vt)
     decide = (k % period) == 0
     if decide:
         rate = 0.0
@@ -281,6 +290,7 @@ def step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts):
         later_inputs(
             feats, n, integral, rate, params[P_RATE_SCALE], params[P_RATE_ASINH], k * dt,
             params[P_TIME_FEATURE], params[P_LOOKAHEAD], fd, fd_ahead, vd, vd_ahead,
+            params[P_SPEED_INTEGRAL], speed_integral,
         )  # fmt: skip
         bound = params[P_INPUT_BOUND]
         if bound > 0:  # the Gymnasium env's observation clip (armrl.envs.base.OBS_BOUND)
@@ -288,7 +298,7 @@ def step(weights, sizes, kind, scale, params, state, obs, torque, feats, acts):
                 feats[i] = min(max(feats[i], -bound), bound)
         _mlp(weights, sizes, kind, scale, feats, acts, state[1:3])
         state[4] = force
-    state[3] = integral
+    state[3], state[7] = integral, speed_integral
     a0, a1 = state[1], state[2]
     torque[0], torque[1] = a0, a1
     # joint torques alone: no Jacobian needed
@@ -383,6 +393,7 @@ def pack(policy: Policy) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, np.nd
         "tip_force_action": float(spec.tip_force_action),
         "contact_frame": float(spec.contact_frame),
         "gain_action": float(spec.gain_action),
+        "speed_integral": float(spec.speed_integral),
         "has_base": float(base is not None),
         **{
             f"base_{name}": 0.0 if base is None else float(getattr(base, name))

@@ -17,7 +17,7 @@ from armrl.realtime.policy import SRV, _mlp, finite, flat_layers
 #: The files this file's cached kernels compile in (``armrl.realtime.policy``'s
 #: ``KERNEL_SOURCES``: why) and their digest.
 KERNEL_SOURCES = (*POLICY_SOURCES, "realtime/policy.py")
-KERNEL_DIGEST = "731ac4ba9f43557d576406fdf5ced1d4f4917f5ef7eebccfe8fff1f85b53d403"
+KERNEL_DIGEST = "590e5972e0b7327d814c44e4731c658bc93e0e0cebfda8a450e80b3b8da674e1"
 
 #: Compensator codes of the tracking kernel.
 _COMPENSATOR_CODES = {

@@ -64,7 +64,10 @@ N_FEATURES = ff.n_features()  #: the input size with the default options
 
 
 def n_features(
-    time_feature: float = 0.0, set_point_lookahead: float = 0.0, contact_frame: bool = False
+    time_feature: float = 0.0,
+    set_point_lookahead: float = 0.0,
+    contact_frame: bool = False,
+    speed_integral: bool = False,
 ) -> int:
     """The learner's input size (``armrl.tasks.force_features.n_features``)."""
     return ff.n_features(
@@ -72,6 +75,7 @@ def n_features(
             time_feature=time_feature,
             set_point_lookahead=set_point_lookahead,
             contact_frame=contact_frame,
+            speed_integral=speed_integral,
         )
     )
 
@@ -93,6 +97,8 @@ class BlockTask(NamedTuple):
     #: the action schedules the conventional controller's force-loop gains
     #: (``armrl.control.force.scheduled``) in place of adding a torque
     gain_action: bool = False
+    #: the input ∫(Vd - V) dt (``force_features``; the state keeps it only where set)
+    speed_integral: bool = False
 
 
 class BlockState(NamedTuple):
@@ -101,6 +107,8 @@ class BlockState(NamedTuple):
     reading: ContactReading  #: contact at the current state
     force_error_integral: Array  #: [N·s] ∫eF dt since the reset (a learner feature)
     block_start_force: Array  #: [N] F at the start of the last block (for dF/dt)
+    #: [cm] ∫(Vd - V) dt since the reset (a learner feature; None without ``speed_integral``)
+    speed_error_integral: Array | None = None
 
 
 class BlockInfo(NamedTuple):
@@ -124,6 +132,7 @@ def block_task(
     contact_frame: bool = False,
     gain_action: bool = False,
     base_gains: dict[str, float] | None = None,
+    speed_integral: bool = False,
 ) -> BlockTask:
     """The block task of ``task`` under the conventional controller ``base``
     (``base_controller``), as the training engine and the Gymnasium envs run it: on an arm from
@@ -144,6 +153,10 @@ def block_task(
             "base_gains", base_gains, "sets the gains of base = pi or pid on the paper's arm"
         )
     file_arm = is_file_arm(task)
+    if speed_integral and file_arm:
+        raise ConfigError(
+            "speed_integral", True, "is an input of the paper's arm's policies, not a file arm's"
+        )
     controller = base_controller(base, task)
     if base_gains:
         controller = controller._replace(**base_gains)
@@ -157,6 +170,7 @@ def block_task(
         set_point_lookahead,
         contact_frame=file_arm or contact_frame,
         gain_action=gain_action,
+        speed_integral=speed_integral,
     )
 
 
@@ -175,6 +189,7 @@ def reset(
         reading,
         zero,
         reading.force,
+        zero if bt.speed_integral else None,
     )
     return state, features(bt, state, 1.0, xp)
 
@@ -202,6 +217,7 @@ def features(bt: BlockTask, state: BlockState, block_seconds: float, xp=jnp) -> 
         desired_force_ahead=ahead.desired_force,
         desired_speed_ahead=ahead.desired_speed,
         normal_velocity=r.normal_velocity,
+        speed_error_integral=state.speed_error_integral,
     )
     return ff.features(xp, m, options)
 
@@ -250,12 +266,16 @@ def _physics_step(bt: BlockTask, state: BlockState, torque: Array, plant: plants
     out = ft.out_of_contact(p, reading.force, state.task.out_of_contact, xp)
     reason = ft.end_reason(p, cost, out, obs.failure, xp)
     cost = xp.where(xp.isfinite(cost), cost, 1.0)
+    speed_integral = state.speed_error_integral
+    if speed_integral is not None:
+        speed_integral = speed_integral + p.plant.dt * (p.desired_speed - speed)
     new = BlockState(
         ft.TaskState(plant_state, out),
         base,
         reading,
         state.force_error_integral + p.plant.dt * (p.desired_force - reading.force),
         state.block_start_force,
+        speed_integral,
     )
     # The metrics judge the true force; the learner and the controller see the sensor's.
     force = reading.force if obs.true_force is None else obs.true_force

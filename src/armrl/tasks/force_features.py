@@ -23,6 +23,9 @@ Features (normalised; value = transform(quantity / scale), clipped to ±clip)
                                        of q and dq with
                                        ``contact_frame``
     force_error_integral   N·s         ∫eF dt over the trial      0.5       5
+    speed_error_integral   cm          ∫eV dt over the trial,     2         5
+                                       only with
+                                       ``speed_integral``
     force_rate             N/s         dF/dt over the last block  force_    5
                                        (asinh of the scaled       rate_
                                        value with                 scale
@@ -56,6 +59,8 @@ class FeatureOptions(NamedTuple):
     #: the inputs in the contact frame only: the tip's normal velocity in place of the joints'
     #: angles and rates (an arm of any joint count; ``armrl.sim.arm_plant``)
     contact_frame: bool = False
+    #: the input ∫(Vd - V) dt over the trial (the integral a PI speed loop acts on)
+    speed_integral: bool = False
 
 
 _DEFAULTS = FeatureOptions()
@@ -85,6 +90,7 @@ class Measurements(NamedTuple):
     desired_force_ahead: Any = None  #: [N] Fd(t + h) (set-point features only)
     desired_speed_ahead: Any = None  #: [cm/s] Vd(t + h) (set-point features only)
     normal_velocity: Any = None  #: [m/s] tip velocity along the surface normal (contact frame)
+    speed_error_integral: Any = None  #: [cm] ∫(Vd - V) dt since the trial's start
 
 
 def _always(options: FeatureOptions) -> bool:
@@ -105,6 +111,10 @@ def _joint_space(options: FeatureOptions) -> bool:
 
 def _contact_frame(options: FeatureOptions) -> bool:
     return options.contact_frame
+
+
+def _with_speed_integral(options: FeatureOptions) -> bool:
+    return options.speed_integral
 
 
 class Feature(NamedTuple):
@@ -147,6 +157,14 @@ FEATURES: tuple[Feature, ...] = (
         lambda xp, m, o: m.force_error_integral,
         scale=0.5,
         clip=5,
+    ),
+    Feature(
+        "speed_error_integral",
+        "cm",
+        lambda xp, m, o: m.speed_error_integral,
+        scale=2.0,
+        clip=5,
+        enabled=_with_speed_integral,
     ),
     Feature(
         "force_rate",

@@ -114,6 +114,7 @@ def make_setup(
     contact_frame: bool = False,
     gain_action: bool = False,
     base_gains: dict[str, float] | None = None,
+    speed_integral: bool = False,
 ) -> ForceSetup:
     """The run of one task (default: ``ft.make_params`` at 100 N/m with contact loss after
     0.1 s; ``armrl.config.ForceTask.params`` builds it from a config's ``[task]``), or of a
@@ -142,6 +143,7 @@ def make_setup(
         contact_frame,
         gain_action,
         base_gains,
+        speed_integral,
     )
     steps = max(1, round(period / float(task.plant.dt)))
     if noise_hold < 1:
