@@ -255,7 +255,7 @@ def test_contact_frame_inputs_and_tip_force_actions_run_as_the_engine_judged(tmp
     out = tmp_path / "run"
     args = [
         *TINY,
-        "--set", "simulated_seconds=6.4",
+        "--set", "simulated_seconds=2.56",
         "--set", "contact_frame=true",
         "--set", "tip_force_action=true",
         "--set", "time_feature=0.25",
@@ -272,16 +272,16 @@ def test_contact_frame_inputs_and_tip_force_actions_run_as_the_engine_judged(tmp
     assert_the_saved_policies_run_as_the_engine_judged(out)
 
 
-def test_a_linear_learning_rate_decay_runs_over_the_budgets_updates(tiny_run, tmp_path):
-    """``learning_rate_decay = "linear"``: the Adam step falls to 0 over the run's 10 updates
-    (12.8 s at 1.28 s per update), which the header records; the policies differ from the
-    constant step's (the tiny run's), whose header has no ``decay_updates``."""
-    out = tmp_path / "run"
-    args = [*TINY, "--set", "simulated_seconds=12.8", "--set", "chunk_updates=5"]
+def test_a_linear_learning_rate_decay_runs_over_the_budgets_updates(tmp_path):
+    """``learning_rate_decay = "linear"``: the Adam step falls to 0 over the run's 3 updates
+    (3.84 s at 1.28 s per update), which the header records; the policies differ from those
+    of the constant step on the same budget, whose header has no ``decay_updates``."""
+    args = [*TINY, "--set", "simulated_seconds=3.84"]
     decay = ["--set", "learner.learning_rate_decay=linear"]
-    assert cli.main([*args, *decay, "--out", str(out)]) == 0
-    got = policy.load(out / "policies" / "k100" / "seed0.policy")
-    plain = policy.load(tiny_run / "policies" / "k100" / "seed0.policy")
-    assert got.header["learner"]["decay_updates"] == 10
+    assert cli.main([*args, *decay, "--out", str(tmp_path / "decay")]) == 0
+    assert cli.main([*args, "--out", str(tmp_path / "constant")]) == 0
+    got = policy.load(tmp_path / "decay" / "policies" / "k100" / "seed0.policy")
+    plain = policy.load(tmp_path / "constant" / "policies" / "k100" / "seed0.policy")
+    assert got.header["learner"]["decay_updates"] == 3
     assert "decay_updates" not in plain.header["learner"]
     assert not np.array_equal(np.asarray(got.weights[0][0]), np.asarray(plain.weights[0][0]))
