@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 from conftest import strip_timings
 
-from armrl import cli
+from armrl import cli, policy
 
 
 def assert_the_saved_policies_run_as_the_engine_judged(run: Path) -> None:
@@ -23,6 +23,27 @@ def assert_the_saved_policies_run_as_the_engine_judged(run: Path) -> None:
         for key in ("survival_s", "mean_abs_force_error_N", "mean_abs_velocity_error_cm_s"):
             np.testing.assert_allclose(got[key], row["final"][key], rtol=1e-5, atol=1e-6)
         assert got["pass"] == row["final"]["success"]
+
+
+def assert_the_contact_frame_options_run(
+    tmp_path: Path, tiny: list[str], features: dict, n_inputs: int
+) -> None:
+    """A tiny compiled run (``tiny``, the learner's own args) with contact-frame inputs, a
+    tip-force action of (3, 1) N and the input options ``features`` (field: value): the policy
+    header records each, names a tip-force action, the first layer has ``n_inputs`` inputs
+    (``armrl.tasks.force_features``), and the saved policies run as the engine judged them."""
+    out = tmp_path / "run"
+    sets = {"contact_frame": True, "tip_force_action": True, **features}
+    args = [*tiny, "--set", "learner.torque_scale=[3.0, 1.0]"]
+    for name, value in sets.items():
+        args += ["--set", f"{name}={str(value).lower()}"]
+    assert cli.main([*args, "--out", str(out)]) == 0
+    p = policy.load(out / "policies" / "k100" / "seed0.policy")
+    for name, value in sets.items():
+        assert p.header["features"][name] == value, name
+    assert p.header["action"].startswith("[N] tip force")
+    assert p.weights[0][0].shape[0] == n_inputs
+    assert_the_saved_policies_run_as_the_engine_judged(out)
 
 
 def assert_a_bad_field_exits_2_naming_it(tmp_path, capsys, preset: str, override: str, field):

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from compiled_runs import (
     assert_a_bad_field_exits_2_naming_it,
+    assert_the_contact_frame_options_run,
     assert_the_null_control_has_its_own_rows,
     assert_the_saved_policies_run_as_the_engine_judged,
 )
@@ -252,24 +253,9 @@ def test_the_best_rule_trains_the_same_and_writes_the_kept_update(tiny_run, tmp_
 
 @pytest.mark.precision
 def test_contact_frame_inputs_and_tip_force_actions_run_as_the_engine_judged(tmp_path):
-    out = tmp_path / "run"
-    args = [
-        *TINY,
-        "--set", "simulated_seconds=2.56",
-        "--set", "contact_frame=true",
-        "--set", "tip_force_action=true",
-        "--set", "time_feature=0.25",
-        "--set", "learner.torque_scale=[3.0, 1.0]",
-    ]  # fmt: skip
-    assert cli.main([*args, "--out", str(out)]) == 0
-    p = policy.load(out / "policies" / "k100" / "seed0.policy")
-    assert p.header["features"]["contact_frame"] is True
-    assert p.header["features"]["tip_force_action"] is True
-    assert p.header["features"]["time_feature"] == 0.25
-    assert p.header["action"].startswith("[N] tip force")
-    # eF, eV, v.n, ∫eF, dF/dt, the time (armrl.tasks.force_features): the first layer's inputs
-    assert p.weights[0][0].shape[0] == 6
-    assert_the_saved_policies_run_as_the_engine_judged(out)
+    """eF, eV, v.n, ∫eF, dF/dt and the time: 6 inputs."""
+    tiny = [*TINY, "--set", "simulated_seconds=2.56"]
+    assert_the_contact_frame_options_run(tmp_path, tiny, {"time_feature": 0.25}, 6)
 
 
 def test_a_linear_learning_rate_decay_runs_over_the_budgets_updates(tmp_path):

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from compiled_runs import (
     assert_a_bad_field_exits_2_naming_it,
+    assert_the_contact_frame_options_run,
     assert_the_null_control_has_its_own_rows,
     assert_the_saved_policies_run_as_the_engine_judged,
 )
@@ -167,22 +168,6 @@ def test_a_sweep_of_force_sac_runs_its_trials_and_writes_the_best(tmp_path):
 
 @pytest.mark.precision
 def test_contact_frame_inputs_and_tip_force_actions_run_as_the_engine_judged(tmp_path):
-    """SAC takes the compiled learners' input and action options (``contact_frame``,
-    ``tip_force_action``, ``speed_integral``): the header records them, the first layer has
-    the 6 inputs (eF, eV, v.n, ∫eF, ∫eV, dF/dt) and the saved policies run as judged."""
-    out = tmp_path / "run"
-    args = [
-        *TINY,
-        "--set", "simulated_seconds=1.0",
-        "--set", "contact_frame=true",
-        "--set", "tip_force_action=true",
-        "--set", "speed_integral=true",
-        "--set", "learner.torque_scale=[3.0, 1.0]",
-    ]  # fmt: skip
-    assert cli.main([*args, "--out", str(out)]) == 0
-    p = policy.load(out / "policies" / "k100" / "seed0.policy")
-    features = p.header["features"]
-    assert features["contact_frame"] and features["tip_force_action"]
-    assert features["speed_integral"]
-    assert p.weights[0][0].shape[0] == 6
-    assert_the_saved_policies_run_as_the_engine_judged(out)
+    """eF, eV, v.n, ∫eF, ∫eV (``speed_integral``) and dF/dt: 6 inputs."""
+    tiny = [*TINY, "--set", "simulated_seconds=1.0"]
+    assert_the_contact_frame_options_run(tmp_path, tiny, {"speed_integral": True}, 6)
