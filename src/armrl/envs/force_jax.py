@@ -36,6 +36,7 @@ from armrl.envs.base import EnvState
 from armrl.envs.force_tracking import ForceTrackingFuncEnv
 from armrl.tasks import distribution as dist
 from armrl.tasks import force_blocks as fb
+from armrl.tasks import force_features as ff
 from armrl.tasks.profile import Profile
 from armrl.train import blocks as bf
 
@@ -89,12 +90,7 @@ class ForceTrackingJaxEnv:
     def n_obs(self, params: fb.BlockTask | None = None) -> int:
         """The observation's size (the features ``params`` switch on)."""
         params = self.default_params if params is None else params
-        return fb.n_features(
-            params.time_feature,
-            params.set_point_lookahead,
-            params.contact_frame,
-            params.speed_integral,
-        )
+        return ff.n_features(ff.options_of(params))
 
     def trial_task(self, params: fb.BlockTask, state: ForceJaxState) -> fb.BlockTask:
         """The task of the trial ``state`` is in (its drawn stiffness and Fd, or its draw from

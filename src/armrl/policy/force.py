@@ -209,9 +209,14 @@ def _td_features(
     return ff.features(jnp, m, options)
 
 
+def _accumulated(spec: PolicySpec, state: PolicyState, previous: Array, error: Array) -> Array:
+    """An integral of ``error`` up to this step: ``previous`` + dt ``error`` after the first."""
+    return previous + jnp.where(state.k > 0, spec.dt * error, 0.0)
+
+
 def _integral(spec: PolicySpec, state: PolicyState, obs: ForceObservation, fd: Array) -> Array:
     """∫(Fd - F) dt up to this step."""
-    return state.force_error_integral + jnp.where(state.k > 0, spec.dt * (fd - obs.force), 0.0)
+    return _accumulated(spec, state, state.force_error_integral, fd - obs.force)
 
 
 def _speed_integral(
@@ -220,8 +225,8 @@ def _speed_integral(
     """∫(Vd - V) dt [cm] up to this step (None without ``speed_integral``)."""
     if state.speed_error_integral is None:
         return None
-    speed = 100.0 * obs.tangential_velocity
-    return state.speed_error_integral + jnp.where(state.k > 0, spec.dt * (vd - speed), 0.0)
+    error = vd - 100.0 * obs.tangential_velocity
+    return _accumulated(spec, state, state.speed_error_integral, error)
 
 
 def features(spec: PolicySpec, state: PolicyState, obs: ForceObservation) -> Array:
